@@ -1,0 +1,52 @@
+"""Small dense linear-algebra helpers shared by the filters.
+
+No function here calls ``inv``: solves go through a Cholesky factor, and every covariance that a
+filter returns is symmetrised.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import jax.scipy.linalg as jsl
+from jaxtyping import Array, Bool, Float
+
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+def symmetrize(P: Float[Array, "n n"]) -> Float[Array, "n n"]:
+    """Return ``(P + P^T) / 2``."""
+    return 0.5 * (P + P.T)
+
+
+def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, ""]]:
+    """Lower Cholesky factor of the symmetrised ``P`` and whether it succeeded.
+
+    ``jnp.linalg.cholesky`` returns NaNs for a matrix that is not positive definite; the flag
+    records that so that the caller can report it (the filters' health flag) instead of
+    propagating NaNs silently.
+    """
+    L = jnp.linalg.cholesky(symmetrize(P))
+    return L, jnp.all(jnp.isfinite(L))
+
+
+def block_diag_cholesky(
+    L1: Float[Array, "a a"], L2: Float[Array, "b b"]
+) -> Float[Array, "a+b a+b"]:
+    """``blkdiag(L1, L2)``: the Cholesky factor of ``blkdiag(L1 L1^T, L2 L2^T)``."""
+    return jsl.block_diag(L1, L2)
+
+
+def chol_solve(L: Float[Array, "m m"], B: Float[Array, "m k"]) -> Float[Array, "m k"]:
+    """Solve ``(L L^T) X = B`` given the lower Cholesky factor ``L``."""
+    return jsl.cho_solve((L, True), B)
+
+
+def gaussian_logpdf_chol(
+    nu: Float[Array, " m"], L: Float[Array, "m m"]
+) -> Float[Array, ""]:
+    """``log N(nu; 0, L L^T)`` = -(nu^T S^-1 nu + log det S + m log 2 pi) / 2."""
+    alpha = jsl.solve_triangular(L, nu, lower=True)
+    logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(L)))
+    return -0.5 * (alpha @ alpha + logdet + nu.shape[0] * _LOG_2PI)

@@ -1,0 +1,53 @@
+"""State spaces: how a filter adds a tangent step to a state, differences two states and
+averages weighted states.
+
+A filter keeps the mean as a point of the space (``(n,)``) and the covariance in the tangent
+space (``(d, d)``, ``d = space.tangent_dim(n)``). Euclidean space is the default; the INS model
+supplies a manifold (position, velocity, attitude quaternion, sensor errors) with ``d = n - 1``.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+__all__ = ["AbstractStateSpace", "Euclidean"]
+
+
+class AbstractStateSpace(eqx.Module):
+    """Interface of a state space (a manifold with a local chart at every point)."""
+
+    @abc.abstractmethod
+    def tangent_dim(self, n: int) -> int:
+        """Dimension of the tangent space for a state of size ``n``."""
+
+    @abc.abstractmethod
+    def retract(self, x: Float[Array, " n"], dx: Float[Array, " d"]) -> Float[Array, " n"]:
+        """The state reached from ``x`` by the tangent step ``dx`` (``x [+] dx``)."""
+
+    @abc.abstractmethod
+    def difference(self, y: Float[Array, " n"], x: Float[Array, " n"]) -> Float[Array, " d"]:
+        """The tangent step from ``x`` to ``y`` (``y [-] x``), so ``retract(x, difference(y, x)) == y``."""
+
+    @abc.abstractmethod
+    def mean(self, X: Float[Array, "N n"], w: Float[Array, " N"]) -> Float[Array, " n"]:
+        """Weighted mean of the states ``X`` with weights ``w`` summing to one (some may be < 0)."""
+
+
+class Euclidean(AbstractStateSpace):
+    """Flat ``R^n``: ``x + dx``, ``y - x`` and the weighted sum."""
+
+    def tangent_dim(self, n: int) -> int:
+        return n
+
+    def retract(self, x, dx):
+        return x + dx
+
+    def difference(self, y, x):
+        return y - x
+
+    def mean(self, X, w):
+        return w @ X

@@ -1,0 +1,190 @@
+"""Predict and update steps of the EKF and of the sigma-point filters (plain and augmented).
+
+Notation: mean ``m`` is a state of ``model.space`` (``(n,)``), ``P`` its covariance in the
+tangent space (``(d, d)``), ``q`` the process-noise dimension, ``m_z`` the measurement size.
+
+* Plain sigma-point filters (Arasaratnam & Haykin 2009; Särkkä 2013, Alg. 5.14/6.3): the
+  non-additive noise is linearised, ``P- = sum wc_i dY_i dY_i^T + G Q G^T`` with
+  ``G = df/dw`` at the previous mean and ``w = 0``; the update draws fresh points from
+  ``N(m-, P-)``.
+* Augmented filters (Wang, Lv & Wu 2016, Eqs. 25-35; Särkkä 2013, Alg. 5.17): one point set
+  from ``N([m; 0], blkdiag(P, Q))`` per recursion, propagated through ``f(x_i, w_i, u)``; an
+  update right after the predict reuses the propagated points (paper Sec. 3.3).
+* EKF: Jacobians of ``f`` and ``h`` in tangent coordinates by forward-mode autodiff
+  (Särkkä 2013, Alg. 5.4 with non-additive noise).
+
+Every step returns a flag ``ok`` that is False when a Cholesky factorisation failed.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float
+
+from .._linalg import chol_solve, cholesky, gaussian_logpdf_chol, symmetrize
+from .._model import Model
+from ..transforms import AbstractGaussianRule, Cubature, Cubature5, Unscented
+
+__all__ = ["AbstractFilter", "EKF", "SigmaPointFilter", "CKF", "CKF5", "UKF"]
+
+
+class AbstractFilter(eqx.Module):
+    """A Gaussian filter: a predict step and an update step."""
+
+    @abc.abstractmethod
+    def predict(
+        self, model: Model, m: Array, P: Array, u: Any
+    ) -> tuple[Array, Array, Any, Bool[Array, ""]]:
+        """``(m-, P-, cache, ok)``: the predicted mean and covariance.
+
+        ``cache`` is what the update right after this predict may reuse (the augmented filters'
+        propagated points), or ``None``.
+        """
+
+    @abc.abstractmethod
+    def update(
+        self, model: Model, m: Array, P: Array, cache: Any, z: Array
+    ) -> tuple[Array, Array, Array, Array, Array, Bool[Array, ""]]:
+        """``(m+, P+, innovation, S, log N(innovation; 0, S), ok)``."""
+
+
+def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z):
+    """Eqs. (32)-(35): ``S``, ``P_xz``, gain ``K = P_xz S^-1`` (by Cholesky), ``m+``, ``P+``.
+
+    ``dX`` (N, d) and ``dZ`` (N, m) are the weighted-point deviations from ``m`` and ``z_hat``.
+    """
+    S = symmetrize((wc * dZ.T) @ dZ + model.R)
+    Pxz = (wc * dX.T) @ dZ
+    return _gain_step(model, m, P, S, Pxz, z_hat, z)
+
+
+def _gain_step(model: Model, m, P, S, Pxz, z_hat, z):
+    L_S, ok = cholesky(S)
+    K = chol_solve(L_S, Pxz.T).T
+    nu = z - z_hat
+    m_new = model.space.retract(m, K @ nu)
+    P_new = symmetrize(P - K @ S @ K.T)
+    return m_new, P_new, nu, S, gaussian_logpdf_chol(nu, L_S), ok
+
+
+class EKF(AbstractFilter):
+    """Extended Kalman filter with autodiff Jacobians.
+
+    ``F = d(f(x [+] dx, 0, u) [-] f(m, 0, u))/d dx``, ``G = d(f(m, w, u) [-] f(m, 0, u))/dw``
+    and ``H = d h(m- [+] dx)/d dx`` at ``dx = 0, w = 0`` (``[+]``/``[-]``: the space's retract
+    and difference), so on a manifold this is the error-state EKF. ``P- = F P F^T + G Q G^T``.
+    """
+
+    def predict(self, model, m, P, u):
+        space = model.space
+        d = P.shape[0]
+        q = model.noise_dim
+        m_pred = model.f(m, jnp.zeros(q), u)
+
+        def g(e):
+            return space.difference(model.f(space.retract(m, e[:d]), e[d:], u), m_pred)
+
+        J = jax.jacfwd(g)(jnp.zeros(d + q))
+        F, G = J[:, :d], J[:, d:]
+        P_pred = symmetrize(F @ P @ F.T + G @ model.Q @ G.T)
+        return m_pred, P_pred, None, jnp.array(True)
+
+    def update(self, model, m, P, cache, z):
+        del cache
+        d = P.shape[0]
+        z_hat = model.h(m)
+        H = jax.jacfwd(lambda e: model.h(model.space.retract(m, e)))(jnp.zeros(d))
+        S = symmetrize(H @ P @ H.T + model.R)
+        return _gain_step(model, m, P, S, P @ H.T, z_hat, z)
+
+
+class SigmaPointFilter(AbstractFilter):
+    """A sigma-point Kalman filter defined by a point rule.
+
+    Args:
+        rule: a :class:`jaxnav.AbstractGaussianRule` (``Cubature()``, ``Cubature5()``,
+            ``Unscented(alpha, beta, kappa)`` or your own).
+        augmented: draw the points from the state augmented with the process noise
+            (``blkdiag(P, Q)``, paper Eqs. 25-28) and reuse them in the update; otherwise
+            linearise the noise (``G Q G^T``) and draw fresh points for the update.
+
+    ``jaxnav.CKF``, ``jaxnav.UKF`` and ``jaxnav.CKF5`` build the common cases.
+    """
+
+    rule: AbstractGaussianRule
+    augmented: bool = eqx.field(static=True, default=False)
+
+    def _points(self, model: Model, m, L, dim: int):
+        """Unit points of the rule in ``dim`` dims; the state part mapped through ``m [+] L xi``."""
+        X, wm, wc = self.rule.unit_points(dim)
+        X = jnp.asarray(X)
+        d = L.shape[0]
+        dX = X[:, :d] @ L.T
+        pts = jax.vmap(model.space.retract, in_axes=(None, 0))(m, dX)
+        return X, pts, jnp.asarray(wm), jnp.asarray(wc)
+
+    def _propagate(self, model: Model, pts, W, wm, wc, u):
+        Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts, W, u)
+        m_pred = model.space.mean(Y, wm)
+        dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
+        P_pred = (wc * dY.T) @ dY
+        return Y, dY, m_pred, P_pred
+
+    def predict(self, model, m, P, u):
+        d = P.shape[0]
+        q = model.noise_dim
+        L, ok = cholesky(P)
+        if self.augmented:
+            # Eqs. (25)-(28): points of N([m; 0], blkdiag(P, Q)); chol = blkdiag(L, L_Q).
+            L_Q, ok_q = cholesky(model.Q)
+            X, pts, wm, wc = self._points(model, m, L, d + q)
+            W = X[:, d:] @ L_Q.T
+            Y, dY, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
+            return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q
+        X, pts, wm, wc = self._points(model, m, L, d)
+        W = jnp.zeros((X.shape[0], q))
+        _, _, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
+        # Non-additive noise linearised about the previous mean (DESIGN.md): + G Q G^T.
+        f0 = model.f(m, jnp.zeros(q), u)
+        G = jax.jacfwd(lambda w: model.space.difference(model.f(m, w, u), f0))(jnp.zeros(q))
+        return m_pred, symmetrize(P_pred + G @ model.Q @ G.T), None, ok
+
+    def update(self, model, m, P, cache, z):
+        d = P.shape[0]
+        if self.augmented:
+            # Eqs. (31)-(35): the propagated points, reused.
+            Y, dX = cache
+            _, wm, wc = self.rule.unit_points(d + model.noise_dim)
+            ok = jnp.array(True)
+        else:
+            L, ok = cholesky(P)
+            X, Y, wm, wc = self._points(model, m, L, d)
+            dX = X @ L.T
+        wm, wc = jnp.asarray(wm), jnp.asarray(wc)
+        Z = jax.vmap(model.h)(Y)
+        z_hat = wm @ Z
+        out = _kalman_correct(model, m, P, dX, Z - z_hat, wc, z_hat, z)
+        return *out[:-1], out[-1] & ok
+
+
+def CKF(augmented: bool = False) -> SigmaPointFilter:
+    """Third-degree cubature Kalman filter; ``augmented=True`` is the paper's ACKF."""
+    return SigmaPointFilter(Cubature(), augmented=augmented)
+
+
+def CKF5(augmented: bool = False) -> SigmaPointFilter:
+    """Fifth-degree cubature Kalman filter (``2n^2 + 1`` points)."""
+    return SigmaPointFilter(Cubature5(), augmented=augmented)
+
+
+def UKF(
+    alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, augmented: bool = False
+) -> SigmaPointFilter:
+    """Unscented Kalman filter with scaled points ``Unscented(alpha, beta, kappa)``;
+    ``augmented=True`` is the augmented UKF (AUKF)."""
+    return SigmaPointFilter(Unscented(alpha=alpha, beta=beta, kappa=kappa), augmented=augmented)
