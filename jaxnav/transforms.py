@@ -181,7 +181,7 @@ def sigma_points(
         )
     X, wm, wc = rule.unit_points(mean.shape[0])
     L, _ = cholesky(cov)
-    return mean + jnp.asarray(X) @ L.T, jnp.asarray(wm), jnp.asarray(wc)
+    return mean[None, :] + jnp.asarray(X) @ L.T, jnp.asarray(wm), jnp.asarray(wc)
 
 
 def moments(
@@ -213,6 +213,6 @@ def moments(
     out_shape = Y.shape[1:]
     Yf = Y.reshape(Y.shape[0], -1)
     y_mean = wm @ Yf
-    dY = Yf - y_mean
-    dX = pts - jnp.asarray(mean, dtype=float)
-    return y_mean.reshape(out_shape), (wc * dY.T) @ dY, (wc * dX.T) @ dY
+    dY = Yf - y_mean[None, :]
+    dX = pts - jnp.asarray(mean, dtype=float)[None, :]
+    return y_mean.reshape(out_shape), (dY * wc[:, None]).T @ dY, (dX * wc[:, None]).T @ dY

@@ -58,8 +58,8 @@ def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z):
 
     ``dX`` (N, d) and ``dZ`` (N, m) are the weighted-point deviations from ``m`` and ``z_hat``.
     """
-    S = symmetrize((wc * dZ.T) @ dZ + model.R)
-    Pxz = (wc * dX.T) @ dZ
+    S = symmetrize((dZ * wc[:, None]).T @ dZ + model.R)
+    Pxz = (dX * wc[:, None]).T @ dZ
     return _gain_step(model, m, P, S, Pxz, z_hat, z)
 
 
@@ -132,7 +132,7 @@ class SigmaPointFilter(AbstractFilter):
         Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts, W, u)
         m_pred = model.space.mean(Y, wm)
         dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
-        P_pred = (wc * dY.T) @ dY
+        P_pred = (dY * wc[:, None]).T @ dY
         return Y, dY, m_pred, P_pred
 
     def predict(self, model, m, P, u):
@@ -168,7 +168,7 @@ class SigmaPointFilter(AbstractFilter):
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
         Z = jax.vmap(model.h)(Y)
         z_hat = wm @ Z
-        out = _kalman_correct(model, m, P, dX, Z - z_hat, wc, z_hat, z)
+        out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z)
         return *out[:-1], out[-1] & ok
 
 

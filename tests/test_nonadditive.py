@@ -1,0 +1,63 @@
+"""Non-additive process noise: plain and augmented filters differ, each matches the NumPy
+reference written from the equations (tests/reference/np_filters.py)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from tests.helpers import (
+    FILTERS, NONADD_M0, NONADD_P0, NONADD_Q, NONADD_R, nonadditive_data, nonadditive_f,
+    nonadditive_f_np, nonadditive_jacobians, range_bearing, range_bearing_np, tree_allclose,
+)
+from tests.reference import np_filters as ref
+
+MODEL = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R)
+
+
+def _reference(name, zs, has_z):
+    _, rule, augmented = FILTERS[name]
+    F, G, H = nonadditive_jacobians()
+    args = (NONADD_Q, NONADD_R)
+    if rule is None:
+        return ref.run_ekf(nonadditive_f_np, range_bearing_np, *args, F, G, H, NONADD_M0,
+                           NONADD_P0, zs, None, has_z)
+    return ref.run_sigma(rule, augmented, nonadditive_f_np, range_bearing_np, *args, G,
+                         NONADD_M0, NONADD_P0, zs, None, has_z)
+
+
+@pytest.mark.parametrize("name", list(FILTERS))
+def test_matches_numpy_reference(name):
+    zs, has_z = nonadditive_data()
+    res = jaxnav.run_filter(FILTERS[name][0], MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    means, covs, ll = _reference(name, zs, has_z)
+    tree_allclose(res.mean, means, rtol=1e-9, atol=1e-9)
+    tree_allclose(res.cov, covs, rtol=1e-9, atol=1e-11)
+    assert abs(float(res.log_likelihood) - ll) < 1e-8 * abs(ll)
+
+
+@pytest.mark.parametrize("plain, augmented", [("ckf", "ackf"), ("ukf", "aukf"), ("ckf5", "ackf5")])
+def test_plain_and_augmented_differ(plain, augmented):
+    zs, has_z = nonadditive_data()
+    r1 = jaxnav.run_filter(FILTERS[plain][0], MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    r2 = jaxnav.run_filter(FILTERS[augmented][0], MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    # The noise enters through s * w (state-dependent gain), so the two forms must differ
+    # by much more than round-off, while both stay sensible.
+    assert float(jnp.max(jnp.abs(r1.cov - r2.cov))) > 1e-6
+    assert float(jnp.max(jnp.abs(r1.mean - r2.mean))) > 1e-6
+    assert float(jnp.max(jnp.abs(r1.mean - r2.mean))) < 1.0
+
+
+def test_augmented_reuses_points_in_update():
+    """A single step: ACKF's update uses the propagated points of N([m;0], blkdiag(P, Q))."""
+    zs, _ = nonadditive_data(T=1)
+    res = jaxnav.run_filter(jaxnav.CKF(augmented=True), MODEL, NONADD_M0, NONADD_P0, zs)
+    X, wm, wc = ref.cubature_points(6)
+    L = np.linalg.cholesky(np.block([[NONADD_P0, np.zeros((4, 2))], [np.zeros((2, 4)), NONADD_Q]]))
+    pts = np.concatenate([NONADD_M0, [0.0, 0.0]]) + X @ L.T
+    Y = np.array([nonadditive_f_np(p[:4], p[4:], None) for p in pts])
+    Z = np.array([range_bearing_np(y) for y in Y])
+    m_pred, z_hat = wm @ Y, wm @ Z
+    Pxz = ((Y - m_pred) * wc[:, None]).T @ (Z - z_hat)
+    S = ((Z - z_hat) * wc[:, None]).T @ (Z - z_hat) + NONADD_R
+    tree_allclose(res.mean[0], m_pred + Pxz @ np.linalg.solve(S, zs[0] - z_hat), rtol=1e-11)

@@ -1,0 +1,157 @@
+"""Point rules: weights, exactness on polynomials against closed-form Gaussian moments, and
+the paper's scalar example (Eqs. 36-45)."""
+
+import itertools
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from tests.helpers import tree_allclose
+from tests.reference import np_filters as ref
+
+RULES = {
+    "cubature": (jaxnav.Cubature(), 3),
+    "cubature5": (jaxnav.Cubature5(), 5),
+    "ut": (jaxnav.Unscented(alpha=1.0, beta=2.0, kappa=0.0), 3),
+    "ut_kappa": (jaxnav.Unscented(alpha=0.8, beta=2.0, kappa=1.0), 3),
+}
+
+
+def _double_factorial(k):
+    return math.prod(range(k - 1, 0, -2)) if k > 0 else 1
+
+
+def _std_normal_moment(powers):
+    """E[prod x_i^k_i] for x ~ N(0, I): product of (k-1)!! for even k, 0 if any k is odd."""
+    return math.prod(0 if k % 2 else _double_factorial(k) for k in powers)
+
+
+@pytest.mark.parametrize("name", list(RULES))
+@pytest.mark.parametrize("n", [1, 2, 3, 5])
+def test_unit_points_exact_up_to_degree(name, n):
+    rule, degree = RULES[name]
+    X, wm, wc = rule.unit_points(n)
+    assert X.shape == (len(wm), n) and wc.shape == wm.shape and X.dtype == np.float64
+    assert rule.degree == degree
+    for powers in itertools.product(range(degree + 1), repeat=n):
+        if sum(powers) > degree:
+            continue
+        approx = wm @ np.prod(X ** np.array(powers), axis=1)
+        assert abs(approx - _std_normal_moment(powers)) < 1e-12, powers
+    # Some monomial of the next even degree is not exact: the check above can fail.
+    nxt = degree + 1
+    errors = [abs(wm @ np.prod(X ** np.array(pw), axis=1) - _std_normal_moment(pw))
+              for pw in itertools.product(range(nxt + 1), repeat=n) if sum(pw) == nxt]
+    assert max(errors) > 1e-3
+
+
+def test_point_counts_and_negative_weights():
+    assert jaxnav.Cubature().unit_points(7)[0].shape == (14, 7)
+    X, w, _ = jaxnav.Cubature5().unit_points(7)
+    assert X.shape == (2 * 49 + 1, 7) and np.isclose(w.sum(), 1.0)
+    assert w.min() < 0  # (4 - n) / (2 (n + 2)^2) < 0 for n > 4: allowed and documented
+    _, wm, wc = jaxnav.Unscented(alpha=0.1, beta=2.0, kappa=0.0).unit_points(10)
+    assert wm[0] < 0 and np.isclose(wm.sum(), 1.0)
+
+
+@pytest.mark.parametrize("rule, ref_rule", [
+    (jaxnav.Cubature(), ref.cubature_points),
+    (jaxnav.Cubature5(), ref.cubature5_points),
+    (jaxnav.Unscented(alpha=0.7, beta=2.0, kappa=1.0),
+     lambda d: ref.unscented_points(d, alpha=0.7, beta=2.0, kappa=1.0)),
+])
+def test_unit_points_match_reference(rule, ref_rule):
+    def canonical(X, wm, wc):  # the same point set in any order
+        table = np.round(np.column_stack([X, wm, wc]), 12)
+        return table[np.lexsort(table.T[::-1])]
+
+    for n in (1, 4, 6):
+        tree_allclose(canonical(*rule.unit_points(n)), canonical(*ref_rule(n)), rtol=0, atol=1e-12)
+
+
+def test_moments_general_gaussian_closed_form():
+    """Quadratic and cubic functions of N(m, P): Isserlis' theorem gives the exact values."""
+    rng = np.random.default_rng(0)
+    n = 3
+    m = rng.standard_normal(n)
+    A = rng.standard_normal((n, n))
+    P = A @ A.T + 0.5 * np.eye(n)
+    M = rng.standard_normal((n, n))
+    M = M + M.T
+
+    def quad(x):
+        return jnp.stack([x @ jnp.asarray(M) @ x, x[0] * x[1] * x[2], x[0] ** 3])
+
+    mean_exact = np.array([
+        np.trace(M @ P) + m @ M @ m,
+        m[0] * m[1] * m[2] + m[0] * P[1, 2] + m[1] * P[0, 2] + m[2] * P[0, 1],
+        m[0] ** 3 + 3 * m[0] * P[0, 0],
+    ])
+    var_quad_exact = 2 * np.trace(M @ P @ M @ P) + 4 * m @ M @ P @ M @ m
+    cross_quad_exact = 2 * P @ M @ m  # Cov[x, x^T M x]
+    for rule in (jaxnav.Cubature(), jaxnav.Cubature5(), jaxnav.Unscented()):
+        mean, cov, cross = jaxnav.moments(rule, quad, m, P)
+        tree_allclose(mean, mean_exact, rtol=1e-12, atol=1e-12)
+        tree_allclose(cross[:, 0], cross_quad_exact, rtol=1e-12, atol=1e-12)
+    # The variance of a quadratic is a degree-4 integral: exact for the fifth-degree rule only.
+    _, cov5, _ = jaxnav.moments(jaxnav.Cubature5(), quad, m, P)
+    assert abs(float(cov5[0, 0]) - var_quad_exact) < 1e-10 * var_quad_exact
+    _, cov3, _ = jaxnav.moments(jaxnav.Cubature(), quad, m, P)
+    assert abs(float(cov3[0, 0]) - var_quad_exact) > 1e-3 * var_quad_exact
+
+
+def test_moments_linear_is_exact_for_every_rule():
+    rng = np.random.default_rng(1)
+    A = rng.standard_normal((2, 4))
+    m, B = rng.standard_normal(4), rng.standard_normal((4, 4))
+    P = B @ B.T + np.eye(4)
+    for rule in RULES.values():
+        mean, cov, cross = jaxnav.moments(rule[0], lambda x: jnp.asarray(A) @ x, m, P)
+        tree_allclose((mean, cov, cross), (A @ m, A @ P @ A.T, P @ A.T), rtol=1e-12, atol=1e-12)
+
+
+def _central(points, w, y_fn):
+    y = np.array([y_fn(p) for p in np.asarray(points)])
+    mean = w @ y
+    return mean, w @ (y - mean) ** 2, w @ (y - mean) ** 3
+
+
+@pytest.mark.parametrize("xbar, sigma, sigma_w", [(1.0, 0.5, 0.2), (2.0, 1.0, 0.7), (-0.7, 0.3, 1.0)])
+def test_paper_scalar_example(xbar, sigma, sigma_w):
+    """Wang, Lv & Wu (2016) Eqs. 36-45: y = x^2, plain 2-point vs augmented 4-point set."""
+    pts, w, _ = jaxnav.sigma_points(jaxnav.Cubature(), jnp.array([xbar]), jnp.array([[sigma**2]]))
+    y_mean, m2, m3 = _central(pts, np.asarray(w), lambda p: p[0] ** 2)
+    np.testing.assert_allclose(np.sort(np.asarray(pts[:, 0])), [xbar - sigma, xbar + sigma])
+    np.testing.assert_allclose(y_mean, xbar**2 + sigma**2, rtol=1e-13)  # (40) = (37)
+    np.testing.assert_allclose(m2, 4 * xbar**2 * sigma**2, rtol=1e-13)  # (41)
+    assert abs(m3) < 1e-13  # (42)
+
+    pts, w, _ = jaxnav.sigma_points(
+        jaxnav.Cubature(), jnp.array([xbar, 0.0]), jnp.diag(jnp.array([sigma**2, sigma_w**2])))
+    s2 = math.sqrt(2.0)
+    paper_points = {(xbar, s2 * sigma_w), (xbar + s2 * sigma, 0.0), (xbar, -s2 * sigma_w),
+                    (xbar - s2 * sigma, 0.0)}
+    got = {tuple(np.round(np.asarray(p), 12)) for p in pts}
+    assert got == {tuple(np.round(p, 12)) for p in paper_points}
+    y_mean, m2, m3 = _central(pts, np.asarray(w), lambda p: p[0] ** 2)
+    np.testing.assert_allclose(y_mean, xbar**2 + sigma**2, rtol=1e-13)  # (43)
+    np.testing.assert_allclose(m2, 4 * xbar**2 * sigma**2 + sigma**4, rtol=1e-13)  # (44)
+    np.testing.assert_allclose(m3, 12 * xbar**2 * sigma**4, rtol=1e-12)  # (45)
+    # The truth (38), (39): the augmented set is closer in both.
+    true2, true3 = 4 * xbar**2 * sigma**2 + 2 * sigma**4, 24 * xbar**2 * sigma**4 + 8 * sigma**6
+    assert abs(m2 - true2) < abs(4 * xbar**2 * sigma**2 - true2)
+    assert abs(m3 - true3) < abs(0.0 - true3)
+
+
+def test_rule_errors():
+    with pytest.raises(ValueError, match=r"`jaxnav\.Unscented\(alpha=\.\.\.\)` must be a float > 0"):
+        jaxnav.Unscented(alpha=-1.0)
+    with pytest.raises(ValueError, match=r"n \+ lambda"):
+        jaxnav.Unscented(alpha=1.0, kappa=-5.0).unit_points(3)
+    with pytest.raises(ValueError, match=r"integer n >= 1"):
+        jaxnav.Cubature().unit_points(0)
+    with pytest.raises(ValueError, match=r"mean \(n,\) and cov \(n, n\)"):
+        jaxnav.sigma_points(jaxnav.Cubature(), jnp.zeros(2), jnp.eye(3))
