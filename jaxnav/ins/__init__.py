@@ -1,0 +1,7 @@
+"""Inertial navigation: WGS-84 Earth, rotations, strapdown mechanization, IMU error model, the
+paper's 22-state RTK/MIMU model, trajectory and sensor simulation."""
+
+from . import _earth as earth  # noqa: F401
+from . import _rotation as rotation  # noqa: F401
+from ._earth import *  # noqa: F403
+from ._rotation import *  # noqa: F403

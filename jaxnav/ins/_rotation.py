@@ -1,0 +1,157 @@
+"""Rotations: quaternions (Hamilton, scalar first), direction cosine matrices, ZYX Euler angles and
+rotation vectors. Pure, differentiable, vmap-able.
+
+Conventions (DESIGN.md): ``q_b^n`` rotates body-frame vectors into the navigation frame,
+``v^n = q (x) v^b (x) q*``; ``C_b^n = dcm_from_quat(q_b^n)``; Euler angles are ZYX,
+``C_b^n = R_z(yaw) R_y(pitch) R_x(roll)``, passed as ``[roll, pitch, yaw]`` in radians.
+References: Groves (2013) Sec. 2.2; Savage (1998) Vol. 1 Ch. 3; Shin (2005) App. A.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+__all__ = [
+    "quat_mul", "quat_conj", "quat_normalize", "quat_rotate", "dcm_from_quat", "quat_from_dcm",
+    "euler_from_dcm", "dcm_from_euler", "quat_from_euler", "euler_from_quat", "rotvec_to_quat",
+    "quat_to_rotvec", "skew",
+]
+
+Quat = Float[Array, "4"]
+Vec3 = Float[Array, "3"]
+Mat3 = Float[Array, "3 3"]
+
+
+def skew(v: Vec3) -> Mat3:
+    """The cross-product matrix ``[v x]`` with ``skew(a) @ b == cross(a, b)``."""
+    z = jnp.zeros((), v.dtype)
+    return jnp.array([[z, -v[2], v[1]], [v[2], z, -v[0]], [-v[1], v[0], z]])
+
+
+def quat_mul(p: Quat, q: Quat) -> Quat:
+    """Hamilton product ``p (x) q``."""
+    p0, pv = p[0], p[1:]
+    q0, qv = q[0], q[1:]
+    return jnp.concatenate([jnp.reshape(p0 * q0 - pv @ qv, (1,)),
+                            p0 * qv + q0 * pv + jnp.cross(pv, qv)])
+
+
+def quat_conj(q: Quat) -> Quat:
+    """Conjugate (the inverse of a unit quaternion)."""
+    return q * jnp.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_normalize(q: Quat) -> Quat:
+    """Unit quaternion with a non-negative scalar part (the two signs are the same rotation)."""
+    q = q / jnp.linalg.norm(q)
+    return jnp.where(q[0] < 0, -q, q)
+
+
+def quat_rotate(q: Quat, v: Vec3) -> Vec3:
+    """``q (x) v (x) q*`` for a unit ``q``: the body vector ``v`` in the navigation frame."""
+    return dcm_from_quat(q) @ v
+
+
+def dcm_from_quat(q: Quat) -> Mat3:
+    """``C_b^n`` from ``q_b^n`` (Groves Eq. 2.34)."""
+    a, b, c, d = q[0], q[1], q[2], q[3]
+    return jnp.array([
+        [a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)],
+        [2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
+        [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d],
+    ])
+
+
+def quat_from_dcm(C: Mat3) -> Quat:
+    """``q_b^n`` from ``C_b^n`` by Shepperd's method: the largest of the four candidate
+    denominators is used, so it is accurate for every rotation; every branch's square root is
+    guarded, so gradients stay finite."""
+    tr = jnp.trace(C)
+    cands = jnp.array([tr, C[0, 0], C[1, 1], C[2, 2]])
+    i = jnp.argmax(cands)
+
+    def sq(x):
+        return jnp.sqrt(jnp.maximum(x, 1e-30))
+
+    s0 = 2.0 * sq(1.0 + tr)
+    q_a = jnp.array([0.25 * s0, (C[2, 1] - C[1, 2]) / s0, (C[0, 2] - C[2, 0]) / s0,
+                     (C[1, 0] - C[0, 1]) / s0])
+    s1 = 2.0 * sq(1.0 + C[0, 0] - C[1, 1] - C[2, 2])
+    q_b = jnp.array([(C[2, 1] - C[1, 2]) / s1, 0.25 * s1, (C[0, 1] + C[1, 0]) / s1,
+                     (C[0, 2] + C[2, 0]) / s1])
+    s2 = 2.0 * sq(1.0 + C[1, 1] - C[0, 0] - C[2, 2])
+    q_c = jnp.array([(C[0, 2] - C[2, 0]) / s2, (C[0, 1] + C[1, 0]) / s2, 0.25 * s2,
+                     (C[1, 2] + C[2, 1]) / s2])
+    s3 = 2.0 * sq(1.0 + C[2, 2] - C[0, 0] - C[1, 1])
+    q_d = jnp.array([(C[1, 0] - C[0, 1]) / s3, (C[0, 2] + C[2, 0]) / s3,
+                     (C[1, 2] + C[2, 1]) / s3, 0.25 * s3])
+    q = jnp.stack([q_a, q_b, q_c, q_d])[i]
+    return quat_normalize(q)
+
+
+def dcm_from_euler(euler: Vec3) -> Mat3:
+    """``C_b^n = R_z(yaw) R_y(pitch) R_x(roll)`` from ``[roll, pitch, yaw]`` (Groves Eq. 2.22)."""
+    r, p, y = euler[0], euler[1], euler[2]
+    cr, sr, cp, sp, cy, sy = jnp.cos(r), jnp.sin(r), jnp.cos(p), jnp.sin(p), jnp.cos(y), jnp.sin(y)
+    return jnp.array([
+        [cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy],
+        [cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy],
+        [-sp, sr * cp, cr * cp],
+    ])
+
+
+def euler_from_dcm(C: Mat3) -> Vec3:
+    """``[roll, pitch, yaw]`` from ``C_b^n`` (Groves Eq. 2.23). Pitch uses ``atan2`` rather than
+    ``asin``, so it keeps full precision near +-90 deg; there roll and yaw are not separable
+    (gimbal lock) and their sum/difference is what the DCM determines."""
+    pitch = jnp.arctan2(-C[2, 0], jnp.sqrt(C[2, 1] ** 2 + C[2, 2] ** 2))
+    roll = jnp.arctan2(C[2, 1], C[2, 2])
+    yaw = jnp.arctan2(C[1, 0], C[0, 0])
+    return jnp.stack([roll, pitch, yaw])
+
+
+def quat_from_euler(euler: Vec3) -> Quat:
+    """``q_b^n`` from ``[roll, pitch, yaw]`` (product of the three axis quaternions)."""
+    hr, hp, hy = 0.5 * euler[0], 0.5 * euler[1], 0.5 * euler[2]
+    cr, sr, cp, sp, cy, sy = jnp.cos(hr), jnp.sin(hr), jnp.cos(hp), jnp.sin(hp), jnp.cos(hy), jnp.sin(hy)
+    q = jnp.stack([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ])
+    return quat_normalize(q)
+
+
+def euler_from_quat(q: Quat) -> Vec3:
+    """``[roll, pitch, yaw]`` from ``q_b^n``."""
+    return euler_from_dcm(dcm_from_quat(q))
+
+
+def rotvec_to_quat(phi: Vec3) -> Quat:
+    """``exp``: the quaternion of a rotation by ``|phi|`` about ``phi / |phi|``.
+
+    Uses the Taylor series below 1e-4 rad so that value and gradient are exact at zero.
+    """
+    a2 = phi @ phi
+    small = a2 < 1e-8
+    a = jnp.sqrt(jnp.where(small, 1.0, a2))
+    half = 0.5 * a
+    c = jnp.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, jnp.cos(half))
+    s = jnp.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, jnp.sin(half) / a)
+    return jnp.concatenate([jnp.reshape(c, (1,)), s * phi])
+
+
+def quat_to_rotvec(q: Quat) -> Vec3:
+    """``log``: the rotation vector of a unit quaternion, angle in [0, pi] (sign of q chosen so
+    that the scalar part is non-negative). Safe (value and gradient) near the identity."""
+    q = jnp.where(q[0] < 0, -q, q)
+    v = q[1:]
+    s2 = v @ v
+    small = s2 < 1e-12
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    angle = 2.0 * jnp.arctan2(s, q[0])
+    # angle / s = 2 atan(s / q0) / s = 2 / q0 - 2 s^2 / (3 q0^3) + O(s^4) for small s
+    scale = jnp.where(small, 2.0 / q[0] - 2.0 * s2 / (3.0 * q[0] ** 3), angle / s)
+    return scale * v
