@@ -1,0 +1,262 @@
+"""Reference trajectories and their exact IMU increments.
+
+A trajectory gives the NED velocity ``v^n(t)`` and the attitude ``C_b^n(t)`` as smooth closed-form
+functions of time; the position follows from ``d[lat, lon, h]/dt = D^-1 v^n`` (paper Eq. 4).
+Everything an ideal IMU senses is then derived by automatic differentiation:
+
+* ``f^n = dv^n/dt + (2 w_ie + w_en) x v^n - g``,  ``f^b = C_n^b f^n``;
+* ``w_nb^b = vee(C_n^b dC_b^n/dt)``,  ``w_ib^b = w_nb^b + C_n^b (w_ie + w_en)``;
+
+and the position and the increments ``dtheta_k = int w_ib^b dt``, ``dvel_k = int f^b dt`` over
+``(t_{k-1}, t_k]`` are integrated together by classical RK4 with several sub-steps per IMU
+interval (errors ~1e-12 m and rad: "exact" for every test here). The increments are therefore
+consistent with the mechanization of :mod:`jaxnav.ins` up to its own algorithm error.
+
+Scenarios (:func:`scenario`):
+* ``circle`` -- the paper's Sec. 4: clockwise uniform circle, radius 100 m, 10 m/s, in a plane
+  inclined 30 deg, 400 s, vehicle attitude following the plane (body z along its normal).
+* ``uav`` -- a small-UAV flight of the character of Sec. 5 (simulated; the real flight is not
+  available): static start, take-off, clockwise then anticlockwise circles, speeds up to
+  115 km/h, sideslip episodes up to 48 km/h, descent and landing, 700 s.
+* ``static`` -- a stationary, slightly tilted IMU.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, Float
+
+from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
+from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
+
+__all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
+           "TruthData", "simulate_truth", "SCENARIOS"]
+
+DEG = math.pi / 180.0
+G0 = 9.80665
+
+
+class AbstractTrajectory(eqx.Module):
+    """``v^n(t)`` and ``C_b^n(t)``, smooth in ``t``; ``origin`` is ``[lat, lon, h]`` at ``t=0``."""
+
+    origin: eqx.AbstractVar[tuple[float, float, float]]
+    duration: eqx.AbstractVar[float]
+
+    def vel_ned(self, t):
+        raise NotImplementedError  # pragma: no cover  (abstract)
+
+    def dcm_bn(self, t):
+        raise NotImplementedError  # pragma: no cover  (abstract)
+
+
+# ---- smooth building blocks (C^2, compact support) -----------------------------------------
+def smoothstep(t, t0, width):
+    """0 before ``t0``, 1 after ``t0 + width``; ``6x^5 - 15x^4 + 10x^3`` between (C^2).
+
+    Written with ``where`` rather than ``clip``: at a knot hit exactly, ``clip``'s derivative
+    splits a tie (1/2), which would corrupt the IMU rates derived by autodiff.
+    """
+    x = (t - t0) / width
+    xi = jnp.where((x > 0.0) & (x < 1.0), x, 0.0)
+    return jnp.where(x >= 1.0, 1.0, jnp.where(x <= 0.0, 0.0, xi**3 * (xi * (6.0 * xi - 15.0) + 10.0)))
+
+
+def smoothstep_integral(t, t0, width):
+    """``int_{-inf}^t smoothstep``: ``width (x^6 - 3x^5 + 5x^4/2)`` on the ramp, then linear."""
+    x = (t - t0) / width
+    xi = jnp.where((x > 0.0) & (x < 1.0), x, 0.0)
+    ramp = xi**4 * (xi * (xi - 3.0) + 2.5)
+    return width * jnp.where(x >= 1.0, x - 0.5, jnp.where(x <= 0.0, 0.0, ramp))
+
+
+class InclinedCircle(AbstractTrajectory):
+    """Paper Sec. 4: clockwise circle (seen from above) in a plane inclined by ``slope``."""
+
+    origin: tuple[float, float, float] = (28.2 * DEG, 112.9 * DEG, 100.0)
+    duration: float = 400.0
+    radius: float = 100.0
+    speed: float = 10.0
+    slope: float = 30.0 * DEG
+
+    def _axes(self):
+        e1 = jnp.array([0.0, 1.0, 0.0])  # East: horizontal axis of the plane
+        e2 = jnp.array([math.cos(self.slope), 0.0, -math.sin(self.slope)])  # up-slope, north
+        return e1, e2
+
+    def vel_ned(self, t):
+        e1, e2 = self._axes()
+        w = self.speed / self.radius
+        # p(t) = R (cos(wt) e2 + sin(wt) e1) - R e2: north-most point at t = 0, heading east.
+        return self.speed * (-jnp.sin(w * t) * e2 + jnp.cos(w * t) * e1)
+
+    def dcm_bn(self, t):
+        e1, e2 = self._axes()
+        x = self.vel_ned(t) / self.speed
+        z = jnp.cross(e2, e1)  # plane normal; Down component cos(slope) > 0
+        y = jnp.cross(z, x)
+        return jnp.stack([x, y, z], axis=1)
+
+
+class UavFlight(AbstractTrajectory):
+    """A small-UAV flight (simulated stand-in for the paper's Sec. 5 flight).
+
+    Speed, course rate, flight-path angle and sideslip are sums of C^2 smooth steps; the course
+    is their closed-form integral; roll is that of a coordinated turn ``atan(s chi' / g)``,
+    pitch the flight-path angle, yaw the course plus the sideslip angle.
+    """
+
+    origin: tuple[float, float, float] = (28.2 * DEG, 112.9 * DEG, 50.0)
+    duration: float = 700.0
+    course0: float = 30.0 * DEG
+
+    # (time, width, change) of each smooth step
+    _SPEED = ((20.0, 20.0, 25.0), (90.0, 20.0, 5.0), (380.0, 20.0, 2.0), (585.0, 15.0, -7.0),
+              (660.0, 25.0, -25.0))
+    _RATE = ((60.0, 10.0, 0.2), (320.0, 15.0, -0.4), (575.0, 10.0, 0.2))  # rad/s
+    _GAMMA = ((40.0, 8.0, 6.0 * DEG), (65.0, 8.0, -6.0 * DEG), (600.0, 8.0, -5.0 * DEG),
+              (629.0, 10.0, 5.0 * DEG))
+    _BETA = ((285.0, 8.0, 31.0 * DEG), (305.0, 8.0, -31.0 * DEG), (450.0, 6.0, -10.0 * DEG),
+             (470.0, 6.0, 10.0 * DEG))
+
+    @staticmethod
+    def _sum(t, steps):
+        return sum(d * smoothstep(t, t0, w) for t0, w, d in steps)
+
+    def _controls(self, t):
+        s = self._sum(t, self._SPEED)
+        rate = self._sum(t, self._RATE)
+        course = self.course0 + sum(d * smoothstep_integral(t, t0, w) for t0, w, d in self._RATE)
+        return s, rate, course, self._sum(t, self._GAMMA), self._sum(t, self._BETA)
+
+    def vel_ned(self, t):
+        s, _, chi, gamma, _ = self._controls(t)
+        return s * jnp.stack([jnp.cos(gamma) * jnp.cos(chi), jnp.cos(gamma) * jnp.sin(chi),
+                              -jnp.sin(gamma)])
+
+    def dcm_bn(self, t):
+        s, rate, chi, gamma, beta = self._controls(t)
+        roll = jnp.arctan(s * rate / G0)
+        return dcm_from_euler(jnp.stack([roll, gamma, chi + beta]))
+
+
+class Static(AbstractTrajectory):
+    """A stationary IMU with a fixed attitude ``[roll, pitch, yaw]``."""
+
+    origin: tuple[float, float, float] = (30.5 * DEG, 114.3 * DEG, 20.0)
+    duration: float = 600.0
+    euler: tuple[float, float, float] = (1.0 * DEG, -2.0 * DEG, 30.0 * DEG)
+
+    def vel_ned(self, t):
+        return jnp.zeros(3) * t
+
+    def dcm_bn(self, t):
+        return dcm_from_euler(jnp.asarray(self.euler) + 0.0 * t)
+
+
+SCENARIOS = {"circle": InclinedCircle, "uav": UavFlight, "static": Static}
+
+
+def scenario(name: str, **kwargs) -> AbstractTrajectory:
+    """A scenario trajectory by name: ``circle``, ``uav`` or ``static``."""
+    if name not in SCENARIOS:
+        raise ValueError(f"unknown scenario {name!r}; expected one of {sorted(SCENARIOS)}.")
+    return SCENARIOS[name](**kwargs)
+
+
+class TruthData(eqx.Module):
+    """The reference solution at the IMU sample times ``t[0..N]`` and the ideal increments.
+
+    ``dtheta[k-1]``, ``dvel[k-1]`` are the increments over ``(t[k-1], t[k]]`` (rad, m/s).
+    """
+
+    t: Float[Array, " N1"]
+    pos: Float[Array, "N1 3"]
+    vel: Float[Array, "N1 3"]
+    quat: Float[Array, "N1 4"]
+    euler: Float[Array, "N1 3"]
+    dtheta: Float[Array, "N 3"]
+    dvel: Float[Array, "N 3"]
+
+
+def _imu_rates(traj: AbstractTrajectory, t, pos):
+    """Ideal ``(w_ib^b, f^b)`` at time ``t`` and position ``pos``, and ``v^n``."""
+    one = jnp.ones_like(t)
+    v, dv = jax.jvp(traj.vel_ned, (t,), (one,))
+    C, dC = jax.jvp(traj.dcm_bn, (t,), (one,))
+    lat, h = pos[0], pos[2]
+    w_ie = omega_ie_n(lat)
+    w_en = omega_en_n(lat, h, v)
+    f_n = dv + jnp.cross(2.0 * w_ie + w_en, v) - gravity_ned(lat, h)
+    W = C.T @ dC  # [w_nb^b x]
+    w_nb = jnp.stack([W[2, 1], W[0, 2], W[1, 0]])
+    return w_nb + C.T @ (w_ie + w_en), C.T @ f_n, v
+
+
+def _pos_rate(pos, v):
+    rm, rn = radii(pos[0])
+    return jnp.stack([v[0] / (rm + pos[2]), v[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -v[2]])
+
+
+def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: int = 4,
+                   duration: float | None = None) -> TruthData:
+    """Integrate the trajectory and its exact IMU increments at ``rate_hz``.
+
+    Args:
+        traj: the trajectory.
+        rate_hz: IMU sampling rate [Hz].
+        substeps: RK4 sub-steps per IMU interval.
+        duration: seconds to simulate (default: the trajectory's).
+    """
+    if rate_hz <= 0:
+        raise ValueError(f"`simulate_truth(rate_hz=...)` must be > 0; got {rate_hz}.")
+    duration = traj.duration if duration is None else duration
+    n = int(round(duration * rate_hz))
+    dt = 1.0 / rate_hz
+    return _simulate(traj, jnp.asarray(dt), n, substeps)
+
+
+@eqx.filter_jit
+def _simulate(traj, dt, n: int, substeps: int):
+    h = dt / substeps
+
+    def deriv(t, y):
+        pos = y[:3]
+        w, f, v = _imu_rates(traj, t, pos)
+        return jnp.concatenate([_pos_rate(pos, v), w, f])
+
+    def rk4(y, t):
+        k1 = deriv(t, y)
+        k2 = deriv(t + 0.5 * h, y + 0.5 * h * k1)
+        k3 = deriv(t + 0.5 * h, y + 0.5 * h * k2)
+        k4 = deriv(t + h, y + h * k3)
+        return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    def interval(pos, k):
+        t0 = k * dt
+        y = jnp.concatenate([pos, jnp.zeros(6)])
+        y = jax.lax.fori_loop(0, substeps, lambda i, y: rk4(y, t0 + i * h), y)
+        return y[:3], y
+
+    pos0 = jnp.asarray(traj.origin, dtype=float)
+    _, ys = jax.lax.scan(interval, pos0, jnp.arange(n, dtype=float))
+    t = jnp.arange(n + 1, dtype=float) * dt
+    pos = jnp.concatenate([pos0[None, :], ys[:, :3]])
+    vel = jax.vmap(traj.vel_ned)(t)
+    C = jax.vmap(traj.dcm_bn)(t)
+    return TruthData(t=t, pos=pos, vel=vel, quat=jax.vmap(quat_from_dcm)(C),
+                     euler=jax.vmap(euler_from_dcm)(C), dtheta=ys[:, 3:6], dvel=ys[:, 6:9])
+
+
+def trajectory_summary(truth: TruthData, traj: AbstractTrajectory) -> dict:
+    """Speed, sideslip and altitude ranges of a simulated truth (for docs and tests)."""
+    C = jax.vmap(traj.dcm_bn)(truth.t)
+    v_b = jnp.einsum("tji,tj->ti", C, truth.vel)
+    return dict(max_speed=float(jnp.max(jnp.linalg.norm(truth.vel, axis=1))),
+                max_sideslip=float(jnp.max(jnp.abs(v_b[:, 1]))),
+                height_range=(float(jnp.min(truth.pos[:, 2])), float(jnp.max(truth.pos[:, 2]))),
+                final_height=float(truth.pos[-1, 2]), final_speed=float(np.linalg.norm(truth.vel[-1])))
