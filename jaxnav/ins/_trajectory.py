@@ -35,7 +35,7 @@ from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
 from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
 
 __all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
-           "TruthData", "simulate_truth", "SCENARIOS"]
+           "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary"]
 
 DEG = math.pi / 180.0
 G0 = 9.80665

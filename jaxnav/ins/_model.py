@@ -1,0 +1,117 @@
+"""The paper's 22-state RTK/MIMU model (Sec. 2, Eqs. 4-9) as a process and an observation.
+
+State ``x (22,) = [lat, lon, h, v_N, v_E, v_D, q0..q3, b_g (3), b_a (3), s_g (3), s_a (3)]``
+(rad, rad, m, m/s, unit quaternion q_b^n, rad/s, m/s^2, -, -). Noise ``w (18,) = [w_v, w_phi,
+w_gb, w_ab, w_gs, w_as]`` with ``Q = diag(ImuErrorSpec.noise_std()**2)``: it enters through the
+raw IMU increments (non-additive, Eq. 1-2) and drives the Gauss-Markov states (Eq. 3).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ._earth import radii
+from ._imu import gm_phi
+from ._rotation import dcm_from_quat
+from ._strapdown import NavState, strapdown_step
+
+__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "imu_samples", "ins_propagate",
+           "compensate_increments"]
+
+STATE_DIM = 22
+NOISE_DIM = 18
+
+
+class ImuSample(eqx.Module):
+    """One step's input: the raw (measured) increments of this and the previous sample."""
+
+    dtheta_prev: Float[Array, "3"]
+    dvel_prev: Float[Array, "3"]
+    dtheta: Float[Array, "3"]
+    dvel: Float[Array, "3"]
+    dt: Float[Array, ""]
+
+
+def compensate_increments(dtheta, dvel, dt, bg, ba, sg, sa, w_phi=None, w_v=None):
+    """Invert Eqs. (1)-(2): ``dtheta = (dtheta~ - b_g dt - w_phi sqrt(dt)) / (1 + s_g)`` etc."""
+    sq = jnp.sqrt(dt)
+    if w_phi is not None:
+        dtheta = dtheta - w_phi * sq
+        dvel = dvel - w_v * sq
+    return (dtheta - bg * dt) / (1.0 + sg), (dvel - ba * dt) / (1.0 + sa)
+
+
+class InsProcess(eqx.Module):
+    """``f(x, w, u)`` of Eq. (5): compensate the raw increments with the state's sensor errors
+    and the noise, mechanize one step, propagate the Gauss-Markov states.
+
+    Attributes:
+        corr_time: correlation times ``(4,)`` of ``(b_g, b_a, s_g, s_a)`` [s] (differentiable).
+    """
+
+    corr_time: Float[Array, "4"]
+
+    def __call__(self, x: Float[Array, "22"], w: Float[Array, "18"], u: ImuSample):
+        bg, ba, sg, sa = x[10:13], x[13:16], x[16:19], x[19:22]
+        w_v, w_phi = w[0:3], w[3:6]
+        dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
+        dth_p, dv_p = compensate_increments(u.dtheta_prev, u.dvel_prev, u.dt, bg, ba, sg, sa)
+        nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt)
+        phi = gm_phi(u.dt, self.corr_time)
+        gain = jnp.sqrt(1.0 - phi**2)
+        errs = x[10:22].reshape(4, 3) * phi[:, None] + w[6:18].reshape(4, 3) * gain[:, None]
+        return jnp.concatenate([nav.to_vector(), errs.reshape(12)])
+
+
+class RtkObservation(eqx.Module):
+    """``h(x)`` of Eqs. (7)-(8) in metres: the antenna position ``r_G = r_M + D^-1 C_b^n l^b``
+    in a local curvilinear NED chart about ``ref`` ([lat, lon, h]):
+    ``[(lat - lat0)(R_M0 + h0), (lon - lon0)(R_N0 + h0) cos lat0, -(h - h0)]``.
+
+    Fixes given as geodetic coordinates are mapped through the same chart (``chart``), so the
+    observation is exact; metres keep R well scaled.
+    """
+
+    lever_arm: Float[Array, "3"]
+    ref: Float[Array, "3"]
+
+    def chart(self, pos: Float[Array, "3"]) -> Float[Array, "3"]:
+        rm, rn = radii(self.ref[0])
+        return jnp.stack([(pos[0] - self.ref[0]) * (rm + self.ref[2]),
+                          (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
+                          -(pos[2] - self.ref[2])])
+
+    def antenna(self, x: Float[Array, " n"]) -> Float[Array, "3"]:
+        """Geodetic antenna position (Eq. 7)."""
+        pos = x[0:3]
+        l_n = dcm_from_quat(x[6:10]) @ self.lever_arm
+        rm, rn = radii(pos[0])
+        return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
+                                -l_n[2]])
+
+    def __call__(self, x: Float[Array, " n"]) -> Float[Array, "3"]:
+        return self.chart(self.antenna(x))
+
+
+def imu_samples(dtheta, dvel, dt) -> ImuSample:
+    """Per-step inputs ``(N,)`` from raw increments: sample ``k`` with its predecessor (the first
+    sample is its own predecessor)."""
+    dth_p = jnp.concatenate([dtheta[:1], dtheta[:-1]])
+    dv_p = jnp.concatenate([dvel[:1], dvel[:-1]])
+    return ImuSample(dtheta_prev=dth_p, dvel_prev=dv_p, dtheta=dtheta, dvel=dvel, dt=dt)
+
+
+@eqx.filter_jit
+def ins_propagate(process: InsProcess, x0: Float[Array, "22"], dtheta, dvel, dt):
+    """Pure inertial navigation with sensor-error compensation from the state (no noise):
+    ``x_k = f(x_{k-1}, 0, u_k)`` over all samples; returns ``(N, 22)``."""
+
+    def step(x, u):
+        x = process(x, jnp.zeros(NOISE_DIM), u)
+        return x, x
+
+    _, xs = jax.lax.scan(step, x0, imu_samples(dtheta, dvel, dt))
+    return xs

@@ -1,0 +1,86 @@
+"""The 22-state process and the RTK observation."""
+
+import jax
+import jax.numpy as jnp
+import jax.random as jr
+import numpy as np
+import pymap3d
+
+import jaxnav  # noqa: F401
+from jaxnav import ins
+
+
+def _truth():
+    return ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)
+
+
+def test_process_compensates_simulated_errors_exactly():
+    """With the true sensor errors in the state and no white noise, f(x, 0, u) recovers the
+    ideal navigation from the corrupted increments (errors held constant: long T)."""
+    truth = _truth()
+    spec = ins.ImuErrorSpec(arw=0.0, vrw=0.0, gb_std=0.0, ab_std=0.0, gs_std=0.0, as_std=0.0,
+                            corr_time=1e12, gb_turn_on=0.01, ab_turn_on=0.05, gs_turn_on=1e-3,
+                            as_turn_on=5e-4)
+    dt = jnp.diff(truth.t)
+    sim = ins.simulate_imu_errors(jr.key(0), spec, truth.dtheta, truth.dvel, dt)
+    errs = jnp.concatenate([sim.gyro_bias[0], sim.accel_bias[0], sim.gyro_scale[0],
+                            sim.accel_scale[0]])
+    x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], errs])
+    xs = ins.ins_propagate(ins.InsProcess(corr_time=jnp.full(4, 1e12)), x0, sim.dtheta, sim.dvel, dt)
+    ideal = ins.mechanize(ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), truth.dtheta,
+                          truth.dvel, dt)
+    np.testing.assert_allclose(np.asarray(xs[:, 3:6]), np.asarray(ideal.vel), atol=1e-8)
+    dp = jax.vmap(ins.ned_offset)(xs[:, :3], ideal.pos)
+    assert float(jnp.max(jnp.abs(dp))) < 1e-6
+    # ... and uncompensated, the same errors are far from negligible.
+    raw = ins.mechanize(ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), sim.dtheta,
+                        sim.dvel, dt)
+    assert float(jnp.max(jnp.abs(raw.vel - ideal.vel))) > 1.0
+
+
+def test_noise_enters_non_additively():
+    """df/dw depends on the state (scale factors, attitude): the noise is not additive."""
+    truth = _truth()
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
+                                                                jnp.diff(truth.t)))
+    f = ins.InsProcess(corr_time=jnp.full(4, 3600.0))
+    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100], jnp.zeros(12)])
+    G1 = jax.jacfwd(lambda w: f(x, w, u))(jnp.zeros(18))
+    x2 = x.at[16:22].set(0.01).at[6:10].set(ins.quat_from_euler(jnp.array([0.3, 0.1, 1.0])))
+    G2 = jax.jacfwd(lambda w: f(x2, w, u))(jnp.zeros(18))
+    assert G1.shape == (22, 18)
+    assert float(jnp.max(jnp.abs(G1[3:6] - G2[3:6]))) > 1e-4
+    # The Gauss-Markov drivers enter with gain sqrt(1 - phi^2).
+    phi = np.exp(-0.02 / 3600.0)
+    np.testing.assert_allclose(np.asarray(G1[10:22, 6:18]), np.sqrt(1 - phi**2) * np.eye(12),
+                               rtol=1e-12)
+
+
+def test_rtk_observation_lever_arm_against_ecef():
+    lever = jnp.array([0.5, -0.3, -1.2])
+    pos = jnp.array([np.radians(28.2), np.radians(112.9), 80.0])
+    q = ins.quat_from_euler(jnp.array([0.2, -0.1, 2.0]))
+    x = jnp.concatenate([pos, jnp.zeros(3), q, jnp.zeros(12)])
+    obs = ins.RtkObservation(lever_arm=lever, ref=pos)
+    ant = np.asarray(obs.antenna(x))
+    # Independent: ECEF of the IMU plus C_n^e C_b^n l, back to geodetic with pymap3d.
+    l_n = np.asarray(ins.dcm_from_quat(q) @ lever)
+    e = pymap3d.ned2ecef(*l_n, 28.2, 112.9, 80.0)
+    ref = pymap3d.ecef2geodetic(*e)
+    np.testing.assert_allclose(np.degrees(ant[:2]), ref[:2], atol=1e-10)
+    assert abs(ant[2] - ref[2]) < 1e-4
+    # In metres about the IMU position, h(x) is the lever arm in NED.
+    np.testing.assert_allclose(np.asarray(obs(x)), l_n, atol=1e-6)
+
+
+def test_simulated_rtk_noise_statistics():
+    truth = ins.simulate_truth(ins.scenario("static"), 10.0, duration=400.0)
+    lever = jnp.array([0.1, 0.2, -0.5])
+    fixes = jax.vmap(lambda k: ins.simulate_rtk(k, truth, lever))(jr.split(jr.key(0), 20))
+    x = jnp.concatenate([truth.pos, truth.vel, truth.quat], axis=1)[10::10]
+    obs = ins.RtkObservation(lever_arm=lever, ref=truth.pos[0])
+    clean = jax.vmap(obs)(x)
+    err = np.asarray(jax.vmap(jax.vmap(obs.chart))(fixes.pos) - clean[None])
+    assert fixes.t.shape == (20, 400)
+    np.testing.assert_allclose(err.reshape(-1, 3).std(axis=0), [0.05, 0.05, 0.10], rtol=0.05)
+    np.testing.assert_allclose(err.reshape(-1, 3).mean(axis=0), 0.0, atol=0.005)
