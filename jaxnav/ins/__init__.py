@@ -10,3 +10,4 @@ from ._rotation import *  # noqa: F403
 from ._strapdown import *  # noqa: F403
 from ._trajectory import *  # noqa: F403
 from ._sensors import *  # noqa: F403
+from ._space import *  # noqa: F403
