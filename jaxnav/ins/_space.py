@@ -29,7 +29,7 @@ from ._rotation import quat_conj, quat_mul, quat_normalize, quat_to_rotvec, rotv
 __all__ = ["InsSpace", "quaternion_mean"]
 
 
-def quaternion_mean(Q, w, iterations: int = 4):
+def quaternion_mean(Q, w, iterations: int = 5):
     """Weighted mean of unit quaternions ``Q (N, 4)`` (weights may be negative; sum to 1)."""
     ref = Q[jnp.argmax(w)]
     signs = jnp.where(Q @ ref < 0, -1.0, 1.0)
@@ -46,7 +46,7 @@ def quaternion_mean(Q, w, iterations: int = 4):
 class InsSpace(AbstractStateSpace):
     """The 22-state INS manifold (21-dim tangent)."""
 
-    quat_iterations: int = eqx.field(static=True, default=4)
+    quat_iterations: int = eqx.field(static=True, default=5)
 
     def tangent_dim(self, n: int) -> int:
         if n != 22:
