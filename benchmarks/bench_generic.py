@@ -10,10 +10,12 @@ What is measured
     * ``l96``:  20-state Lorenz-96 (F = 8), one RK4 step of dt = 0.05 per filter step;
       ``z_i = x_{2i} + 0.5 sin(x_{2i+1})``, i = 0..9 (dim 10).
 
-    Modes (median of ``--repeats`` timings after a warm-up/compile call):
+    Modes (median of >= 5 timings, more for short calls (>= 1 s timed in all), after a
+    warm-up/compile call):
 
     * ``call``   ``jaxnav.run_filter(...)`` called directly (NumPy input validation +
-      ``eqx.filter_jit`` dispatch + ``throw=True`` check), full ``FilterResult``.
+      ``eqx.filter_jit`` dispatch + ``throw=True`` check), full ``FilterResult`` (covariances
+      included). The fixed per-call part is also measured alone on a 10-step run (EKF, UKF).
     * ``jit``    ``jax.jit(lambda zs: run_filter(..., throw=False).mean)`` (no validation);
       dynamax: ``jax.jit`` of its filter returning the filtered means; FilterPy: a Python
       loop of ``predict(); update(z)`` (fewer steps, reported per step).
@@ -28,7 +30,7 @@ What is measured
     The filtered means of jaxnav UKF/EKF and dynamax UKF/EKF are checked to agree.
 
 How to run
-    .venv/bin/python benchmarks/bench_generic.py            # full run (~ a few minutes, 2 CPUs)
+    .venv/bin/python benchmarks/bench_generic.py            # full run (~4-5 min on 2 CPUs)
     .venv/bin/python benchmarks/bench_generic.py --quick    # smoke test (< ~60 s)
     .venv/bin/python benchmarks/bench_generic.py --out /tmp/x.json
     JSON (machine, versions, date, all medians) goes to benchmarks/results/bench_generic.json.
@@ -39,23 +41,33 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import platform
 import statistics
 import time
 from pathlib import Path
 
-import jaxnav  # enables float64  # noqa: I001
+# FilterPy's small matrix products run through NumPy's OpenBLAS; its worker threads make them
+# several times slower (and erratic) when the cores are shared. One thread, unless set outside.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import jax
-import jax.numpy as jnp
-import numpy as np
-from dynamax.nonlinear_gaussian_ssm import (ParamsNLGSSM, UKFHyperParams,
-                                            extended_kalman_filter, unscented_kalman_filter)
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from dynamax.nonlinear_gaussian_ssm import (
+    ParamsNLGSSM,
+    UKFHyperParams,
+    extended_kalman_filter,
+    unscented_kalman_filter,
+)
 from filterpy.kalman import CubatureKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+import jaxnav  # enables float64 (before any array is made)
 
 ALPHA, BETA, KAPPA = 1.0, 2.0, 0.0
 N_BATCH = 64
+N_SHORT = 10  # steps of the short run that measures the fixed per-call overhead
 BEACONS = ((0.0, 0.0), (50.0, -20.0))
 
 
@@ -110,11 +122,18 @@ def make_problem(name, T, seed=0):
     return dict(a=a, h=h, Q=Q, R=R, m0=m0, P0=P0, zs=zs)
 
 
-def med_us(fn, repeats, steps):
-    """Median wall time of ``fn()`` over ``repeats`` calls, in us per step (after one warm-up)."""
+def med_us(fn, steps, args):
+    """Median wall time of ``fn()`` in us per step, after a warm-up (compile) call.
+
+    At least ``args.repeats`` timed calls, and more for short calls (``args.min_time_s`` timed in
+    all), so that a short burst of noise on a shared machine does not decide the median.
+    """
     fn()
+    t0 = time.perf_counter()
+    fn()
+    n = max(args.repeats, min(1000, math.ceil(args.min_time_s / (time.perf_counter() - t0))))
     times = []
-    for _ in range(repeats):
+    for _ in range(n):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
@@ -130,13 +149,13 @@ JAXNAV_FILTERS = {
 }
 
 
-def bench_model(name, args, rows, checks):
+def bench_model(name, args, rows, checks, overheads):
     pb = make_problem(name, args.T)
     a, h = pb["a"], pb["h"]
     zs1, zsB = jnp.asarray(pb["zs"][0]), jnp.asarray(pb["zs"])
     m0, P0 = jnp.asarray(pb["m0"]), jnp.asarray(pb["P0"])
     model = jaxnav.Model(lambda x, w, u: a(x, jnp) + w, lambda x: h(x, jnp), pb["Q"], pb["R"])
-    T, reps = args.T, args.repeats
+    T = args.T
 
     def add(filt, lib, mode, us):
         rows.append(dict(filter=filt, library=lib, model=name, mode=mode, us_per_step=us))
@@ -147,12 +166,23 @@ def bench_model(name, args, rows, checks):
         res = jaxnav.run_filter(filt, model, m0, P0, zs1)  # throw=True: every step healthy
         ref[fname] = res
         add(fname, "jaxnav", "call", med_us(
-            lambda: jaxnav.run_filter(filt, model, m0, P0, zs1).mean.block_until_ready(), reps, T))
+            lambda: jaxnav.run_filter(filt, model, m0, P0, zs1).mean.block_until_ready(), T, args))
         one = lambda zs, filt=filt: jaxnav.run_filter(filt, model, m0, P0, zs, throw=False).mean
         add(fname, "jaxnav", "jit", med_us(
-            lambda f=jax.jit(one): f(zs1).block_until_ready(), reps, T))
+            lambda f=jax.jit(one): f(zs1).block_until_ready(), T, args))
         add(fname, "jaxnav", "vmap64", med_us(
-            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), reps, T * N_BATCH))
+            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args))
+        # Fixed cost of one run_filter call (validation, eval_shape of f and h, filter_jit
+        # dispatch, throw check): a short run, call minus jit, in us per call. It does not
+        # depend on the filter, so only EKF and UKF (one per code path) are measured.
+        if fname not in ("EKF", "UKF"):
+            continue
+        zs_s = zs1[:N_SHORT]
+        call_s = med_us(lambda: jaxnav.run_filter(filt, model, m0, P0, zs_s).mean
+                        .block_until_ready(), 1, args)
+        jit_s = med_us(lambda f=jax.jit(one): f(zs_s).block_until_ready(), 1, args)
+        overheads.append(dict(filter=fname, model=name, T=N_SHORT, call_us=call_s, jit_us=jit_s,
+                              overhead_us=call_s - jit_s))
 
     # dynamax conditions on emissions[0] BEFORE its first predict (its initial_mean/cov are the
     # prior of x_0 given no data), whereas jaxnav predicts from (m0, P0) first. To run the same
@@ -178,9 +208,9 @@ def bench_model(name, args, rows, checks):
         print(f"  check {name} {fname}: max|jaxnav - dynamax| filtered mean = {diff:.3e}")
         if diff > 1e-6:
             print("  WARNING: jaxnav and dynamax disagree")
-        add(fname, "dynamax", "jit", med_us(lambda: f1(zs1).block_until_ready(), reps, T))
+        add(fname, "dynamax", "jit", med_us(lambda: f1(zs1).block_until_ready(), T, args))
         add(fname, "dynamax", "vmap64", med_us(
-            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), reps, T * N_BATCH))
+            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args))
 
     # FilterPy: pure NumPy loops, same model and ordering (predict, then update with z_k).
     n, Tf = len(pb["m0"]), min(args.T_filterpy, T)
@@ -211,7 +241,16 @@ def bench_model(name, args, rows, checks):
         checks.append(dict(model=name, filter=fname, vs="filterpy", max_abs_diff_mean=diff))
         note = "" if fname == "UKF" else " (differs by design: FilterPy CKF reuses f(X_i))"
         print(f"  check {name} {fname}: max|jaxnav - FilterPy| filtered mean = {diff:.3e}{note}")
-        add(fname, "filterpy", "loop", med_us(lambda k=fname: run_filterpy(k), reps, Tf))
+        add(fname, "filterpy", "loop", med_us(lambda k=fname: run_filterpy(k), Tf, args))
+
+
+def cpu_model():
+    """The CPU's model name from /proc/cpuinfo ("" elsewhere); platform.processor() is often ""."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return ""
+    return next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "")
 
 
 def main():
@@ -220,13 +259,15 @@ def main():
     ap.add_argument("--out", type=Path,
                     default=Path(__file__).resolve().parent / "results" / "bench_generic.json")
     args = ap.parse_args()
-    args.T, args.T_filterpy, args.repeats = (100, 20, 3) if args.quick else (1000, 200, 5)
+    # steps, FilterPy steps, minimum timed calls, minimum timed seconds per measurement
+    args.T, args.T_filterpy, args.repeats, args.min_time_s = (
+        (100, 20, 3, 0.1) if args.quick else (1000, 200, 5, 1.0))
 
-    rows, checks = [], []
+    rows, checks, overheads = [], [], []
     t_start = time.perf_counter()
     for name in ("ct4", "l96"):
         print(f"model {name}", flush=True)
-        bench_model(name, args, rows, checks)
+        bench_model(name, args, rows, checks, overheads)
 
     ref = {(r["filter"], r["model"], r["mode"]): r["us_per_step"]
            for r in rows if r["library"] == "jaxnav"}
@@ -237,22 +278,25 @@ def main():
         r["ratio_vs_jaxnav"] = r["us_per_step"] / base
         print(f"{r['filter']:6s} {r['library']:8s} {r['model']:5s} {r['mode']:7s} "
               f"{r['us_per_step']:10.2f} {r['ratio_vs_jaxnav']:16.2f}")
-    for (f, m, mode), us in ref.items():
-        if mode == "call":  # validation + dispatch overhead of one run_filter call
-            over_ms = (us - ref[(f, m, "jit")]) * args.T / 1e3
-            print(f"run_filter call overhead {f:5s} {m}: {over_ms:7.2f} ms per call")
+    print(f"\nfixed cost of one jaxnav.run_filter call (T = {N_SHORT}: call - jit)")
+    for o in overheads:
+        print(f"{o['filter']:6s} {o['model']:5s} call {o['call_us']:8.1f} us  "
+              f"jit {o['jit_us']:8.1f} us  overhead {o['overhead_us']:8.1f} us")
     elapsed = time.perf_counter() - t_start
     print(f"total {elapsed:.1f} s")
 
     out = dict(
         benchmark="bench_generic", date=datetime.datetime.now().isoformat(timespec="seconds"),
-        machine=dict(processor=platform.processor(), platform=platform.platform(),
+        machine=dict(processor=platform.processor(), cpu_model=cpu_model(),
+                     platform=platform.platform(),
                      cpu_count=os.cpu_count(), python=platform.python_version(),
                      jax=jax.__version__, jaxnav=jaxnav.__version__,
-                     devices=[str(d) for d in jax.devices()]),
+                     devices=[str(d) for d in jax.devices()],
+                     openblas_num_threads=os.environ.get("OPENBLAS_NUM_THREADS")),
         settings=dict(T=args.T, T_filterpy=args.T_filterpy, repeats=args.repeats,
+                      min_time_s=args.min_time_s,
                       n_batch=N_BATCH, alpha=ALPHA, beta=BETA, kappa=KAPPA, quick=args.quick),
-        results=rows, checks=checks, elapsed_s=elapsed)
+        results=rows, call_overhead=overheads, checks=checks, elapsed_s=elapsed)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
     print(f"wrote {args.out}")

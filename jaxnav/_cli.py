@@ -3,36 +3,95 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
+
+FILTER_CHOICES = ("ekf", "ckf", "ackf", "ukf", "aukf")
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from . import _demo
+    if args.config is None:
+        from . import _demo
 
-    _demo.main(runs=args.runs, steps=args.steps, seed=args.seed)
+        _demo.main(runs=args.runs, steps=args.steps, seed=args.seed)
+        return 0
+    from . import _app_files
+    from . import io as nio
+
+    cfg = nio.load_config(args.config)
+    if args.filter is not None:
+        cfg = cfg.replace(filter=args.filter)
+    if args.no_gnss or cfg.gnsspath is None:
+        summary = _app_files.run_pure_ins(cfg)
+    else:
+        from . import _app_nav
+
+        summary = _app_nav.run_integrated(cfg)
+    print(json.dumps(summary, indent=2))
     return 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import _app_files
+
+    summary = _app_files.simulate_to_files(
+        args.scenario, Path(args.out), seed=args.seed, imu_rate=args.imu_rate,
+        gnss_rate=args.gnss_rate, preset=args.imu, duration=args.duration)
+    print(json.dumps(summary, indent=2))
+    print(f"wrote imu.txt, gnss.txt, truth.nav, truth_imuerror.txt, config.yaml in {args.out}")
+    return 0
+
+
+def _positive(kind):
+    def parse(text):
+        value = kind(text)
+        if value <= 0:
+            raise argparse.ArgumentTypeError(f"must be > 0; got {text}")
+        return value
+
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = argparse.ArgumentParser(
         prog="jaxnav",
         description="Differentiable nonlinear Kalman filtering (EKF, CKF, UKF and augmented "
         "forms) and RTK/MIMU integrated navigation in JAX.",
     )
-    from . import __version__
-
     parser.add_argument("--version", action="version", version=f"jaxnav {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
     run = sub.add_parser(
-        "run",
-        help="run the embedded default study",
-        description="Run the embedded default: a Monte-Carlo comparison of EKF, CKF, ACKF, UKF, "
-        "AUKF and CKF5 on a nonlinear model with non-additive noise.",
-    )
-    run.add_argument("--runs", type=int, default=64, help="Monte-Carlo runs (default 64)")
-    run.add_argument("--steps", type=int, default=600, help="steps per run (default 600)")
-    run.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+        "run", help="process a KF-GINS config, or run the embedded default study",
+        description="With CONFIG.yaml (KF-GINS schema): process its IMU (and GNSS) files and "
+        "write navresult.nav in its outputpath. Without: run the embedded default study.")
+    run.add_argument("config", nargs="?", help="KF-GINS YAML configuration")
+    run.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
+    run.add_argument("--no-gnss", action="store_true", help="pure inertial navigation")
+    run.add_argument("--runs", type=_positive(int), default=64,
+                     help="default study: Monte-Carlo runs (default 64)")
+    run.add_argument("--steps", type=_positive(int), default=600,
+                     help="default study: steps per run (default 600)")
+    run.add_argument("--seed", type=int, default=0, help="default study: PRNG seed (default 0)")
     run.set_defaults(func=_cmd_run)
+
+    sim = sub.add_parser(
+        "simulate", help="simulate a scenario into KF-GINS files",
+        description="Simulate a trajectory, IMU errors and RTK fixes; write imu.txt, gnss.txt, "
+        "truth.nav, truth_imuerror.txt and config.yaml (KF-GINS formats) into --out.")
+    sim.add_argument("scenario", choices=("circle", "uav", "static"))
+    sim.add_argument("--out", required=True, help="output folder")
+    sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    sim.add_argument("--imu-rate", type=_positive(float), default=50.0, help="Hz (default 50)")
+    sim.add_argument("--gnss-rate", type=_positive(float), default=1.0, help="Hz (default 1)")
+    sim.add_argument("--imu", default="adis16405-calibrated",
+                     choices=("adis16405", "adis16405-calibrated", "perfect"),
+                     help="IMU error preset (default adis16405-calibrated)")
+    sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
+    sim.set_defaults(func=_cmd_simulate)
     return parser
 
 
@@ -42,10 +101,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    for name in ("runs", "steps"):
-        if getattr(args, name, 1) < 1:
-            parser.error(f"--{name} must be >= 1; got {getattr(args, name)}")
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, FloatingPointError) as exc:
+        print(f"jaxnav {args.command}: error: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -98,8 +98,8 @@ class Cubature5(AbstractGaussianRule):
         r = math.sqrt(n + 2.0)
         eye = np.eye(n)
         pairs = list(itertools.combinations(range(n), 2))
-        s_plus = np.array([eye[k] + eye[l] for k, l in pairs]).reshape(-1, n) / math.sqrt(2.0)
-        s_minus = np.array([eye[k] - eye[l] for k, l in pairs]).reshape(-1, n) / math.sqrt(2.0)
+        s_plus = np.array([eye[i] + eye[j] for i, j in pairs]).reshape(-1, n) / math.sqrt(2.0)
+        s_minus = np.array([eye[i] - eye[j] for i, j in pairs]).reshape(-1, n) / math.sqrt(2.0)
         X = r * np.concatenate(
             [np.zeros((1, n)), eye, -eye, s_plus, -s_plus, s_minus, -s_minus], axis=0
         )

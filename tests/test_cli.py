@@ -24,7 +24,7 @@ def test_bad_option_is_a_clear_error(capsys):
     with pytest.raises(SystemExit) as exc:
         _cli.main(["run", "--runs", "0"])
     assert exc.value.code == 2
-    assert "--runs must be >= 1; got 0" in capsys.readouterr().err
+    assert "must be > 0; got 0" in capsys.readouterr().err
 
 
 def test_run_default_study_small(capsys):

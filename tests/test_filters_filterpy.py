@@ -3,9 +3,9 @@
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy.stats import multivariate_normal
 from filterpy.kalman import CubatureKalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from filterpy.kalman.CubatureKalmanFilter import spherical_radial_sigmas
+from scipy.stats import multivariate_normal
 
 import jaxnav
 from tests.helpers import tree_allclose

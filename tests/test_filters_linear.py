@@ -37,7 +37,7 @@ def test_log_likelihood_matches_joint_gaussian_density():
     m0, P0 = np.array([0.5, -0.2]), np.eye(2)
     # Stack x_1..x_T: x_k = A^k x_0 + sum_j A^(k-j) B w_j.  z = H x + v.
     Qx = B @ Q @ B.T
-    mean_x, blocks = [], {}
+    mean_x = []
     Ak = [np.linalg.matrix_power(A, k) for k in range(T + 1)]
     for k in range(1, T + 1):
         mean_x.append(Ak[k] @ m0)

@@ -7,8 +7,18 @@ import pytest
 
 import jaxnav
 from tests.helpers import (
-    FILTERS, NONADD_M0, NONADD_P0, NONADD_Q, NONADD_R, nonadditive_data, nonadditive_f,
-    nonadditive_f_np, nonadditive_jacobians, range_bearing, range_bearing_np, tree_allclose,
+    FILTERS,
+    NONADD_M0,
+    NONADD_P0,
+    NONADD_Q,
+    NONADD_R,
+    nonadditive_data,
+    nonadditive_f,
+    nonadditive_f_np,
+    nonadditive_jacobians,
+    range_bearing,
+    range_bearing_np,
+    tree_allclose,
 )
 from tests.reference import np_filters as ref
 

@@ -7,8 +7,15 @@ import pytest
 
 import jaxnav
 from tests.helpers import (
-    FILTERS, NONADD_M0, NONADD_P0, NONADD_Q, NONADD_R, nonadditive_data, nonadditive_f,
-    range_bearing, tree_allclose,
+    FILTERS,
+    NONADD_M0,
+    NONADD_P0,
+    NONADD_Q,
+    NONADD_R,
+    nonadditive_data,
+    nonadditive_f,
+    range_bearing,
+    tree_allclose,
 )
 
 NAMES = ["ekf", "ckf", "ackf", "ukf", "aukf"]

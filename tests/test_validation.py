@@ -12,7 +12,13 @@ import pytest
 
 import jaxnav
 from tests.helpers import (
-    NONADD_M0, NONADD_P0, NONADD_Q, NONADD_R, nonadditive_data, nonadditive_f, range_bearing,
+    NONADD_M0,
+    NONADD_P0,
+    NONADD_Q,
+    NONADD_R,
+    nonadditive_data,
+    nonadditive_f,
+    range_bearing,
 )
 
 ZS, HAS_Z = nonadditive_data(T=10)

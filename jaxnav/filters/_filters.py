@@ -24,7 +24,7 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Bool, Float
+from jaxtyping import Array, Bool
 
 from .._linalg import chol_solve, cholesky, gaussian_logpdf_chol, symmetrize
 from .._model import Model

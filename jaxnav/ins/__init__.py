@@ -7,7 +7,7 @@ from ._earth import *  # noqa: F403
 from ._imu import *  # noqa: F403
 from ._model import *  # noqa: F403
 from ._rotation import *  # noqa: F403
-from ._strapdown import *  # noqa: F403
-from ._trajectory import *  # noqa: F403
 from ._sensors import *  # noqa: F403
 from ._space import *  # noqa: F403
+from ._strapdown import *  # noqa: F403
+from ._trajectory import *  # noqa: F403

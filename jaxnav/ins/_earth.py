@@ -11,7 +11,7 @@ names): meridian ``R_M = a (1 - e^2) / (1 - e^2 sin^2 lat)^(3/2)``, prime vertic
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 __all__ = [
     "WGS84_A", "WGS84_F", "WGS84_E2", "WGS84_B", "WGS84_GM", "OMEGA_IE", "radii", "gravity",
@@ -30,8 +30,8 @@ _G_POLE = 9.8321849378  # normal gravity at the poles [m/s^2]
 _K_SOMIGLIANA = WGS84_B * _G_POLE / (WGS84_A * _G_EQUATOR) - 1.0
 _M = OMEGA_IE**2 * WGS84_A**2 * WGS84_B / WGS84_GM
 
-Vec3 = Float[Array, "3"]
-Scalar = Float[Array, ""]
+Vec3 = Float[ArrayLike, "3"]
+Scalar = Float[ArrayLike, ""]
 
 
 def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
@@ -100,7 +100,7 @@ def ecef_to_geodetic(r: Vec3) -> Vec3:
     return jnp.stack([lat, lon, h])
 
 
-def dcm_ecef_from_ned(lat: Scalar, lon: Scalar) -> Float[Array, "3 3"]:
+def dcm_ecef_from_ned(lat: Scalar, lon: Scalar) -> Float[ArrayLike, "3 3"]:
     """``C_n^e``: NED axes at ``(lat, lon)`` expressed in ECEF (Groves 2.150 transposed)."""
     sl, cl, so, co = jnp.sin(lat), jnp.cos(lat), jnp.sin(lon), jnp.cos(lon)
     return jnp.array([[-sl * co, -so, -cl * co], [-sl * so, co, -cl * so], [cl, jnp.zeros_like(cl), -sl]])

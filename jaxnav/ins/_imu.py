@@ -24,7 +24,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.random as jr
-from jaxtyping import Array, Float, PRNGKeyArray
+from jaxtyping import ArrayLike, Float, PRNGKeyArray
 
 __all__ = ["ImuErrorSpec", "IMU_PRESETS", "imu_preset", "simulate_imu_errors", "ImuErrors",
            "gm_phi", "DEG", "DEG_PER_H", "MGAL", "PPM", "ARW_UNIT", "VRW_UNIT", "HOUR", "MG"]
@@ -55,18 +55,18 @@ class ImuErrorSpec(eqx.Module):
             once per run (repeatability) [rad/s], [m/s^2], [-], [-].
     """
 
-    arw: Float[Array, "3"] = eqx.field(converter=_vec3)
-    vrw: Float[Array, "3"] = eqx.field(converter=_vec3)
-    gb_std: Float[Array, "3"] = eqx.field(converter=_vec3)
-    ab_std: Float[Array, "3"] = eqx.field(converter=_vec3)
-    gs_std: Float[Array, "3"] = eqx.field(converter=_vec3)
-    as_std: Float[Array, "3"] = eqx.field(converter=_vec3)
-    corr_time: Float[Array, "4"] = eqx.field(
+    arw: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    vrw: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    gb_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    ab_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    gs_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    as_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
+    corr_time: Float[ArrayLike, 4] = eqx.field(
         converter=lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (4,)))
-    gb_turn_on: Float[Array, "3"] = eqx.field(converter=_vec3, default=0.0)
-    ab_turn_on: Float[Array, "3"] = eqx.field(converter=_vec3, default=0.0)
-    gs_turn_on: Float[Array, "3"] = eqx.field(converter=_vec3, default=0.0)
-    as_turn_on: Float[Array, "3"] = eqx.field(converter=_vec3, default=0.0)
+    gb_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
+    ab_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
+    gs_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
+    as_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
 
     @classmethod
     def from_kfgins(cls, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime, **turn_on) -> ImuErrorSpec:
@@ -93,7 +93,7 @@ class ImuErrorSpec(eqx.Module):
                     gsstd=lst(self.gs_std / PPM), asstd=lst(self.as_std / PPM),
                     corrtime=float(jnp.mean(self.corr_time)) / HOUR)
 
-    def noise_std(self) -> Float[Array, "18"]:
+    def noise_std(self) -> Float[ArrayLike, 18]:
         """Standard deviations of the 18-dim noise ``[w_v, w_phi, w_gb, w_ab, w_gs, w_as]`` of
         the process model: ``Q = diag(noise_std()**2)``, in units per sqrt(s) for the white
         noises and stationary sigmas for the Gauss-Markov drivers."""
@@ -132,12 +132,12 @@ def imu_preset(name: str) -> ImuErrorSpec:
 class ImuErrors(eqx.Module):
     """Simulated measurements and the true sensor errors during each interval."""
 
-    dtheta: Float[Array, "N 3"]
-    dvel: Float[Array, "N 3"]
-    gyro_bias: Float[Array, "N 3"]
-    accel_bias: Float[Array, "N 3"]
-    gyro_scale: Float[Array, "N 3"]
-    accel_scale: Float[Array, "N 3"]
+    dtheta: Float[ArrayLike, "N 3"]
+    dvel: Float[ArrayLike, "N 3"]
+    gyro_bias: Float[ArrayLike, "N 3"]
+    accel_bias: Float[ArrayLike, "N 3"]
+    gyro_scale: Float[ArrayLike, "N 3"]
+    accel_scale: Float[ArrayLike, "N 3"]
 
 
 def simulate_imu_errors(key: PRNGKeyArray, spec: ImuErrorSpec, dtheta, dvel, dt) -> ImuErrors:

@@ -11,28 +11,29 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 from ._earth import radii
 from ._imu import gm_phi
 from ._rotation import dcm_from_quat
 from ._strapdown import NavState, strapdown_step
 
-__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "imu_samples", "ins_propagate",
-           "compensate_increments"]
+__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "imu_samples",
+           "ins_propagate", "compensate_increments"]
 
 STATE_DIM = 22
 NOISE_DIM = 18
 
 
 class ImuSample(eqx.Module):
-    """One step's input: the raw (measured) increments of this and the previous sample."""
+    """One step's input: the raw (measured) increments of this and the previous sample [rad,
+    m/s] and the interval [s]; with a leading time axis ``*T`` for a whole run."""
 
-    dtheta_prev: Float[Array, "3"]
-    dvel_prev: Float[Array, "3"]
-    dtheta: Float[Array, "3"]
-    dvel: Float[Array, "3"]
-    dt: Float[Array, ""]
+    dtheta_prev: Float[ArrayLike, "*T 3"]
+    dvel_prev: Float[ArrayLike, "*T 3"]
+    dtheta: Float[ArrayLike, "*T 3"]
+    dvel: Float[ArrayLike, "*T 3"]
+    dt: Float[ArrayLike, "*T"]
 
 
 def compensate_increments(dtheta, dvel, dt, bg, ba, sg, sa, w_phi=None, w_v=None):
@@ -52,9 +53,9 @@ class InsProcess(eqx.Module):
         corr_time: correlation times ``(4,)`` of ``(b_g, b_a, s_g, s_a)`` [s] (differentiable).
     """
 
-    corr_time: Float[Array, "4"]
+    corr_time: Float[ArrayLike, 4]
 
-    def __call__(self, x: Float[Array, "22"], w: Float[Array, "18"], u: ImuSample):
+    def __call__(self, x: Float[ArrayLike, 22], w: Float[ArrayLike, 18], u: ImuSample):
         bg, ba, sg, sa = x[10:13], x[13:16], x[16:19], x[19:22]
         w_v, w_phi = w[0:3], w[3:6]
         dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
@@ -75,16 +76,16 @@ class RtkObservation(eqx.Module):
     observation is exact; metres keep R well scaled.
     """
 
-    lever_arm: Float[Array, "3"]
-    ref: Float[Array, "3"]
+    lever_arm: Float[ArrayLike, 3]
+    ref: Float[ArrayLike, 3]
 
-    def chart(self, pos: Float[Array, "3"]) -> Float[Array, "3"]:
+    def chart(self, pos: Float[ArrayLike, 3]) -> Float[ArrayLike, 3]:
         rm, rn = radii(self.ref[0])
         return jnp.stack([(pos[0] - self.ref[0]) * (rm + self.ref[2]),
                           (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
                           -(pos[2] - self.ref[2])])
 
-    def antenna(self, x: Float[Array, " n"]) -> Float[Array, "3"]:
+    def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, 3]:
         """Geodetic antenna position (Eq. 7)."""
         pos = x[0:3]
         l_n = dcm_from_quat(x[6:10]) @ self.lever_arm
@@ -92,7 +93,7 @@ class RtkObservation(eqx.Module):
         return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
                                 -l_n[2]])
 
-    def __call__(self, x: Float[Array, " n"]) -> Float[Array, "3"]:
+    def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, 3]:
         return self.chart(self.antenna(x))
 
 
@@ -105,7 +106,7 @@ def imu_samples(dtheta, dvel, dt) -> ImuSample:
 
 
 @eqx.filter_jit
-def ins_propagate(process: InsProcess, x0: Float[Array, "22"], dtheta, dvel, dt):
+def ins_propagate(process: InsProcess, x0: Float[ArrayLike, 22], dtheta, dvel, dt):
     """Pure inertial navigation with sensor-error compensation from the state (no noise):
     ``x_k = f(x_{k-1}, 0, u_k)`` over all samples; returns ``(N, 22)``."""
 

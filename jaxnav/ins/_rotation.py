@@ -10,7 +10,7 @@ References: Groves (2013) Sec. 2.2; Savage (1998) Vol. 1 Ch. 3; Shin (2005) App.
 from __future__ import annotations
 
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 __all__ = [
     "quat_mul", "quat_conj", "quat_normalize", "quat_rotate", "dcm_from_quat", "quat_from_dcm",
@@ -18,9 +18,9 @@ __all__ = [
     "quat_to_rotvec", "skew",
 ]
 
-Quat = Float[Array, "4"]
-Vec3 = Float[Array, "3"]
-Mat3 = Float[Array, "3 3"]
+Quat = Float[ArrayLike, "4"]
+Vec3 = Float[ArrayLike, "3"]
+Mat3 = Float[ArrayLike, "3 3"]
 
 
 def skew(v: Vec3) -> Mat3:

@@ -6,7 +6,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.random as jr
-from jaxtyping import Array, Float, PRNGKeyArray
+from jaxtyping import ArrayLike, Float, PRNGKeyArray
 
 from ._earth import ned_to_geodetic_offset
 from ._imu import ImuErrors, ImuErrorSpec, simulate_imu_errors
@@ -21,9 +21,9 @@ RTK_STD = (0.05, 0.05, 0.10)  # paper Sec. 4: N, E, D standard deviations [m]
 class RtkFixes(eqx.Module):
     """Simulated RTK fixes at the antenna: times, geodetic position, per-axis NED std [m]."""
 
-    t: Float[Array, " M"]
-    pos: Float[Array, "M 3"]
-    std: Float[Array, "M 3"]
+    t: Float[ArrayLike, " M"]
+    pos: Float[ArrayLike, "M 3"]
+    std: Float[ArrayLike, "M 3"]
 
 
 def simulate_rtk(key: PRNGKeyArray, truth: TruthData, lever_arm, rate_hz: float = 1.0,
@@ -57,7 +57,7 @@ class SimulatedDataset(eqx.Module):
     truth: TruthData
     imu: ImuErrors
     rtk: RtkFixes
-    lever_arm: Float[Array, "3"]
+    lever_arm: Float[ArrayLike, 3]
 
 
 def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuErrorSpec,

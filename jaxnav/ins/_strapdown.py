@@ -22,28 +22,28 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, Float
+from jaxtyping import Array, ArrayLike, Float
 
 from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
 from ._rotation import dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat, skew
 
 __all__ = ["NavState", "strapdown_step", "mechanize", "rates_to_increments"]
 
-Vec3 = Float[Array, "3"]
+Vec3 = Float[ArrayLike, "3"]
 
 
 class NavState(eqx.Module):
     """Position ``[lat, lon, h]`` (rad, rad, m), NED velocity [m/s], attitude ``q_b^n``."""
 
-    pos: Float[Array, "3"]
-    vel: Float[Array, "3"]
-    quat: Float[Array, "4"]
+    pos: Float[ArrayLike, 3]
+    vel: Float[ArrayLike, 3]
+    quat: Float[ArrayLike, 4]
 
-    def to_vector(self) -> Float[Array, "10"]:
+    def to_vector(self) -> Float[ArrayLike, 10]:
         return jnp.concatenate([self.pos, self.vel, self.quat])
 
     @classmethod
-    def from_vector(cls, x: Float[Array, " k"]) -> NavState:
+    def from_vector(cls, x: Float[ArrayLike, " k"]) -> NavState:
         """The first 10 entries of a state vector: pos, vel, quat."""
         return cls(pos=x[0:3], vel=x[3:6], quat=x[6:10])
 
@@ -67,7 +67,7 @@ def strapdown_step(
     dvel_prev: Vec3,
     dtheta: Vec3,
     dvel: Vec3,
-    dt: Float[Array, ""],
+    dt: Float[ArrayLike, ""],
 ) -> NavState:
     """Advance ``nav`` from ``t_{k-1}`` to ``t_k = t_{k-1} + dt`` with compensated increments."""
     pos, vel, q = nav.pos, nav.vel, nav.quat
@@ -100,9 +100,9 @@ def strapdown_step(
 @eqx.filter_jit
 def mechanize(
     nav0: NavState,
-    dtheta: Float[Array, "N 3"],
-    dvel: Float[Array, "N 3"],
-    dt: Float[Array, " N"],
+    dtheta: Float[ArrayLike, "N 3"],
+    dvel: Float[ArrayLike, "N 3"],
+    dt: Float[ArrayLike, " N"],
 ) -> NavState:
     """Pure inertial navigation over ``N`` increments with one ``lax.scan``.
 
@@ -129,7 +129,7 @@ def mechanize(
 
 
 def rates_to_increments(
-    t: Float[Array, " N"], omega: Float[Array, "N 3"], f: Float[Array, "N 3"]
+    t: Float[ArrayLike, " N"], omega: Float[ArrayLike, "N 3"], f: Float[ArrayLike, "N 3"]
 ) -> tuple[Array, Array, Array, Array]:
     """Rate samples ``(omega_ib^b [rad/s], f^b [m/s^2])`` at times ``t`` -> increments over
     ``(t_{k-1}, t_k]`` by the trapezoidal rule; returns ``(t[1:], dtheta, dvel, dt)``."""

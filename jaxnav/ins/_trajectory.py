@@ -29,7 +29,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, Float
+from jaxtyping import ArrayLike, Float
 
 from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
 from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
@@ -174,13 +174,13 @@ class TruthData(eqx.Module):
     ``dtheta[k-1]``, ``dvel[k-1]`` are the increments over ``(t[k-1], t[k]]`` (rad, m/s).
     """
 
-    t: Float[Array, " N1"]
-    pos: Float[Array, "N1 3"]
-    vel: Float[Array, "N1 3"]
-    quat: Float[Array, "N1 4"]
-    euler: Float[Array, "N1 3"]
-    dtheta: Float[Array, "N 3"]
-    dvel: Float[Array, "N 3"]
+    t: Float[ArrayLike, " N1"]
+    pos: Float[ArrayLike, "N1 3"]
+    vel: Float[ArrayLike, "N1 3"]
+    quat: Float[ArrayLike, "N1 4"]
+    euler: Float[ArrayLike, "N1 3"]
+    dtheta: Float[ArrayLike, "N 3"]
+    dvel: Float[ArrayLike, "N 3"]
 
 
 def _imu_rates(traj: AbstractTrajectory, t, pos):

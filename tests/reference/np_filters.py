@@ -79,8 +79,8 @@ def cubature5_points(d):
             rows.append(sign * r * eye[i])
             weights.append((4.0 - d) / (2.0 * (d + 2.0) ** 2))
     for k in range(d):
-        for l in range(k + 1, d):
-            for v in (eye[k] + eye[l], eye[k] - eye[l]):
+        for j in range(k + 1, d):
+            for v in (eye[k] + eye[j], eye[k] - eye[j]):
                 for sign in (1.0, -1.0):
                     rows.append(sign * r * v / math.sqrt(2.0))
                     weights.append(1.0 / (d + 2.0) ** 2)

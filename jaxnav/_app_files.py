@@ -1,0 +1,143 @@
+"""Glue between the INS layer and the files: ``jaxnav simulate`` and pure-INS ``jaxnav run``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import jax.random as jr
+import numpy as np
+
+from . import ins
+from . import io as nio
+
+DEFAULT_WEEK = 2300
+DEFAULT_SOW = 432000.0  # Friday 00:00 GPST of the default week
+# Smallest noise / initial spread written to a config (KF-GINS units).
+_FLOORS = dict(arw=1e-3, vrw=1e-3, gbstd=0.1, abstd=1.0, gsstd=1.0, asstd=1.0)
+
+
+def nav_data(t, x, week: int = 0) -> nio.NavData:
+    """A KF-GINS ``.nav`` table from states ``x (N, >=10)`` at SOW ``t (N,)``."""
+    x = np.asarray(x)
+    euler = np.asarray(jax.vmap(ins.euler_from_quat)(jnp.asarray(x[:, 6:10])))
+    return nio.NavData(week=np.full(len(t), week, dtype=int), t=np.asarray(t, dtype=float),
+                       lat_rad=x[:, 0].copy(), lon_rad=x[:, 1].copy(), h=x[:, 2].copy(),
+                       vel_ned=x[:, 3:6].copy(), euler_rad=euler)
+
+
+def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: float = 50.0,
+                      gnss_rate: float = 1.0, preset: str = "adis16405-calibrated",
+                      duration: float | None = None, lever_arm=(0.2, -0.1, -0.5),
+                      start_sow: float = DEFAULT_SOW, week: int = DEFAULT_WEEK) -> dict:
+    """Simulate a scenario and write ``imu.txt``, ``gnss.txt``, ``truth.nav``,
+    ``truth_imuerror.txt`` and ``config.yaml`` (KF-GINS formats) into ``out``.
+
+    Everything is computed before the first file is written, and each file is written
+    atomically. The config's initial state is the truth at the start, its ``imunoise`` the
+    preset's, its initial standard deviations those of the paper's Sec. 4 (1 m, 0.5 m/s, 15 deg)
+    and the preset's bias/scale-factor spread. A filter needs positive noise and initial
+    spreads, so zeros (the ``perfect`` preset) are written as small floors (``_FLOORS``):
+    the data stay perfect, the config merely admits a little uncertainty.
+    """
+    traj = ins.scenario(scenario)
+    spec = ins.imu_preset(preset)
+    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=gnss_rate,
+                              lever_arm=lever_arm, duration=duration)
+    truth = ds.truth
+    t = np.asarray(truth.t) + start_sow
+    imu = nio.ImuData(t=t[1:], dtheta=np.asarray(ds.imu.dtheta), dvel=np.asarray(ds.imu.dvel))
+    rtk_pos = np.asarray(ds.rtk.pos)
+    gnss = nio.GnssData(t=np.asarray(ds.rtk.t) + start_sow, lat_rad=rtk_pos[:, 0].copy(),
+                        lon_rad=rtk_pos[:, 1].copy(), h=rtk_pos[:, 2].copy(),
+                        std_ned=np.asarray(ds.rtk.std))
+    x_truth = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
+                              np.asarray(truth.quat)], axis=1)
+    nav = nav_data(t, x_truth, week)
+    errors = nio.ImuErrorData(t=t[1:], gyr_bias=np.asarray(ds.imu.gyro_bias),
+                              acc_bias=np.asarray(ds.imu.accel_bias),
+                              gyr_scale=np.asarray(ds.imu.gyro_scale),
+                              acc_scale=np.asarray(ds.imu.accel_scale))
+    noise = {k: (tuple(max(float(x), _FLOORS[k]) for x in v) if k != "corrtime" else v)
+             for k, v in spec.to_kfgins().items()}
+
+    def spread(turn_on, std, unit, key):
+        value = np.sqrt(np.asarray(turn_on) ** 2 + np.asarray(std) ** 2) / unit
+        return tuple(max(float(v), _FLOORS[key]) for v in value)
+
+    cfg = nio.NavConfig(
+        imupath=out / "imu.txt", gnsspath=out / "gnss.txt", outputpath=out / "output",
+        imudatalen=7, imudatarate=float(imu_rate), starttime=float(t[0]), endtime=-1.0,
+        initpos=(float(np.degrees(x_truth[0, 0])), float(np.degrees(x_truth[0, 1])),
+                 float(x_truth[0, 2])),
+        initvel=tuple(float(v) for v in x_truth[0, 3:6]),
+        initatt=tuple(float(v) for v in np.degrees(nav.euler_rad[0])),
+        initposstd=(1.0, 1.0, 1.0), initvelstd=(0.5, 0.5, 0.5), initattstd=(15.0, 15.0, 15.0),
+        initbgstd=spread(spec.gb_turn_on, spec.gb_std, ins.DEG_PER_H, "gbstd"),
+        initbastd=spread(spec.ab_turn_on, spec.ab_std, ins.MGAL, "abstd"),
+        initsgstd=spread(spec.gs_turn_on, spec.gs_std, ins.PPM, "gsstd"),
+        initsastd=spread(spec.as_turn_on, spec.as_std, ins.PPM, "asstd"),
+        imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
+        filter="ackf",
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    nio.write_imu_text(out / "imu.txt", imu)
+    nio.write_gnss_text(out / "gnss.txt", gnss)
+    nio.write_nav(out / "truth.nav", nav)
+    nio.write_imu_error(out / "truth_imuerror.txt", errors)
+    nio.write_config(out / "config.yaml", cfg)
+    summary = ins.trajectory_summary(truth, traj)
+    summary.update(imu_samples=len(imu), fixes=len(gnss), seed=seed, preset=preset)
+    return summary
+
+
+def initial_state(si: nio.NavConfigSI) -> jnp.ndarray:
+    """The 22-state vector of a config's initial values (KF-GINS ``init*`` keys)."""
+    q = ins.quat_from_euler(jnp.asarray(si.initatt))
+    return jnp.concatenate([jnp.asarray(si.initpos), jnp.asarray(si.initvel), q,
+                            jnp.asarray(si.initgyrbias), jnp.asarray(si.initaccbias),
+                            jnp.asarray(si.initgyrscale), jnp.asarray(si.initaccscale)])
+
+
+def load_imu_window(si: nio.NavConfigSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt``.
+
+    The first interval starts at ``starttime``: a sample at ``t_0`` covers
+    ``(t_0 - dt, t_0]``; if ``starttime`` falls inside it, the increment is scaled to the part
+    after ``starttime`` (KF-GINS interpolates the same way).
+    """
+    imu = nio.read_imu_text(si.imupath)
+    keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
+    idx = np.nonzero(keep)[0]
+    if idx.size < 2:
+        raise ValueError(f"{si.imupath}: fewer than 2 IMU samples between starttime "
+                         f"{si.starttime} and endtime {si.endtime}.")
+    t = imu.t[idx]
+    dt = np.diff(imu.t[max(idx[0] - 1, 0): idx[-1] + 1])
+    if idx[0] == 0:
+        dt = np.concatenate([[1.0 / si.imudatarate], dt])
+    dth, dv = imu.dtheta[idx].copy(), imu.dvel[idx].copy()
+    first = t[0] - si.starttime
+    if first < dt[0]:  # starttime inside the first interval
+        dth[0] *= first / dt[0]
+        dv[0] *= first / dt[0]
+        dt[0] = first
+    return t, dth, dv, dt
+
+
+def run_pure_ins(cfg: nio.NavConfig) -> dict:
+    """Pure inertial navigation from the config's initial state; writes ``navresult.nav``."""
+    si = cfg.si()
+    t, dth, dv, dt = load_imu_window(si)
+    process = ins.InsProcess(corr_time=jnp.full(4, si.corrtime))
+    xs = ins.ins_propagate(process, initial_state(si), jnp.asarray(dth), jnp.asarray(dv),
+                           jnp.asarray(dt))
+    xs = np.asarray(xs)
+    if not np.all(np.isfinite(xs)):
+        raise FloatingPointError("pure INS produced non-finite values; check the IMU file units")
+    out = Path(si.outputpath)
+    out.mkdir(parents=True, exist_ok=True)
+    nio.write_nav(out / "navresult.nav", nav_data(t, xs))
+    return dict(mode="ins", samples=int(len(t)), start=float(si.starttime), end=float(t[-1]),
+                output=str(out / "navresult.nav"))
