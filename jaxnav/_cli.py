@@ -27,7 +27,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         from . import _app_nav
 
-        summary = _app_nav.run_integrated(cfg)
+        summary = _app_nav.run_integrated(cfg, truth_path=args.truth)
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -71,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("config", nargs="?", help="KF-GINS YAML configuration")
     run.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
     run.add_argument("--no-gnss", action="store_true", help="pure inertial navigation")
+    run.add_argument("--truth", type=Path, help="reference .nav file: adds errors, RMSE and NEES")
     run.add_argument("--runs", type=_positive(int), default=64,
                      help="default study: Monte-Carlo runs (default 64)")
     run.add_argument("--steps", type=_positive(int), default=600,

@@ -58,3 +58,30 @@ def test_log_likelihood_matches_joint_gaussian_density():
     for filt in (jaxnav.EKF(), jaxnav.CKF(augmented=True), jaxnav.UKF()):
         res = jaxnav.run_filter(filt, model, m0, P0, zs)
         assert abs(float(res.log_likelihood) - expected) < 1e-10
+
+
+def test_time_varying_R_equals_reference():
+    """Per-step ``Rs``: the exact KF with R_k at each update (reference stepped by hand)."""
+    p = linear_model(3)
+    zs, us, has_z = linear_data(p, seed=5)
+    T, m = zs.shape
+    rng = np.random.default_rng(7)
+    Rs = np.stack([np.diag(rng.uniform(0.05, 1.0, m)) for _ in range(T)])
+    A, B, Bu, H = (jnp.asarray(p[k]) for k in ("A", "B", "Bu", "H"))
+    model = jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + B @ w, lambda x: H @ x, p["Q"], p["R"])
+    m0, P0 = np.zeros(3), np.eye(3)
+    for filt in (jaxnav.EKF(), jaxnav.CKF(augmented=True), jaxnav.UKF()):
+        res = jaxnav.run_filter(filt, model, m0, P0, zs, us, has_z, Rs=Rs)
+        mk, Pk, ll = m0, P0, 0.0
+        for k in range(T):
+            mk, Pk, dll = ref.kf_step(mk, Pk, zs[k] if has_z[k] else None, us[k], p["A"], p["Bu"],
+                                      p["B"] @ p["Q"] @ p["B"].T, p["H"], Rs[k])
+            ll += dll
+            tree_allclose(res.mean[k], mk, rtol=1e-10, atol=1e-10)
+        assert abs(float(res.log_likelihood) - ll) < 1e-9
+    with pytest.raises(ValueError, match=r"Rs=\.\.\.\)` must have shape \(40, 2, 2\)"):
+        jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, zs, us, has_z, Rs=Rs[:-1])
+    bad = Rs.copy()
+    bad[np.nonzero(has_z)[0][0]] *= -1
+    with pytest.raises(ValueError, match="positive definite on steps where `has_z` is True"):
+        jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, zs, us, has_z, Rs=bad)

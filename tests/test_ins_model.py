@@ -84,3 +84,16 @@ def test_simulated_rtk_noise_statistics():
     assert fixes.t.shape == (20, 400)
     np.testing.assert_allclose(err.reshape(-1, 3).std(axis=0), [0.05, 0.05, 0.10], rtol=0.05)
     np.testing.assert_allclose(err.reshape(-1, 3).mean(axis=0), 0.0, atol=0.005)
+
+
+def test_simulation_vmaps_over_keys_and_matches_single_runs():
+    traj = ins.scenario("circle")
+    spec = ins.imu_preset("adis16405")
+    truth = ins.simulate_truth(traj, 50.0, duration=20.0)
+    keys = jr.split(jr.key(5), 3)
+    batch = jax.vmap(lambda k: ins.simulate_dataset(k, traj, spec, truth=truth))(keys)
+    assert batch.imu.dtheta.shape == (3, 1000, 3) and batch.rtk.pos.shape == (3, 20, 3)
+    one = ins.simulate_dataset(keys[1], traj, spec, truth=truth)
+    np.testing.assert_array_equal(np.asarray(batch.imu.dtheta[1]), np.asarray(one.imu.dtheta))
+    np.testing.assert_array_equal(np.asarray(batch.rtk.pos[1]), np.asarray(one.rtk.pos))
+    assert float(jnp.max(jnp.abs(batch.imu.gyro_bias[0] - batch.imu.gyro_bias[2]))) > 1e-3

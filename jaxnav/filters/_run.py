@@ -182,6 +182,7 @@ def run_filter(
     us: Any = None,
     has_z: ArrayLike | None = None,
     *,
+    Rs: ArrayLike | None = None,
     throw: bool = True,
 ) -> FilterResult:
     """Run a filter over ``T`` steps.
@@ -198,6 +199,9 @@ def run_filter(
         zs: measurements ``(T, m)``.
         us: per-step inputs, a pytree whose leaves have a leading axis ``T``; or ``None``.
         has_z: ``(T,)`` booleans, default all True.
+        Rs: optional per-step measurement covariances ``(T, m, m)`` replacing ``model.R``
+            (e.g. a receiver's per-epoch standard deviations); rows where ``has_z`` is False
+            are ignored.
         throw: raise (an ``EquinoxRuntimeError``) if any step is unhealthy (non-finite values, a
             failed Cholesky). With ``throw=False`` the run completes and ``result.health`` says
             which steps failed; use that under ``vmap`` for Monte Carlo.
@@ -220,21 +224,45 @@ def run_filter(
     _structure_checks(filt, model, m0, P0, zs, us, has_z)
     m0, P0, zs, Q, R = _value_checks(filt, model, m0, P0, zs, has_z)
     model = eqx.tree_at(lambda mo: (mo.Q, mo.R), model, (Q, R))
-    return _run_filter(filt, model, m0, P0, zs, us, has_z, throw)
+    if Rs is not None:
+        Rs = _check_Rs(jnp.asarray(Rs, dtype=float), zs.shape, has_z)
+    return _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw)
+
+
+def _check_Rs(Rs, zs_shape, has_z):
+    T, m = zs_shape
+    if Rs.shape != (T, m, m):
+        raise ValueError(f"`jaxnav.run_filter(..., Rs=...)` must have shape ({T}, {m}, {m}); "
+                         f"got {Rs.shape}.")
+    msg = ("`jaxnav.run_filter(..., Rs=...)` must be finite, symmetric and positive definite on "
+           "steps where `has_z` is True.")
+    Rsym = 0.5 * (Rs + jnp.swapaxes(Rs, 1, 2))
+    L = jnp.linalg.cholesky(jnp.where(has_z[:, None, None], Rsym, jnp.eye(m)[None]))
+    asym = jnp.max(jnp.abs(Rs - jnp.swapaxes(Rs, 1, 2)), axis=(1, 2)) > 1e-9 * jnp.maximum(
+        1.0, jnp.max(jnp.abs(Rs), axis=(1, 2)))
+    bad = jnp.any(has_z & (~jnp.all(jnp.isfinite(L), axis=(1, 2)) | asym))
+    if _is_concrete(Rs, has_z):
+        if bool(bad):
+            raise ValueError(msg)
+        return Rs
+    return eqx.error_if(Rs, bad, msg)
 
 
 @eqx.filter_jit
-def _run_filter(filt, model, m0, P0, zs, us, has_z, throw):
+def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw):
     m_dim = model.meas_dim
     zs = jnp.where(has_z[:, None], zs, 0.0)  # NaN rows where has_z is False never reach a gradient
+    if Rs is not None:
+        Rs = jnp.where(has_z[:, None, None], Rs, jnp.eye(m_dim)[None])
 
     def step(carry, inp):
         m, P = carry
-        z, u, has = inp
+        z, u, has, R_k = inp
         m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
+        model_k = model if R_k is None else eqx.tree_at(lambda mo: mo.R, model, R_k)
 
         def with_update(_):
-            return filt.update(model, m_p, P_p, cache, z)
+            return filt.update(model_k, m_p, P_p, cache, z)
 
         def without_update(_):
             zero = jnp.zeros((), m_p.dtype)
@@ -249,7 +277,8 @@ def _run_filter(filt, model, m0, P0, zs, us, has_z, throw):
         ).astype(jnp.int32)
         return (m_f, P_f), (m_f, P_f, m_p, P_p, nu, S, ll, health)
 
-    _, (ms, Ps, mps, Pps, nus, Ss, lls, health) = jax.lax.scan(step, (m0, P0), (zs, us, has_z))
+    _, (ms, Ps, mps, Pps, nus, Ss, lls, health) = jax.lax.scan(step, (m0, P0),
+                                                                (zs, us, has_z, Rs))
     result = FilterResult(
         mean=ms, cov=Ps, pred_mean=mps, pred_cov=Pps, innovation=nus, innovation_cov=Ss,
         step_log_likelihood=lls, log_likelihood=jnp.sum(lls), has_z=has_z, health=health,

@@ -1,0 +1,53 @@
+"""Accuracy and consistency metrics: navigation errors against a truth, RMSE, NEES and NIS with
+chi-square bounds (Bar-Shalom, Li & Kirubarajan 2001, Sec. 5.4)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy import stats
+
+from ..ins import InsSpace
+
+__all__ = ["nav_errors", "rmse_after", "nees", "nis", "chi2_interval"]
+
+
+def nav_errors(mean, truth_nav) -> np.ndarray:
+    """Errors ``(S, 9)`` of the estimated navigation states ``mean (S, >=10)`` against the truth
+    ``truth_nav (S, 10)`` = [pos, vel, quat]: NED position [m], velocity [m/s] and attitude
+    rotation vector [rad] (``x_est [-] x_true`` on the INS manifold)."""
+    space = InsSpace()
+    pad = jnp.zeros((mean.shape[0], 12))
+    a = jnp.concatenate([jnp.asarray(mean)[:, :10], pad], axis=1)
+    b = jnp.concatenate([jnp.asarray(truth_nav)[:, :10], pad], axis=1)
+    return np.asarray(jax.vmap(space.difference)(a, b))[:, :9]
+
+
+def rmse_after(t, err, t_from: float) -> dict:
+    """RMSE of the position, velocity and attitude error norms for ``t >= t_from`` (attitude in
+    degrees, as the norm of the misalignment vector like the paper's tables)."""
+    sel = np.asarray(t) >= t_from
+    e = np.asarray(err)[sel]
+    r = lambda x: float(np.sqrt(np.mean(np.sum(x**2, axis=1))))  # noqa: E731
+    return dict(position_m=r(e[:, 0:3]), velocity_mps=r(e[:, 3:6]),
+                attitude_deg=float(np.degrees(r(e[:, 6:9]))),
+                yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, 8] ** 2)))))
+
+
+def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:
+    """Two-sided ``prob`` interval of the average of ``n_samples`` chi-square(``dof``) values."""
+    lo, hi = stats.chi2.ppf([(1 - prob) / 2, (1 + prob) / 2], dof * n_samples)
+    return float(lo / n_samples), float(hi / n_samples)
+
+
+def nees(err, cov) -> np.ndarray:
+    """Normalised estimation error squared ``e^T P^-1 e`` per step (solves, no inverse)."""
+    err, cov = np.asarray(err), np.asarray(cov)
+    return np.einsum("si,si->s", err, np.linalg.solve(cov, err[..., None])[..., 0])
+
+
+def nis(innovation, innovation_cov, has_z) -> np.ndarray:
+    """Normalised innovation squared ``nu^T S^-1 nu`` on the steps with a measurement."""
+    sel = np.asarray(has_z)
+    return nees(np.asarray(innovation)[sel], np.asarray(innovation_cov)[sel])

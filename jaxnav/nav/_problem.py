@@ -1,0 +1,201 @@
+"""RTK/MIMU integration (paper Sec. 2-3): the IMU/GNSS step sequence, the 22-state model on the
+INS manifold, the five filters, and a chunked run with a progress bar.
+
+A GNSS fix that falls between two IMU samples is applied at its own time: the IMU interval is
+split there and its increments divided in proportion to the two parts (as KF-GINS does), so
+the filter predicts to the fix time, updates, then predicts on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike, Float
+
+from .._model import Model
+from ..filters import CKF, EKF, UKF, AbstractFilter, run_filter
+from ..ins import InsProcess, InsSpace, RtkObservation, imu_samples
+from ..ins._imu import ImuErrorSpec
+
+__all__ = ["FILTER_NAMES", "make_filter", "NavSteps", "build_steps", "ins_model", "initial_cov",
+           "NavResult", "run_navigation", "outage_mask"]
+
+FILTER_NAMES = ("ekf", "ckf", "ackf", "ukf", "aukf")
+
+
+def make_filter(name: str) -> AbstractFilter:
+    """``ekf``, ``ckf``, ``ackf`` (augmented CKF), ``ukf`` or ``aukf`` (augmented UKF).
+
+    The UKFs use ``alpha = 1, beta = 2, kappa = 0`` (points at ``sqrt(n)`` like the CKF, a
+    zero-weight centre for the mean and weight 2 for the covariance).
+    """
+    table = {"ekf": lambda: EKF(), "ckf": lambda: CKF(), "ackf": lambda: CKF(augmented=True),
+             "ukf": lambda: UKF(), "aukf": lambda: UKF(augmented=True)}
+    if name not in table:
+        raise ValueError(f"unknown filter {name!r}; expected one of {', '.join(FILTER_NAMES)}.")
+    return table[name]()
+
+
+class NavSteps(eqx.Module):
+    """The filter's step sequence (``S`` steps): inputs, fixes and bookkeeping.
+
+    Attributes:
+        t: end time of each step [s].
+        us: :class:`jaxnav.ins.ImuSample` per step (increments already split at fix times).
+        zs: fixes in the chart of ``ref`` [m] (zeros where ``has_z`` is False).
+        Rs: per-step fix covariances [m^2].
+        has_z: a fix at the end of this step.
+        is_imu: the step ends at an IMU sample time (False for the first part of a split).
+        ref: the chart origin ``[lat, lon, h]``.
+    """
+
+    t: Float[Array, " S"]
+    us: object
+    zs: Float[Array, "S 3"]
+    Rs: Float[Array, "S 3 3"]
+    has_z: Array
+    is_imu: Array
+    ref: Float[Array, 3]
+
+
+def outage_mask(t_fix: np.ndarray, start: float, length: float, period: float) -> np.ndarray:
+    """True for fixes inside the simulated outages ``[start + k period, start + k period + len)``
+    (OB_GINS ``outagetime``, ``outagelen``, ``outageperiod``; ``period <= 0``: one outage)."""
+    t_fix = np.asarray(t_fix, dtype=float)
+    rel = t_fix - start
+    if period > 0:
+        rel = np.where(rel >= 0, np.mod(rel, period), rel)
+    return (rel >= 0) & (rel < length)
+
+
+def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol: float = 1e-6
+                ) -> NavSteps:
+    """Merge IMU samples and GNSS fixes into filter steps (NumPy, at the edge).
+
+    Args:
+        t_imu (N,), dtheta (N, 3), dvel (N, 3), dt (N,): raw increments over
+            ``(t_imu - dt, t_imu]``.
+        t_fix (M,), pos_fix (M, 3) geodetic [rad, rad, m], std_fix (M, 3) NED [m].
+        ref: chart origin (default: the first fix).
+        tol: a fix within ``tol`` seconds of an IMU sample is applied at that sample.
+    """
+    t_imu, dt = np.asarray(t_imu, float), np.asarray(dt, float)
+    dtheta, dvel = np.asarray(dtheta, float), np.asarray(dvel, float)
+    t_fix, pos_fix, std_fix = (np.asarray(a, float) for a in (t_fix, pos_fix, std_fix))
+    start = t_imu - dt
+    inside = (t_fix > start[0] + tol) & (t_fix <= t_imu[-1] + tol)
+    t_fix, pos_fix, std_fix = t_fix[inside], pos_fix[inside], std_fix[inside]
+    k = np.minimum(np.searchsorted(t_imu, t_fix - tol), len(t_imu) - 1)  # interval holding a fix
+    on_sample = np.abs(t_imu[k] - t_fix) <= tol
+    ks = k[~on_sample]  # intervals split at a fix
+    if len(np.unique(ks)) != len(ks):
+        raise ValueError("two GNSS fixes fall inside one IMU interval; decimate the fixes.")
+    before = np.zeros(len(t_imu))  # fraction of each interval before its fix (0: not split)
+    before[ks] = (t_fix[~on_sample] - start[ks]) / dt[ks]
+    is_split = before > 0
+    end_idx = np.arange(len(t_imu)) + np.cumsum(is_split)  # step that ends at each IMU sample
+    S = len(t_imu) + int(is_split.sum())
+    t_s, dt_s = np.zeros(S), np.zeros(S)
+    dth_s, dv_s = np.zeros((S, 3)), np.zeros((S, 3))
+    after = 1.0 - before
+    t_s[end_idx], dt_s[end_idx] = t_imu, dt * after
+    dth_s[end_idx], dv_s[end_idx] = dtheta * after[:, None], dvel * after[:, None]
+    first = end_idx[ks] - 1  # the inserted step ending at the fix
+    t_s[first], dt_s[first] = t_fix[~on_sample], dt[ks] * before[ks]
+    dth_s[first], dv_s[first] = dtheta[ks] * before[ks, None], dvel[ks] * before[ks, None]
+    is_imu = np.zeros(S, dtype=bool)
+    is_imu[end_idx] = True
+    fix_step = np.empty(len(t_fix), dtype=int)
+    fix_step[on_sample] = end_idx[k[on_sample]]
+    fix_step[~on_sample] = first
+    ref = pos_fix[0] if ref is None and len(pos_fix) else (np.asarray(ref, float) if ref is not None
+                                                             else np.zeros(3))
+    obs = RtkObservation(lever_arm=jnp.zeros(3), ref=jnp.asarray(ref))
+    zs, Rs = np.zeros((S, 3)), np.tile(np.eye(3), (S, 1, 1))
+    has_z = np.zeros(S, dtype=bool)
+    if len(t_fix):
+        zs[fix_step] = np.asarray(jax.vmap(obs.chart)(jnp.asarray(pos_fix)))
+        Rs[fix_step] = np.einsum("ij,ki->kij", np.eye(3), std_fix**2)
+        has_z[fix_step] = True
+    us = imu_samples(jnp.asarray(dth_s), jnp.asarray(dv_s), jnp.asarray(dt_s))
+    return NavSteps(t=jnp.asarray(t_s), us=us, zs=jnp.asarray(zs), Rs=jnp.asarray(Rs),
+                    has_z=jnp.asarray(has_z), is_imu=jnp.asarray(is_imu), ref=jnp.asarray(ref))
+
+
+def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike, ref: ArrayLike,
+              R: ArrayLike = (0.05, 0.05, 0.10)) -> Model:
+    """The paper's model as a :class:`jaxnav.Model` on :class:`jaxnav.ins.InsSpace`:
+    process :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)``, observation
+    :class:`RtkObservation` (lever arm, metres in the chart of ``ref``), default ``R`` from the
+    standard deviations ``R`` (per-epoch ``Rs`` override it in :func:`run_navigation`)."""
+    R = jnp.asarray(R, dtype=float)
+    R = jnp.diag(R**2) if R.ndim == 1 else R
+    return Model(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
+                 h=RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
+                                  ref=jnp.asarray(ref, dtype=float)),
+                 Q=jnp.diag(spec.noise_std() ** 2), R=R, space=InsSpace())
+
+
+def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:
+    """``P0 (21, 21)`` from per-axis standard deviations (SI, attitude in rad; the attitude
+    spread is used as the navigation-frame rotation-vector spread)."""
+    parts = [jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,)) for v in
+             (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)]
+    return jnp.diag(jnp.concatenate(parts) ** 2)
+
+
+class NavResult(eqx.Module):
+    """Filtered states and covariances at every step, innovations, health."""
+
+    t: Float[Array, " S"]
+    mean: Float[Array, "S 22"]
+    cov: Float[Array, "S 21 21"]
+    innovation: Float[Array, "S 3"]
+    innovation_cov: Float[Array, "S 3 3"]
+    has_z: Array
+    is_imu: Array
+    health: Array
+
+
+def _pad(tree, n):
+    """Pad leading axes to ``n`` with steps that do nothing (``dt = 0``, zero increments)."""
+    return jax.tree_util.tree_map(
+        lambda a: jnp.concatenate([a, jnp.zeros((n - a.shape[0],) + a.shape[1:], a.dtype)]), tree)
+
+
+def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
+                   chunk_seconds: float = 60.0, progress: bool | None = None) -> NavResult:
+    """Run ``filt`` over ``steps`` in chunks of about ``chunk_seconds`` (bounded memory, a
+    progress bar); one compilation serves every chunk (the last one is padded with no-op
+    steps of zero length, which leave the state and covariance unchanged)."""
+    from tqdm.auto import tqdm
+
+    S = int(steps.t.shape[0])
+    if S < 2:
+        raise ValueError("run_navigation needs at least 2 steps.")
+    dt_mean = float(steps.t[-1] - steps.t[0]) / (S - 1)
+    n = max(1, min(S, int(math.ceil(chunk_seconds / max(dt_mean, 1e-9)))))
+    chunks = [(i, min(i + n, S)) for i in range(0, S, n)]
+    show = progress if progress is not None else len(chunks) > 3
+    m, P = jnp.asarray(x0, dtype=float), jnp.asarray(P0, dtype=float)
+    outs = []
+    for a, b in tqdm(chunks, disable=not show, desc=f"{type(filt).__name__}", unit="chunk"):
+        part = jax.tree_util.tree_map(lambda x: x[a:b], (steps.us, steps.zs, steps.Rs,
+                                                         steps.has_z))
+        part = _pad(part, n) if b - a < n else part
+        us, zs, Rs, has_z = part
+        res = run_filter(filt, model, m, P, zs, us, has_z, Rs=Rs, throw=False)
+        res = jax.tree_util.tree_map(lambda x: x[: b - a] if jnp.ndim(x) else x, res)
+        m, P = res.mean[-1], res.cov[-1]
+        outs.append(res)
+        if not bool(jnp.all(jnp.isfinite(m))):
+            break
+    cat = lambda name: jnp.concatenate([getattr(r, name) for r in outs])  # noqa: E731
+    k = int(cat("mean").shape[0])
+    return NavResult(t=steps.t[:k], mean=cat("mean"), cov=cat("cov"), innovation=cat("innovation"),
+                     innovation_cov=cat("innovation_cov"), has_z=steps.has_z[:k],
+                     is_imu=steps.is_imu[:k], health=cat("health"))
