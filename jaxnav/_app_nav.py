@@ -88,7 +88,8 @@ def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bo
     if truth_path is not None:
         truth = nio.read_nav(truth_path)
         idx = np.searchsorted(truth.t, t_out - 1e-6)
-        if np.any(idx >= len(truth)) or np.any(np.abs(truth.t[np.minimum(idx, len(truth) - 1)] - t_out) > 1e-4):
+        near = truth.t[np.minimum(idx, len(truth) - 1)]
+        if np.any(idx >= len(truth)) or np.any(np.abs(near - t_out) > 1e-4):
             raise ValueError(f"{truth_path}: no truth epoch for every IMU sample time.")
         from .ins import quat_from_euler
 

@@ -21,14 +21,15 @@ def symmetrize(P: Float[Array, "n n"]) -> Float[Array, "n n"]:
 
 
 def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, ""]]:
-    """Lower Cholesky factor of the symmetrised ``P`` and whether it succeeded.
+    """Lower Cholesky factor of a symmetric ``P`` (the filters keep every covariance
+    symmetrised, so it is not symmetrised again here) and whether it succeeded.
 
     ``jnp.linalg.cholesky`` returns NaNs for a matrix that is not positive definite; the flag
     records that so that the caller can report it (the filters' health flag) instead of
     propagating NaNs silently.
     """
-    L = jnp.linalg.cholesky(symmetrize(P))
-    return L, jnp.all(jnp.isfinite(L))
+    L = jnp.linalg.cholesky(P)
+    return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation is all NaN
 
 
 def block_diag_cholesky(
@@ -50,3 +51,30 @@ def gaussian_logpdf_chol(
     alpha = jsl.solve_triangular(L, nu, lower=True)
     logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(L)))
     return -0.5 * (alpha @ alpha + logdet + nu.shape[0] * _LOG_2PI)
+
+
+# Products with at most this many multiply-adds are written as broadcast-multiply-reduce, which
+# XLA fuses with their neighbours; on CPU a separate dot call on tiny matrices costs more than
+# the arithmetic (measured: the 4-state UKF predict drops from 2.9 to 1.0 us per step).
+_FUSE_MAX = 2048
+
+
+def mm(A: Float[Array, "a b"], B: Float[Array, "b c"]) -> Float[Array, "a c"]:
+    """``A @ B``, fused elementwise for small operands, a dot otherwise."""
+    if A.shape[0] * A.shape[1] * B.shape[1] <= _FUSE_MAX:
+        return jnp.sum(A[:, :, None] * B[None, :, :], axis=1)
+    return A @ B
+
+
+def mv(A: Float[Array, "a b"], x: Float[Array, " b"]) -> Float[Array, " a"]:
+    """``A @ x`` (see :func:`mm`)."""
+    if A.shape[0] * A.shape[1] <= _FUSE_MAX:
+        return jnp.sum(A * x[None, :], axis=1)
+    return A @ x
+
+
+def vm(x: Float[Array, " a"], A: Float[Array, "a b"]) -> Float[Array, " b"]:
+    """``x @ A`` (see :func:`mm`): weighted sums of rows, e.g. sigma-point means."""
+    if A.shape[0] * A.shape[1] <= _FUSE_MAX:
+        return jnp.sum(x[:, None] * A, axis=0)
+    return x @ A

@@ -33,6 +33,10 @@ class Model(eqx.Module):
         R: measurement-noise covariance ``(m, m)``, symmetric positive definite.
         space: the state space (default :class:`Euclidean`); the covariance lives in its tangent
             space.
+        additive_noise: declare that ``f(x, w, u) = f(x, 0, u) [+] w`` (noise dimension equal to
+            the tangent dimension, ``G = I``). The EKF and the plain sigma-point filters then
+            skip the noise Jacobian; results are the same as without the flag. The augmented
+            filters are unchanged (they always propagate the noise points).
 
     ``f`` and ``h`` may be ``eqx.Module`` instances carrying arrays; those arrays, like ``Q`` and
     ``R``, are differentiable inputs of ``run_filter``.
@@ -43,6 +47,7 @@ class Model(eqx.Module):
     Q: Float[Array, "q q"] = eqx.field(converter=_as_float_array)
     R: Float[Array, "m m"] = eqx.field(converter=_as_float_array)
     space: AbstractStateSpace = Euclidean()
+    additive_noise: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         if not callable(self.f):

@@ -13,6 +13,8 @@ import abc
 import equinox as eqx
 from jaxtyping import Array, Float
 
+from ._linalg import vm
+
 __all__ = ["AbstractStateSpace", "Euclidean"]
 
 
@@ -49,4 +51,4 @@ class Euclidean(AbstractStateSpace):
         return y - x
 
     def mean(self, X, w):
-        return w @ X
+        return vm(w, X)

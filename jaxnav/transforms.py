@@ -34,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike, Float
 
-from ._linalg import cholesky
+from ._linalg import cholesky, symmetrize
 
 __all__ = ["AbstractGaussianRule", "Cubature", "Cubature5", "Unscented", "moments", "sigma_points"]
 
@@ -180,7 +180,7 @@ def sigma_points(
             f"got {mean.shape} and {cov.shape}."
         )
     X, wm, wc = rule.unit_points(mean.shape[0])
-    L, _ = cholesky(cov)
+    L, _ = cholesky(symmetrize(cov))
     return mean[None, :] + jnp.asarray(X) @ L.T, jnp.asarray(wm), jnp.asarray(wc)
 
 

@@ -87,3 +87,17 @@ def test_ukf_matches_filterpy(alpha, beta, kappa):
     tree_allclose(res.mean, means, rtol=1e-8, atol=1e-8)
     tree_allclose(res.cov, covs, rtol=1e-8, atol=1e-8)
     assert abs(float(res.log_likelihood) - ll) < 1e-8 * abs(ll)
+
+
+@pytest.mark.parametrize("filt", [jaxnav.EKF(), jaxnav.CKF(), jaxnav.UKF(), jaxnav.CKF(augmented=True)])
+def test_additive_noise_flag_changes_nothing_but_the_work(filt):
+    zs = _data(T=30, seed=2)
+    flagged = jaxnav.Model(lambda x, w, u: a_jnp(x) + w, h_jnp, Q, R, additive_noise=True)
+    r1 = jaxnav.run_filter(filt, MODEL, M0, P0, zs)
+    r2 = jaxnav.run_filter(filt, flagged, M0, P0, zs)
+    tree_allclose((r1.mean, r1.cov, r1.log_likelihood), (r2.mean, r2.cov, r2.log_likelihood),
+                  rtol=1e-12, atol=1e-12)
+    bad = jaxnav.Model(lambda x, w, u: a_jnp(x) + jnp.concatenate([w, w]), h_jnp, Q[:2, :2], R,
+                       additive_noise=True)
+    with pytest.raises(ValueError, match=r"additive_noise=True\)` needs Q of the tangent size \(4, 4\)"):
+        jaxnav.run_filter(filt, bad, M0, P0, zs)

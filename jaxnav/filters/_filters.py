@@ -24,9 +24,10 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import jax.scipy.linalg as jsl
 from jaxtyping import Array, Bool
 
-from .._linalg import chol_solve, cholesky, gaussian_logpdf_chol, symmetrize
+from .._linalg import _LOG_2PI, cholesky, mm, symmetrize, vm
 from .._model import Model
 from ..transforms import AbstractGaussianRule, Cubature, Cubature5, Unscented
 
@@ -58,18 +59,24 @@ def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z):
 
     ``dX`` (N, d) and ``dZ`` (N, m) are the weighted-point deviations from ``m`` and ``z_hat``.
     """
-    S = symmetrize((dZ * wc[:, None]).T @ dZ + model.R)
-    Pxz = (dX * wc[:, None]).T @ dZ
+    S = symmetrize(mm((dZ * wc[:, None]).T, dZ) + model.R)
+    Pxz = mm((dX * wc[:, None]).T, dZ)
     return _gain_step(model, m, P, S, Pxz, z_hat, z)
 
 
 def _gain_step(model: Model, m, P, S, Pxz, z_hat, z):
+    """Eqs. (19)-(22) with one triangular solve: with ``S = L L^T`` and
+    ``[A | a] = L^-1 [P_xz^T | nu]``, the correction is ``K nu = A^T a``, the covariance
+    ``P - K S K^T = P - A^T A`` and ``nu^T S^-1 nu = a^T a`` (no inverse, no second solve)."""
     L_S, ok = cholesky(S)
-    K = chol_solve(L_S, Pxz.T).T
     nu = z - z_hat
-    m_new = model.space.retract(m, K @ nu)
-    P_new = symmetrize(P - K @ S @ K.T)
-    return m_new, P_new, nu, S, gaussian_logpdf_chol(nu, L_S), ok
+    sol = jsl.solve_triangular(L_S, jnp.concatenate([Pxz.T, nu[:, None]], axis=1), lower=True)
+    A, a = sol[:, :-1], sol[:, -1]
+    m_new = model.space.retract(m, vm(a, A))
+    P_new = symmetrize(P - mm(A.T, A))
+    logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(L_S)))
+    ll = -0.5 * (a @ a + logdet + nu.shape[0] * _LOG_2PI)
+    return m_new, P_new, nu, S, ll, ok
 
 
 class EKF(AbstractFilter):
@@ -85,13 +92,17 @@ class EKF(AbstractFilter):
         d = P.shape[0]
         q = model.noise_dim
         m_pred = model.f(m, jnp.zeros(q), u)
+        if model.additive_noise:  # G = I: only the state Jacobian
+            F = jax.jacfwd(lambda e: space.difference(
+                model.f(space.retract(m, e), jnp.zeros(q), u), m_pred))(jnp.zeros(d))
+            return m_pred, symmetrize(mm(mm(F, P), F.T) + model.Q), None, jnp.array(True)
 
         def g(e):
             return space.difference(model.f(space.retract(m, e[:d]), e[d:], u), m_pred)
 
         J = jax.jacfwd(g)(jnp.zeros(d + q))
         F, G = J[:, :d], J[:, d:]
-        P_pred = symmetrize(F @ P @ F.T + G @ model.Q @ G.T)
+        P_pred = symmetrize(mm(mm(F, P), F.T) + mm(mm(G, model.Q), G.T))
         return m_pred, P_pred, None, jnp.array(True)
 
     def update(self, model, m, P, cache, z):
@@ -99,8 +110,9 @@ class EKF(AbstractFilter):
         d = P.shape[0]
         z_hat = model.h(m)
         H = jax.jacfwd(lambda e: model.h(model.space.retract(m, e)))(jnp.zeros(d))
-        S = symmetrize(H @ P @ H.T + model.R)
-        return _gain_step(model, m, P, S, P @ H.T, z_hat, z)
+        PHt = mm(P, H.T)
+        S = symmetrize(mm(H, PHt) + model.R)
+        return _gain_step(model, m, P, S, PHt, z_hat, z)
 
 
 class SigmaPointFilter(AbstractFilter):
@@ -124,7 +136,7 @@ class SigmaPointFilter(AbstractFilter):
         X, wm, wc = self.rule.unit_points(dim)
         X = jnp.asarray(X)
         d = L.shape[0]
-        dX = X[:, :d] @ L.T
+        dX = mm(X[:, :d], L.T)
         pts = jax.vmap(model.space.retract, in_axes=(None, 0))(m, dX)
         return X, pts, jnp.asarray(wm), jnp.asarray(wc)
 
@@ -132,7 +144,7 @@ class SigmaPointFilter(AbstractFilter):
         Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts, W, u)
         m_pred = model.space.mean(Y, wm)
         dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
-        P_pred = (dY * wc[:, None]).T @ dY
+        P_pred = mm((dY * wc[:, None]).T, dY)
         return Y, dY, m_pred, P_pred
 
     def predict(self, model, m, P, u):
@@ -143,16 +155,18 @@ class SigmaPointFilter(AbstractFilter):
             # Eqs. (25)-(28): points of N([m; 0], blkdiag(P, Q)); chol = blkdiag(L, L_Q).
             L_Q, ok_q = cholesky(model.Q)
             X, pts, wm, wc = self._points(model, m, L, d + q)
-            W = X[:, d:] @ L_Q.T
+            W = mm(X[:, d:], L_Q.T)
             Y, dY, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q
         X, pts, wm, wc = self._points(model, m, L, d)
         W = jnp.zeros((X.shape[0], q))
         _, _, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
+        if model.additive_noise:
+            return m_pred, symmetrize(P_pred + model.Q), None, ok
         # Non-additive noise linearised about the previous mean (DESIGN.md): + G Q G^T.
         f0 = model.f(m, jnp.zeros(q), u)
         G = jax.jacfwd(lambda w: model.space.difference(model.f(m, w, u), f0))(jnp.zeros(q))
-        return m_pred, symmetrize(P_pred + G @ model.Q @ G.T), None, ok
+        return m_pred, symmetrize(P_pred + mm(mm(G, model.Q), G.T)), None, ok
 
     def update(self, model, m, P, cache, z):
         d = P.shape[0]
@@ -164,10 +178,10 @@ class SigmaPointFilter(AbstractFilter):
         else:
             L, ok = cholesky(P)
             X, Y, wm, wc = self._points(model, m, L, d)
-            dX = X @ L.T
+            dX = mm(X, L.T)
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
         Z = jax.vmap(model.h)(Y)
-        z_hat = wm @ Z
+        z_hat = vm(wm, Z)
         out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z)
         return *out[:-1], out[-1] & ok
 

@@ -162,6 +162,9 @@ def _structure_checks(filt, model: Model, m0, P0, zs, us, has_z):
                 f"length {T}; got a leaf of shape {jnp.shape(leaf)}.")
     u0 = jax.tree_util.tree_map(lambda a: a[0], us)
     q = model.noise_dim
+    if model.additive_noise and q != d:
+        raise ValueError(f"`jaxnav.Model(additive_noise=True)` needs Q of the tangent size ({d}, {d}); "
+                         f"got {model.Q.shape}.")
     x_out = jax.eval_shape(model.f, m0, jnp.zeros(q), u0)
     if getattr(x_out, "shape", None) != (n,):
         raise ValueError(
@@ -269,7 +272,8 @@ def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw):
             return (m_p, P_p, jnp.zeros(m_dim), jnp.zeros((m_dim, m_dim)), zero, jnp.array(True))
 
         m_f, P_f, nu, S, ll, ok_u = jax.lax.cond(has, with_update, without_update, None)
-        finite = jnp.all(jnp.isfinite(m_f)) & jnp.all(jnp.isfinite(P_f)) & jnp.isfinite(ll)
+        # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
+        finite = jnp.isfinite(jnp.sum(m_f) + jnp.sum(P_f) + ll)
         health = (
             jnp.where(finite, 0, HEALTH_NONFINITE)
             | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
