@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import jax.scipy.linalg as jsl
+from jax import custom_batching
 from jaxtyping import Array, Bool, Float
 
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -28,8 +30,29 @@ def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, "
     records that so that the caller can report it (the filters' health flag) instead of
     propagating NaNs silently.
     """
-    L = jnp.linalg.cholesky(P)
-    return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation is all NaN
+    L = _unrolled_cholesky(P) if P.shape[-1] <= _UNROLL_MAX else jnp.linalg.cholesky(P)
+    return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation gives NaN
+
+
+# Up to this size the factorisation is written out (Cholesky-Crout by columns): elementwise
+# operations that vectorise across a vmapped batch, where LAPACK loops over the batch.
+_UNROLL_MAX = 8
+
+
+def _unrolled_cholesky(P):
+    """Lower Cholesky factor by columns (Golub & Van Loan 2013, Alg. 4.2.1); NaN from the first
+    non-positive pivot on, like LAPACK's failure."""
+    n = P.shape[-1]
+    cols = []
+    for j in range(n):
+        v = P[:, j]
+        if j:
+            Lj = jnp.stack(cols, axis=1)
+            v = v - mv(Lj, Lj[j])
+        pivot = v[j]
+        d = jnp.sqrt(jnp.where(pivot > 0, pivot, jnp.nan))
+        cols.append(jnp.where(jnp.arange(n) >= j, v / d, 0.0))
+    return jnp.stack(cols, axis=1)
 
 
 def block_diag_cholesky(
@@ -53,28 +76,45 @@ def gaussian_logpdf_chol(
     return -0.5 * (alpha @ alpha + logdet + nu.shape[0] * _LOG_2PI)
 
 
-# Products with at most this many multiply-adds are written as broadcast-multiply-reduce, which
-# XLA fuses with their neighbours; on CPU a separate dot call on tiny matrices costs more than
-# the arithmetic (measured: the 4-state UKF predict drops from 2.9 to 1.0 us per step).
+# Small products are written as broadcast-multiply-reduce, which XLA fuses with their
+# neighbours: on CPU a separate dot call on tiny matrices costs more than the arithmetic
+# (measured: the 4-state UKF step drops from 4.4 to 2.3 us). Under vmap the opposite holds (one
+# batched dot beats a fused reduce), so a custom vmap rule switches to ``jnp.matmul``; a custom
+# JVP with plain matmuls keeps forward and reverse differentiation (and vmap of either) working.
 _FUSE_MAX = 2048
 
 
-def mm(A: Float[Array, "a b"], B: Float[Array, "b c"]) -> Float[Array, "a c"]:
-    """``A @ B``, fused elementwise for small operands, a dot otherwise."""
+@custom_batching.custom_vmap
+def _mm_unbatched(A, B):
     if A.shape[0] * A.shape[1] * B.shape[1] <= _FUSE_MAX:
         return jnp.sum(A[:, :, None] * B[None, :, :], axis=1)
     return A @ B
 
 
+@_mm_unbatched.def_vmap
+def _mm_batched(axis_size, in_batched, A, B):
+    del axis_size, in_batched
+    return jnp.matmul(A, B), True  # broadcasts an unbatched operand
+
+
+@jax.custom_jvp
+def mm(A: Float[Array, "a b"], B: Float[Array, "b c"]) -> Float[Array, "a c"]:
+    """``A @ B`` for the filters' small dense products (fused when small, batched under vmap)."""
+    return _mm_unbatched(A, B)
+
+
+@mm.defjvp
+def _mm_jvp(primals, tangents):
+    A, B = primals
+    dA, dB = tangents
+    return mm(A, B), dA @ B + A @ dB
+
+
 def mv(A: Float[Array, "a b"], x: Float[Array, " b"]) -> Float[Array, " a"]:
     """``A @ x`` (see :func:`mm`)."""
-    if A.shape[0] * A.shape[1] <= _FUSE_MAX:
-        return jnp.sum(A * x[None, :], axis=1)
-    return A @ x
+    return mm(A, x[:, None])[:, 0]
 
 
 def vm(x: Float[Array, " a"], A: Float[Array, "a b"]) -> Float[Array, " b"]:
     """``x @ A`` (see :func:`mm`): weighted sums of rows, e.g. sigma-point means."""
-    if A.shape[0] * A.shape[1] <= _FUSE_MAX:
-        return jnp.sum(x[:, None] * A, axis=0)
-    return x @ A
+    return mm(x[None, :], A)[0]

@@ -155,3 +155,37 @@ def test_rule_errors():
         jaxnav.Cubature().unit_points(0)
     with pytest.raises(ValueError, match=r"mean \(n,\) and cov \(n, n\)"):
         jaxnav.sigma_points(jaxnav.Cubature(), jnp.zeros(2), jnp.eye(3))
+
+
+def test_small_linear_algebra_helpers_match_numpy_under_transforms():
+    """The fused/unrolled kernels behind the filters: values, vmap, and both autodiff modes."""
+    import jax
+
+    from jaxnav import _linalg as LA
+
+    rng = np.random.default_rng(3)
+    for n in (2, 5, 8, 12):  # unrolled (<= 8) and LAPACK Cholesky
+        A = rng.standard_normal((n, n))
+        P = A @ A.T + n * np.eye(n)
+        L, ok = LA.cholesky(jnp.asarray(P))
+        np.testing.assert_allclose(np.asarray(L), np.linalg.cholesky(P), rtol=1e-12, atol=1e-12)
+        assert bool(ok)
+        _, ok_bad = LA.cholesky(jnp.asarray(P - 2 * np.linalg.eigvalsh(P).max() * np.eye(n)))
+        assert not bool(ok_bad)
+        g = jax.grad(lambda M: jnp.sum(LA.cholesky(M)[0] ** 2))(jnp.asarray(P))
+        g_ref = jax.grad(lambda M: jnp.sum(jnp.linalg.cholesky(M) ** 2))(jnp.asarray(P))
+        np.testing.assert_allclose(np.asarray(g + g.T) / 2, np.asarray(g_ref + g_ref.T) / 2,
+                                   rtol=1e-9, atol=1e-9)
+    for shape in ((3, 4, 2), (40, 30, 20)):  # fused and dot paths
+        A = jnp.asarray(rng.standard_normal(shape[:2]))
+        B = jnp.asarray(rng.standard_normal(shape[1:]))
+        np.testing.assert_allclose(np.asarray(LA.mm(A, B)), np.asarray(A) @ np.asarray(B), rtol=1e-12)
+        As = jnp.stack([A, 2 * A])
+        np.testing.assert_allclose(np.asarray(jax.vmap(LA.mm, (0, None))(As, B)),
+                                   np.asarray(As) @ np.asarray(B), rtol=1e-12)
+        f = lambda a: jnp.sum(jnp.sin(LA.mm(a, B)))  # noqa: E731
+        f_ref = lambda a: jnp.sum(jnp.sin(a @ B))  # noqa: E731
+        np.testing.assert_allclose(np.asarray(jax.grad(f)(A)), np.asarray(jax.grad(f_ref)(A)), rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(jax.jacfwd(f)(A)), np.asarray(jax.jacfwd(f_ref)(A)), rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(jax.vmap(jax.grad(f))(As)),
+                                   np.asarray(jax.vmap(jax.grad(f_ref))(As)), rtol=1e-12)
