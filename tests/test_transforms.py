@@ -189,3 +189,28 @@ def test_small_linear_algebra_helpers_match_numpy_under_transforms():
         np.testing.assert_allclose(np.asarray(jax.jacfwd(f)(A)), np.asarray(jax.jacfwd(f_ref)(A)), rtol=1e-12)
         np.testing.assert_allclose(np.asarray(jax.vmap(jax.grad(f))(As)),
                                    np.asarray(jax.vmap(jax.grad(f_ref))(As)), rtol=1e-12)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 6),
+       rule=st.sampled_from(["cubature", "cubature5", "ut", "ut_kappa"]))
+def test_affine_and_quadratic_moments_exact_for_any_gaussian(seed, n, rule):
+    """Property: for any mean and SPD covariance, every rule gets E[Ax + b], Cov[Ax + b] and
+    E[x x^T] exactly (degree <= 2)."""
+    rng = np.random.default_rng(seed)
+    m = rng.standard_normal(n)
+    B = rng.standard_normal((n, n))
+    P = B @ B.T + 0.1 * np.eye(n)
+    A = rng.standard_normal((2, n))
+    b = rng.standard_normal(2)
+    r = RULES[rule][0]
+    mean, cov, cross = jaxnav.moments(r, lambda x: jnp.asarray(A) @ x + jnp.asarray(b), m, P)
+    np.testing.assert_allclose(np.asarray(mean), A @ m + b, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(cov), A @ P @ A.T, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(cross), P @ A.T, rtol=1e-10, atol=1e-10)
+    second, _, _ = jaxnav.moments(r, lambda x: jnp.outer(x, x), m, P)
+    np.testing.assert_allclose(np.asarray(second), P + np.outer(m, m), rtol=1e-10, atol=1e-10)
