@@ -12,9 +12,9 @@ FILTER_CHOICES = ("ekf", "ckf", "ackf", "ukf", "aukf")
 
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.config is None:
-        from . import _demo
+        from . import _app_study
 
-        _demo.main(runs=args.runs, steps=args.steps, seed=args.seed)
+        _app_study.run_default(seed=args.seed)
         return 0
     from . import _app_files
     from . import io as nio
@@ -29,6 +29,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         summary = _app_nav.run_integrated(cfg, truth_path=args.truth)
     print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from . import _demo
+
+    _demo.main(runs=args.runs, steps=args.steps, seed=args.seed)
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from . import _app_study
+
+    out = Path(args.out) if args.out else None
+    if args.what == "table1":
+        _app_study.cmd_table1(args.runs, out)
+    else:
+        _app_study.cmd_flight(args.case, out)
     return 0
 
 
@@ -72,12 +90,27 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
     run.add_argument("--no-gnss", action="store_true", help="pure inertial navigation")
     run.add_argument("--truth", type=Path, help="reference .nav file: adds errors, RMSE and NEES")
-    run.add_argument("--runs", type=_positive(int), default=64,
-                     help="default study: Monte-Carlo runs (default 64)")
-    run.add_argument("--steps", type=_positive(int), default=600,
-                     help="default study: steps per run (default 600)")
     run.add_argument("--seed", type=int, default=0, help="default study: PRNG seed (default 0)")
     run.set_defaults(func=_cmd_run)
+
+    demo = sub.add_parser(
+        "demo", help="generic-filter Monte-Carlo demo",
+        description="A Monte-Carlo comparison of EKF, CKF, ACKF, UKF, AUKF and CKF5 on a nonlinear "
+        "model with non-additive noise (the generic layer, no INS).")
+    demo.add_argument("--runs", type=_positive(int), default=64, help="Monte-Carlo runs (default 64)")
+    demo.add_argument("--steps", type=_positive(int), default=600, help="steps per run (default 600)")
+    demo.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    demo.set_defaults(func=_cmd_demo)
+
+    rep = sub.add_parser(
+        "reproduce", help="reproduce the paper's tables on simulated data",
+        description="table1: the inclined-circle study of Sec. 4 over seeds; flight: the SHU/LHU "
+        "segments of Sec. 5 on a simulated UAV flight. Results are printed beside the paper's.")
+    rep.add_argument("what", choices=("table1", "flight"))
+    rep.add_argument("--runs", type=_positive(int), default=10, help="table1: seeds (default 10)")
+    rep.add_argument("--case", choices=("shu", "lhu"), default="lhu", help="flight: case (default lhu)")
+    rep.add_argument("--out", help="folder for JSON and PNG plots")
+    rep.set_defaults(func=_cmd_reproduce)
 
     sim = sub.add_parser(
         "simulate", help="simulate a scenario into KF-GINS files",

@@ -22,13 +22,13 @@ def test_no_command_prints_help_and_fails(capsys):
 
 def test_bad_option_is_a_clear_error(capsys):
     with pytest.raises(SystemExit) as exc:
-        _cli.main(["run", "--runs", "0"])
+        _cli.main(["demo", "--runs", "0"])
     assert exc.value.code == 2
     assert "must be > 0; got 0" in capsys.readouterr().err
 
 
 def test_run_default_study_small(capsys):
-    out = _cli.main(["run", "--runs", "4", "--steps", "120"])
+    out = _cli.main(["demo", "--runs", "4", "--steps", "120"])
     assert out == 0
     text = capsys.readouterr().out
     for name in ("EKF", "CKF", "ACKF", "UKF", "AUKF", "CKF5"):

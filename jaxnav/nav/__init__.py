@@ -2,3 +2,4 @@
 
 from ._metrics import *  # noqa: F403
 from ._problem import *  # noqa: F403
+from ._study import *  # noqa: F403

@@ -1,0 +1,63 @@
+"""RTK/MIMU integration on simulated data: convergence, large heading error, EKF ~ ACKF for small
+errors, fix splitting. Bounds derive from the sensor spec: RTK 5/5/10 cm at 1 Hz and a
+calibrated ADIS16405 (VRW 0.2 m/s/sqrt(h), ARW 2 deg/sqrt(h))."""
+
+import numpy as np
+import pytest
+
+import jaxnav  # noqa: F401
+from jaxnav.nav import FLIGHT_CASES, StudySetup, build_steps, run_study
+
+
+@pytest.fixture(scope="module")
+def shu():
+    start, (yaw, pitch, roll) = FLIGHT_CASES["shu"]
+    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 120,
+                       att_error_deg=(roll, pitch, yaw))
+    return run_study(setup, ("ekf", "ckf", "ackf", "ukf", "aukf"), seed=1)
+
+
+@pytest.mark.parametrize("name", ["ekf", "ckf", "ackf", "ukf", "aukf"])
+def test_each_filter_converges(shu, name):
+    res = shu[name]
+    assert res["healthy"]
+    r = res["rmse"]
+    # Position near the RTK noise (0.05-0.1 m), velocity a few cm/s, attitude below a degree.
+    assert r["position_m"] < 0.15 and r["velocity_mps"] < 0.10 and r["attitude_deg"] < 1.0, r
+
+
+@pytest.mark.parametrize("name", ["ckf", "ackf", "ukf", "aukf"])
+def test_sigma_point_filters_are_consistent(shu, name):
+    """Time-averaged NEES of the 9 navigation states within a factor 2 of its expectation 9 (a
+    single run's time average is strongly correlated, so a chi-square band would be too tight)."""
+    assert 4.5 < shu[name]["nees9"] < 18.0, shu[name]["nees9"]
+
+
+def test_large_heading_error_ackf_recovers_within_60s():
+    start, (yaw, pitch, roll) = FLIGHT_CASES["lhu"]  # 33.2 deg yaw error
+    assert abs(yaw) >= 30
+    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 90,
+                       att_error_deg=(roll, pitch, yaw), att_std_deg=35.0)
+    res = run_study(setup, ("ackf",), seed=2)["ackf"]
+    k = np.searchsorted(res["t"], 60.0)
+    assert np.all(np.abs(np.degrees(res["err"][k:, 8])) < 3.0)
+
+
+def test_ekf_and_ackf_agree_when_errors_are_tiny():
+    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=374.0, duration=424.0,
+                       pos_std=0.05, vel_std=0.02, att_std_deg=0.2)
+    res = run_study(setup, ("ekf", "ackf"), seed=3)
+    d = res["ekf"]["err"] - res["ackf"]["err"]  # same truth: the difference of the estimates
+    assert np.max(np.abs(d[:, 0:3])) < 0.02 and np.max(np.abs(np.degrees(d[:, 6:9]))) < 0.1
+
+
+def test_fix_between_samples_is_applied_at_its_own_time():
+    t = np.arange(1, 11) * 0.1
+    dt = np.full(10, 0.1)
+    steps = build_steps(t, np.ones((10, 3)), 2 * np.ones((10, 3)), dt, np.array([0.25, 0.5]),
+                        np.zeros((2, 3)), np.full((2, 3), 0.1))
+    ts, has = np.asarray(steps.t), np.asarray(steps.has_z)
+    np.testing.assert_allclose(ts[has], [0.25, 0.5])
+    np.testing.assert_allclose(np.asarray(steps.us.dt).sum(), 1.0)
+    np.testing.assert_allclose(np.asarray(steps.us.dtheta).sum(axis=0), 10.0)  # increments conserved
+    assert int(np.asarray(steps.is_imu).sum()) == 10 and len(ts) == 11
