@@ -18,8 +18,6 @@ once per run: it is not in-run noise (DESIGN.md).
 
 from __future__ import annotations
 
-import math
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -29,14 +27,9 @@ from jaxtyping import ArrayLike, Float, PRNGKeyArray
 __all__ = ["ImuErrorSpec", "IMU_PRESETS", "imu_preset", "simulate_imu_errors", "ImuErrors",
            "gm_phi", "DEG", "DEG_PER_H", "MGAL", "PPM", "ARW_UNIT", "VRW_UNIT", "HOUR", "MG"]
 
-DEG = math.pi / 180.0
-HOUR = 3600.0
-DEG_PER_H = DEG / HOUR  # deg/h -> rad/s
-ARW_UNIT = DEG / 60.0  # deg/sqrt(h) -> rad/sqrt(s)
-VRW_UNIT = 1.0 / 60.0  # m/s/sqrt(h) -> m/s/sqrt(s)
-MGAL = 1e-5  # mGal -> m/s^2
-MG = 9.80665e-3  # milli-g -> m/s^2
-PPM = 1e-6
+from .._units import DEG, DEG_PER_H, HOUR, MG, MGAL, PPM  # noqa: E402
+from .._units import DEG_PER_SQRT_H as ARW_UNIT  # noqa: E402  (deg/sqrt(h) -> rad/sqrt(s))
+from .._units import MPS_PER_SQRT_H as VRW_UNIT  # noqa: E402  (m/s/sqrt(h) -> m/s/sqrt(s))
 
 
 def _vec3(x):

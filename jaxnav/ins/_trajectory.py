@@ -37,8 +37,8 @@ from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
 __all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
            "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary"]
 
-DEG = math.pi / 180.0
-G0 = 9.80665
+from .._units import DEG  # noqa: E402
+from .._units import STANDARD_GRAVITY as G0  # noqa: E402
 
 
 class AbstractTrajectory(eqx.Module):

@@ -11,6 +11,7 @@ Sources: i2Nav-WHU/KF-GINS (``README.md`` section 2.2, ``src/kf_gins.cpp``,
 (``.pos`` output).
 """
 
+from .._units import STANDARD_GRAVITY
 from ._atomic import atomic_write
 from ._config import FILTERS, ImuNoise, NavConfig, NavConfigSI
 from ._config_io import load_config, write_config
@@ -32,7 +33,6 @@ from ._rtklib import (
     write_gnss_text_from_pos,
 )
 from ._types import GnssData, ImuData, ImuErrorData, NavData, PosData, StateStdData
-from ._units import STANDARD_GRAVITY
 
 __all__ = [
     "FILTERS",

@@ -7,9 +7,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .._units import DEG, STANDARD_GRAVITY
 from . import _table
 from ._types import ImuData
-from ._units import DEG, STANDARD_GRAVITY
 
 __all__ = ["read_imu_csv"]
 

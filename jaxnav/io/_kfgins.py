@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._units import DEG
 from . import _table
 from ._types import GnssData, ImuData
-from ._units import DEG
 
 __all__ = ["read_gnss_text", "read_imu_text", "write_gnss_text", "write_imu_text"]
 

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .._units import DEG, DEG_PER_H, MGAL, PPM, WEEK
 from . import _table
 from ._types import ImuErrorData, NavData, StateStdData
-from ._units import DEG, DEG_PER_H, MGAL, PPM, WEEK
 
 __all__ = [
     "read_imu_error",

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .._units import DEG, WEEK
 from . import _table
 from ._kfgins import write_gnss_text
 from ._types import GnssData, PosData
-from ._units import DEG, WEEK
 
 __all__ = [
     "gpst_to_week_sow",

@@ -22,7 +22,7 @@ from ._problem import build_steps, initial_cov, ins_model, make_filter, run_navi
 __all__ = ["StudySetup", "run_study", "PAPER_TABLE1", "PAPER_TABLES_FLIGHT", "FLIGHT_CASES",
            "reproduce_table1", "reproduce_flight"]
 
-DEG = math.pi / 180.0
+from .._units import DEG  # noqa: E402
 
 # Wang, Lv & Wu (2016) Table 1 (inclined circle, simulation): RMSE position m, velocity m/s,
 # attitude deg.

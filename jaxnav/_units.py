@@ -24,3 +24,5 @@ HOUR = 3600.0
 STANDARD_GRAVITY = 9.80665
 #: Seconds in a GPS week.
 WEEK = 604800.0
+#: 1 milli-g in m/s^2.
+MG = STANDARD_GRAVITY * 1e-3
