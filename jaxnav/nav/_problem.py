@@ -126,8 +126,8 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
                     has_z=jnp.asarray(has_z), is_imu=jnp.asarray(is_imu), ref=jnp.asarray(ref))
 
 
-def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike, ref: ArrayLike,
-              R: ArrayLike = (0.05, 0.05, 0.10)) -> Model:
+def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
+              R: ArrayLike | tuple = (0.05, 0.05, 0.10)) -> Model:
     """The paper's model as a :class:`jaxnav.Model` on :class:`jaxnav.ins.InsSpace`:
     process :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)``, observation
     :class:`RtkObservation` (lever arm, metres in the chart of ``ref``), default ``R`` from the
