@@ -10,7 +10,6 @@ import math
 
 import jax
 import jax.numpy as jnp
-import jax.scipy.linalg as jsl
 from jax import custom_batching
 from jaxtyping import Array, Bool, Float
 
@@ -53,27 +52,6 @@ def _unrolled_cholesky(P):
         d = jnp.sqrt(jnp.where(pivot > 0, pivot, jnp.nan))
         cols.append(jnp.where(jnp.arange(n) >= j, v / d, 0.0))
     return jnp.stack(cols, axis=1)
-
-
-def block_diag_cholesky(
-    L1: Float[Array, "a a"], L2: Float[Array, "b b"]
-) -> Float[Array, "a+b a+b"]:
-    """``blkdiag(L1, L2)``: the Cholesky factor of ``blkdiag(L1 L1^T, L2 L2^T)``."""
-    return jsl.block_diag(L1, L2)
-
-
-def chol_solve(L: Float[Array, "m m"], B: Float[Array, "m k"]) -> Float[Array, "m k"]:
-    """Solve ``(L L^T) X = B`` given the lower Cholesky factor ``L``."""
-    return jsl.cho_solve((L, True), B)
-
-
-def gaussian_logpdf_chol(
-    nu: Float[Array, " m"], L: Float[Array, "m m"]
-) -> Float[Array, ""]:
-    """``log N(nu; 0, L L^T)`` = -(nu^T S^-1 nu + log det S + m log 2 pi) / 2."""
-    alpha = jsl.solve_triangular(L, nu, lower=True)
-    logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(L)))
-    return -0.5 * (alpha @ alpha + logdet + nu.shape[0] * _LOG_2PI)
 
 
 # Small products are written as broadcast-multiply-reduce, which XLA fuses with their

@@ -23,6 +23,7 @@ Scenarios (:func:`scenario`):
 
 from __future__ import annotations
 
+import abc
 import math
 
 import equinox as eqx
@@ -47,11 +48,13 @@ class AbstractTrajectory(eqx.Module):
     origin: eqx.AbstractVar[tuple[float, float, float]]
     duration: eqx.AbstractVar[float]
 
+    @abc.abstractmethod
     def vel_ned(self, t):
-        raise NotImplementedError  # pragma: no cover  (abstract)
+        """NED velocity [m/s] at time ``t`` [s]."""
 
+    @abc.abstractmethod
     def dcm_bn(self, t):
-        raise NotImplementedError  # pragma: no cover  (abstract)
+        """``C_b^n`` at time ``t`` [s]."""
 
 
 # ---- smooth building blocks (C^2, compact support) -----------------------------------------
