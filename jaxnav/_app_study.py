@@ -40,8 +40,8 @@ def _fmt(mean_half):
     return f"{m:.4f} +- {h:.4f}" if np.isfinite(h) else f"{m:.4f}"
 
 
-def cmd_table1(runs: int, out: Path | None) -> dict:
-    rep = reproduce_table1(runs=runs)
+def cmd_table1(runs: int, out: Path | None, bias_model: str = "inrun") -> dict:
+    rep = reproduce_table1(runs=runs, setup=StudySetup(q_includes_turn_on=bias_model == "total"))
     print(f"Table 1 reproduction (SIMULATED inclined circle), {runs} seeds: Monte-Carlo mean of the "
           "RMSE after 30 s +- 95% interval; paper's value in brackets")
     print(f"{'filter':<6} {'position [m]':>26} {'velocity [m/s]':>26} {'attitude [deg]':>26} "

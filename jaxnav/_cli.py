@@ -44,7 +44,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else None
     if args.what == "table1":
-        _app_study.cmd_table1(args.runs, out)
+        _app_study.cmd_table1(args.runs, out, bias_model=args.bias_model)
     else:
         _app_study.cmd_flight(args.case, out)
     return 0
@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("what", choices=("table1", "flight"))
     rep.add_argument("--runs", type=_positive(int), default=10, help="table1: seeds (default 10)")
     rep.add_argument("--case", choices=("shu", "lhu"), default="lhu", help="flight: case (default lhu)")
+    rep.add_argument("--bias-model", choices=("inrun", "total"), default="inrun",
+                     help="table1: filter's bias Gauss-Markov sigma: in-run only (default) or "
+                     "including the turn-on spread")
     rep.add_argument("--out", help="folder for JSON and PNG plots")
     rep.set_defaults(func=_cmd_reproduce)
 

@@ -61,3 +61,13 @@ def test_fix_between_samples_is_applied_at_its_own_time():
     np.testing.assert_allclose(np.asarray(steps.us.dt).sum(), 1.0)
     np.testing.assert_allclose(np.asarray(steps.us.dtheta).sum(axis=0), 10.0)  # increments conserved
     assert int(np.asarray(steps.is_imu).sum()) == 10 and len(ts) == 11
+
+
+def test_large_turn_on_bias_needs_it_in_the_bias_model():
+    """Full ADIS16405 turn-on biases (3 deg/s, 50 mg) on the circle: with the in-run-only
+    Gauss-Markov sigma the EKF is overconfident; with the turn-on constant in the bias model's
+    sigma it is consistent (NEES of the 9 navigation states near 9)."""
+    base = StudySetup(duration=120.0)
+    narrow = run_study(base, ("ekf",), seed=0)["ekf"]["nees9"]
+    wide = run_study(StudySetup(duration=120.0, q_includes_turn_on=True), ("ekf",), seed=0)["ekf"]["nees9"]
+    assert narrow > 30.0 and 4.5 < wide < 18.0, (narrow, wide)

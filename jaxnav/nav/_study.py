@@ -71,6 +71,11 @@ class StudySetup:
     att_std_deg: float = 15.0
     att_error_deg: tuple = (0.0, 0.0, 0.0)  # initial (roll, pitch, yaw) error [deg]
     burn_in: float = 30.0  # RMSE from this many seconds after the start
+    # Filter's Gauss-Markov sigma for the biases: the in-run instability only (False, KF-GINS
+    # style), or including the turn-on constant (True). The simulation always draws the turn-on
+    # constant once per run; with False the filter's bias model (mean decaying with T) is
+    # mis-specified for large turn-on biases and the filters become overconfident.
+    q_includes_turn_on: bool = False
 
 
 def _spread(turn_on, std):
@@ -98,7 +103,13 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
     steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
                         np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
                         np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))
-    model = ins_model(spec, setup.lever_arm, truth.pos[k0], R=setup.rtk_std)
+    q_spec = spec
+    if setup.q_includes_turn_on:
+        q_spec = ins.ImuErrorSpec(arw=spec.arw, vrw=spec.vrw, gb_std=_spread(spec.gb_turn_on, spec.gb_std),
+                                  ab_std=_spread(spec.ab_turn_on, spec.ab_std),
+                                  gs_std=_spread(spec.gs_turn_on, spec.gs_std),
+                                  as_std=_spread(spec.as_turn_on, spec.as_std), corr_time=spec.corr_time)
+    model = ins_model(q_spec, setup.lever_arm, truth.pos[k0], R=setup.rtk_std)
     err_att = jnp.asarray(setup.att_error_deg) * DEG
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
