@@ -20,11 +20,11 @@ __all__ = ["FilterResult", "run_filter", "HEALTH_OK", "HEALTH_NONFINITE", "HEALT
 HEALTH_OK = 0
 HEALTH_NONFINITE = 1  # a mean or covariance entry is NaN or infinite
 HEALTH_CHOLESKY = 2  # the Cholesky factor of P (or of Q, P-) failed: not positive definite
-HEALTH_INNOVATION = 4  # the innovation covariance S is not positive definite
+HEALTH_INNOVATION = 4  # the update failed: S (or, plain filters, P-) is not positive definite
 _HEALTH_TEXT = {
     HEALTH_NONFINITE: "non-finite mean or covariance",
     HEALTH_CHOLESKY: "covariance not positive definite (Cholesky failed)",
-    HEALTH_INNOVATION: "innovation covariance not positive definite",
+    HEALTH_INNOVATION: "update failed: innovation (or predicted) covariance not positive definite",
 }
 
 
