@@ -52,3 +52,13 @@ def test_same_seed_same_files_and_different_seed_differs(tmp_path):
 def test_run_errors_are_clear(tmp_path, capsys):
     assert _cli.main(["run", str(tmp_path / "missing.yaml")]) == 1
     assert "missing.yaml" in capsys.readouterr().err
+
+
+def test_config_without_gnsspath_runs_pure_ins(uav_files, tmp_path):
+    cfg = nio.load_config(uav_files / "config.yaml").replace(gnsspath=None, outputpath=tmp_path / "out",
+                                                               endtime=float(432000 + 10))
+    nio.write_config(tmp_path / "nognss.yaml", cfg)
+    assert "gnsspath" not in (tmp_path / "nognss.yaml").read_text()
+    assert _cli.main(["run", str(tmp_path / "nognss.yaml")]) == 0
+    nav = nio.read_nav(tmp_path / "out" / "navresult.nav")
+    assert len(nav) == 500 and nav.t[-1] == pytest.approx(432010.0)
