@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-FILTER_CHOICES = ("ekf", "ckf", "ackf", "ukf", "aukf")
+from .io._config import FILTERS as FILTER_CHOICES
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -20,11 +20,12 @@ from .._model import Model
 from ..filters import CKF, EKF, UKF, AbstractFilter, run_filter
 from ..ins import InsProcess, InsSpace, RtkObservation, imu_samples
 from ..ins._imu import ImuErrorSpec
+from ..io._config import FILTERS
 
 __all__ = ["FILTER_NAMES", "make_filter", "NavSteps", "build_steps", "ins_model", "initial_cov",
            "NavResult", "run_navigation", "outage_mask"]
 
-FILTER_NAMES = ("ekf", "ckf", "ackf", "ukf", "aukf")
+FILTER_NAMES = FILTERS  # the config's `filter` values
 
 
 def make_filter(name: str) -> AbstractFilter:
