@@ -48,18 +48,18 @@ class ImuErrorSpec(eqx.Module):
             once per run (repeatability) [rad/s], [m/s^2], [-], [-].
     """
 
-    arw: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    vrw: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    gb_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    ab_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    gs_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    as_std: Float[ArrayLike, 3] = eqx.field(converter=_vec3)
-    corr_time: Float[ArrayLike, 4] = eqx.field(
+    arw: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    vrw: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    gb_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    ab_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    gs_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    as_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
+    corr_time: Float[ArrayLike, "4"] = eqx.field(
         converter=lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (4,)))
-    gb_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
-    ab_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
-    gs_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
-    as_turn_on: Float[ArrayLike, 3] = eqx.field(converter=_vec3, default=0.0)
+    gb_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
+    ab_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
+    gs_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
+    as_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
 
     @classmethod
     def from_kfgins(cls, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime, **turn_on) -> ImuErrorSpec:
@@ -86,7 +86,7 @@ class ImuErrorSpec(eqx.Module):
                     gsstd=lst(self.gs_std / PPM), asstd=lst(self.as_std / PPM),
                     corrtime=float(jnp.mean(self.corr_time)) / HOUR)
 
-    def noise_std(self) -> Float[ArrayLike, 18]:
+    def noise_std(self) -> Float[ArrayLike, "18"]:
         """Standard deviations of the 18-dim noise ``[w_v, w_phi, w_gb, w_ab, w_gs, w_as]`` of
         the process model: ``Q = diag(noise_std()**2)``, in units per sqrt(s) for the white
         noises and stationary sigmas for the Gauss-Markov drivers."""

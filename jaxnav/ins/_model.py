@@ -53,9 +53,9 @@ class InsProcess(eqx.Module):
         corr_time: correlation times ``(4,)`` of ``(b_g, b_a, s_g, s_a)`` [s] (differentiable).
     """
 
-    corr_time: Float[ArrayLike, 4]
+    corr_time: Float[ArrayLike, "4"]
 
-    def __call__(self, x: Float[ArrayLike, 22], w: Float[ArrayLike, 18], u: ImuSample):
+    def __call__(self, x: Float[ArrayLike, "22"], w: Float[ArrayLike, "18"], u: ImuSample):
         bg, ba, sg, sa = x[10:13], x[13:16], x[16:19], x[19:22]
         w_v, w_phi = w[0:3], w[3:6]
         dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
@@ -76,16 +76,16 @@ class RtkObservation(eqx.Module):
     observation is exact; metres keep R well scaled.
     """
 
-    lever_arm: Float[ArrayLike, 3]
-    ref: Float[ArrayLike, 3]
+    lever_arm: Float[ArrayLike, "3"]
+    ref: Float[ArrayLike, "3"]
 
-    def chart(self, pos: Float[ArrayLike, 3]) -> Float[ArrayLike, 3]:
+    def chart(self, pos: Float[ArrayLike, "3"]) -> Float[ArrayLike, "3"]:
         rm, rn = radii(self.ref[0])
         return jnp.stack([(pos[0] - self.ref[0]) * (rm + self.ref[2]),
                           (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
                           -(pos[2] - self.ref[2])])
 
-    def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, 3]:
+    def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         """Geodetic antenna position (Eq. 7)."""
         pos = x[0:3]
         l_n = dcm_from_quat(x[6:10]) @ self.lever_arm
@@ -93,7 +93,7 @@ class RtkObservation(eqx.Module):
         return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
                                 -l_n[2]])
 
-    def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, 3]:
+    def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         return self.chart(self.antenna(x))
 
 
@@ -106,7 +106,7 @@ def imu_samples(dtheta, dvel, dt) -> ImuSample:
 
 
 @eqx.filter_jit
-def ins_propagate(process: InsProcess, x0: Float[ArrayLike, 22], dtheta, dvel, dt):
+def ins_propagate(process: InsProcess, x0: Float[ArrayLike, "22"], dtheta, dvel, dt):
     """Pure inertial navigation with sensor-error compensation from the state (no noise):
     ``x_k = f(x_{k-1}, 0, u_k)`` over all samples; returns ``(N, 22)``."""
 

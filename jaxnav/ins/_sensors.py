@@ -57,7 +57,7 @@ class SimulatedDataset(eqx.Module):
     truth: TruthData
     imu: ImuErrors
     rtk: RtkFixes
-    lever_arm: Float[ArrayLike, 3]
+    lever_arm: Float[ArrayLike, "3"]
 
 
 def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuErrorSpec,

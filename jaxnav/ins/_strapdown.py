@@ -35,11 +35,11 @@ Vec3 = Float[ArrayLike, "3"]
 class NavState(eqx.Module):
     """Position ``[lat, lon, h]`` (rad, rad, m), NED velocity [m/s], attitude ``q_b^n``."""
 
-    pos: Float[ArrayLike, 3]
-    vel: Float[ArrayLike, 3]
-    quat: Float[ArrayLike, 4]
+    pos: Float[ArrayLike, "3"]
+    vel: Float[ArrayLike, "3"]
+    quat: Float[ArrayLike, "4"]
 
-    def to_vector(self) -> Float[ArrayLike, 10]:
+    def to_vector(self) -> Float[ArrayLike, "10"]:
         return jnp.concatenate([self.pos, self.vel, self.quat])
 
     @classmethod

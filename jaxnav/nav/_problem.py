@@ -60,7 +60,7 @@ class NavSteps(eqx.Module):
     Rs: Float[Array, "S 3 3"]
     has_z: Array
     is_imu: Array
-    ref: Float[Array, 3]
+    ref: Float[Array, "3"]
 
 
 def outage_mask(t_fix: np.ndarray, start: float, length: float, period: float) -> np.ndarray:
