@@ -62,9 +62,10 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     noise = {k: (tuple(max(float(x), _FLOORS[k]) for x in v) if k != "corrtime" else v)
              for k, v in spec.to_kfgins().items()}
 
-    def spread(turn_on, std, unit, key):
-        value = np.sqrt(np.asarray(turn_on) ** 2 + np.asarray(std) ** 2) / unit
-        return tuple(max(float(v), _FLOORS[key]) for v in value)
+    total = np.asarray(spec.total_std())  # (b_g, b_a, s_g, s_a) x 3, SI
+
+    def spread(i, unit, key):
+        return tuple(max(float(v), _FLOORS[key]) for v in total[i] / unit)
 
     cfg = nio.NavConfig(
         imupath=out / "imu.txt", gnsspath=out / "gnss.txt", outputpath=out / "output",
@@ -74,10 +75,10 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
         initvel=tuple(float(v) for v in x_truth[0, 3:6]),
         initatt=tuple(float(v) for v in np.degrees(nav.euler_rad[0])),
         initposstd=(1.0, 1.0, 1.0), initvelstd=(0.5, 0.5, 0.5), initattstd=(15.0, 15.0, 15.0),
-        initbgstd=spread(spec.gb_turn_on, spec.gb_std, ins.DEG_PER_H, "gbstd"),
-        initbastd=spread(spec.ab_turn_on, spec.ab_std, ins.MGAL, "abstd"),
-        initsgstd=spread(spec.gs_turn_on, spec.gs_std, ins.PPM, "gsstd"),
-        initsastd=spread(spec.as_turn_on, spec.as_std, ins.PPM, "asstd"),
+        initbgstd=spread(0, ins.DEG_PER_H, "gbstd"),
+        initbastd=spread(1, ins.MGAL, "abstd"),
+        initsgstd=spread(2, ins.PPM, "gsstd"),
+        initsastd=spread(3, ins.PPM, "asstd"),
         imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
         filter="ackf",
     )

@@ -20,6 +20,7 @@ from .nav import (
     ins_model,
     make_filter,
     nav_errors,
+    nees,
     nis,
     outage_mask,
     rmse_after,
@@ -97,8 +98,7 @@ def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bo
         tn = np.column_stack([truth.lat_rad[idx], truth.lon_rad[idx], truth.h[idx],
                               truth.vel_ned[idx], q])
         err = nav_errors(mean, tn)
-        e9 = err
-        nees_v = np.einsum("si,si->s", e9, np.linalg.solve(cov[:, :9, :9], e9[..., None])[..., 0])
+        nees_v = nees(err, cov[:, :9, :9])
         after = t_out >= t_out[0] + 30.0
         summary["rmse_after_30s"] = rmse_after(t_out, err, t_out[0] + 30.0)
         summary["nees9_mean_after_30s"] = float(np.mean(nees_v[after]))

@@ -32,8 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike, Float
 
-from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
+from ._earth import gravity_ned, omega_en_n, omega_ie_n
 from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
+from ._strapdown import _pos_rate
 
 __all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
            "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary"]
@@ -198,11 +199,6 @@ def _imu_rates(traj: AbstractTrajectory, t, pos):
     W = C.T @ dC  # [w_nb^b x]
     w_nb = jnp.stack([W[2, 1], W[0, 2], W[1, 0]])
     return w_nb + C.T @ (w_ie + w_en), C.T @ f_n, v
-
-
-def _pos_rate(pos, v):
-    rm, rn = radii(pos[0])
-    return jnp.stack([v[0] / (rm + pos[2]), v[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -v[2]])
 
 
 def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: int = 4,

@@ -11,12 +11,14 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 
 from .. import ins
 from ._metrics import chi2_interval, nav_errors, rmse_after
+from ._metrics import nees as nees_of
 from ._problem import build_steps, initial_cov, ins_model, make_filter, run_navigation
 
 __all__ = ["StudySetup", "run_study", "PAPER_TABLE1", "PAPER_TABLES_FLIGHT", "FLIGHT_CASES",
@@ -78,10 +80,6 @@ class StudySetup:
     q_includes_turn_on: bool = False
 
 
-def _spread(turn_on, std):
-    return jnp.sqrt(jnp.asarray(turn_on) ** 2 + jnp.asarray(std) ** 2)
-
-
 def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
               truth=None, progress: bool = False) -> dict:
     """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns, per filter,
@@ -103,19 +101,15 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
     steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
                         np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
                         np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))
+    spread = spec.total_std()  # (b_g, b_a, s_g, s_a) x 3
     q_spec = spec
     if setup.q_includes_turn_on:
-        q_spec = ins.ImuErrorSpec(arw=spec.arw, vrw=spec.vrw, gb_std=_spread(spec.gb_turn_on, spec.gb_std),
-                                  ab_std=_spread(spec.ab_turn_on, spec.ab_std),
-                                  gs_std=_spread(spec.gs_turn_on, spec.gs_std),
-                                  as_std=_spread(spec.as_turn_on, spec.as_std), corr_time=spec.corr_time)
+        q_spec = eqx.tree_at(lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std), spec, tuple(spread))
     model = ins_model(q_spec, setup.lever_arm, truth.pos[k0], R=setup.rtk_std)
     err_att = jnp.asarray(setup.att_error_deg) * DEG
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
-    P0 = initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG,
-                     _spread(spec.gb_turn_on, spec.gb_std), _spread(spec.ab_turn_on, spec.ab_std),
-                     _spread(spec.gs_turn_on, spec.gs_std), _spread(spec.as_turn_on, spec.as_std))
+    P0 = initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG, *spread)
     truth_nav = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
                                 np.asarray(truth.quat)], axis=1)[k0 + 1:]
     out = {}
@@ -130,8 +124,7 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
             continue
         err = nav_errors(mean, truth_nav)
         after = tt >= setup.burn_in
-        nees = np.einsum("si,si->s", err[after], np.linalg.solve(cov[after][:, :9, :9],
-                                                                  err[after][..., None])[..., 0])
+        nees = nees_of(err[after], cov[after][:, :9, :9])
         out[name] = dict(healthy=True, rmse=rmse_after(tt, err, setup.burn_in),
                          nees9=float(np.mean(nees)), nees9_95=chi2_interval(9, 1),
                          t=tt, err=err, sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, :9])
