@@ -9,3 +9,5 @@ from ._filters import SigmaPointFilter as SigmaPointFilter
 from ._run import FilterResult as FilterResult
 from ._run import describe_health as describe_health
 from ._run import run_filter as run_filter
+from ._run import clean_inputs as clean_inputs
+from ._run import filter_step as filter_step

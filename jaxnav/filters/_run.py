@@ -14,7 +14,7 @@ from .._model import Model
 from ._filters import AbstractFilter, SigmaPointFilter
 
 __all__ = ["FilterResult", "run_filter", "HEALTH_OK", "HEALTH_NONFINITE", "HEALTH_CHOLESKY",
-           "HEALTH_INNOVATION", "describe_health"]
+           "HEALTH_INNOVATION", "describe_health", "filter_step", "clean_inputs"]
 
 # Per-step health flags (a bit mask): 0 means the step is fine.
 HEALTH_OK = 0
@@ -251,34 +251,54 @@ def _check_Rs(Rs, zs_shape, has_z):
     return eqx.error_if(Rs, bad, msg)
 
 
+def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None):
+    """One recursion of :func:`run_filter`: predict with ``u``, then update with ``z`` if
+    ``has_z`` (a traced boolean; ``lax.cond``), with ``R_k`` replacing ``model.R`` if given.
+
+    The building block for custom scans (Monte-Carlo metrics accumulated on the fly, a
+    checkpointed likelihood): returns ``(m_f, P_f, m_p, P_p, nu, S, ll, health)`` with the
+    filtered and predicted moments, the innovation and its covariance (zeros without an
+    update), the step log-likelihood and the health bit mask.
+    """
+    m_dim = model.meas_dim
+    m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
+    model_k = model if R_k is None else eqx.tree_at(lambda mo: mo.R, model, R_k)
+
+    def with_update(_):
+        return filt.update(model_k, m_p, P_p, cache, z)
+
+    def without_update(_):
+        zero = jnp.zeros((), m_p.dtype)
+        return (m_p, P_p, jnp.zeros(m_dim), jnp.zeros((m_dim, m_dim)), zero, jnp.array(True))
+
+    m_f, P_f, nu, S, ll, ok_u = jax.lax.cond(has_z, with_update, without_update, None)
+    # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
+    finite = jnp.isfinite(jnp.sum(m_f) + jnp.sum(P_f) + ll)
+    health = (
+        jnp.where(finite, 0, HEALTH_NONFINITE)
+        | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
+        | jnp.where(ok_u, 0, HEALTH_INNOVATION)
+    ).astype(jnp.int32)
+    return m_f, P_f, m_p, P_p, nu, S, ll, health
+
+
+def clean_inputs(model: Model, zs, has_z, Rs):
+    """Zero the measurement rows without an update (NaN there never reaches a gradient) and
+    put identities in their ``Rs``; as :func:`run_filter` does before its scan."""
+    zs = jnp.where(has_z[:, None], zs, 0.0)
+    if Rs is not None:
+        Rs = jnp.where(has_z[:, None, None], Rs, jnp.eye(model.meas_dim)[None])
+    return zs, Rs
+
+
 @eqx.filter_jit
 def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw):
-    m_dim = model.meas_dim
-    zs = jnp.where(has_z[:, None], zs, 0.0)  # NaN rows where has_z is False never reach a gradient
-    if Rs is not None:
-        Rs = jnp.where(has_z[:, None, None], Rs, jnp.eye(m_dim)[None])
+    zs, Rs = clean_inputs(model, zs, has_z, Rs)
 
     def step(carry, inp):
         m, P = carry
         z, u, has, R_k = inp
-        m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
-        model_k = model if R_k is None else eqx.tree_at(lambda mo: mo.R, model, R_k)
-
-        def with_update(_):
-            return filt.update(model_k, m_p, P_p, cache, z)
-
-        def without_update(_):
-            zero = jnp.zeros((), m_p.dtype)
-            return (m_p, P_p, jnp.zeros(m_dim), jnp.zeros((m_dim, m_dim)), zero, jnp.array(True))
-
-        m_f, P_f, nu, S, ll, ok_u = jax.lax.cond(has, with_update, without_update, None)
-        # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
-        finite = jnp.isfinite(jnp.sum(m_f) + jnp.sum(P_f) + ll)
-        health = (
-            jnp.where(finite, 0, HEALTH_NONFINITE)
-            | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
-            | jnp.where(ok_u, 0, HEALTH_INNOVATION)
-        ).astype(jnp.int32)
+        m_f, P_f, m_p, P_p, nu, S, ll, health = filter_step(filt, model, m, P, z, u, has, R_k)
         return (m_f, P_f), (m_f, P_f, m_p, P_p, nu, S, ll, health)
 
     _, (ms, Ps, mps, Pps, nus, Ss, lls, health) = jax.lax.scan(step, (m0, P0),
