@@ -90,3 +90,48 @@ def plot_comparison(path, t, series: dict, ylabel: str, title: str):
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+def plot_mc_errors(path, t, pct: dict, title="Monte Carlo"):
+    """Monte-Carlo error envelopes: per filter, the median and 95th percentile over the runs of
+    the position, velocity and attitude error norms, and 3x the median filter sigma (dashed).
+    ``pct[name]`` is :func:`jaxnav.nav.error_percentiles`."""
+    plt = _plt()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    labels = {"position_m": "position error [m]", "velocity_mps": "velocity error [m/s]",
+              "attitude_deg": "attitude error [deg]"}
+    for i, (name, p) in enumerate(pct.items()):
+        color = f"C{i}"
+        for ax, key in zip(axes, labels):
+            ax.fill_between(t, 0, p[key][1], color=color, alpha=0.15, lw=0)
+            ax.plot(t, p[key][0], color=color, lw=1.2, label=f"{name.upper()} median (95% band)")
+            ax.plot(t, 3 * p["sigma_" + key], color=color, lw=0.8, ls="--",
+                    label=f"{name.upper()} 3 sigma")
+    for ax, key in zip(axes, labels):
+        ax.set_ylabel(labels[key])
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def plot_mc_nees(path, t, nees: dict, bands: dict, title="NEES"):
+    """Average NEES over the runs against time for each filter, with its chi-square 95% band."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    for i, (name, y) in enumerate(nees.items()):
+        ax.plot(t, y, color=f"C{i}", lw=1.0, label=name.upper())
+        lo, hi = bands[name]
+        ax.axhspan(lo, hi, color=f"C{i}", alpha=0.1)
+    ax.set(xlabel="time [s]", ylabel="average NEES (9 states)", title=title, yscale="log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="best")
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out

@@ -27,13 +27,15 @@ class RtkFixes(eqx.Module):
 
 
 def simulate_rtk(key: PRNGKeyArray, truth: TruthData, lever_arm, rate_hz: float = 1.0,
-                 std=RTK_STD) -> RtkFixes:
+                 std=RTK_STD, imu_rate: float | None = None) -> RtkFixes:
     """Fixes at ``rate_hz`` (on IMU sample times, from ``t = 1/rate_hz``), white NED noise.
 
     The noise is drawn in metres in the local NED frame of each fix and mapped to geodetic
-    coordinates exactly through that frame's chart.
+    coordinates exactly through that frame's chart. ``imu_rate`` (Hz) is read from
+    ``truth.t`` unless given (give it when ``truth`` is traced, e.g. under ``jit``).
     """
-    imu_rate = 1.0 / float(truth.t[1] - truth.t[0])
+    if imu_rate is None:
+        imu_rate = 1.0 / float(truth.t[1] - truth.t[0])
     step = int(round(imu_rate / rate_hz))
     if step < 1 or abs(step * rate_hz - imu_rate) > 1e-6 * imu_rate:
         raise ValueError(f"`simulate_rtk(rate_hz={rate_hz})` must divide the IMU rate {imu_rate:g} Hz.")
@@ -74,6 +76,6 @@ def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuError
     k_imu, k_rtk = jr.split(key)
     dt = jnp.diff(truth.t)
     imu = simulate_imu_errors(k_imu, spec, truth.dtheta, truth.dvel, dt)
-    rtk = simulate_rtk(k_rtk, truth, lever_arm, gnss_rate, rtk_std)
+    rtk = simulate_rtk(k_rtk, truth, lever_arm, gnss_rate, rtk_std, imu_rate=imu_rate)
     return SimulatedDataset(truth=truth, imu=imu, rtk=rtk,
                             lever_arm=jnp.asarray(lever_arm, dtype=float))

@@ -9,20 +9,20 @@ All of it is simulation and labelled so: the paper's flight data are not availab
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import equinox as eqx
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
+from jaxtyping import Array
 
 from .. import ins
 from ._metrics import chi2_interval, nav_errors, rmse_after
 from ._metrics import nees as nees_of
 from ._problem import build_steps, initial_cov, ins_model, make_filter, run_navigation
 
-__all__ = ["StudySetup", "run_study", "PAPER_TABLE1", "PAPER_TABLES_FLIGHT", "FLIGHT_CASES",
-           "reproduce_table1", "reproduce_flight"]
+__all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "PAPER_TABLE1",
+           "PAPER_TABLES_FLIGHT", "FLIGHT_CASES", "reproduce_flight"]
 
 from .._units import DEG  # noqa: E402
 
@@ -80,27 +80,29 @@ class StudySetup:
     q_includes_turn_on: bool = False
 
 
-def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
-              truth=None, progress: bool = False) -> dict:
-    """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns, per filter,
-    the RMSE after the burn-in (position m, velocity m/s, attitude deg, yaw deg), the average
-    NEES of the 9 navigation states with its 95% interval, the health, and the error series."""
+class StudyProblem(eqx.Module):
+    """What every run of a :class:`StudySetup` shares: the truth, the filter model, the initial
+    state and covariance (the random parts, IMU errors and fix noise, come from the seed)."""
+
+    spec: ins.ImuErrorSpec  # the simulated sensor
+    truth: ins.TruthData
+    k0: int = eqx.field(static=True)  # truth sample where the filter starts
+    model: object  # jaxnav.Model of the filter
+    x0: Array
+    P0: Array
+
+
+def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
+    """The shared part of a study (:func:`run_study`, :func:`jaxnav.nav.run_mc`)."""
     traj = ins.scenario(setup.scenario)
     spec = ins.imu_preset(setup.preset)
     if truth is None:
         duration = setup.duration if setup.duration is not None else traj.duration
         truth = ins.simulate_truth(traj, setup.imu_rate, duration=duration)
-    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=setup.imu_rate,
-                              gnss_rate=setup.gnss_rate, lever_arm=setup.lever_arm,
-                              rtk_std=setup.rtk_std, truth=truth)
     k0 = int(round(setup.start * setup.imu_rate))
-    t = np.asarray(truth.t)
-    dt = np.diff(t)
-    sl = slice(k0, None)
-    keep_fix = np.asarray(ds.rtk.t) > t[k0] + 1e-9
-    steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
-                        np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
-                        np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))
+    if not 0 <= k0 < truth.t.shape[0] - 1:
+        raise ValueError(f"StudySetup.start = {setup.start} s is outside the simulated "
+                         f"{float(truth.t[-1]):g} s.")
     spread = spec.total_std()  # (b_g, b_a, s_g, s_a) x 3
     q_spec = spec
     if setup.q_includes_turn_on:
@@ -110,6 +112,30 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
     P0 = initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG, *spread)
+    return StudyProblem(spec=spec, truth=truth, k0=k0, model=model, x0=x0, P0=P0)
+
+
+def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
+              truth=None, progress: bool = False) -> dict:
+    """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns, per filter,
+    the RMSE after the burn-in (position m, velocity m/s, attitude deg, yaw deg), the average
+    NEES of the 9 navigation states with its 95% interval, the health, and the error series.
+
+    One run at a time (full covariances kept); :func:`jaxnav.nav.run_mc` is the batched
+    engine for many seeds (the same data for the same seed)."""
+    prob = study_problem(setup, truth)
+    truth, k0, model, x0, P0 = prob.truth, prob.k0, prob.model, prob.x0, prob.P0
+    traj = ins.scenario(setup.scenario)
+    ds = ins.simulate_dataset(jr.key(seed), traj, prob.spec, imu_rate=setup.imu_rate,
+                              gnss_rate=setup.gnss_rate, lever_arm=setup.lever_arm,
+                              rtk_std=setup.rtk_std, truth=truth)
+    t = np.asarray(truth.t)
+    dt = np.diff(t)
+    sl = slice(k0, None)
+    keep_fix = np.asarray(ds.rtk.t) > t[k0] + 1e-9
+    steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
+                        np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
+                        np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))
     truth_nav = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
                                 np.asarray(truth.quat)], axis=1)[k0 + 1:]
     out = {}
@@ -129,44 +155,6 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
                          nees9=float(np.mean(nees)), nees9_95=chi2_interval(9, 1),
                          t=tt, err=err, sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, :9])
     return out
-
-
-def _summarise(values):
-    values = np.asarray(values, dtype=float)
-    n = len(values)
-    mean = float(np.mean(values))
-    half = float(1.96 * np.std(values, ddof=1) / math.sqrt(n)) if n > 1 else float("nan")
-    return mean, half
-
-
-def reproduce_table1(runs: int = 10, filters=("ekf", "ckf", "ukf", "ackf", "aukf"),
-                     setup: StudySetup | None = None, progress=None) -> dict:
-    """Sec. 4 / Table 1: inclined circle, ``runs`` seeds, Monte-Carlo mean and 95% interval of the
-    RMSE (after the burn-in) for each filter, beside the paper's numbers."""
-    from tqdm.auto import tqdm
-
-    setup = setup or StudySetup()
-    traj = ins.scenario(setup.scenario)
-    truth = ins.simulate_truth(traj, setup.imu_rate, duration=setup.duration)
-    per = {f: {"position_m": [], "velocity_mps": [], "attitude_deg": [], "nees9": []} for f in filters}
-    failed = {f: 0 for f in filters}
-    last = None
-    for seed in tqdm(range(runs), disable=not (progress if progress is not None else runs > 1),
-                     desc="table1", unit="seed"):
-        res = run_study(setup, filters, seed=seed, truth=truth)
-        last = res
-        for f in filters:
-            if not res[f]["healthy"]:
-                failed[f] += 1
-                continue
-            for key in ("position_m", "velocity_mps", "attitude_deg"):
-                per[f][key].append(res[f]["rmse"][key])
-            per[f]["nees9"].append(res[f]["nees9"])
-    table = {f: {k: _summarise(v) for k, v in per[f].items()} | {"failed": failed[f],
-                                                               "paper": PAPER_TABLE1.get(f)}
-             for f in filters}
-    return dict(setup=dataclasses.asdict(setup), runs=runs, table=table, last_run=last,
-                nees9_95=chi2_interval(9, 1))
 
 
 def reproduce_flight(case: str = "lhu", filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
