@@ -102,13 +102,16 @@ def initial_state(si: nio.NavConfigSI) -> jnp.ndarray:
 
 
 def load_imu_window(si: nio.NavConfigSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt``.
+    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt`` (the config's
+    ``imuformat``, read by :func:`jaxnav._app_data.read_imu`).
 
     The first interval starts at ``starttime``: a sample at ``t_0`` covers
     ``(t_0 - dt, t_0]``; if ``starttime`` falls inside it, the increment is scaled to the part
     after ``starttime`` (KF-GINS interpolates the same way).
     """
-    imu = nio.read_imu_text(si.imupath)
+    from ._app_data import read_imu
+
+    imu = read_imu(si)  # any imuformat, as body-frame increments
     keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
     idx = np.nonzero(keep)[0]
     if idx.size < 2:
@@ -129,7 +132,9 @@ def load_imu_window(si: nio.NavConfigSI) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def run_pure_ins(cfg: nio.NavConfig) -> dict:
     """Pure inertial navigation from the config's initial state; writes ``navresult.nav``."""
-    si = cfg.si()
+    from ._app_data import resolve_config
+
+    si = resolve_config(cfg).si()
     t, dth, dv, dt = load_imu_window(si)
     process = ins.InsProcess(corr_time=jnp.full(4, si.corrtime))
     xs = ins.ins_propagate(process, initial_state(si), jnp.asarray(dth), jnp.asarray(dv),

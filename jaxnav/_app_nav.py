@@ -22,7 +22,6 @@ from .nav import (
     nav_errors,
     nees,
     nis,
-    outage_mask,
     rmse_after,
     run_navigation,
 )
@@ -35,27 +34,34 @@ def spec_from_config(si: nio.NavConfigSI) -> ImuErrorSpec:
 
 
 def load_fixes(si: nio.NavConfigSI):
-    """GNSS fixes of the config: file std (or ``gnssstd``), outages removed.
+    """GNSS fixes the filter uses: file std (or ``gnssstd``), outages removed (and for RTKLIB
+    ``.pos`` the decimation and quality selection of :mod:`jaxnav._app_data`).
 
     Returns ``(t, pos (M, 3), std (M, 3), n_outage)``.
     """
-    gnss = nio.read_gnss_text(si.gnsspath)
+    from ._app_data import read_gnss
+
+    ep = read_gnss(si)
+    gnss = ep.gnss
     pos = np.column_stack([gnss.lat_rad, gnss.lon_rad, gnss.h])
     std = gnss.std_ned if si.gnssstd is None else np.tile(si.gnssstd, (len(gnss), 1))
-    if np.any(~(std > 0)):
+    keep = ep.used
+    if np.any(~(std[keep] > 0)):
         raise ValueError(f"{si.gnsspath}: every GNSS standard deviation must be > 0 "
                          "(or set gnssstd in the config).")
-    keep = np.ones(len(gnss), dtype=bool)
-    if si.isuseoutage:
-        keep = ~outage_mask(gnss.t, si.outagetime, si.outagelen, si.outageperiod)
-    return gnss.t[keep], pos[keep], std[keep], int((~keep).sum())
+    return gnss.t[keep], pos[keep], std[keep], int(ep.in_outage.sum())
 
 
 def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bool = True) -> dict:
     """Integrate the config's IMU and GNSS files with ``cfg.filter``; write ``navresult.nav``,
     ``imuerror.txt`` (KF-GINS IMU-error layout), ``std.txt`` (KF-GINS STD layout),
     ``summary.json`` and PNG plots into ``outputpath``. Everything is computed first; nothing
-    is written if the filter fails (non-finite values or a lost factorisation)."""
+    is written if the filter fails (non-finite values or a lost factorisation). With
+    ``initalign`` the initial state is computed from the data first
+    (:func:`jaxnav._app_data.resolve_config`) and recorded in ``summary.json``."""
+    from ._app_data import resolve_config
+
+    cfg = resolve_config(cfg)
     si = cfg.si()
     t, dth, dv, dt = load_imu_window(si)
     t_fix, pos_fix, std_fix, n_out = load_fixes(si)
@@ -82,6 +88,8 @@ def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bo
     summary = dict(filter=cfg.filter, imu_samples=int(imu.sum()), fixes_used=n_upd,
                    fixes_in_outages=n_out, start=float(si.starttime), end=float(t_out[-1]),
                    nis_mean=float(np.mean(nis_v)) if n_upd else None,
+                   initial=dict(pos_deg_m=list(cfg.initpos), vel_mps=list(cfg.initvel),
+                                att_deg=list(cfg.initatt), aligned=cfg.initalign),
                    nis_95=chi2_interval(3, n_upd) if n_upd else None,
                    final_std=dict(position_m=sig[-1, 0:3].tolist(), velocity_mps=sig[-1, 3:6].tolist(),
                                   attitude_deg=np.degrees(sig[-1, 6:9]).tolist()))

@@ -32,6 +32,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from . import _app_eval
+
+    res = _app_eval.cmd_evaluate(args.config, args.nav, args.out)
+    print(json.dumps(res, indent=2))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from . import _demo
 
@@ -92,6 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--truth", type=Path, help="reference .nav file: adds errors, RMSE and NEES")
     run.add_argument("--seed", type=int, default=0, help="default study: PRNG seed (default 0)")
     run.set_defaults(func=_cmd_run)
+
+    ev = sub.add_parser(
+        "evaluate", help="score a navresult.nav against the config's held-back RTK fixes",
+        description="Interpolate the solution to the GNSS fixes the filter did not use (thinned "
+        "out by gnssdecimate or inside outages), place the antenna by the lever arm, and report "
+        "horizontal/vertical error statistics and the horizontal error 10/20/30 s into each "
+        "outage window of the config's outage keys.")
+    ev.add_argument("config", help="the YAML configuration that produced the solution")
+    ev.add_argument("--nav", type=Path, help="solution (default: OUTPUTPATH/navresult.nav)")
+    ev.add_argument("--out", type=Path, help="also write the JSON report here")
+    ev.set_defaults(func=_cmd_evaluate)
 
     demo = sub.add_parser(
         "demo", help="generic-filter Monte-Carlo demo",

@@ -1,4 +1,5 @@
-"""File formats: KF-GINS text files and YAML configuration, RTKLIB ``.pos``, generic IMU CSV.
+"""File formats: KF-GINS text files and YAML configuration, RTKLIB ``.pos`` and TIMETAG, raw
+rtklibexplorer IMU CSV, generic IMU CSV; rates to increments (mounting, resampling).
 
 Everything in memory is SI and radians; files keep their own units (KF-GINS: degrees,
 deg/h, mGal, ppm, ...). Pure NumPy and PyYAML. Readers raise ``FileNotFoundError`` for a
@@ -25,6 +26,7 @@ from ._kfgins_out import (
     write_nav,
     write_state_std,
 )
+from ._resample import increments_from_rates, integrate_rates, mount_dcm
 from ._rtklib import (
     gpst_to_week_sow,
     pos_to_gnss,
@@ -32,6 +34,7 @@ from ._rtklib import (
     select_fixed,
     write_gnss_text_from_pos,
 )
+from ._tag import RawImu, TimeTag, read_rtklib_imu_csv, read_timetag
 from ._types import GnssData, ImuData, ImuErrorData, NavData, PosData, StateStdData
 
 __all__ = [
@@ -45,18 +48,25 @@ __all__ = [
     "NavConfigSI",
     "NavData",
     "PosData",
+    "RawImu",
     "StateStdData",
+    "TimeTag",
     "atomic_write",
     "gpst_to_week_sow",
+    "increments_from_rates",
+    "integrate_rates",
     "load_config",
+    "mount_dcm",
     "pos_to_gnss",
     "read_gnss_text",
     "read_imu_csv",
     "read_imu_error",
     "read_imu_text",
     "read_nav",
+    "read_rtklib_imu_csv",
     "read_rtklib_pos",
     "read_state_std",
+    "read_timetag",
     "select_fixed",
     "write_config",
     "write_gnss_text",

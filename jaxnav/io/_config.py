@@ -2,7 +2,9 @@
 
 Schema: i2Nav-WHU/KF-GINS ``dataset/kf-gins.yaml`` and ``loadConfig`` in ``src/kf_gins.cpp``;
 the GNSS-outage keys of i2Nav-WHU/OB_GINS ``config/ob_gins.yaml``; plus jaxnav's own keys
-``filter`` and ``gnssstd``. Reading and writing: :mod:`jaxnav.io._config_io`.
+``filter`` and ``gnssstd`` and the raw-data keys (``imuformat``, ``imutag``, ``imutimeoffset``,
+``imumount``, ``imuresample``, ``gnssformat``, ``gnssdecimate``, ``gnssfloat``, ``initalign``),
+whose defaults keep KF-GINS behaviour. Reading and writing: :mod:`jaxnav.io._config_io`.
 """
 
 from __future__ import annotations
@@ -16,11 +18,15 @@ import numpy as np
 
 from .._units import DEG, DEG_PER_H, DEG_PER_SQRT_H, HOUR, MGAL, MPS_PER_SQRT_H, PPM
 
-__all__ = ["FILTERS", "ImuNoise", "NavConfig", "NavConfigSI"]
+__all__ = ["FILTERS", "IMU_FORMATS", "GNSS_FORMATS", "ImuNoise", "NavConfig", "NavConfigSI"]
 
 Vec3 = tuple[float, float, float]
 #: Values of the ``filter`` key.
 FILTERS = ("ekf", "ckf", "ackf", "ukf", "aukf")
+#: Values of ``imuformat``: KF-GINS IMU text, or a raw rtklibexplorer CSV with its TIMETAG file.
+IMU_FORMATS = ("kfgins", "rtklib-csv")
+#: Values of ``gnssformat``: KF-GINS GNSS text, or an RTKLIB ``.pos`` solution.
+GNSS_FORMATS = ("kfgins", "rtklib-pos")
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
@@ -91,7 +97,7 @@ class NavConfig(_Replace):
         imudatarate: IMU data rate [Hz].
         starttime, endtime: Processing interval [s of GPS week]; endtime -1: to the end.
         initpos: [latitude deg, longitude deg, height m]. initvel: [vN, vE, vD] [m/s].
-        initatt: [roll, pitch, yaw] [deg].
+        initatt: [roll, pitch, yaw] [deg]. All three may be None only with ``initalign``.
         initgyrbias [deg/h], initaccbias [mGal], initgyrscale [ppm], initaccscale [ppm]:
             initial IMU errors (default 0).
         initposstd [m, N E D], initvelstd [m/s], initattstd [deg], initbgstd [deg/h],
@@ -102,6 +108,22 @@ class NavConfig(_Replace):
             from SOW ``outagetime``, ``outagelen`` s without GNSS every ``outageperiod`` s.
         filter: jaxnav's filter: one of ekf, ckf, ackf, ukf, aukf.
         gnssstd: [N, E, D] [m]; if given, replaces the GNSS file's per-epoch std.
+        imuformat: ``kfgins`` (KF-GINS text, default) or ``rtklib-csv`` (raw rtklibexplorer CSV
+            in g and deg/s with an RTKLIB TIMETAG file; :func:`jaxnav.io.read_rtklib_imu_csv`).
+        imutag: The TIMETAG file of an ``rtklib-csv`` log (default: imupath + ".tag").
+        imutimeoffset: Seconds added to the IMU times (``rtklib-csv``; default 0).
+        imumount: [roll, pitch, yaw] [deg] of the body frame relative to the IMU axes
+            (:func:`jaxnav.io.mount_dcm`; ``rtklib-csv``; default: IMU axes are body axes).
+        imuresample: Resample the IMU to this rate [Hz] by integrating (``rtklib-csv``;
+            default: increments between the raw samples).
+        gnssformat: ``kfgins`` (default) or ``rtklib-pos`` (RTKLIB ``.pos``).
+        gnssdecimate: Use every n-th epoch of the solution's rate grid (``rtklib-pos``;
+            default 1); the others are held back for :mod:`jaxnav.nav` evaluation.
+        gnssfloat: Also use float (Q=2) epochs with their own std (``rtklib-pos``; default
+            False: fixed only).
+        initalign: Compute initpos/initvel/initatt (and initgyrbias) at starttime from the data:
+            levelling on the static start, heading from GNSS velocity
+            (:func:`jaxnav.nav._align.align_static_heading`, :mod:`jaxnav._app_data`).
     """
 
     imupath: Path
@@ -111,9 +133,9 @@ class NavConfig(_Replace):
     imudatarate: float
     starttime: float
     endtime: float = -1.0
-    initpos: Vec3
-    initvel: Vec3
-    initatt: Vec3
+    initpos: Vec3 | None = None
+    initvel: Vec3 | None = None
+    initatt: Vec3 | None = None
     initgyrbias: Vec3 = _ZERO3
     initaccbias: Vec3 = _ZERO3
     initgyrscale: Vec3 = _ZERO3
@@ -133,20 +155,38 @@ class NavConfig(_Replace):
     outageperiod: float = 0.0
     filter: str = "ackf"
     gnssstd: Vec3 | None = None
+    imuformat: str = "kfgins"
+    imutag: Path | None = None
+    imutimeoffset: float = 0.0
+    imumount: Vec3 | None = None
+    imuresample: float | None = None
+    gnssformat: str = "kfgins"
+    gnssdecimate: int = 1
+    gnssfloat: bool = False
+    initalign: bool = False
 
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
             raise ValueError(f"NavConfig.filter must be one of {', '.join(FILTERS)}; "
                              f"got {self.filter!r}")
+        for key, allowed in (("imuformat", IMU_FORMATS), ("gnssformat", GNSS_FORMATS)):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"NavConfig.{key} must be one of {', '.join(allowed)}; "
+                                 f"got {getattr(self, key)!r}")
+        missing = [k for k in ("initpos", "initvel", "initatt") if getattr(self, k) is None]
+        if missing and not self.initalign:
+            raise ValueError(f"NavConfig: {', '.join(missing)} must be given unless initalign "
+                             "is true")
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if f.name in STD_DEFAULTS and value is None:
                 value = getattr(self.imunoise, STD_DEFAULTS[f.name])
-            if value is None or f.name in ("imunoise", "filter", "isuseoutage"):
+            if value is None or f.name in ("imunoise", "filter", "isuseoutage", "imuformat",
+                                           "gnssformat", "gnssfloat", "initalign"):
                 continue
-            if f.name.endswith("path"):
+            if f.name.endswith("path") or f.name == "imutag":
                 value = Path(value)
-            elif f.name == "imudatalen":
+            elif f.name in ("imudatalen", "gnssdecimate"):
                 value = int(value)
             elif isinstance(value, (list, tuple, np.ndarray)):
                 value = _vec3(value)
@@ -161,8 +201,10 @@ class NavConfig(_Replace):
             imupath=self.imupath, gnsspath=self.gnsspath, outputpath=self.outputpath,
             imudatalen=self.imudatalen, imudatarate=self.imudatarate, starttime=self.starttime,
             endtime=math.inf if self.endtime == -1 else self.endtime,
-            initpos=v(self.initpos, np.array([DEG, DEG, 1.0])), initvel=v(self.initvel),
-            initatt=v(self.initatt, DEG), initgyrbias=v(self.initgyrbias, DEG_PER_H),
+            initpos=None if self.initpos is None else v(self.initpos, np.array([DEG, DEG, 1.0])),
+            initvel=None if self.initvel is None else v(self.initvel),
+            initatt=None if self.initatt is None else v(self.initatt, DEG),
+            initgyrbias=v(self.initgyrbias, DEG_PER_H),
             initaccbias=v(self.initaccbias, MGAL), initgyrscale=v(self.initgyrscale, PPM),
             initaccscale=v(self.initaccscale, PPM), initposstd=v(self.initposstd),
             initvelstd=v(self.initvelstd), initattstd=v(self.initattstd, DEG),
@@ -173,6 +215,10 @@ class NavConfig(_Replace):
             corrtime=n.corrtime * HOUR, antlever=v(self.antlever), isuseoutage=self.isuseoutage,
             outagetime=self.outagetime, outagelen=self.outagelen, outageperiod=self.outageperiod,
             filter=self.filter, gnssstd=None if self.gnssstd is None else v(self.gnssstd),
+            imuformat=self.imuformat, imutag=self.imutag, imutimeoffset=self.imutimeoffset,
+            imumount=None if self.imumount is None else np.asarray(self.imumount, dtype=np.float64),
+            imuresample=self.imuresample, gnssformat=self.gnssformat,
+            gnssdecimate=self.gnssdecimate, gnssfloat=self.gnssfloat, initalign=self.initalign,
         )
 
 
@@ -185,7 +231,9 @@ class NavConfigSI:
     initposstd [m]; initvelstd [m/s]; initattstd [rad]; initbgstd [rad/s]; initbastd [m/s^2];
     initsgstd, initsastd [-]; arw [rad/sqrt(s)]; vrw [m/s/sqrt(s)]; gbstd [rad/s];
     abstd [m/s^2]; gsstd, asstd [-]; corrtime [s]; antlever [m]; times [s]; imudatarate [Hz].
-    ``endtime`` is ``math.inf`` for "to the end" (-1 in the file).
+    ``endtime`` is ``math.inf`` for "to the end" (-1 in the file). ``imumount`` stays in
+    degrees (the input of :func:`jaxnav.io.mount_dcm`); initpos/initvel/initatt are None when
+    ``initalign`` left them to be computed.
     """
 
     imupath: Path
@@ -195,9 +243,9 @@ class NavConfigSI:
     imudatarate: float
     starttime: float
     endtime: float
-    initpos: np.ndarray
-    initvel: np.ndarray
-    initatt: np.ndarray
+    initpos: np.ndarray | None
+    initvel: np.ndarray | None
+    initatt: np.ndarray | None
     initgyrbias: np.ndarray
     initaccbias: np.ndarray
     initgyrscale: np.ndarray
@@ -223,3 +271,12 @@ class NavConfigSI:
     outageperiod: float
     filter: str
     gnssstd: np.ndarray | None
+    imuformat: str = "kfgins"
+    imutag: Path | None = None
+    imutimeoffset: float = 0.0
+    imumount: np.ndarray | None = None
+    imuresample: float | None = None
+    gnssformat: str = "kfgins"
+    gnssdecimate: int = 1
+    gnssfloat: bool = False
+    initalign: bool = False

@@ -1,9 +1,10 @@
 """Reading and writing the KF-GINS YAML configuration (:class:`~jaxnav.io.NavConfig`).
 
 Schema: i2Nav-WHU/KF-GINS ``dataset/kf-gins.yaml`` / ``loadConfig`` in ``src/kf_gins.cpp``,
-the outage keys of i2Nav-WHU/OB_GINS ``config/ob_gins.yaml``, and jaxnav's ``filter`` and
-``gnssstd``. Parsing is PyYAML's safe loader, extended to read ``1e-5`` (no decimal point) as a
-number, as yaml-cpp does, and to reject duplicate keys.
+the outage keys of i2Nav-WHU/OB_GINS ``config/ob_gins.yaml``, jaxnav's ``filter`` and
+``gnssstd``, and jaxnav's raw-data keys (``imuformat`` ... ``initalign``; see
+:class:`~jaxnav.io.NavConfig`). Parsing is PyYAML's safe loader, extended to read ``1e-5``
+(no decimal point) as a number, as yaml-cpp does, and to reject duplicate keys.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 import yaml
 
 from ._atomic import atomic_write
-from ._config import FILTERS, ImuNoise, NavConfig
+from ._config import FILTERS, GNSS_FORMATS, IMU_FORMATS, ImuNoise, NavConfig
 
 __all__ = ["load_config", "write_config"]
 
@@ -31,9 +32,9 @@ SCHEMA: dict[str, tuple[str, bool, str]] = {
     "imudatarate": ("positive", True, "[Hz]"),
     "starttime": ("nonneg", True, "[s of GPS week]"),
     "endtime": ("number", False, "[s of GPS week], -1: to the end of the IMU file"),
-    "initpos": ("vec3", True, "[lat deg, lon deg, h m]"),
-    "initvel": ("vec3", True, "[vN, vE, vD m/s]"),
-    "initatt": ("vec3", True, "[roll, pitch, yaw deg]"),
+    "initpos": ("vec3", False, "[lat deg, lon deg, h m]"),
+    "initvel": ("vec3", False, "[vN, vE, vD m/s]"),
+    "initatt": ("vec3", False, "[roll, pitch, yaw deg]"),
     "initgyrbias": ("vec3", False, "[deg/h]"),
     "initaccbias": ("vec3", False, "[mGal]"),
     "initgyrscale": ("vec3", False, "[ppm]"),
@@ -53,6 +54,17 @@ SCHEMA: dict[str, tuple[str, bool, str]] = {
     "outageperiod": ("nonneg", False, "[s] time from one outage start to the next"),
     "filter": ("filter", False, "jaxnav's filter"),
     "gnssstd": ("std3", False, "jaxnav: [N, E, D m], replaces the GNSS file's std"),
+    "imuformat": ("imuformat", False, "jaxnav: kfgins (default) or rtklib-csv (raw CSV + .tag)"),
+    "imutag": ("path", False, "jaxnav: TIMETAG file of an rtklib-csv log (default imupath.tag)"),
+    "imutimeoffset": ("number", False, "[s] jaxnav: added to the IMU times (rtklib-csv)"),
+    "imumount": ("vec3", False, "[roll, pitch, yaw deg] jaxnav: body frame relative to the IMU "
+                 "axes (rtklib-csv)"),
+    "imuresample": ("positive", False, "[Hz] jaxnav: integrate the IMU to this rate (rtklib-csv)"),
+    "gnssformat": ("gnssformat", False, "jaxnav: kfgins (default) or rtklib-pos (RTKLIB .pos)"),
+    "gnssdecimate": ("decimate", False, "jaxnav: use every n-th epoch (rtklib-pos), default 1"),
+    "gnssfloat": ("bool", False, "jaxnav: also use float (Q=2) epochs (rtklib-pos)"),
+    "initalign": ("bool", False, "jaxnav: initpos/initvel/initatt from levelling and GNSS "
+                  "velocity heading"),
 }
 NOISE_SCHEMA: dict[str, tuple[str, bool, str]] = {
     "arw": ("std3", True, "[deg/sqrt(h)]"),
@@ -73,6 +85,9 @@ _EXPECTED = {
     "std3": "a list of 3 non-negative numbers",
     "bool": "true or false",
     "filter": "one of " + ", ".join(FILTERS),
+    "imuformat": "one of " + ", ".join(IMU_FORMATS),
+    "gnssformat": "one of " + ", ".join(GNSS_FORMATS),
+    "decimate": "a whole number >= 1",
     "mapping": "a mapping of " + ", ".join(NOISE_SCHEMA),
 }
 
@@ -113,6 +128,9 @@ def _valid(kind: str, v: Any) -> bool:
         "number": lambda: _is_number(v),
         "bool": lambda: isinstance(v, bool),
         "filter": lambda: v in FILTERS,
+        "imuformat": lambda: v in IMU_FORMATS,
+        "gnssformat": lambda: v in GNSS_FORMATS,
+        "decimate": lambda: _is_number(v) and float(v).is_integer() and v >= 1,
         "mapping": lambda: isinstance(v, dict),
     }
     return checks[kind]()
@@ -147,6 +165,20 @@ def _get(raw: dict, key: str, default: Any) -> Any:
 
 
 def _check_relations(where: str, raw: dict) -> None:
+    if not raw.get("initalign"):
+        for key in ("initpos", "initvel", "initatt"):
+            if raw.get(key) is None:
+                kind, _, units = SCHEMA[key]
+                raise ValueError(f"{where}: missing required key '{key}' "
+                                 f"({_describe(kind, units)}; or set initalign: true)")
+    if raw.get("imuformat", "kfgins") != "rtklib-csv":
+        for key in ("imutag", "imutimeoffset", "imumount", "imuresample"):
+            if raw.get(key) is not None:
+                raise ValueError(f"{where}: key '{key}' applies only to imuformat: rtklib-csv")
+    if raw.get("gnssformat", "kfgins") != "rtklib-pos":
+        for key in ("gnssdecimate", "gnssfloat"):
+            if raw.get(key) is not None:
+                raise ValueError(f"{where}: key '{key}' applies only to gnssformat: rtklib-pos")
     end, start = _get(raw, "endtime", -1), raw["starttime"]
     if end != -1 and end < start:
         raise ValueError(f"{where}: key 'endtime' must be -1 (to the end) or not before "
@@ -209,7 +241,7 @@ def _convert(kind: str, value: Any, base: Path) -> Any:
         return tuple(float(v) for v in value)
     if kind in ("positive", "nonneg", "number"):
         return float(value)
-    if kind == "columns":
+    if kind in ("columns", "decimate"):
         return int(value)
     return value
 
@@ -237,6 +269,11 @@ def _path_text(p: Path, base: Path) -> str:
     return json.dumps(text or ".")  # JSON strings are valid YAML double-quoted strings
 
 
+#: The raw-data keys' defaults (not written when a config has them).
+_RAW_DEFAULTS = {"imuformat": "kfgins", "imutimeoffset": 0.0, "gnssformat": "kfgins",
+                 "gnssdecimate": 1, "gnssfloat": False, "initalign": False}
+
+
 def config_text(cfg: NavConfig, base: Path) -> str:
     """The YAML text of ``cfg``, paths under ``base`` written relative to it."""
     lines = ["# KF-GINS configuration (written by jaxnav; schema of i2Nav-WHU/KF-GINS,",
@@ -248,9 +285,9 @@ def config_text(cfg: NavConfig, base: Path) -> str:
             for sub, (_, _, sub_units) in NOISE_SCHEMA.items():
                 lines.append(f"  {sub}: {_fmt(getattr(value, sub))}  # {sub_units}")
             continue
-        if value is None:
-            continue
-        if key.endswith("path"):
+        if value is None or (key in _RAW_DEFAULTS and value == _RAW_DEFAULTS[key]):
+            continue  # the raw-data keys at their defaults are left out (KF-GINS behaviour)
+        if key.endswith("path") or key == "imutag":
             text = _path_text(value, base)
         elif key == "imudatarate" and float(value).is_integer():
             text = str(int(value))  # KF-GINS reads it with as<int>()

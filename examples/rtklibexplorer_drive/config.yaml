@@ -1,0 +1,61 @@
+# jaxnav on a real car drive: raw MEMS IMU (TDK ICM-45686 per the publisher's drive_config.py,
+# roof-mounted) + u-blox RTK (RTKLIB .pos, 4 Hz), rtklibexplorer/GNSS_IMU data/drive_0708
+# (BSD 3-Clause, see LICENSE.txt and README.md in this folder).
+#
+#   jaxnav run examples/rtklibexplorer_drive/config.yaml --filter ackf
+#   jaxnav evaluate examples/rtklibexplorer_drive/config.yaml
+#
+# Raw data, read as they are: the CSV (g, deg/s, IMU ms ticks) with its RTKLIB TIMETAG file.
+imupath: "imu_1934.csv"
+imuformat: "rtklib-csv"
+imutag: "imu_1934.csv.tag"
+# [s] logging delay. The publisher's imu_t_off is -0.125 s; the filter's innovations (NIS on the
+# 1 Hz fixes it uses, 20 s outages every 60 s) favour -0.2 s: mean NIS 20.4 (-0.05), 9.8 (-0.125),
+# 5.5 (-0.2), 9.7 (-0.3). The held-back fixes were not used for this choice.
+imutimeoffset: -0.2
+imumount: [180.0, -6.79, 185.35]  # [deg] [180, 0, 180] + [0, -6.79, 5.35], summed (publisher)
+imuresample: 50                # [Hz] integrated from ~100 Hz
+imudatarate: 50                # [Hz] after resampling
+gnsspath: "gnss_1934_sf.pos"
+gnssformat: "rtklib-pos"
+gnssdecimate: 4                # every 4th epoch (1 Hz) to the filter, the rest held back
+gnssfloat: false               # fixed (Q=1) epochs only
+outputpath: "output"
+# Start after the alignment: levelled over the static start (until ~243295 s), heading from
+# the GNSS course once faster than 1 m/s (~243298.5 s).
+initalign: true
+starttime: 243300.0
+endtime: -1
+filter: "ackf"
+# Initial spread (the publisher's drive_config.py: attitude 2, 2, 10 deg; gyro bias 0.1 deg/s
+# = 360 deg/h; accel bias 0.1 m/s^2 = 10000 mGal; scale 1000 ppm).
+initposstd: [0.05, 0.05, 0.1]
+initvelstd: [0.05, 0.05, 0.05]
+initattstd: [2.0, 2.0, 10.0]
+initbgstd: [360.0, 360.0, 360.0]
+initbastd: [10000.0, 10000.0, 10000.0]
+initsgstd: [1000.0, 1000.0, 1000.0]
+initsastd: [1000.0, 1000.0, 1000.0]
+# Noise. The publisher's densities (drive_config.py) in KF-GINS units: gyro 0.0038 deg/s/sqrt(Hz)
+# = 0.228 deg/sqrt(h), accel 70 ug/sqrt(Hz) = 0.0412 m/s/sqrt(h). They hold for the publisher's
+# 10 Hz low-passed data; jaxnav integrates the raw samples, and at standstill with the engine
+# running the spread of the 1 s increments is far larger: ARW 2.8, 2.2, 0.27 deg/sqrt(h) and VRW
+# 0.24, 1.06, 0.67 m/s/sqrt(h) (x, y, z body; static start, see README.md). With the publisher's
+# values the filter is badly overconfident (mean NIS 355 for an expected 3); the measured ones
+# are used, rounded up. Bias random walks (publisher): 3.8e-5 deg/s/sqrt(s) and 7 ug/sqrt(s), as
+# first-order Gauss-Markov with T = 1 h: sigma = q sqrt(T/2) = 5.8 deg/h and 291 mGal. Scale
+# factors: the publisher does not estimate them; 1000 ppm.
+imunoise:
+  arw: [3.0, 3.0, 0.5]
+  vrw: [1.0, 1.0, 1.0]
+  gbstd: [5.8, 5.8, 5.8]
+  abstd: [291.0, 291.0, 291.0]
+  gsstd: [1000.0, 1000.0, 1000.0]
+  asstd: [1000.0, 1000.0, 1000.0]
+  corrtime: 1.0
+antlever: [0.0, -0.05, 0.0]    # [m] antenna from the IMU, body frame (uncertain, publisher)
+# Simulated GNSS outages (OB_GINS keys; off here): e.g. true, 243340, 20, 60 gives 8 outages of 20 s.
+isuseoutage: false
+outagetime: 243340.0
+outagelen: 20.0
+outageperiod: 60.0
