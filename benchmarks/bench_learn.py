@@ -1,0 +1,223 @@
+"""Noise-learning benchmark: cost and memory of the loss gradient, and identifiability.
+
+What is measured (simulated inclined circle, 400 s, 50 Hz IMU = 20,000 filter steps, 1 Hz RTK,
+IMU preset ``adis16405-calibrated``, the true noise in the model):
+
+* ``gradient``: wall time of the negative innovation log-likelihood (forward) and of
+  ``eqx.filter_value_and_grad`` of it with respect to all 25 noise parameters (log-stds of
+  gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd per axis and corrtime), median of repeats
+  after compilation; their ratio; the compiled program's temporary memory
+  (``jax.jit(...).lower(...).compile().memory_analysis().temp_size_in_bytes``) and the peak RSS
+  of a fresh process that runs it, for the checkpointed chunked scan (chunks of 200 steps) and
+  for a plain scan (no checkpointing). Each case runs in its own subprocess.
+* ``identifiability``: for each parameter group (all three axes scaled together), the profile
+  of the loss over a scale factor ``s`` of the true value (the others at the truth): the
+  maximum-likelihood factor (a parabola through the grid minimum in log s) and its
+  standard error from the curvature, ``1 / sqrt(d^2 L / d(log s)^2)`` (Fisher information of
+  log s). A factor near 1 with a small error is identifiable from position-only fixes.
+* ``adam``: ``jaxnav tune``'s optimiser from a start 4x too large for gnssstd (and, separately,
+  vrw and arw): learned / true after N steps.
+
+How to run
+    .venv/bin/python benchmarks/bench_learn.py            # everything (~30-40 min on 2 busy CPUs)
+    .venv/bin/python benchmarks/bench_learn.py --quick    # 60 s run, smoke test
+    .venv/bin/python benchmarks/bench_learn.py --only gradient|identifiability|adam
+JSON goes to benchmarks/results/bench_learn.json (merged per section).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import jax.random as jr
+import numpy as np
+
+from jaxnav import ins, learn
+from jaxnav.nav import build_steps, initial_cov, make_filter
+
+RESULTS = Path(__file__).parent / "results" / "bench_learn.json"
+LEVER = (0.2, -0.1, -0.5)
+RTK_STD = (0.05, 0.05, 0.10)
+
+
+def machine() -> dict:
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return dict(cpu=cpu, cores=os.cpu_count(), platform=platform.platform(),
+                python=platform.python_version(), jax=jax.__version__,
+                backend=jax.default_backend(), load_avg_1min=os.getloadavg()[0])
+
+
+def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
+    traj = ins.scenario("circle")
+    spec = ins.imu_preset("adis16405-calibrated")
+    truth = ins.simulate_truth(traj, imu_rate, duration=duration)
+    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=1.0,
+                              lever_arm=LEVER, rtk_std=RTK_STD, truth=truth)
+    t = np.asarray(truth.t)
+    steps = build_steps(t[1:], np.asarray(ds.imu.dtheta), np.asarray(ds.imu.dvel), np.diff(t),
+                        np.asarray(ds.rtk.t), np.asarray(ds.rtk.pos), np.asarray(ds.rtk.std),
+                        ref=np.asarray(truth.pos[0]))
+    x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
+    P0 = initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
+    data = (learn.InsNoiseModel(LEVER, steps.ref), learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
+    return spec, steps, data
+
+
+def _median_time(fn, *args, repeats=3):
+    jax.block_until_ready(fn(*args))  # compile + warm-up
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def gradient_case(filter_name: str, chunk: int | None, duration: float, repeats: int) -> dict:
+    """One case, in this process (called in a subprocess by :func:`gradient`)."""
+    spec, steps, data = problem(duration)
+    params = learn.ins_params(spec, RTK_STD)
+    filt = make_filter(filter_name)
+
+    def loss(p, d):
+        return learn.negative_log_likelihood(p, d[0], filt, d[1], chunk_size=chunk)
+
+    fwd = jax.jit(loss)
+    vg = jax.jit(eqx.filter_value_and_grad(loss))
+    mem = {}
+    for name, fn in (("forward", fwd), ("value_and_grad", vg)):
+        ma = fn.lower(params, data).compile().memory_analysis()
+        mem[name] = None if ma is None else int(ma.temp_size_in_bytes)
+    out = dict(filter=filter_name, chunk=chunk, steps=int(steps.t.shape[0]), duration_s=duration,
+               temp_bytes=mem)
+    if chunk is None and mem["value_and_grad"] and mem["value_and_grad"] > 12e9:
+        out["skipped_run"] = "temporary memory above 12 GB"
+        return out
+    out["forward_s"] = _median_time(fwd, params, data, repeats=repeats)
+    out["value_and_grad_s"] = _median_time(vg, params, data, repeats=repeats)
+    out["ratio"] = out["value_and_grad_s"] / out["forward_s"]
+    out["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return out
+
+
+def gradient(duration: float, repeats: int, filters=("ackf", "ekf")) -> list:
+    rows = []
+    for f in filters:
+        for chunk in (200, None):
+            cmd = [sys.executable, __file__, "--case", f"{f}:{chunk}", "--duration", str(duration),
+                   "--repeats", str(repeats)]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                rows.append(dict(filter=f, chunk=chunk, error=res.stderr[-2000:]))
+            else:
+                rows.append(json.loads(res.stdout.strip().splitlines()[-1]))
+            print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+GROUPS = ("gnssstd", "arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")
+
+
+def identifiability(duration: float, filter_name: str = "ackf", seeds=(0, 1)) -> dict:
+    """Profile likelihood of each group's scale factor (others at the truth)."""
+    factors = np.exp(np.linspace(np.log(1 / 4), np.log(4), 13))
+    filt = make_filter(filter_name)
+    loss = jax.jit(lambda p, d: learn.negative_log_likelihood(p, d[0], filt, d[1]))
+    out = {g: [] for g in GROUPS}
+    for seed in seeds:
+        spec, _, data = problem(duration, seed=seed)
+        truth = learn.ins_params(spec, RTK_STD)
+        for g in GROUPS:
+            vals = []
+            for s in factors:
+                p = dict(truth)
+                p[g] = learn.Positive(raw=truth[g].raw + np.log(s))
+                vals.append(float(loss(p, data)))
+            vals = np.asarray(vals)
+            x = np.log(factors)
+            i = int(np.clip(np.nanargmin(vals), 1, len(x) - 2))
+            a, b, _ = np.polyfit(x[i - 1:i + 2], vals[i - 1:i + 2], 2)
+            at_edge = int(np.nanargmin(vals)) in (0, len(x) - 1)
+            ml = float(np.exp(-b / (2 * a))) if a > 0 else float("nan")
+            se = float(1 / np.sqrt(2 * a)) if a > 0 else float("inf")
+            out[g].append(dict(seed=seed, ml_factor=ml, se_log=se, at_grid_edge=at_edge,
+                               loss_range=float(np.nanmax(vals) - np.nanmin(vals)),
+                               profile=[float(v - np.nanmin(vals)) for v in vals]))
+            print(g, seed, f"ML factor {ml:.3f}  se(log) {se:.3f}  edge {at_edge}", flush=True)
+    return dict(filter=filter_name, duration_s=duration, factors=[float(f) for f in factors], groups=out)
+
+
+def adam(duration: float, filter_name: str = "ackf", steps: int = 40, lr: float = 0.2,
+         groups=("gnssstd", "vrw", "arw")) -> dict:
+    """Adam from a start 4x too large, one group at a time (tune_ins, as `jaxnav tune`)."""
+    spec, nav_steps, data = problem(duration, seed=0)
+    seq = data[1]
+    rows = {}
+    for g in groups:
+        vals = learn.constrain(learn.ins_params(spec, RTK_STD))
+        start = {k: (4.0 * v if k == g else v) for k, v in vals.items()}
+        s_spec = ins.ImuErrorSpec(arw=start["arw"], vrw=start["vrw"], gb_std=start["gbstd"],
+                                  ab_std=start["abstd"], gs_std=start["gsstd"], as_std=start["asstd"],
+                                  corr_time=start["corrtime"])
+        t0 = time.perf_counter()
+        res = learn.tune_ins(nav_steps, seq.m0, seq.P0, LEVER, s_spec, start["gnssstd"], (g,),
+                             make_filter(filter_name), n_steps=steps, learning_rate=lr, progress=False)
+        ratio = np.asarray(res.values[g]) / np.asarray(vals[g])
+        rows[g] = dict(learned_over_true=np.atleast_1d(ratio).tolist(), steps=steps, lr=lr,
+                       loss_initial=float(res.loss_history[0]), loss_final=float(res.loss_history[-1]),
+                       wall_s=time.perf_counter() - t0, rejected=res.rejected)
+        print(g, json.dumps(rows[g]), flush=True)
+    return dict(filter=filter_name, duration_s=duration, runs=rows)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=("gradient", "identifiability", "adam"))
+    ap.add_argument("--case")
+    ap.add_argument("--duration", type=float, default=400.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args()
+    if args.case:
+        f, chunk = args.case.split(":")
+        print(json.dumps(gradient_case(f, None if chunk == "None" else int(chunk), args.duration,
+                                       args.repeats)))
+        return
+    duration = 60.0 if args.quick else args.duration
+    results = json.loads(args.out.read_text()) if args.out.exists() else {}
+    results["machine"] = machine()
+    results["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    if args.only in (None, "gradient"):
+        results["gradient"] = gradient(duration, 2 if args.quick else args.repeats)
+    if args.only in (None, "identifiability"):
+        results["identifiability"] = identifiability(duration, seeds=(0,) if args.quick else (0, 1))
+    if args.only in (None, "adam"):
+        results["adam"] = adam(min(duration, 200.0), steps=5 if args.quick else 40)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=1) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
