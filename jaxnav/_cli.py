@@ -69,6 +69,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from . import _app_tune
+
+    report = _app_tune.cmd_tune(args.config, args.params, args.out, steps=args.steps,
+                                learning_rate=args.lr, window=args.window, filter_name=args.filter,
+                                json_path=args.json)
+    summary = {k: report[k] for k in ("tuned_config", "json", "params", "filter", "initial",
+                                      "learned", "loss_initial", "loss_final", "seconds")}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
 def _positive(kind):
     def parse(text):
         value = kind(text)
@@ -148,6 +160,25 @@ def build_parser() -> argparse.ArgumentParser:
                      help="IMU error preset (default adis16405-calibrated)")
     sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
     sim.set_defaults(func=_cmd_simulate)
+
+    tune = sub.add_parser(
+        "tune", help="learn noise parameters of a config from its own data",
+        description="Maximise the innovation likelihood of the config's IMU and GNSS data over the "
+        "named noise parameters (Adam in log space) and write a config of the same schema with "
+        "the learned values (gnssstd [N, E, D] m replaces the file's per-epoch std; imunoise in "
+        "KF-GINS units) and a JSON report with the loss history.")
+    tune.add_argument("config", help="KF-GINS YAML configuration")
+    tune.add_argument("--params", required=True,
+                      help="comma-separated: gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime")
+    tune.add_argument("--out", required=True, help="tuned YAML configuration to write")
+    tune.add_argument("--steps", type=_positive(int), default=40, help="Adam steps (default 40)")
+    tune.add_argument("--lr", type=_positive(float), default=0.2,
+                      help="Adam step size in log space, cosine-decayed to a tenth (default 0.2)")
+    tune.add_argument("--window", type=float, default=200.0,
+                      help="learn from the first WINDOW s after starttime; 0: all data (default 200)")
+    tune.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
+    tune.add_argument("--json", help="JSON report (default: OUT with .json)")
+    tune.set_defaults(func=_cmd_tune)
     return parser
 
 
