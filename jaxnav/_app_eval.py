@@ -16,7 +16,9 @@ the fix, with the radii at the fix (:func:`jaxnav.ins.ned_offset`); horizontal i
 Outages (the config's OB_GINS keys): windows ``[outagetime + k outageperiod, ... +
 outagelen)`` that lie wholly inside the solution. Per window, the horizontal error "at h s"
 is that at the last held-back fix at or before ``start + h`` inside the window (h = 10, 20,
-30 s up to ``outagelen``), and "end" at the last fix inside the window.
+30 s up to ``outagelen``), and "end" at the last fix inside the window. The statistics are given for the
+aided fixes (outside outages), for the aided fixes at least ``SETTLE`` s after the start and
+after each outage's end (the filter has re-converged), and for the fixes inside outages.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ from ._app_data import read_gnss
 __all__ = ["antenna_errors", "outage_windows", "evaluate", "stats"]
 
 HORIZONS = (10.0, 20.0, 30.0)
+#: Seconds after the start and after an outage before an aided fix counts as "settled".
+SETTLE = 5.0
 
 
 def _radii(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,6 +121,16 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> dict:
     hor, ver = np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2])
     inside = ep.in_outage[ref]
     windows = []
+    settled = ~inside & (t >= nav.t[0] + SETTLE)
+    if si.isuseoutage:  # every window's end, also of windows cut by the solution's span
+        period = si.outageperiod if si.outageperiod > 0 else math.inf
+        k = 0
+        while si.outagetime + k * period < nav.t[-1]:
+            e = si.outagetime + k * period + si.outagelen
+            settled &= ~((t >= e) & (t < e + SETTLE))
+            k += 1
+            if not math.isfinite(period):
+                break
     for s, e in outage_windows(si, float(nav.t[0]), float(nav.t[-1])):
         w = (t >= s) & (t < e)
         if not w.any():
@@ -140,6 +154,8 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> dict:
         nav=str(path), reference=str(si.gnsspath), lever_arm_m=si.antlever.tolist(),
         span=[float(nav.t[0]), float(nav.t[-1])], held_back_fixes=int(ref.sum()),
         aided=dict(horizontal=stats(hor[~inside]), vertical=stats(ver[~inside])),
+        aided_settled=dict(horizontal=stats(hor[settled]), vertical=stats(ver[settled]),
+                           settle_s=SETTLE),
         outage=dict(horizontal=stats(hor[inside]), vertical=stats(ver[inside])),
         outage_windows=windows, outage_summary=per_h,
         arrays=dict(t=t, err_ned=err, horizontal=hor, vertical=ver, in_outage=inside),
