@@ -46,6 +46,7 @@ class GnssEpochs:
     Attributes:
         gnss: The epochs (antenna positions, std, velocities if the file has them).
         q: RTKLIB quality flag per epoch (all 1 for KF-GINS text).
+        selected: Decimation and quality applied, outages not (the alignment's fixes).
         used: Fed to the filter (decimation, quality, outages applied).
         in_outage: Inside a simulated outage.
         held: Fixed (Q=1) epochs that the filter does not use: the evaluation reference.
@@ -53,6 +54,7 @@ class GnssEpochs:
 
     gnss: nio.GnssData
     q: np.ndarray
+    selected: np.ndarray
     used: np.ndarray
     in_outage: np.ndarray
     held: np.ndarray
@@ -81,7 +83,8 @@ def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
     if si.isuseoutage:
         in_out = outage_mask(gnss.t, si.outagetime, si.outagelen, si.outageperiod)
     used = cand & ~in_out
-    return GnssEpochs(gnss=gnss, q=q, used=used, in_outage=in_out, held=(q == 1) & ~used)
+    return GnssEpochs(gnss=gnss, q=q, selected=cand, used=used, in_outage=in_out,
+                      held=(q == 1) & ~used)
 
 
 def _velocities(gnss: nio.GnssData, where: str) -> np.ndarray:
@@ -101,9 +104,12 @@ def _velocities(gnss: nio.GnssData, where: str) -> np.ndarray:
 
 
 def alignment(si: nio.NavConfigSI) -> tuple[Alignment, np.ndarray, np.ndarray]:
-    """Align for a config (``initalign``): attitude from the IMU and the used fixes' velocity,
-    and the IMU position and velocity at ``starttime`` (interpolated between the used fixes,
-    the antenna moved to the IMU by the lever arm with the aligned attitude).
+    """Align for a config (``initalign``): attitude from the IMU and the selected fixes'
+    velocity, and the IMU position and velocity at ``starttime`` (interpolated between the
+    selected fixes, the antenna moved to the IMU by the lever arm with the aligned attitude).
+    The selected fixes are those the filter may use (decimation, quality) *before* the outage
+    windows are cut out: the initial state is taken from the fixes around ``starttime`` even
+    if a simulated outage covers it (the filter itself gets no fix inside an outage).
 
     Returns:
         ``(alignment, pos [lat rad, lon rad, h m], vel_ned [m/s])``.
@@ -111,9 +117,9 @@ def alignment(si: nio.NavConfigSI) -> tuple[Alignment, np.ndarray, np.ndarray]:
     imu = read_imu(si)
     ep = read_gnss(si)
     where = os.fspath(si.gnsspath)
-    g = ep.gnss.select(ep.used)
+    g = ep.gnss.select(ep.selected)
     if len(g) < 2 or not g.t[0] <= si.starttime <= g.t[-1]:
-        raise ValueError(f"{where}: initalign needs used GNSS fixes before and after starttime "
+        raise ValueError(f"{where}: initalign needs selected GNSS fixes before and after starttime "
                          f"{si.starttime}")
     vel = _velocities(g, where)
     dt = np.diff(imu.t, prepend=imu.t[0] - 1.0 / si.imudatarate)

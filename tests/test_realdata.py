@@ -255,6 +255,9 @@ def test_initial_alignment_on_the_drive():
     e, n, u = pymap3d.geodetic2enu(cfg.initpos[0], cfg.initpos[1], cfg.initpos[2],
                                    math.degrees(pos.lat_rad[k]), math.degrees(pos.lon_rad[k]), pos.h[k])
     assert math.hypot(e, n) < 2.0 and abs(u) < 0.2  # within 0.5 s of driving at ~3 m/s
+    # an outage over the start does not take the initial state's fixes away
+    cut = resolve_config(_example(isuseoutage=True, outagetime=243290.0, outagelen=20.0, outageperiod=1000.0))
+    assert (cut.initpos, cut.initvel, cut.initatt) == (cfg.initpos, cfg.initvel, cfg.initatt)
 
 
 def test_short_real_run_against_held_back_fixes(tmp_path):
