@@ -7,6 +7,7 @@ whole drive: ``examples/rtklibexplorer_drive/``.
 
 import dataclasses
 import datetime
+import json
 import math
 import re
 import struct
@@ -20,6 +21,7 @@ import jaxnav.io as nio
 from jaxnav._app_data import read_gnss, read_imu, resolve_config
 from jaxnav._app_eval import evaluate
 from jaxnav._app_nav import run_integrated
+from jaxnav._cli import main
 from jaxnav.nav._align import align_static_heading
 
 DATA = Path(__file__).parent / "data" / "realdata"
@@ -299,6 +301,12 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     used = ((pos.q == 1) & (np.abs(frac) < 1e-6) & (pos.t >= nav.t[0]) & (pos.t <= nav.t[-1])
             & ~((pos.t >= 243370.0) & (pos.t < 243380.0)))
     assert res["held_back_fixes"] == n_fixed - int(used.sum())
+    # the CLI on the same config, written out and read back (paths absolute)
+    nio.write_config(tmp_path / "c.yaml", cfg)
+    assert main(["evaluate", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "e.json")]) == 0
+    cli = json.loads((tmp_path / "e.json").read_text())
+    assert cli["outage_windows"] == res["outage_windows"]
+    assert cli["aided"] == res["aided"]
 
 
 def test_read_imu_resampled_example_grid():
