@@ -36,9 +36,11 @@ def mount_dcm(rpy_deg: ArrayLike | tuple) -> np.ndarray:
     ``rpy_deg`` are the ZYX Euler angles [roll, pitch, yaw] (deg) of the body frame relative
     to the IMU axes, so ``C = dcm_from_euler(rpy)^T``. This is Groves's ``Euler_to_CTM`` as the
     publisher of the rtklibexplorer data applies it (``C_imu_misalign @ f_imu``, with the
-    nominal and the fine angles *summed*, e.g. [180, 0, 180] + [0, -6.79, 5.35]); levelling the
-    static start of that drive confirms it (pitch 0.0 deg, roll -1.1 deg, see
-    ``tests/test_realdata.py``).
+    nominal and the fine angles *summed*, e.g. [180, 0, 180] + [0, -6.79, 5.35]). Levelling the
+    static start of that drive with it gives pitch 0.0 deg, roll -1.2 deg
+    (``tests/test_realdata.py``); composing ``C(fine)^T C(nominal)^T`` leaves a 13 deg pitch.
+    (The other order, ``C(nominal) C(fine)``, also levels the pitch, with roll -1.7 deg: levelling
+    cannot tell those two apart; the sum is what the publisher's code does.)
     """
     r = np.asarray(rpy_deg, dtype=np.float64).reshape(3) * DEG
     return _dcm_from_euler(float(r[0]), float(r[1]), float(r[2])).T
