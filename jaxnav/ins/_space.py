@@ -11,7 +11,10 @@ State ``x (22,)`` as in :mod:`jaxnav.ins._model`; tangent ``dx (21,)``:
   quaternion by the iterative rotation-vector mean (steps 1-7: ``phi_i = log(q_i (x) q*)``,
   ``q <- exp(sum w_i phi_i) (x) q``) with a fixed number of iterations (jit-friendly), started
   from the normalised weighted quaternion sum (the chordal mean, sign-aligned), which is within
-  round-off of the answer after two or three iterations. Other components: weighted sums.
+  round-off of the answer after two or three iterations. The filter uses 3 (``quat_iterations``;
+  unrolled): a cubature set is symmetric about its mean, and one 20 ms step leaves it nearly so,
+  so the chordal start is already within ~1e-16 of the fixed point for spreads up to 30 deg
+  (measured); :func:`quaternion_mean` defaults to 5. Other components: weighted sums.
   Covariances are then formed from ``difference(x_i, mean)`` in the tangent space: this is how
   DESIGN.md resolves the paper's Eq. (30) "quaternion covariance".
 """
@@ -46,7 +49,7 @@ def quaternion_mean(Q, w, iterations: int = 5):
 class InsSpace(AbstractStateSpace):
     """The 22-state INS manifold (21-dim tangent)."""
 
-    quat_iterations: int = eqx.field(static=True, default=5)
+    quat_iterations: int = eqx.field(static=True, default=3)
 
     def tangent_dim(self, n: int) -> int:
         if n != 22:

@@ -136,7 +136,8 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
             L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
             r = jax.scipy.linalg.solve_triangular(L, nu, lower=True)
             nis_sum = nis_sum + jnp.where(has & keep, r @ r, 0.0)
-            return (m_f, P_f, sq, n_after + after, nis_sum, health | jnp.where(keep, h, 0)), e
+            return (m_f, P_f, sq, n_after + after.astype(jnp.int32), nis_sum,
+                    health | jnp.where(keep, h, 0)), e
 
         def record(carry, blk):
             carry, errs = jax.lax.scan(step, carry, blk)

@@ -1,0 +1,174 @@
+"""The batched Monte-Carlo engine: vmap over seeds equals the one-run loop, chunking and
+sharding do not change the answer, results reproduce from their seeds, and the statistics are
+the textbook ones."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from jaxnav import nav
+from jaxnav._cli import main
+
+# A short, well-conditioned study: the calibrated UAV flight from 304 s (40 s).
+SETUP = nav.StudySetup(scenario="uav", preset="adis16405-calibrated", start=304.0, duration=344.0,
+                       burn_in=10.0)
+
+
+@pytest.fixture(scope="module")
+def mc():
+    return nav.run_mc(SETUP, ("ekf", "ackf"), runs=3, seed=5, chunk=3)
+
+
+def test_vmapped_runs_equal_the_one_run_loop(mc):
+    """Run i of the engine is run_study(seed=seeds[i]): same data, same filter output.
+
+    Tolerances: the EKF agrees to round-off. The sigma-point filters average positions in ECEF
+    (Eq. 29), where one ulp is ~1e-9 m; a different summation order under vmap moves the mean
+    by a few nm, which the next updates carry into the velocity at ~1e-8 m/s: hence 1e-6
+    absolute (m, m/s, rad) and 1e-5 relative on the RMSE for them."""
+    tol = {"ekf": dict(rtol=1e-9, atol=1e-10), "ackf": dict(rtol=1e-5, atol=1e-6)}
+    for i, seed in enumerate(mc.seeds):
+        ref = nav.run_study(SETUP, ("ekf", "ackf"), seed=int(seed))
+        for name in ("ekf", "ackf"):
+            r = ref[name]
+            rm = mc.rmse(name)
+            for key in ("position_m", "velocity_mps", "attitude_deg", "yaw_deg"):
+                np.testing.assert_allclose(rm[key][i], r["rmse"][key], rtol=tol[name]["rtol"])
+            rec = np.isin(np.round(r["t"] * 50).astype(int), np.round(mc.t_record * 50).astype(int))
+            np.testing.assert_allclose(mc.per_filter[name]["err"][i], r["err"][rec], rtol=0,
+                                       atol=tol[name]["atol"])
+            np.testing.assert_allclose(mc.per_filter[name]["sigma"][i], r["sigma"][rec], rtol=1e-7)
+    assert mc.t_record[0] == pytest.approx(1.0) and mc.t_record[-1] == pytest.approx(40.0)
+
+
+def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
+    again = nav.run_mc(SETUP, ("ekf", "ackf"), seeds=mc.seeds, chunk=3)
+    one_by_one = nav.run_mc(SETUP, ("ekf",), seeds=mc.seeds, chunk=1)
+    for name in ("ekf", "ackf"):
+        for key, value in mc.per_filter[name].items():
+            np.testing.assert_array_equal(again.per_filter[name][key], value)
+    for key, value in mc.per_filter["ekf"].items():
+        np.testing.assert_allclose(one_by_one.per_filter["ekf"][key], value, rtol=1e-9, atol=1e-10)
+
+
+def test_nees_recorded_is_the_quadratic_form():
+    """The recorded NEES equals e^T P^-1 e with the full 9x9 block (checked against a run
+    whose covariances are all kept)."""
+    setup = dataclasses.replace(SETUP, duration=314.0)
+    res = nav.run_mc(setup, ("ekf",), seeds=[2])
+    prob = nav.study_problem(setup)
+    import jax.numpy as jnp
+    import jax.random as jr
+
+    from jaxnav import ins
+
+    ds = ins.simulate_dataset(jr.key(2), ins.scenario("uav"), prob.spec, lever_arm=setup.lever_arm,
+                              rtk_std=setup.rtk_std, truth=prob.truth)
+    t = np.asarray(prob.truth.t)
+    k0 = prob.k0
+    keep = np.asarray(ds.rtk.t) > t[k0] + 1e-9
+    steps = nav.build_steps(t[k0 + 1:], np.asarray(ds.imu.dtheta)[k0:], np.asarray(ds.imu.dvel)[k0:],
+                            np.diff(t)[k0:], np.asarray(ds.rtk.t)[keep], np.asarray(ds.rtk.pos)[keep],
+                            np.asarray(ds.rtk.std)[keep], ref=np.asarray(prob.truth.pos[k0]))
+    out = nav.run_navigation(nav.make_filter("ekf"), prob.model, prob.x0, prob.P0, steps)
+    truth_nav = np.concatenate([np.asarray(prob.truth.pos), np.asarray(prob.truth.vel),
+                                np.asarray(prob.truth.quat)], axis=1)[k0 + 1:]
+    idx = np.arange(49, truth_nav.shape[0], 50)
+    err = nav.nav_errors(np.asarray(out.mean)[idx], truth_nav[idx])
+    P = np.asarray(out.cov)[idx][:, :9, :9]
+    ref = np.einsum("si,si->s", err, np.linalg.solve(P, err[..., None])[..., 0])
+    np.testing.assert_allclose(res.per_filter["ekf"]["nees"][0], ref, rtol=1e-6)
+    assert jnp.isfinite(ref).all()
+
+
+def test_summary_statistics_against_numpy():
+    """summarise_mc on hand-made per-run metrics: means, 95% intervals, medians, divergences
+    (a diverged run is counted and left out), NEES band fraction and NIS."""
+    rng = np.random.default_rng(0)
+    N, R = 7, 5
+    sq = rng.uniform(0.1, 1.0, (N, 9)) * 100
+    healthy = np.array([True, True, False, True, True, True, True])
+    nees = rng.chisquare(9, (N, R))
+    per = dict(sq_err_sum=sq, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
+               n_updates=20, err=np.zeros((N, R, 9)), sigma=np.ones((N, R, 9)), nees=nees)
+    res = nav.McResult(setup=nav.StudySetup(burn_in=2.0), seeds=np.arange(N), filters=("ekf",),
+                       t_record=np.arange(1.0, R + 1), per_filter={"ekf": per}, info={})
+    row = nav.summarise_mc(res)["ekf"]
+    pos = np.sqrt(sq[healthy, 0:3].sum(axis=1) / 100)
+    assert row["position_m"]["mean"] == pytest.approx(pos.mean())
+    assert row["position_m"]["ci95"] == pytest.approx(1.96 * pos.std(ddof=1) / np.sqrt(6))
+    assert row["position_m"]["median"] == pytest.approx(np.median(pos))
+    att = np.degrees(np.sqrt(sq[healthy, 6:9].sum(axis=1) / 100))
+    assert row["attitude_deg"]["mean"] == pytest.approx(att.mean())
+    assert row["diverged"] == 1 and row["runs"] == N
+    avg = nees[healthy].mean(axis=0)[1:]  # record times >= burn-in (2 s)
+    assert row["nees9"]["mean"] == pytest.approx(avg.mean())
+    lo, hi = nav.chi2_interval(9, 6)
+    assert row["nees9"]["fraction_in_band"] == pytest.approx(np.mean((avg >= lo) & (avg <= hi)))
+    assert row["nis3"]["mean"] == pytest.approx(per["nis_sum"][healthy].sum() / (6 * 20))
+
+
+def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):
+    summary = nav.save_mc(mc, tmp_path / "a", plots=False)
+    back = nav.load_mc(tmp_path / "a")
+    assert back.setup == mc.setup and back.filters == mc.filters
+    np.testing.assert_array_equal(back.seeds, mc.seeds)
+    for name in mc.filters:
+        for key, value in mc.per_filter[name].items():
+            np.testing.assert_array_equal(back.per_filter[name][key], value)
+    meta = json.loads((tmp_path / "a" / "mc.json").read_text())
+    assert meta["seeds"] == mc.seeds.tolist() and meta["setup"]["scenario"] == "uav"
+    assert meta["summary"]["ekf"]["position_m"]["mean"] == pytest.approx(summary["ekf"]["position_m"]["mean"])
+    out = tmp_path / "cli"
+    assert main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "12",
+                 "--out", str(out)]) == 0
+    assert {"mc.npz", "mc.json", "mc_errors.png", "mc_nees.png"} <= {p.name for p in out.iterdir()}
+    assert "EKF" in capsys.readouterr().out
+    assert main(["mc", "static", "--filters", "ekf,kalman", "--runs", "2", "--out", str(out)]) == 1
+    assert "--filters" in capsys.readouterr().err
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="unknown filter"):
+        nav.run_mc(SETUP, ("ekf", "pf"), runs=2)
+    with pytest.raises(ValueError, match="record_every"):
+        nav.run_mc(SETUP, ("ekf",), runs=2, record_every=0.03)
+    with pytest.raises(ValueError, match="seeds"):
+        nav.run_mc(SETUP, ("ekf",), seeds=[-1, 2])
+    with pytest.raises(ValueError, match="runs"):
+        nav.run_mc(SETUP, ("ekf",), runs=0)
+
+
+def test_choose_chunk():
+    assert nav.choose_chunk(10, 20000, 1) == 10  # everything fits
+    big = nav.choose_chunk(5000, 20000, 2)
+    assert big % 2 == 0 and big * 40 * 8 * 20000 <= 1.5e9
+    assert nav.choose_chunk(3, 100, 2) == 4  # rounded up to the devices
+
+
+def test_sharded_over_two_devices_equals_one_device():
+    """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged."""
+    code = textwrap.dedent("""
+        import jax, numpy as np
+        from jaxnav import nav
+        assert len(jax.devices()) == 2, jax.devices()
+        setup = nav.StudySetup(scenario="static", preset="adis16405-calibrated", duration=8.0,
+                               burn_in=2.0)
+        two = nav.run_mc(setup, ("ekf",), runs=4, chunk=4)
+        one = nav.run_mc(setup, ("ekf",), runs=4, chunk=4, devices=jax.devices()[:1])
+        assert len(two.info["devices"]) == 2
+        for k, v in one.per_filter["ekf"].items():
+            np.testing.assert_allclose(two.per_filter["ekf"][k], v, rtol=1e-9, atol=1e-10)
+        print("OK")
+    """)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "OK" in out.stdout
