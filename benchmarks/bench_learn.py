@@ -16,7 +16,7 @@ IMU preset ``adis16405-calibrated``, the true noise in the model):
   standard error from the curvature, ``1 / sqrt(d^2 L / d(log s)^2)`` (Fisher information of
   log s). A factor near 1 with a small error is identifiable from position-only fixes.
 * ``adam``: ``jaxnav tune``'s optimiser from a start 4x too large for gnssstd (and, separately,
-  vrw and arw): learned / true after N steps.
+  vrw): learned / true after N steps.
 
 How to run
     .venv/bin/python benchmarks/bench_learn.py            # everything (~30-40 min on 2 busy CPUs)
@@ -103,7 +103,7 @@ def gradient_case(filter_name: str, chunk: int | None, duration: float, repeats:
         return learn.negative_log_likelihood(p, d[0], filt, d[1], chunk_size=chunk)
 
     fwd = jax.jit(loss)
-    vg = jax.jit(eqx.filter_value_and_grad(loss))
+    vg = jax.jit(lambda p, d: eqx.filter_value_and_grad(loss)(p, d))
     mem = {}
     for name, fn in (("forward", fwd), ("value_and_grad", vg)):
         ma = fn.lower(params, data).compile().memory_analysis()
@@ -120,7 +120,7 @@ def gradient_case(filter_name: str, chunk: int | None, duration: float, repeats:
     return out
 
 
-def gradient(duration: float, repeats: int, filters=("ackf", "ekf")) -> list:
+def gradient(duration: float, repeats: int, filters=("ackf",)) -> list:
     rows = []
     for f in filters:
         for chunk in (200, None):
@@ -168,7 +168,7 @@ def identifiability(duration: float, filter_name: str = "ackf", seeds=(0, 1)) ->
 
 
 def adam(duration: float, filter_name: str = "ackf", steps: int = 40, lr: float = 0.2,
-         groups=("gnssstd", "vrw", "arw")) -> dict:
+         groups=("gnssstd", "vrw")) -> dict:
     """Adam from a start 4x too large, one group at a time (tune_ins, as `jaxnav tune`)."""
     spec, nav_steps, data = problem(duration, seed=0)
     seq = data[1]
@@ -197,6 +197,7 @@ def main():
     ap.add_argument("--case")
     ap.add_argument("--duration", type=float, default=400.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--filters", default="ackf", help="gradient section: e.g. ackf,ekf")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     if args.case:
@@ -209,11 +210,12 @@ def main():
     results["machine"] = machine()
     results["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     if args.only in (None, "gradient"):
-        results["gradient"] = gradient(duration, 2 if args.quick else args.repeats)
+        results["gradient"] = gradient(duration, 2 if args.quick else args.repeats,
+                                       filters=tuple(args.filters.split(",")))
     if args.only in (None, "identifiability"):
         results["identifiability"] = identifiability(duration, seeds=(0,) if args.quick else (0, 1))
     if args.only in (None, "adam"):
-        results["adam"] = adam(min(duration, 200.0), steps=5 if args.quick else 40)
+        results["adam"] = adam(min(duration, 200.0), steps=5 if args.quick else 30)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -15,7 +15,7 @@ from ._app_nav import load_fixes, spec_from_config
 from .learn import INS_PARAMS, ins_values_to_kfgins, tune_ins
 from .nav import build_steps, initial_cov, make_filter
 
-DEFAULT_STEPS = 40
+DEFAULT_STEPS = 30
 DEFAULT_LR = 0.2
 DEFAULT_WINDOW = 200.0
 

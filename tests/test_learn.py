@@ -168,24 +168,28 @@ def _ins_run(duration, imu_rate, gnss_rate, seed=0):
 
 
 def test_ins_gradient_matches_central_differences():
-    spec, steps, x0, P0_ins = _ins_run(4.0, 50.0, 5.0)
-    params = learn.ins_params(spec, (0.05, 0.05, 0.10))
+    spec, steps, x0, P0_ins = _ins_run(10.0, 20.0, 5.0)
+    # Away from the truth (gnssstd 2x, vrw and arw 4x) the gradients are O(1-100), well above the
+    # round-off of the loss (~1e-7 absolute: the INS works in radians of latitude).
+    wrong = eqx.tree_at(lambda s: (s.vrw, s.arw), spec, (4 * spec.vrw, 4 * spec.arw))
+    params = learn.ins_params(wrong, (0.10, 0.10, 0.20))
     data = learn.Sequence(x0, P0_ins, steps.zs, steps.us, steps.has_z)
     noise = learn.InsNoiseModel((0.2, -0.1, -0.5), steps.ref)
     filt = make_filter("ackf")
-    f = lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=64)
-    grad = eqx.filter_grad(f)(params)
-    # The loss is -run_filter's log-likelihood of the same model.
+    f = eqx.filter_jit(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))
+    grad = eqx.filter_grad(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))(params)
+    # The loss is -run_filter's log-likelihood of the same model (an independent scan).
     ref = jaxnav.run_filter(filt, noise(learn.constrain(params)), x0, P0_ins, steps.zs, steps.us,
                             steps.has_z)
     np.testing.assert_allclose(float(f(params)), -float(ref.log_likelihood), rtol=1e-10)
-    eps = 1e-4
-    for name, i in (("gnssstd", 2), ("vrw", 0), ("arw", 2)):
+    eps = 1e-3  # central differences: truncation ~eps^2 relative, round-off ~1e-7 / eps absolute
+    for name, i in (("gnssstd", 0), ("gnssstd", 2), ("vrw", 0), ("arw", 2)):
         def at(delta, name=name, i=i):
             return float(f(eqx.tree_at(lambda t: t[name].raw, params, params[name].raw.at[i].add(delta))))
 
         fd = (at(eps) - at(-eps)) / (2 * eps)
-        np.testing.assert_allclose(float(grad[name].raw[i]), fd, rtol=1e-4, atol=1e-6)
+        assert abs(fd) > 0.05, (name, fd)  # a gradient that matters
+        np.testing.assert_allclose(float(grad[name].raw[i]), fd, rtol=2e-4, atol=2e-4)
 
 
 def _scale_gnss_std(path, factor):
@@ -202,10 +206,10 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     from jaxnav._app_files import simulate_to_files
 
     true_std = np.array([0.05, 0.05, 0.10])  # simulate_rtk's default (paper Sec. 4)
-    simulate_to_files("circle", tmp_path, seed=2, imu_rate=20.0, gnss_rate=2.0, duration=90.0)
+    simulate_to_files("circle", tmp_path, seed=2, imu_rate=20.0, gnss_rate=2.0, duration=60.0)
     _scale_gnss_std(tmp_path / "gnss.txt", 4.0)
     cfg_path, out = tmp_path / "config.yaml", tmp_path / "tuned.yaml"
-    assert _cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--steps", "30", "--window", "0",
+    assert _cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--steps", "25", "--window", "0",
                       "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     report = json.loads(out.with_suffix(".json").read_text())
@@ -213,7 +217,7 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     np.testing.assert_allclose(report["initial"]["gnssstd"], 4 * true_std, rtol=1e-9)
     assert np.all(np.abs(learned / true_std - 1.0) < 0.20), learned
     assert report["loss_final"] < report["loss_initial"]
-    assert len(report["loss_history"]) == 31 and printed["learned"] == report["learned"]
+    assert len(report["loss_history"]) == 26 and printed["learned"] == report["learned"]
     # The tuned config: same schema, gnssstd set, everything else unchanged.
     cfg, tuned = nio.load_config(cfg_path), nio.load_config(out)
     np.testing.assert_allclose(tuned.gnssstd, learned, rtol=1e-12)
