@@ -19,7 +19,7 @@ IMU preset ``adis16405-calibrated``, the true noise in the model):
   vrw): learned / true after N steps.
 
 How to run
-    .venv/bin/python benchmarks/bench_learn.py            # everything (~30-40 min on 2 busy CPUs)
+    .venv/bin/python benchmarks/bench_learn.py            # everything (~30 min on 2 busy CPUs)
     .venv/bin/python benchmarks/bench_learn.py --quick    # 60 s run, smoke test
     .venv/bin/python benchmarks/bench_learn.py --only gradient|identifiability|adam
 JSON goes to benchmarks/results/bench_learn.json (merged per section).
@@ -138,9 +138,9 @@ def gradient(duration: float, repeats: int, filters=("ackf",)) -> list:
 GROUPS = ("gnssstd", "arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")
 
 
-def identifiability(duration: float, filter_name: str = "ackf", seeds=(0, 1)) -> dict:
+def identifiability(duration: float, filter_name: str = "ackf", seeds=(0,)) -> dict:
     """Profile likelihood of each group's scale factor (others at the truth)."""
-    factors = np.exp(np.linspace(np.log(1 / 4), np.log(4), 13))
+    factors = np.exp(np.linspace(np.log(1 / 4), np.log(4), 9))  # steps of sqrt(2)
     filt = make_filter(filter_name)
     loss = jax.jit(lambda p, d: learn.negative_log_likelihood(p, d[0], filt, d[1]))
     out = {g: [] for g in GROUPS}
@@ -198,6 +198,7 @@ def main():
     ap.add_argument("--duration", type=float, default=400.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--filters", default="ackf", help="gradient section: e.g. ackf,ekf")
+    ap.add_argument("--seeds", type=int, default=1, help="identifiability: seeds (default 1)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     if args.case:
@@ -213,7 +214,7 @@ def main():
         results["gradient"] = gradient(duration, 2 if args.quick else args.repeats,
                                        filters=tuple(args.filters.split(",")))
     if args.only in (None, "identifiability"):
-        results["identifiability"] = identifiability(duration, seeds=(0,) if args.quick else (0, 1))
+        results["identifiability"] = identifiability(duration, seeds=tuple(range(args.seeds)))
     if args.only in (None, "adam"):
         results["adam"] = adam(min(duration, 200.0), steps=5 if args.quick else 30)
     args.out.parent.mkdir(parents=True, exist_ok=True)
