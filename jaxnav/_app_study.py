@@ -7,11 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _plots
+from . import _app_mc, _plots
 from . import io as nio
 from .nav import PAPER_TABLE1, StudySetup, reproduce_flight, reproduce_table1, run_study
 
 NAMES = {"ekf": "EKF", "ckf": "CKF", "ukf": "UKF", "ackf": "ACKF", "aukf": "AUKF"}
+FILTERS = ("ekf", "ckf", "ukf", "ackf", "aukf")
 
 
 def run_default(seed: int = 0) -> dict:
@@ -35,33 +36,39 @@ def run_default(seed: int = 0) -> dict:
     return dict(rmse=r, nees9=res["nees9"])
 
 
-def _fmt(mean_half):
-    m, h = mean_half
-    return f"{m:.4f} +- {h:.4f}" if np.isfinite(h) else f"{m:.4f}"
+def cmd_table1(runs: int, out: Path | None, bias_model: str = "inrun", seed: int = 0,
+               chunk: int | None = None, filters=FILTERS, duration: float | None = None) -> dict:
+    """``jaxnav reproduce table1``: the Monte-Carlo engine on the paper's Sec. 4 circle."""
+    from .nav import save_mc
 
-
-def cmd_table1(runs: int, out: Path | None, bias_model: str = "inrun") -> dict:
-    rep = reproduce_table1(runs=runs, setup=StudySetup(q_includes_turn_on=bias_model == "total"))
-    print(f"Table 1 reproduction (SIMULATED inclined circle), {runs} seeds: Monte-Carlo mean of the "
-          "RMSE after 30 s +- 95% interval; paper's value in brackets")
-    print(f"{'filter':<6} {'position [m]':>26} {'velocity [m/s]':>26} {'attitude [deg]':>26} "
-          f"{'NEES9':>7} {'failed':>6}")
-    for f, row in rep["table"].items():
+    setup = StudySetup(q_includes_turn_on=bias_model == "total", duration=duration)
+    rep = reproduce_table1(runs=runs, filters=filters, setup=setup, seed=seed, chunk=chunk)
+    table, res = rep["table"], rep["result"]
+    print(f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
+          f"{seed + runs - 1}), filter bias model: {bias_model}. Time-averaged error norms after "
+          f"{setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
+          "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets")
+    print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} "
+          f"{'diverged':>8}")
+    for f, row in table.items():
         p = row["paper"]
-        print(f"{NAMES[f]:<6} {_fmt(row['position_m']) + f' [{p[0]:.4f}]':>26} "
-              f"{_fmt(row['velocity_mps']) + f' [{p[1]:.4f}]':>26} "
-              f"{_fmt(row['attitude_deg']) + f' [{p[2]:.4f}]':>26} {row['nees9'][0]:>7.1f} "
-              f"{row['failed']:>6}")
-    lo, hi = rep["nees9_95"]
-    print(f"NEES9: time-average of e^T P^-1 e over the 9 navigation states (95% band of one sample "
-          f"{lo:.1f}..{hi:.1f}; 9 when consistent).")
+        cells = []
+        for i, key in enumerate(("position_m", "velocity_mps", "attitude_deg")):
+            m, h = row["mean_abs"][key]["mean"], row["mean_abs"][key]["ci95"]
+            cell = (f"{m:.4f} +- {h:.4f}" if np.isfinite(h) else f"{m:.4f}") + f" [{p[i]:.4f}]"
+            cells.append(f"{cell:>28}")
+        print(f"{NAMES[f]:<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
+    print("RMSE and consistency of the same runs:")
+    _app_mc.print_table({f: {k: v for k, v in row.items() if k != "paper"} for f, row in table.items()},
+                        runs)
     if out is not None:
-        _write_study(out, "table1", rep["last_run"], {k: v for k, v in rep.items() if k != "last_run"})
+        save_mc(res, out)
+        print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
     return rep
 
 
-def cmd_flight(case: str, out: Path | None) -> dict:
-    rep = reproduce_flight(case)
+def cmd_flight(case: str, out: Path | None, filters=FILTERS, duration: float | None = None) -> dict:
+    rep = reproduce_flight(case, filters=filters, duration=duration)
     print(f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's "
           "flight data are not available): RMSE after 30 s; paper's value in brackets")
     print(f"{'filter':<6} {'roll [deg]':>16} {'pitch [deg]':>16} {'yaw [deg]':>16} {'position [m]':>16} "

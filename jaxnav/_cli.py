@@ -48,13 +48,24 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from . import _app_study
+    from . import _app_mc, _app_study
 
     out = Path(args.out) if args.out else None
+    filters = _app_mc.parse_filters(args.filters)
     if args.what == "table1":
-        _app_study.cmd_table1(args.runs, out, bias_model=args.bias_model)
+        _app_study.cmd_table1(args.runs, out, bias_model=args.bias_model, seed=args.seed,
+                              filters=filters, duration=args.duration)
     else:
-        _app_study.cmd_flight(args.case, out)
+        _app_study.cmd_flight(args.case, out, filters=filters, duration=args.duration)
+    return 0
+
+
+def _cmd_mc(args: argparse.Namespace) -> int:
+    from . import _app_mc
+
+    _app_mc.cmd_mc(args.scenario, args.filters, args.runs, Path(args.out), seed=args.seed,
+                   duration=args.duration, preset=args.imu, bias_model=args.bias_model,
+                   chunk=args.chunk)
     return 0
 
 
@@ -143,8 +154,32 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--bias-model", choices=("inrun", "total"), default="inrun",
                      help="table1: filter's bias Gauss-Markov sigma: in-run only (default) or "
                      "including the turn-on spread")
+    rep.add_argument("--seed", type=int, default=0, help="table1: first seed (default 0)")
+    rep.add_argument("--filters", default="ekf,ckf,ukf,ackf,aukf",
+                     help="comma-separated subset (default: all five)")
+    rep.add_argument("--duration", type=_positive(float),
+                     help="seconds (table1: default 400; flight: from the case's start to 700 s)")
     rep.add_argument("--out", help="folder for JSON and PNG plots")
     rep.set_defaults(func=_cmd_reproduce)
+
+    mc = sub.add_parser(
+        "mc", help="batched Monte-Carlo study of a simulated scenario",
+        description="Simulate RUNS seeds of a scenario and run each filter on all of them, "
+        "vmapped in chunks and sharded over every JAX device; write mc.npz (per-run metrics, "
+        "record series), mc.json (setup, seeds, summary) and PNG plots into --out.")
+    mc.add_argument("scenario", choices=("circle", "uav", "static"))
+    mc.add_argument("--filters", default="ackf", help="comma-separated, e.g. ackf,ekf (default ackf)")
+    mc.add_argument("--runs", type=_positive(int), default=100, help="Monte-Carlo runs (default 100)")
+    mc.add_argument("--out", required=True, help="output folder")
+    mc.add_argument("--seed", type=int, default=0, help="first seed; runs use seed..seed+runs-1")
+    mc.add_argument("--duration", type=_positive(float),
+                    help="seconds (default: circle 400, uav 700, static 300)")
+    mc.add_argument("--imu", choices=("adis16405", "adis16405-calibrated", "perfect"),
+                    help="IMU error preset (default: circle adis16405, else adis16405-calibrated)")
+    mc.add_argument("--bias-model", choices=("inrun", "total"), default="inrun",
+                    help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on spread")
+    mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
+    mc.set_defaults(func=_cmd_mc)
 
     sim = sub.add_parser(
         "simulate", help="simulate a scenario into KF-GINS files",

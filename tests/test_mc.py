@@ -40,6 +40,12 @@ def test_vmapped_runs_equal_the_one_run_loop(mc):
             rm = mc.rmse(name)
             for key in ("position_m", "velocity_mps", "attitude_deg", "yaw_deg"):
                 np.testing.assert_allclose(rm[key][i], r["rmse"][key], rtol=tol[name]["rtol"])
+            after = r["t"] >= SETUP.burn_in
+            ma = mc.mean_abs(name)
+            for key, sl, scale in (("position_m", slice(0, 3), 1.0), ("velocity_mps", slice(3, 6), 1.0),
+                                   ("attitude_deg", slice(6, 9), np.degrees(1.0))):
+                ref_abs = scale * np.mean(np.linalg.norm(r["err"][after, sl], axis=1))
+                np.testing.assert_allclose(ma[key][i], ref_abs, rtol=tol[name]["rtol"])
             rec = np.isin(np.round(r["t"] * 50).astype(int), np.round(mc.t_record * 50).astype(int))
             np.testing.assert_allclose(mc.per_filter[name]["err"][i], r["err"][rec], rtol=0,
                                        atol=tol[name]["atol"])
@@ -95,7 +101,8 @@ def test_summary_statistics_against_numpy():
     sq = rng.uniform(0.1, 1.0, (N, 9)) * 100
     healthy = np.array([True, True, False, True, True, True, True])
     nees = rng.chisquare(9, (N, R))
-    per = dict(sq_err_sum=sq, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
+    ab = rng.uniform(1.0, 5.0, (N, 3))
+    per = dict(sq_err_sum=sq, abs_err_sum=ab, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
                n_updates=20, err=np.zeros((N, R, 9)), sigma=np.ones((N, R, 9)), nees=nees)
     res = nav.McResult(setup=nav.StudySetup(burn_in=2.0), seeds=np.arange(N), filters=("ekf",),
                        t_record=np.arange(1.0, R + 1), per_filter={"ekf": per}, info={})
@@ -107,6 +114,8 @@ def test_summary_statistics_against_numpy():
     att = np.degrees(np.sqrt(sq[healthy, 6:9].sum(axis=1) / 100))
     assert row["attitude_deg"]["mean"] == pytest.approx(att.mean())
     assert row["diverged"] == 1 and row["runs"] == N
+    assert row["mean_abs"]["velocity_mps"]["mean"] == pytest.approx(np.mean(ab[healthy, 1] / 100))
+    assert row["mean_abs"]["attitude_deg"]["mean"] == pytest.approx(np.degrees(np.mean(ab[healthy, 2] / 100)))
     avg = nees[healthy].mean(axis=0)[1:]  # record times >= burn-in (2 s)
     assert row["nees9"]["mean"] == pytest.approx(avg.mean())
     lo, hi = nav.chi2_interval(9, 6)

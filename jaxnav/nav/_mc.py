@@ -52,7 +52,8 @@ class McResult:
         seeds: ``(N,)`` PRNG seeds of the runs.
         filters: the filter names.
         t_record: ``(R,)`` record times [s since the start].
-        per_filter: ``{name: dict}`` with ``sq_err_sum (N, 9)`` and ``n_after`` (IMU steps after
+        per_filter: ``{name: dict}`` with ``sq_err_sum (N, 9)``, ``abs_err_sum (N, 3)`` (sums of
+            the position, velocity and attitude error norms) and ``n_after`` (IMU steps after
             the burn-in), ``healthy (N,)``, ``nis_sum (N,)``, ``n_updates``, and at the record
             times ``err (N, R, 9)``, ``sigma (N, R, 9)``, ``nees (N, R)``.
         info: run information (chunk size, devices, wall time).
@@ -75,6 +76,15 @@ class McResult:
         out["attitude_deg"] = np.degrees(out["attitude_deg"])
         out["yaw_deg"] = np.where(ok, np.degrees(np.sqrt(ms[:, 8])), np.nan)
         return out
+
+    def mean_abs(self, name: str) -> dict:
+        """Per-run time-average after the burn-in of the position, velocity and attitude error
+        norms (attitude in degrees): "the average of the absolute estimation errors" of the
+        paper's Table 1; NaN for diverged runs."""
+        d = self.per_filter[name]
+        m = d["abs_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
+        m = np.where(d["healthy"][:, None], m, np.nan)
+        return {"position_m": m[:, 0], "velocity_mps": m[:, 1], "attitude_deg": np.degrees(m[:, 2])}
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
@@ -124,7 +134,7 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
             lambda a: a.reshape((n_blocks, block) + a.shape[1:]), (us, zs, has_z, tn, t_rel, valid))
 
         def step(carry, inp):
-            m, P, sq, n_after, nis_sum, health = carry
+            m, P, sq, ab, n_after, nis_sum, health = carry
             u, z, has, x_true, tr, ok_step = inp
             m_f, P_f, _, _, nu, S, _, h = filter_step(filt, model, m, P, z, u, has)
             keep = ok_step
@@ -133,10 +143,12 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
             e = space.difference(m_f, jnp.concatenate([x_true, m_f[10:]]))[:9]
             after = keep & (tr >= burn_in)
             sq = sq + jnp.where(after, e**2, 0.0)
+            norms = jnp.sqrt(jnp.stack([e[0:3] @ e[0:3], e[3:6] @ e[3:6], e[6:9] @ e[6:9]]))
+            ab = ab + jnp.where(after, norms, 0.0)
             L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
             r = jax.scipy.linalg.solve_triangular(L, nu, lower=True)
             nis_sum = nis_sum + jnp.where(has & keep, r @ r, 0.0)
-            return (m_f, P_f, sq, n_after + after.astype(jnp.int32), nis_sum,
+            return (m_f, P_f, sq, ab, n_after + after.astype(jnp.int32), nis_sum,
                     health | jnp.where(keep, h, 0)), e
 
         def record(carry, blk):
@@ -148,10 +160,12 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
             r = jax.scipy.linalg.solve_triangular(L, e, lower=True)
             return carry, (e, jnp.sqrt(jnp.diagonal(P9)), r @ r)
 
-        init = (x0, P0, jnp.zeros(9), jnp.zeros((), jnp.int32), jnp.zeros(()),
+        init = (x0, P0, jnp.zeros(9), jnp.zeros(3), jnp.zeros((), jnp.int32), jnp.zeros(()),
                 jnp.zeros((), jnp.int32))
-        (_, _, sq, n_after, nis_sum, health), (err, sig, nees) = jax.lax.scan(record, init, blocks)
-        return dict(sq_err_sum=sq, n_after=n_after, nis_sum=nis_sum, healthy=health == 0,
+        (_, _, sq, ab, n_after, nis_sum, health), (err, sig, nees) = jax.lax.scan(record, init,
+                                                                                 blocks)
+        return dict(sq_err_sum=sq, abs_err_sum=ab, n_after=n_after, nis_sum=nis_sum,
+                    healthy=health == 0,
                     err=err, sigma=sig, nees=nees)
 
     return one, n_blocks
@@ -269,7 +283,8 @@ def _mean_ci(values) -> tuple[float, float]:
 
 def summarise_mc(res: McResult) -> dict:
     """Per filter: RMSE (after the burn-in) as the mean over the healthy runs with a 95%
-    interval, and its median; diverged runs; the NEES of the 9 navigation states averaged over
+    interval, and its median; the same for the time-averaged error norms (``mean_abs``, the
+    paper's Table 1 metric); diverged runs; the NEES of the 9 navigation states averaged over
     the runs at each record time after the burn-in (its mean, and the fraction of record times
     inside the chi-square 95% band of an N-run average); the NIS over all updates with its band."""
     out = {}
@@ -282,6 +297,8 @@ def summarise_mc(res: McResult) -> dict:
         row = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) | {"median": float(np.nanmedian(v))
                                                               if n_ok else float("nan")}
                for k, v in rm.items()}
+        row["mean_abs"] = {k: dict(zip(("mean", "ci95"), _mean_ci(v)))
+                           for k, v in res.mean_abs(name).items()}
         row["runs"] = int(len(ok))
         row["diverged"] = int(len(ok) - n_ok)
         if n_ok:

@@ -158,13 +158,15 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
 
 
 def reproduce_flight(case: str = "lhu", filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
-                     progress=False) -> dict:
+                     progress=False, duration: float | None = None) -> dict:
     """Sec. 5 / Tables 4-7 on the SIMULATED UAV flight: the filter starts at the case's time
-    (SHU 374 s, LHU 304 s) with Table 3's initial attitude errors and runs to the end (700 s)."""
+    (SHU 374 s, LHU 304 s) with Table 3's initial attitude errors and runs to the end (700 s),
+    or for ``duration`` seconds."""
     if case not in FLIGHT_CASES:
         raise ValueError(f"unknown flight case {case!r}; expected 'shu' or 'lhu'.")
     start, (yaw, pitch, roll) = FLIGHT_CASES[case]
     setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start,
+                       duration=None if duration is None else start + duration,
                        att_error_deg=(roll, pitch, yaw), att_std_deg=max(15.0, abs(yaw)))
     res = run_study(setup, filters, seed=seed, progress=progress)
     return dict(case=case, setup=dataclasses.asdict(setup), results=res,
