@@ -41,7 +41,7 @@ INS_PARAMS: dict[str, tuple[str, str, float]] = {
 }
 
 
-def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple, transform: str = "log"
+def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform: str = "log"
                ) -> dict[str, Positive]:
     """All :data:`INS_PARAMS` of ``spec`` and ``gnss_std`` ([N, E, D] m) as :class:`Positive`
     (per-axis ``(3,)`` arrays; ``corrtime`` a scalar when the spec's four correlation times are
@@ -75,7 +75,7 @@ class InsNoiseModel(eqx.Module):
     lever_arm: Float[Array, "3"]
     ref: Float[Array, "3"]
 
-    def __init__(self, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple):
+    def __init__(self, lever_arm: ArrayLike | tuple | list, ref: ArrayLike | tuple | list):
         self.lever_arm = jnp.asarray(lever_arm, dtype=float)
         self.ref = jnp.asarray(ref, dtype=float)
 
@@ -138,9 +138,9 @@ def tune_ins(
     steps: NavSteps,
     x0: ArrayLike,
     P0: ArrayLike,
-    lever_arm: ArrayLike | tuple,
+    lever_arm: ArrayLike | tuple | list,
     spec: ImuErrorSpec,
-    gnss_std: ArrayLike | tuple,
+    gnss_std: ArrayLike | tuple | list,
     train: Any,
     filt: AbstractFilter,
     *,

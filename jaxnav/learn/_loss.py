@@ -65,7 +65,7 @@ class Sequence(eqx.Module):
     Rs: Float[Array, "T m m"] | None = None
     weight: Float[Array, " T"] | None = None
 
-    def __init__(self, m0: ArrayLike | tuple, P0: ArrayLike, zs: ArrayLike, us: Any = None,
+    def __init__(self, m0: ArrayLike | tuple | list, P0: ArrayLike, zs: ArrayLike, us: Any = None,
                  has_z: ArrayLike | None = None, Rs: ArrayLike | None = None,
                  weight: ArrayLike | None = None):
         self.m0 = jnp.asarray(m0, dtype=float)
@@ -139,7 +139,7 @@ def sequence_log_likelihood(
     params: Any,
     model_fn: Callable[[Any], Model],
     filt: AbstractFilter,
-    data: Sequence | tuple,
+    data: Sequence | tuple | list,
     *,
     chunk_size: int | None = DEFAULT_CHUNK,
 ) -> tuple[Float[Array, " B"], Int[Array, " B"]]:
@@ -161,7 +161,7 @@ def negative_log_likelihood(
     params: Any,
     model_fn: Callable[[Any], Model],
     filt: AbstractFilter,
-    data: Sequence | tuple,
+    data: Sequence | tuple | list,
     *,
     chunk_size: int | None = DEFAULT_CHUNK,
 ) -> Float[Array, ""]:

@@ -45,7 +45,7 @@ class Positive(eqx.Module):
                              f"got {self.transform!r}.")
 
     @classmethod
-    def of(cls, value: ArrayLike | tuple, transform: str = "log") -> Positive:
+    def of(cls, value: ArrayLike | tuple | list, transform: str = "log") -> Positive:
         """The parameter whose :meth:`value` is ``value`` (every entry must be > 0)."""
         v = jnp.asarray(value, dtype=float)
         if not isinstance(v, jax.core.Tracer) and not bool(jnp.all(v > 0)):
