@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import jax
@@ -18,6 +19,7 @@ from .nav import (
     chi2_interval,
     initial_cov,
     ins_model,
+    limit_attitude_spread,
     make_filter,
     nav_errors,
     nees,
@@ -71,7 +73,13 @@ def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bo
     x0 = initial_state(si)
     P0 = initial_cov(si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd,
                      si.initsgstd, si.initsastd)
-    res = run_navigation(make_filter(cfg.filter), model, x0, P0, steps)
+    filt = make_filter(cfg.filter)
+    P0, att_scale = limit_attitude_spread(filt, P0)
+    if att_scale < 1.0:
+        print(f"jaxnav run: initattstd scaled by {att_scale:.3f} for the {cfg.filter} filter so its "
+              "sigma points stay within 162 deg of the initial attitude (the rotation-vector chart "
+              "wraps at 180 deg)", file=sys.stderr)
+    res = run_navigation(filt, model, x0, P0, steps)
     health = np.asarray(res.health)
     bad = np.nonzero(health != 0)[0]
     if len(bad) or res.mean.shape[0] < steps.t.shape[0]:
@@ -85,7 +93,8 @@ def run_integrated(cfg: nio.NavConfig, truth_path: Path | None = None, plots: bo
     sig = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
     nis_v = nis(res.innovation, res.innovation_cov, res.has_z)
     n_upd = int(np.sum(np.asarray(res.has_z)))
-    summary = dict(filter=cfg.filter, imu_samples=int(imu.sum()), fixes_used=n_upd,
+    summary = dict(filter=cfg.filter, initattstd_scale=att_scale, imu_samples=int(imu.sum()),
+                   fixes_used=n_upd,
                    fixes_in_outages=n_out, start=float(si.starttime), end=float(t_out[-1]),
                    nis_mean=float(np.mean(nis_v)) if n_upd else None,
                    initial=dict(pos_deg_m=list(cfg.initpos), vel_mps=list(cfg.initvel),

@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 import jaxnav  # noqa: F401
-from jaxnav.nav import FLIGHT_CASES, StudySetup, build_steps, run_study
+from jaxnav.nav import (
+    FLIGHT_CASES,
+    StudySetup,
+    build_steps,
+    initial_cov,
+    limit_attitude_spread,
+    make_filter,
+    run_study,
+)
 
 
 @pytest.fixture(scope="module")
@@ -33,14 +41,38 @@ def test_sigma_point_filters_are_consistent(shu, name):
     assert 4.5 < shu[name]["nees9"] < 18.0, shu[name]["nees9"]
 
 
-def test_large_heading_error_ackf_recovers_within_60s():
+@pytest.mark.parametrize("att_std", [35.0, 50.0])
+def test_large_heading_error_ackf_recovers_within_60s(att_std):
+    """From the LHU 33 deg heading error, with an initial attitude sigma wide enough that the
+    ACKF's points would wrap past 180 deg without limit_attitude_spread: attitude RMSE after
+    30 s below 1 deg and |yaw| below 2 deg after 60 s."""
     start, (yaw, pitch, roll) = FLIGHT_CASES["lhu"]  # 33.2 deg yaw error
     assert abs(yaw) >= 30
     setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 90,
-                       att_error_deg=(roll, pitch, yaw), att_std_deg=35.0)
+                       att_error_deg=(roll, pitch, yaw), att_std_deg=att_std)
     res = run_study(setup, ("ackf",), seed=2)["ackf"]
     k = np.searchsorted(res["t"], 60.0)
-    assert np.all(np.abs(np.degrees(res["err"][k:, 8])) < 3.0)
+    assert np.all(np.abs(np.degrees(res["err"][k:, 8])) < 2.0)
+    assert res["rmse"]["attitude_deg"] < 1.0 and res["rmse"]["position_m"] < 0.15, res["rmse"]
+
+
+def test_limit_attitude_spread():
+    """The largest attitude offset of an ACKF point is sqrt(39) sigma for a diagonal P0: a 50 deg
+    sigma is scaled to 0.9 pi / sqrt(39); other blocks are untouched; the EKF keeps P0."""
+    P0 = initial_cov(1.0, 0.5, np.radians(50.0), 1e-3, 1e-2, 1e-4, 1e-4)
+    P1, s = limit_attitude_spread(make_filter("ackf"), P0)
+    sig = np.sqrt(np.diag(np.asarray(P1)))
+    np.testing.assert_allclose(sig[6:9], 0.9 * np.pi / np.sqrt(39.0), rtol=1e-12)
+    assert s == pytest.approx(0.9 * np.pi / np.sqrt(39.0) / np.radians(50.0))
+    np.testing.assert_array_equal(np.asarray(P1)[:6, :6], np.asarray(P0)[:6, :6])
+    np.testing.assert_array_equal(np.asarray(P1)[9:, 9:], np.asarray(P0)[9:, 9:])
+    # The plain CKF draws its points in 21 dims only: sqrt(21) sigma.
+    P2, _ = limit_attitude_spread(make_filter("ckf"), P0)
+    np.testing.assert_allclose(np.sqrt(np.diag(np.asarray(P2)))[6:9], 0.9 * np.pi / np.sqrt(21.0))
+    P3, s3 = limit_attitude_spread(make_filter("ekf"), P0)
+    assert s3 == 1.0 and P3 is not None and np.array_equal(np.asarray(P3), np.asarray(P0))
+    P4, s4 = limit_attitude_spread(make_filter("ackf"), initial_cov(1, 1, np.radians(15.0), 1, 1, 1, 1))
+    assert s4 == 1.0
 
 
 def test_ekf_and_ackf_agree_when_errors_are_tiny():

@@ -34,7 +34,7 @@ from .._linalg import cholesky
 from ..filters import AbstractFilter, filter_step
 from ..ins import RtkObservation, imu_samples
 from ._metrics import chi2_interval
-from ._problem import make_filter
+from ._problem import limit_attitude_spread, make_filter
 from ._study import PAPER_TABLE1, StudyProblem, StudySetup, study_problem
 
 __all__ = ["McResult", "run_mc", "summarise_mc", "save_mc", "load_mc", "reproduce_table1",
@@ -106,7 +106,8 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
     ``fix_idx``: truth sample of each fix after the start; ``fix_rows``: its row in the
     simulated fixes."""
     traj = ins.scenario(setup.scenario)
-    k0, model, x0, P0 = prob.k0, prob.model, prob.x0, prob.P0
+    k0, model, x0 = prob.k0, prob.model, prob.x0
+    P0, _ = limit_attitude_spread(filt, prob.P0)  # sigma points inside the attitude chart
     n_blocks = -(-n_steps // block)
     pad = n_blocks * block - n_steps
     ref = prob.truth.pos[k0]

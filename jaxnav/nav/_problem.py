@@ -23,7 +23,7 @@ from ..ins._imu import ImuErrorSpec
 from ..io._config import FILTERS
 
 __all__ = ["FILTER_NAMES", "make_filter", "NavSteps", "build_steps", "ins_model", "initial_cov",
-           "NavResult", "run_navigation", "outage_mask"]
+           "NavResult", "run_navigation", "outage_mask", "limit_attitude_spread", "MAX_POINT_ANGLE"]
 
 FILTER_NAMES = FILTERS  # the config's `filter` values
 
@@ -147,6 +147,42 @@ def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Ar
     parts = [jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,)) for v in
              (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)]
     return jnp.diag(jnp.concatenate(parts) ** 2)
+
+
+#: Largest attitude offset [rad] of a sigma point from the mean: the rotation-vector chart of
+#: :class:`jaxnav.ins.InsSpace` is one-to-one only for angles below pi; 0.9 pi keeps a margin.
+MAX_POINT_ANGLE = 0.9 * math.pi
+
+
+def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
+                          max_angle: float = MAX_POINT_ANGLE) -> tuple[Array, float]:
+    """Shrink the attitude block of ``P0`` so the filter's sigma points stay inside the
+    rotation-vector chart.
+
+    A sigma-point filter places its points at ``m [+] L xi`` with ``|xi|`` up to ``sqrt(n)``
+    (cubature: ``n = 21 + 18 = 39`` for the augmented form), so an initial attitude sigma above
+    about ``pi / sqrt(39) = 29 deg`` puts attitude points beyond 180 deg, where the rotation
+    vector wraps round and the point set no longer describes the prior (measured: from the LHU
+    33 deg heading error, ACKF with a 50 deg sigma ends at 1.27 deg attitude RMSE, with 28 deg at
+    0.24 deg). Returns ``(P0', s)``: the attitude rows and columns scaled by ``s <= 1`` (``P0'
+    = S P0 S``, still positive definite) so that the largest attitude offset of any point is
+    ``max_angle``; ``s = 1`` (``P0`` unchanged) if it already is, and always for the EKF.
+    """
+    P0 = jnp.asarray(P0, dtype=float)
+    rule = getattr(filt, "rule", None)
+    if rule is None:
+        return P0, 1.0
+    d = P0.shape[0]
+    dim = d + noise_dim if filt.augmented else d
+    X, _, _ = rule.unit_points(dim)
+    L = np.linalg.cholesky(np.asarray(P0))
+    att = np.asarray(X)[:, :d] @ L[6:9].T
+    worst = float(np.max(np.linalg.norm(att, axis=1)))
+    if worst <= max_angle:
+        return P0, 1.0
+    s = max_angle / worst
+    scale = jnp.ones(d).at[6:9].set(s)
+    return P0 * scale[:, None] * scale[None, :], s
 
 
 class NavResult(eqx.Module):

@@ -19,7 +19,14 @@ from jaxtyping import Array
 from .. import ins
 from ._metrics import chi2_interval, nav_errors, rmse_after
 from ._metrics import nees as nees_of
-from ._problem import build_steps, initial_cov, ins_model, make_filter, run_navigation
+from ._problem import (
+    build_steps,
+    initial_cov,
+    ins_model,
+    limit_attitude_spread,
+    make_filter,
+    run_navigation,
+)
 
 __all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "PAPER_TABLE1",
            "PAPER_TABLES_FLIGHT", "FLIGHT_CASES", "reproduce_flight"]
@@ -140,7 +147,9 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
                                 np.asarray(truth.quat)], axis=1)[k0 + 1:]
     out = {}
     for name in filters:
-        res = run_navigation(make_filter(name), model, x0, P0, steps, progress=progress)
+        filt = make_filter(name)
+        P0_f, _ = limit_attitude_spread(filt, P0)  # sigma points inside the attitude chart
+        res = run_navigation(filt, model, x0, P0_f, steps, progress=progress)
         imu = np.asarray(res.is_imu)
         mean, cov = np.asarray(res.mean)[imu], np.asarray(res.cov)[imu]
         healthy = bool(np.all(np.asarray(res.health) == 0)) and mean.shape[0] == truth_nav.shape[0]
