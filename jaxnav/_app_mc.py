@@ -53,7 +53,7 @@ def print_table(summary: dict, runs: int, paper: dict | None = None) -> None:
 
 
 def cmd_mc(scenario: str, filters: str, runs: int, out: Path, seed: int = 0,
-           duration: float | None = None, preset: str | None = None, bias_model: str = "inrun",
+           duration: float | None = None, preset: str | None = None, bias_model: str = "total",
            chunk: int | None = None) -> dict:
     names = parse_filters(filters)
     default_preset, default_duration = SCENARIO_DEFAULTS[scenario]

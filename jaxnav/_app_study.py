@@ -36,16 +36,17 @@ def run_default(seed: int = 0) -> dict:
     return dict(rmse=r, nees9=res["nees9"])
 
 
-def cmd_table1(runs: int, out: Path | None, bias_model: str = "inrun", seed: int = 0,
-               chunk: int | None = None, filters=FILTERS, duration: float | None = None) -> dict:
+def cmd_table1(runs: int, out: Path | None, bias_model: str = "total", seed: int = 0,
+               chunk: int | None = None, filters=FILTERS, duration: float | None = None,
+               preset: str = "adis16405") -> dict:
     """``jaxnav reproduce table1``: the Monte-Carlo engine on the paper's Sec. 4 circle."""
     from .nav import save_mc
 
-    setup = StudySetup(q_includes_turn_on=bias_model == "total", duration=duration)
+    setup = StudySetup(q_includes_turn_on=bias_model == "total", duration=duration, preset=preset)
     rep = reproduce_table1(runs=runs, filters=filters, setup=setup, seed=seed, chunk=chunk)
     table, res = rep["table"], rep["result"]
     print(f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
-          f"{seed + runs - 1}), filter bias model: {bias_model}. Time-averaged error norms after "
+          f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error norms after "
           f"{setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
           "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets")
     print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} "

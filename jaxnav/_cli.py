@@ -9,6 +9,8 @@ from pathlib import Path
 
 from .io._config import FILTERS as FILTER_CHOICES
 
+IMU_CHOICES = ("adis16405", "adis16405-calibrated", "adis16405-gyro-calibrated", "perfect")
+
 
 def _cmd_run(args: argparse.Namespace) -> int:
     if args.config is None:
@@ -54,7 +56,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     filters = _app_mc.parse_filters(args.filters)
     if args.what == "table1":
         _app_study.cmd_table1(args.runs, out, bias_model=args.bias_model, seed=args.seed,
-                              filters=filters, duration=args.duration)
+                              filters=filters, duration=args.duration, preset=args.imu)
     else:
         _app_study.cmd_flight(args.case, out, filters=filters, duration=args.duration)
     return 0
@@ -151,9 +153,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("what", choices=("table1", "flight"))
     rep.add_argument("--runs", type=_positive(int), default=10, help="table1: seeds (default 10)")
     rep.add_argument("--case", choices=("shu", "lhu"), default="lhu", help="flight: case (default lhu)")
-    rep.add_argument("--bias-model", choices=("inrun", "total"), default="inrun",
-                     help="table1: filter's bias Gauss-Markov sigma: in-run only (default) or "
-                     "including the turn-on spread")
+    rep.add_argument("--imu", choices=IMU_CHOICES, default="adis16405",
+                     help="table1: IMU error preset (default adis16405, the paper's numbers)")
+    rep.add_argument("--bias-model", choices=("inrun", "total"), default="total",
+                     help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
+                     "the turn-on spread (default: the consistent choice, see README)")
     rep.add_argument("--seed", type=int, default=0, help="table1: first seed (default 0)")
     rep.add_argument("--filters", default="ekf,ckf,ukf,ackf,aukf",
                      help="comma-separated subset (default: all five)")
@@ -174,10 +178,11 @@ def build_parser() -> argparse.ArgumentParser:
     mc.add_argument("--seed", type=int, default=0, help="first seed; runs use seed..seed+runs-1")
     mc.add_argument("--duration", type=_positive(float),
                     help="seconds (default: circle 400, uav 700, static 300)")
-    mc.add_argument("--imu", choices=("adis16405", "adis16405-calibrated", "perfect"),
+    mc.add_argument("--imu", choices=IMU_CHOICES,
                     help="IMU error preset (default: circle adis16405, else adis16405-calibrated)")
-    mc.add_argument("--bias-model", choices=("inrun", "total"), default="inrun",
-                    help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on spread")
+    mc.add_argument("--bias-model", choices=("inrun", "total"), default="total",
+                    help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on "
+                    "spread (default)")
     mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
     mc.set_defaults(func=_cmd_mc)
 
@@ -191,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--imu-rate", type=_positive(float), default=50.0, help="Hz (default 50)")
     sim.add_argument("--gnss-rate", type=_positive(float), default=1.0, help="Hz (default 1)")
     sim.add_argument("--imu", default="adis16405-calibrated",
-                     choices=("adis16405", "adis16405-calibrated", "perfect"),
+                     choices=IMU_CHOICES,
                      help="IMU error preset (default adis16405-calibrated)")
     sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
     sim.set_defaults(func=_cmd_simulate)

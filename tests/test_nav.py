@@ -99,7 +99,7 @@ def test_large_turn_on_bias_needs_it_in_the_bias_model():
     """Full ADIS16405 turn-on biases (3 deg/s, 50 mg) on the circle: with the in-run-only
     Gauss-Markov sigma the EKF is overconfident; with the turn-on constant in the bias model's
     sigma it is consistent (NEES of the 9 navigation states near 9)."""
-    base = StudySetup(duration=120.0)
+    base = StudySetup(duration=120.0, q_includes_turn_on=False)
     narrow = run_study(base, ("ekf",), seed=0)["ekf"]["nees9"]
     wide = run_study(StudySetup(duration=120.0, q_includes_turn_on=True), ("ekf",), seed=0)["ekf"]["nees9"]
     assert narrow > 30.0 and 4.5 < wide < 18.0, (narrow, wide)

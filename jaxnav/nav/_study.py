@@ -80,11 +80,12 @@ class StudySetup:
     att_std_deg: float = 15.0
     att_error_deg: tuple = (0.0, 0.0, 0.0)  # initial (roll, pitch, yaw) error [deg]
     burn_in: float = 30.0  # RMSE from this many seconds after the start
-    # Filter's Gauss-Markov sigma for the biases: the in-run instability only (False, KF-GINS
-    # style), or including the turn-on constant (True). The simulation always draws the turn-on
-    # constant once per run; with False the filter's bias model (mean decaying with T) is
-    # mis-specified for large turn-on biases and the filters become overconfident.
-    q_includes_turn_on: bool = False
+    # Filter's Gauss-Markov sigma for the biases: including the turn-on constant (True, the
+    # default), or the in-run instability only (False, KF-GINS style). The simulation always
+    # draws the turn-on constant once per run; with False the filter's bias model (mean decaying
+    # with T, tight in-run sigma) is mis-specified for large turn-on biases and the filters
+    # become overconfident (NEES 40-600 on the Sec. 4 circle, measured).
+    q_includes_turn_on: bool = True
 
 
 class StudyProblem(eqx.Module):
