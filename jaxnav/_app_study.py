@@ -46,8 +46,8 @@ def cmd_table1(runs: int, out: Path | None, bias_model: str = "total", seed: int
     rep = reproduce_table1(runs=runs, filters=filters, setup=setup, seed=seed, chunk=chunk)
     table, res = rep["table"], rep["result"]
     print(f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
-          f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error norms after "
-          f"{setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
+          f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error "
+          f"norms after {setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
           "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets")
     print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} "
           f"{'diverged':>8}")
