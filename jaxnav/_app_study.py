@@ -15,25 +15,41 @@ NAMES = {"ekf": "EKF", "ckf": "CKF", "ukf": "UKF", "ackf": "ACKF", "aukf": "AUKF
 FILTERS = ("ekf", "ckf", "ukf", "ackf", "aukf")
 
 
+def _mean_abs(res: dict, burn_in: float) -> dict:
+    """Time-averaged error norms after the burn-in (the paper's Table 1 metric)."""
+    e = res["err"][res["t"] >= burn_in]
+    n = lambda x: float(np.mean(np.linalg.norm(x, axis=1)))  # noqa: E731
+    return dict(position_m=n(e[:, 0:3]), velocity_mps=n(e[:, 3:6]),
+                attitude_deg=float(np.degrees(n(e[:, 6:9]))))
+
+
 def run_default(seed: int = 0) -> dict:
-    """The embedded default: the paper's Sec. 4 inclined circle (simulated, 400 s, ADIS16405
-    errors, 1 Hz RTK) with the ACKF; prints the accuracy table beside the paper's Table 1."""
+    """The embedded default: the paper's Sec. 4 inclined circle (simulated, 400 s, 1 Hz RTK) with
+    the ACKF, for the paper's ADIS16405 numbers and for the same unit with its gyro turn-on bias
+    calibrated; prints the accuracy table beside the paper's Table 1."""
+    cases = {"adis16405": "paper's IMU", "adis16405-gyro-calibrated": "gyro calibrated"}
+    out = {}
+    for preset in cases:
+        setup = StudySetup(preset=preset)
+        res = run_study(setup, ("ackf",), seed=seed)["ackf"]
+        if not res["healthy"]:
+            raise FloatingPointError(f"the ACKF failed on the default scenario ({preset})")
+        out[preset] = dict(mean_abs=_mean_abs(res, setup.burn_in), rmse=res["rmse"], nees9=res["nees9"])
     setup = StudySetup()
-    res = run_study(setup, ("ackf",), seed=seed)["ackf"]
-    print(f"jaxnav: ACKF on the simulated inclined circle (paper Sec. 4), seed {seed}: "
-          f"{setup.duration or 400:.0f} s, 50 Hz ADIS16405-grade IMU, 1 Hz RTK, RMSE after "
-          f"{setup.burn_in:.0f} s")
-    if not res["healthy"]:
-        raise FloatingPointError("the ACKF failed on the default scenario")
-    r = res["rmse"]
+    print(f"jaxnav: ACKF on the SIMULATED inclined circle (paper Sec. 4), seed {seed}: "
+          f"{setup.duration or 400:.0f} s, 50 Hz IMU, 1 Hz RTK. Time-averaged error norms after "
+          f"{setup.burn_in:.0f} s (Table 1's metric); RMSE in brackets")
+    print(f"{'':<15}" + "".join(f"{v:>22}" for v in cases.values()) + f"{'paper T1':>10}")
     paper = PAPER_TABLE1["ackf"]
-    print(f"{'':<14}{'jaxnav':>10}{'paper T1':>10}")
-    print(f"{'position [m]':<14}{r['position_m']:>10.3f}{paper[0]:>10.4f}")
-    print(f"{'velocity [m/s]':<14}{r['velocity_mps']:>10.3f}{paper[1]:>10.4f}")
-    print(f"{'attitude [deg]':<14}{r['attitude_deg']:>10.3f}{paper[2]:>10.4f}")
-    print(f"NEES (9 states) {res['nees9']:.1f} (consistent: {res['nees9_95'][0]:.1f}..."
-          f"{res['nees9_95'][1]:.1f}); simulated data, one seed: see `jaxnav reproduce table1`.")
-    return dict(rmse=r, nees9=res["nees9"])
+    for i, (key, label) in enumerate((("position_m", "position [m]"), ("velocity_mps", "velocity [m/s]"),
+                                      ("attitude_deg", "attitude [deg]"))):
+        cells = "".join(f"{out[p]['mean_abs'][key]:>12.3f} [{out[p]['rmse'][key]:>7.3f}]" for p in cases)
+        print(f"{label:<15}{cells}{paper[i]:>10.4f}")
+    print(f"{'NEES9':<15}" + "".join(f"{out[p]['nees9']:>22.1f}" for p in cases) + f"{'':>10}")
+    print("paper's IMU: ADIS16405 with its 3 deg/s and 50 mg turn-on biases; gyro calibrated: the "
+          "gyro turn-on reduced to 0.05 deg/s. NEES9: time-average over the 9 navigation states "
+          "(9 when consistent). One seed; Monte Carlo: `jaxnav reproduce table1`.")
+    return out
 
 
 def cmd_table1(runs: int, out: Path | None, bias_model: str = "total", seed: int = 0,
