@@ -135,6 +135,16 @@ def gradient(duration: float, repeats: int, filters=("ackf",)) -> list:
     return rows
 
 
+def profile_interval(factors, profile, level: float = 1.92) -> list:
+    """The factors where the profile is within ``level`` of its minimum (1.92: the 95% profile-
+    likelihood interval of one parameter), by linear interpolation in log(factor) on the grid;
+    coarse for sharp profiles (use ``se_log`` there), the grid's ends when the profile is flat."""
+    x, p = np.log(np.asarray(factors)), np.asarray(profile)
+    fine = np.linspace(x[0], x[-1], 4001)
+    inside = fine[np.interp(fine, x, p) <= np.nanmin(p) + level]
+    return [float(np.exp(inside.min())), float(np.exp(inside.max()))]
+
+
 GROUPS = ("gnssstd", "arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")
 
 
@@ -160,9 +170,11 @@ def identifiability(duration: float, filter_name: str = "ackf", seeds=(0,)) -> d
             at_edge = int(np.nanargmin(vals)) in (0, len(x) - 1)
             ml = float(np.exp(-b / (2 * a))) if a > 0 else float("nan")
             se = float(1 / np.sqrt(2 * a)) if a > 0 else float("inf")
+            prof = [float(v - np.nanmin(vals)) for v in vals]
             out[g].append(dict(seed=seed, ml_factor=ml, se_log=se, at_grid_edge=at_edge,
+                               interval95=profile_interval(factors, prof),
                                loss_range=float(np.nanmax(vals) - np.nanmin(vals)),
-                               profile=[float(v - np.nanmin(vals)) for v in vals]))
+                               profile=prof))
             print(g, seed, f"ML factor {ml:.3f}  se(log) {se:.3f}  edge {at_edge}", flush=True)
     return dict(filter=filter_name, duration_s=duration, factors=[float(f) for f in factors], groups=out)
 
