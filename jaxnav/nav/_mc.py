@@ -300,6 +300,11 @@ def summarise_mc(res: McResult) -> dict:
                for k, v in rm.items()}
         row["mean_abs"] = {k: dict(zip(("mean", "ci95"), _mean_ci(v)))
                            for k, v in res.mean_abs(name).items()}
+        comp = np.sqrt(d["sq_err_sum"][ok] / np.maximum(d["n_after"][ok], 1)[:, None])  # (n_ok, 9)
+        comp[:, 6:9] = np.degrees(comp[:, 6:9])
+        row["rmse_components"] = dict(
+            names=["N m", "E m", "D m", "vN m/s", "vE m/s", "vD m/s", "phiN deg", "phiE deg", "phiD deg"],
+            mean=comp.mean(axis=0).tolist() if n_ok else [float("nan")] * 9)
         row["runs"] = int(len(ok))
         row["diverged"] = int(len(ok) - n_ok)
         if n_ok:
@@ -348,7 +353,9 @@ def _jsonable(v):
 
 
 def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
-    """Write ``mc.npz`` (per-run metrics and record series, keys ``<filter>/<name>``),
+    """Write ``mc.npz`` (per-run metrics and record series, keys ``<filter>/<name>``; also the
+    error percentiles over the runs, ``<filter>/percentiles_50_95/<group>``, and the median
+    sigmas ``<filter>/median_sigma_<group>``),
     ``mc.json`` (the setup, the seeds, the summary, run information) and, with ``plots``,
     ``mc_errors.png`` (median and 95th-percentile error norms with the median 3-sigma) and
     ``mc_nees.png``, each file atomically. Returns the summary."""
@@ -364,6 +371,9 @@ def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
     for name in res.filters:
         for k, v in res.per_filter[name].items():
             arrays[f"{name}/{k}"] = np.asarray(v)
+        for k, v in error_percentiles(res, name).items():  # (2, R): 50th and 95th percentiles
+            key = f"{name}/median_{k}" if k.startswith("sigma_") else f"{name}/percentiles_50_95/{k}"
+            arrays[key] = v
     buf = _io.BytesIO()
     np.savez_compressed(buf, **arrays)
     meta = dict(jaxnav=__version__, setup=dataclasses.asdict(res.setup), filters=list(res.filters),
@@ -406,7 +416,8 @@ def load_mc(folder: str | Path) -> McResult:
     setup_d = meta["setup"]
     setup = StudySetup(**{k: tuple(v) if isinstance(v, list) else v for k, v in setup_d.items()})
     with np.load(folder / "mc.npz") as z:
-        per = {name: {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith(name + "/")}
+        per = {name: {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith(name + "/")
+                      and not k.split("/", 1)[1].startswith(("percentiles_", "median_"))}
                for name in meta["filters"]}
         seeds, t_rec = z["seeds"], z["t_record"]
     for name in per:
