@@ -13,7 +13,7 @@ from . import io as nio
 from ._app_files import initial_state, load_imu_window
 from ._app_nav import load_fixes, spec_from_config
 from .learn import INS_PARAMS, ins_values_to_kfgins, tune_ins
-from .nav import build_steps, initial_cov, make_filter
+from .nav import build_steps, initial_cov, limit_attitude_spread, make_filter
 
 DEFAULT_STEPS = 30
 DEFAULT_LR = 0.2
@@ -63,9 +63,11 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     P0 = initial_cov(si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd,
                      si.initsgstd, si.initsastd)
     filter_name = filter_name or cfg.filter
+    filt = make_filter(filter_name)
+    P0, _ = limit_attitude_spread(filt, P0)  # as `jaxnav run` does (sigma points inside the chart)
     use_rs = "gnssstd" not in params and si.gnssstd is None
     res = tune_ins(steps_nav, initial_state(si), P0, si.antlever, spec_from_config(si), gnss_start,
-                   params, make_filter(filter_name), use_step_rs=use_rs, n_steps=steps,
+                   params, filt, use_step_rs=use_rs, n_steps=steps,
                    learning_rate=learning_rate, progress=progress)
     hist = np.asarray(res.loss_history)
     if not np.isfinite(hist[0]):
