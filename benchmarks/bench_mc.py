@@ -40,8 +40,8 @@ How to run
     .venv/bin/python benchmarks/bench_mc.py --filters ackf --batches 1,16,64
     .venv/bin/python benchmarks/bench_mc.py --no-sweep --study # the 1000-run study only (long)
     .venv/bin/python benchmarks/bench_mc.py --no-sweep --study --study-runs 8   # extrapolated
-    JSON goes to benchmarks/results/bench_mc.json; sections not re-measured in a run are kept
-    from the existing file (each section carries its own date and load average).
+    JSON goes to benchmarks/results/bench_mc.json (--quick: the temp dir, unless --out); sections
+    not re-measured in a run are kept from the existing file (each carries its date and load average).
     ``python benchmarks/report.py benchmarks/results/bench_mc.json`` prints the README table.
 """
 
@@ -58,6 +58,7 @@ import re
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -339,7 +340,8 @@ def main():
     ap.add_argument("--study-runs", type=int, default=STUDY_RUNS)
     ap.add_argument("--study-chunk", type=int, default=None, help="runs per chunk (run_mc's default)")
     ap.add_argument("--study-devices", default="auto", choices=("auto", "1", "2"))
-    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--out", type=Path, default=None,
+                    help=f"JSON path (default {RESULTS.name} in results/; with --quick, in the temp dir)")
     ap.add_argument("--worker", choices=("scaling", "study"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     args.filters = tuple(s.strip() for s in args.filters.split(",") if s.strip())
@@ -348,6 +350,8 @@ def main():
         args.filters = ("ackf",)
         args.batches, args.duration, args.repeats, args.min_time_s = (1, 16), 2.0, 3, 0.2
         args.scaling_batch = 16
+    if args.out is None:
+        args.out = Path(tempfile.gettempdir()) / "bench_mc_quick.json" if args.quick else RESULTS
     if args.worker:
         res = worker_scaling(args) if args.worker == "scaling" else worker_study(args)
         print("RESULT " + json.dumps(res))
