@@ -37,8 +37,8 @@ from ._metrics import chi2_interval
 from ._problem import limit_attitude_spread, make_filter
 from ._study import PAPER_TABLE1, StudyProblem, StudySetup, study_problem
 
-__all__ = ["McResult", "run_mc", "summarise_mc", "save_mc", "load_mc", "reproduce_table1",
-           "choose_chunk"]
+__all__ = ["McResult", "run_mc", "summarise_mc", "error_percentiles", "save_mc", "load_mc",
+           "reproduce_table1", "choose_chunk"]
 
 _GROUPS = {"position_m": slice(0, 3), "velocity_mps": slice(3, 6), "attitude_deg": slice(6, 9)}
 
@@ -88,12 +88,14 @@ class McResult:
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
-                 cap: int = 512) -> int:
-    """Runs per chunk: as many as fit ``budget_bytes`` of per-run inputs and simulation
-    intermediates (about 40 float64 values per run-step), at most ``cap``, a multiple of the
-    device count, and no more than the runs (rounded up to the device count)."""
+                 per_device: int = 16) -> int:
+    """Runs per chunk: ``per_device`` runs per device (measured on the 2-core CPU: the cost per
+    run-step is lowest for 4-16 vmapped runs and grows by ~1.7x at 64-1024, where the batch no
+    longer fits the caches; ``benchmarks/bench_mc.py``), fewer if the per-run inputs and
+    simulation intermediates (about 40 float64 values per run-step) would exceed
+    ``budget_bytes``; a multiple of the device count, and no more than the runs need."""
     per_run = 40 * 8 * steps
-    n = max(1, min(cap, int(budget_bytes // per_run)))
+    n = max(1, min(per_device * n_devices, int(budget_bytes // per_run)))
     n = max(n_devices, n - n % n_devices)
     need = -(-runs // n_devices) * n_devices
     return min(n, need)
