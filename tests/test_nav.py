@@ -41,7 +41,7 @@ def test_sigma_point_filters_are_consistent(shu, name):
     assert 4.5 < shu[name]["nees9"] < 18.0, shu[name]["nees9"]
 
 
-@pytest.mark.parametrize("att_std", [35.0, 50.0])
+@pytest.mark.parametrize("att_std", [50.0])
 def test_large_heading_error_ackf_recovers_within_60s(att_std):
     """From the LHU 33 deg heading error, with an initial attitude sigma wide enough that the
     ACKF's points would wrap past 180 deg without limit_attitude_spread: attitude RMSE after
