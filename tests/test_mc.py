@@ -156,7 +156,7 @@ def test_bad_arguments_are_named():
 
 def test_choose_chunk():
     assert nav.choose_chunk(10, 20000, 1) == 10  # everything fits
-    assert nav.choose_chunk(5000, 20000, 2) == 32  # 16 per device
+    assert nav.choose_chunk(5000, 20000, 2) == 128  # 64 per device
     assert nav.choose_chunk(5000, 1_000_000, 1) == 4  # memory-bound: 4 x 40 x 8 x 1e6 <= 1.5e9
     assert nav.choose_chunk(3, 100, 2) == 4  # rounded up to the devices
 

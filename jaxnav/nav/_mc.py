@@ -88,11 +88,11 @@ class McResult:
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
-                 per_device: int = 16) -> int:
-    """Runs per chunk: ``per_device`` runs per device (measured on the 2-core CPU: the cost per
-    run-step is lowest for 4-16 vmapped runs and grows by ~1.7x at 64-1024, where the batch no
-    longer fits the caches; ``benchmarks/bench_mc.py``), fewer if the per-run inputs and
-    simulation intermediates (about 40 float64 values per run-step) would exceed
+                 per_device: int = 64) -> int:
+    """Runs per chunk: ``per_device`` runs per device (measured on the quiet 2-core CPU,
+    ``benchmarks/bench_mc.py``: the ACKF's cost per run-step is flat to slightly falling from 1 to
+    1024 vmapped runs, so a moderate batch loses nothing and bounds memory), fewer if the per-run
+    inputs and simulation intermediates (about 40 float64 values per run-step) would exceed
     ``budget_bytes``; a multiple of the device count, and no more than the runs need."""
     per_run = 40 * 8 * steps
     n = max(1, min(per_device * n_devices, int(budget_bytes // per_run)))
