@@ -55,6 +55,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _machine import cpu_model  # benchmarks/_machine.py (scripts run from this folder)
 from dynamax.nonlinear_gaussian_ssm import (
     ParamsNLGSSM,
     UKFHyperParams,
@@ -242,15 +243,6 @@ def bench_model(name, args, rows, checks, overheads):
         note = "" if fname == "UKF" else " (differs by design: FilterPy CKF reuses f(X_i))"
         print(f"  check {name} {fname}: max|jaxnav - FilterPy| filtered mean = {diff:.3e}{note}")
         add(fname, "filterpy", "loop", med_us(lambda k=fname: run_filterpy(k), Tf, args))
-
-
-def cpu_model():
-    """The CPU's model name from /proc/cpuinfo ("" elsewhere); platform.processor() is often ""."""
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return ""
-    return next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "")
 
 
 def main():

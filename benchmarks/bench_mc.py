@@ -65,6 +65,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+from _machine import cpu_model  # benchmarks/_machine.py (scripts run from this folder)
 
 import jaxnav  # enables float64 (before any array is made)
 from jaxnav.nav import StudySetup, _mc, run_mc
@@ -74,15 +75,6 @@ BATCHES = (1, 4, 16, 64, 256, 1024)
 STUDY_RUNS = 1000
 TARGET_S = 600.0
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc.json"
-
-
-def cpu_model():
-    """The CPU's model name from /proc/cpuinfo ("" elsewhere)."""
-    try:
-        lines = Path("/proc/cpuinfo").read_text().splitlines()
-    except OSError:
-        return ""
-    return next((ln.split(":", 1)[1].strip() for ln in lines if ln.startswith("model name")), "")
 
 
 def load_average():
