@@ -23,9 +23,9 @@ _NEW_FILE_MODE = _default_mode()
 
 
 def atomic_write(
-    path: str | os.PathLike[str], content: str | Callable[[IO[str]], None]
+    path: str | os.PathLike[str], content: str | bytes | Callable[[IO[str]], None]
 ) -> Path:
-    """Write a text file so that it is either complete or not written at all.
+    """Write a file so that it is either complete or not written at all.
 
     The text goes to a temporary file in the same folder as ``path`` (so that the final rename
     stays on one file system), is flushed to disk, and then replaces ``path`` with
@@ -35,8 +35,9 @@ def atomic_write(
 
     Args:
         path: The file to write. Its folder must exist.
-        content: The whole text, or a callback that writes it to the open text stream it gets
-            (UTF-8, ``"\\n"`` line ends).
+        content: The whole text, the whole content as ``bytes`` (written as they are), or a
+            callback that writes the text to the open text stream it gets (UTF-8, ``"\\n"``
+            line ends).
 
     Returns:
         ``path`` as a :class:`~pathlib.Path`.
@@ -51,7 +52,9 @@ def atomic_write(
     mode = path.stat().st_mode & 0o7777 if path.exists() else _NEW_FILE_MODE
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as stream:
+        binary = isinstance(content, bytes)
+        with (os.fdopen(fd, "wb") if binary else
+              os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as stream:
             if callable(content):
                 content(stream)
             else:

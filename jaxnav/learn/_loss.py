@@ -2,8 +2,8 @@
 memory (a chunked, checkpointed scan).
 
 For a Gaussian filter the prediction-error decomposition gives the marginal likelihood of the
-measurements (Sarkka 2013, eq. 4.19 for the Kalman filter, eq. 12.43 for its Gaussian-filter
-approximation; Harvey 1990, Sec. 3.4)::
+measurements (Särkkä 2013, Ch. 12: the energy function of the Kalman filter and of its
+Gaussian-filter approximations; Harvey 1990, Sec. 3.4)::
 
     -log p(z_1:T | theta) ~= sum_k 1/2 [ nu_k^T S_k^-1 nu_k + log det(2 pi S_k) ],
     nu_k = z_k - z_hat_k,   S_k = Cov[z_k | z_1:k-1]
@@ -166,7 +166,7 @@ def negative_log_likelihood(
     chunk_size: int | None = DEFAULT_CHUNK,
 ) -> Float[Array, ""]:
     """``-sum log N(z_k; z_hat_k, S_k)`` over the updates of every sequence in ``data``
-    (prediction-error decomposition, Sarkka 2013 eq. 12.43), as a pure function of ``params``.
+    (prediction-error decomposition; Särkkä 2013, Ch. 12), as a pure function of ``params``.
 
     Args:
         params: any pytree of parameters; :class:`Positive` nodes are replaced by their values

@@ -381,7 +381,7 @@ def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
     meta = dict(jaxnav=__version__, setup=dataclasses.asdict(res.setup), filters=list(res.filters),
                 seeds=res.seeds.tolist(), summary=summary, info=res.info)
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_bytes(out / "mc.npz", buf.getvalue())
+    atomic_write(out / "mc.npz", buf.getvalue())
     atomic_write(out / "mc.json", json.dumps(_jsonable(meta), indent=2) + "\n")
     if plots:
         pct = {name: error_percentiles(res, name) for name in res.filters}
@@ -393,22 +393,6 @@ def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
         plot_mc_nees(out / "mc_nees.png", res.t_record, nees_t, bands,
                      title=f"{res.setup.scenario}: average NEES of the 9 navigation states")
     return summary
-
-
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def load_mc(folder: str | Path) -> McResult:
