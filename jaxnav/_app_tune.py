@@ -44,7 +44,9 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     std; when it is not learned and the config has none, the file's per-epoch std are used
     as they are.
     """
-    si = cfg.si()
+    from ._app_data import resolve_config
+
+    si = resolve_config(cfg).si()  # initalign: the initial state from the data, as `jaxnav run`
     if si.gnsspath is None:
         raise ValueError("tune needs GNSS fixes: the config has no gnsspath.")
     t, dth, dv, dt = load_imu_window(si)
