@@ -33,6 +33,22 @@ def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, "
     return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation gives NaN
 
 
+def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array, "n ..."]:
+    """``L^-1 B`` for a lower-triangular ``L`` and a vector or matrix ``B``: forward
+    substitution written out up to ``_UNROLL_MAX`` (elementwise under ``vmap``, like
+    :func:`cholesky`), ``jax.scipy.linalg.solve_triangular`` above."""
+    n = L.shape[-1]
+    if n > _UNROLL_MAX:
+        return jax.scipy.linalg.solve_triangular(L, B, lower=True)
+    rows = []
+    for i in range(n):
+        acc = B[i]
+        for j in range(i):
+            acc = acc - L[i, j] * rows[j]
+        rows.append(acc / L[i, i])
+    return jnp.stack(rows)
+
+
 # Up to this size the factorisation is written out (Cholesky-Crout by columns): elementwise
 # operations that vectorise across a vmapped batch, where LAPACK loops over the batch.
 _UNROLL_MAX = 8

@@ -37,6 +37,14 @@ class Model(eqx.Module):
             the tangent dimension, ``G = I``). The EKF and the plain sigma-point filters then
             skip the noise Jacobian; results are the same as without the flag. The augmented
             filters are unchanged (they always propagate the noise points).
+        noise_scope: blocks ``(a, b, c, e)`` declaring that the noise components ``w[a:b]``
+            change only the state components ``x[c:e]`` of ``f``'s output (e.g. the driving
+            noise of Gauss-Markov states, which leaves the rest of the state untouched). The
+            augmented filters then evaluate, at the sigma points that differ from the mean only
+            in ``w[a:b]``, just ``f(m, w_i, u)[c:e]`` and take the other components from
+            ``f(m, 0, u)``: the same result (the same arithmetic) with fewer full calls of ``f``
+            (the INS model: 55 instead of 78 per step). A false declaration gives wrong
+            results, which the filters cannot detect.
 
     ``f`` and ``h`` may be ``eqx.Module`` instances carrying arrays; those arrays, like ``Q`` and
     ``R``, are differentiable inputs of ``run_filter``.
@@ -48,6 +56,7 @@ class Model(eqx.Module):
     R: Float[Array, "m m"] = eqx.field(converter=_as_float_array)
     space: AbstractStateSpace = Euclidean()
     additive_noise: bool = eqx.field(static=True, default=False)
+    noise_scope: tuple = eqx.field(static=True, default=())
 
     def __check_init__(self):
         if not callable(self.f):
@@ -60,6 +69,16 @@ class Model(eqx.Module):
                 raise ValueError(
                     f"`jaxnav.Model({name}=...)` must be a non-empty square matrix; got shape {M.shape}."
                 )
+        q = self.Q.shape[0]
+        ok = isinstance(self.noise_scope, tuple) and all(
+            isinstance(blk, tuple) and len(blk) == 4
+            and all(isinstance(i, int) and not isinstance(i, bool) for i in blk)
+            and 0 <= blk[0] < blk[1] <= q and 0 <= blk[2] < blk[3] for blk in self.noise_scope)
+        if not ok:
+            raise ValueError(
+                "`jaxnav.Model(noise_scope=...)` must be a tuple of (a, b, c, e) integer tuples with "
+                f"0 <= a < b <= {q} (noise components) and 0 <= c < e (state components); "
+                f"got {self.noise_scope!r}.")
         if not isinstance(self.space, AbstractStateSpace):
             raise ValueError(
                 f"`jaxnav.Model(space=...)` must be an AbstractStateSpace; got {self.space!r}."

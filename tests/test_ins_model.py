@@ -7,7 +7,7 @@ import numpy as np
 import pymap3d
 
 import jaxnav  # noqa: F401
-from jaxnav import ins
+from jaxnav import ins, nav
 
 
 def _truth():
@@ -54,6 +54,22 @@ def test_noise_enters_non_additively():
     phi = np.exp(-0.02 / 3600.0)
     np.testing.assert_allclose(np.asarray(G1[10:22, 6:18]), np.sqrt(1 - phi**2) * np.eye(12),
                                rtol=1e-12)
+
+
+def test_declared_noise_scope_holds():
+    """``nav.ins_model`` declares that the Gauss-Markov drivers w[6:18] change only the error
+    states x[10:22] (which lets the augmented filters skip the strapdown at those points)."""
+    truth = _truth()
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
+                                                                jnp.diff(truth.t)))
+    model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
+    assert model.noise_scope == ((6, 18, 10, 22),)
+    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
+                         jnp.asarray(np.random.default_rng(1).normal(size=12)) * 1e-3])
+    w = jnp.asarray(np.random.default_rng(2).normal(size=18))
+    y, y0 = model.f(x, w, u), model.f(x, w.at[6:18].set(0.0), u)
+    np.testing.assert_array_equal(np.asarray(y[:10]), np.asarray(y0[:10]))
+    assert float(jnp.min(jnp.abs(y[10:] - y0[10:]))) > 0.0
 
 
 def test_rtk_observation_lever_arm_against_ecef():

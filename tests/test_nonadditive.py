@@ -71,3 +71,25 @@ def test_augmented_reuses_points_in_update():
     Pxz = ((Y - m_pred) * wc[:, None]).T @ (Z - z_hat)
     S = ((Z - z_hat) * wc[:, None]).T @ (Z - z_hat) + NONADD_R
     tree_allclose(res.mean[0], m_pred + Pxz @ np.linalg.solve(S, zs[0] - z_hat), rtol=1e-11)
+
+
+# In one step w[0] moves only the speed x[2] and w[1] only the heading x[3] (a true scope).
+SCOPED = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R,
+                      noise_scope=((0, 1, 2, 3), (1, 2, 3, 4)))
+
+
+@pytest.mark.parametrize("filt", [jaxnav.CKF(augmented=True), FILTERS["aukf"][0],
+                                  jaxnav.CKF5(augmented=True)], ids=["ackf", "aukf", "ackf5"])
+def test_noise_scope_gives_the_same_filter(filt):
+    """With ``Model.noise_scope`` the augmented filters evaluate only the declared components at
+    the noise-only points (CKF5's mixed-noise points stay full): the same filter as without it;
+    a false scope changes the result, so the declaration is really used."""
+    zs, has_z = nonadditive_data()
+    full = jaxnav.run_filter(filt, MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    scoped = jaxnav.run_filter(filt, SCOPED, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    tree_allclose(scoped.mean, full.mean, rtol=1e-12, atol=1e-12)
+    tree_allclose(scoped.cov, full.cov, rtol=1e-12, atol=1e-14)
+    tree_allclose(scoped.log_likelihood, full.log_likelihood, rtol=1e-12)
+    wrong = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R, noise_scope=((1, 2, 2, 3),))
+    bad = jaxnav.run_filter(filt, wrong, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    assert float(jnp.max(jnp.abs(bad.mean - full.mean))) > 1e-4

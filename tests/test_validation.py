@@ -123,6 +123,9 @@ def test_model_errors():
         jaxnav.Model(nonadditive_f, range_bearing, np.zeros((2, 3)), NONADD_R)
     with pytest.raises(TYPE_ERRORS, match="h"):
         jaxnav.Model(nonadditive_f, None, NONADD_Q, NONADD_R)
+    for scope in (((0, 3, 0, 1),), ((1, 1, 0, 1),), ((0, 1, 2, 1),), (0, 1, 2, 3), ((0.0, 1, 2, 3),)):
+        with pytest.raises(ValueError, match=r"noise_scope=\.\.\.\)` must be a tuple of \(a, b, c, e\)"):
+            jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R, noise_scope=scope)
 
 
 def test_divergence_is_flagged_not_silent():

@@ -19,15 +19,15 @@ Every step returns a flag ``ok`` that is False when a Cholesky factorisation fai
 from __future__ import annotations
 
 import abc
-from typing import Any
+from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import jax.scipy.linalg as jsl
+import numpy as np
 from jaxtyping import Array, Bool
 
-from .._linalg import _LOG_2PI, cholesky, mm, symmetrize, vm
+from .._linalg import _LOG_2PI, cholesky, mm, solve_lower, symmetrize, vm
 from .._model import Model
 from ..transforms import AbstractGaussianRule, Cubature, Cubature5, Unscented
 
@@ -70,7 +70,7 @@ def _gain_step(model: Model, m, P, S, Pxz, z_hat, z):
     ``P - K S K^T = P - A^T A`` and ``nu^T S^-1 nu = a^T a`` (no inverse, no second solve)."""
     L_S, ok = cholesky(S)
     nu = z - z_hat
-    sol = jsl.solve_triangular(L_S, jnp.concatenate([Pxz.T, nu[:, None]], axis=1), lower=True)
+    sol = solve_lower(L_S, jnp.concatenate([Pxz.T, nu[:, None]], axis=1))
     A, a = sol[:, :-1], sol[:, -1]
     m_new = model.space.retract(m, vm(a, A))
     P_new = symmetrize(P - mm(A.T, A))
@@ -115,6 +115,17 @@ class EKF(AbstractFilter):
         return _gain_step(model, m, P, S, PHt, z_hat, z)
 
 
+class _Layout(NamedTuple):
+    """Reordered unit points (see :meth:`SigmaPointFilter._layout`)."""
+
+    X: np.ndarray
+    wm: np.ndarray
+    wc: np.ndarray
+    n_moved: int  # rows [0, n_moved) move the state
+    n_full: int  # rows [0, n_full) need a full call of f
+    blocks: tuple  # ((a, b, c, e), start, stop) per noise_scope block with rows
+
+
 class SigmaPointFilter(AbstractFilter):
     """A sigma-point Kalman filter defined by a point rule.
 
@@ -131,20 +142,60 @@ class SigmaPointFilter(AbstractFilter):
     rule: AbstractGaussianRule
     augmented: bool = eqx.field(static=True, default=False)
 
-    def _points(self, model: Model, m, L, dim: int):
-        """Unit points of the rule in ``dim`` dims; the state part mapped through ``m [+] L xi``."""
+    def _layout(self, model: Model, d: int, dim: int) -> _Layout:
+        """The rule's unit points in ``dim`` dims with the rows reordered (the order of a
+        weighted sum does not matter): first those that move the state, then those that do not
+        (``m [+] 0 = m``: no retraction), and last, per block of ``model.noise_scope``, the
+        noise-only points whose noise lies in that block (only ``f(m, w_i)[c:e]`` is needed)."""
         X, wm, wc = self.rule.unit_points(dim)
-        X = jnp.asarray(X)
-        d = L.shape[0]
-        dX = mm(X[:, :d], L.T)
-        pts = jax.vmap(model.space.retract, in_axes=(None, 0))(m, dX)
-        return X, pts, jnp.asarray(wm), jnp.asarray(wc)
+        moved = np.any(X[:, :d] != 0, axis=1)
+        group = np.full(X.shape[0], -1)
+        if dim > d:
+            nz = X[:, d:] != 0
+            for g, (a, b, _, _) in enumerate(model.noise_scope):
+                inside = ~moved & nz.any(axis=1) & ~nz[:, :a].any(axis=1) & ~nz[:, b:].any(axis=1)
+                group[inside & (group < 0)] = g
+        rows = [np.nonzero(moved)[0], np.nonzero(~moved & (group < 0))[0]]
+        rows += [np.nonzero(group == g)[0] for g in range(len(model.noise_scope))]
+        order = np.concatenate(rows)
+        sizes = np.cumsum([len(r) for r in rows])
+        blocks = tuple((blk, int(sizes[g + 1]), int(sizes[g + 2]))
+                       for g, blk in enumerate(model.noise_scope) if sizes[g + 2] > sizes[g + 1])
+        return _Layout(X=X[order], wm=wm[order], wc=wc[order], n_moved=int(sizes[0]),
+                       n_full=int(sizes[1]), blocks=blocks)
 
-    def _propagate(self, model: Model, pts, W, wm, wc, u):
-        Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts, W, u)
-        m_pred = model.space.mean(Y, wm)
-        dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
-        P_pred = mm((dY * wc[:, None]).T, dY)
+    def _points(self, model: Model, m, L, lay: _Layout):
+        """The state part of the points: ``m [+] L xi`` for the rows that move it, ``m`` for the
+        others."""
+        d = L.shape[0]
+        X = jnp.asarray(lay.X)
+        with jax.named_scope("points"):
+            dX = mm(X[:lay.n_moved, :d], L.T)
+            pts = jax.vmap(model.space.retract, in_axes=(None, 0))(m, dX)
+            rest = X.shape[0] - lay.n_moved
+            if rest:
+                pts = jnp.concatenate([pts, jnp.broadcast_to(m, (rest,) + m.shape)])
+        return X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
+
+    def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
+        with jax.named_scope("process"):
+            Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts[:lay.n_full], W[:lay.n_full], u)
+            if lay.blocks:  # Model.noise_scope: only the components the noise block changes
+                f0 = model.f(m, jnp.zeros(model.noise_dim), u)
+                parts = [Y]
+                for (_, _, c, e), i, j in lay.blocks:
+                    Yc = jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e])(W[i:j])
+                    k = j - i
+                    parts.append(jnp.concatenate([jnp.broadcast_to(f0[:c], (k, c)), Yc,
+                                                  jnp.broadcast_to(f0[e:], (k, f0.shape[0] - e))],
+                                                 axis=1))
+                Y = jnp.concatenate(parts)
+        with jax.named_scope("mean"):
+            m_pred = model.space.mean(Y, wm)
+        with jax.named_scope("difference"):
+            dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
+        with jax.named_scope("covariance"):
+            P_pred = mm((dY * wc[:, None]).T, dY)
         return Y, dY, m_pred, P_pred
 
     def predict(self, model, m, P, u):
@@ -154,13 +205,15 @@ class SigmaPointFilter(AbstractFilter):
         if self.augmented:
             # Eqs. (25)-(28): points of N([m; 0], blkdiag(P, Q)); chol = blkdiag(L, L_Q).
             L_Q, ok_q = cholesky(model.Q)
-            X, pts, wm, wc = self._points(model, m, L, d + q)
+            lay = self._layout(model, d, d + q)
+            X, pts, wm, wc = self._points(model, m, L, lay)
             W = mm(X[:, d:], L_Q.T)
-            Y, dY, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
+            Y, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q
-        X, pts, wm, wc = self._points(model, m, L, d)
+        lay = self._layout(model, d, d)
+        X, pts, wm, wc = self._points(model, m, L, lay)
         W = jnp.zeros((X.shape[0], q))
-        _, _, m_pred, P_pred = self._propagate(model, pts, W, wm, wc, u)
+        _, _, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
         if model.additive_noise:
             return m_pred, symmetrize(P_pred + model.Q), None, ok
         # Non-additive noise linearised about the previous mean (DESIGN.md): + G Q G^T.
@@ -173,16 +226,19 @@ class SigmaPointFilter(AbstractFilter):
         if self.augmented:
             # Eqs. (31)-(35): the propagated points, reused.
             Y, dX = cache
-            _, wm, wc = self.rule.unit_points(d + model.noise_dim)
+            lay = self._layout(model, d, d + model.noise_dim)  # the predict's row order
+            wm, wc = lay.wm, lay.wc
             ok = jnp.array(True)
         else:
             L, ok = cholesky(P)
-            X, Y, wm, wc = self._points(model, m, L, d)
+            X, Y, wm, wc = self._points(model, m, L, self._layout(model, d, d))
             dX = mm(X, L.T)
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
-        Z = jax.vmap(model.h)(Y)
-        z_hat = vm(wm, Z)
-        out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z)
+        with jax.named_scope("observe"):
+            Z = jax.vmap(model.h)(Y)
+            z_hat = vm(wm, Z)
+        with jax.named_scope("correct"):
+            out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z)
         return *out[:-1], out[-1] & ok
 
 

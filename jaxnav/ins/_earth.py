@@ -38,7 +38,8 @@ def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
     """``(R_M, R_N)``: meridian and prime-vertical radii of curvature [m] (Groves 2.105-2.106)."""
     s2 = jnp.sin(lat) ** 2
     w = 1.0 - WGS84_E2 * s2
-    return WGS84_A * (1.0 - WGS84_E2) / w**1.5, WGS84_A / jnp.sqrt(w)
+    sw = jnp.sqrt(w)  # w**1.5 as w * sqrt(w): no log/exp
+    return WGS84_A * (1.0 - WGS84_E2) / (w * sw), WGS84_A / sw
 
 
 def gravity(lat: Scalar, h: Scalar) -> Scalar:
@@ -67,7 +68,8 @@ def omega_ie_n(lat: Scalar) -> Vec3:
 def omega_en_n(lat: Scalar, h: Scalar, v_n: Vec3) -> Vec3:
     """Transport rate ``[vE/(RN+h), -vN/(RM+h), -vE tan(lat)/(RN+h)]`` (Groves 5.44)."""
     rm, rn = radii(lat)
-    return jnp.stack([v_n[1] / (rn + h), -v_n[0] / (rm + h), -v_n[1] * jnp.tan(lat) / (rn + h)])
+    tan_lat = jnp.sin(lat) / jnp.cos(lat)  # shares sin/cos with radii, omega_ie_n, gravity
+    return jnp.stack([v_n[1] / (rn + h), -v_n[0] / (rm + h), -v_n[1] * tan_lat / (rn + h)])
 
 
 def geodetic_to_ecef(pos: Vec3) -> Vec3:

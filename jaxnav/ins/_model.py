@@ -15,7 +15,7 @@ from jaxtyping import ArrayLike, Float
 
 from ._earth import radii
 from ._imu import gm_phi
-from ._rotation import dcm_from_quat
+from ._rotation import _matvec, dcm_from_quat
 from ._strapdown import NavState, strapdown_step
 
 __all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "imu_samples",
@@ -88,7 +88,7 @@ class RtkObservation(eqx.Module):
     def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         """Geodetic antenna position (Eq. 7)."""
         pos = x[0:3]
-        l_n = dcm_from_quat(x[6:10]) @ self.lever_arm
+        l_n = _matvec(dcm_from_quat(x[6:10]), self.lever_arm)
         rm, rn = radii(pos[0])
         return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
                                 -l_n[2]])

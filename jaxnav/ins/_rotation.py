@@ -23,6 +23,25 @@ Vec3 = Float[ArrayLike, "3"]
 Mat3 = Float[ArrayLike, "3 3"]
 
 
+def _dot(a, b):
+    """``a . b`` over the (short) last axis, unrolled into multiplies and adds.
+
+    Under ``vmap`` a tiny ``@`` or ``jnp.sum`` becomes a batched ``dot_general`` or ``reduce``
+    call per product, which on CPU is handed to a library call costing far more than the
+    arithmetic; the unrolled form fuses with its neighbours (``benchmarks/bench_mc.py``: with
+    :func:`_matvec`, the batched ACKF step got about 25% faster)."""
+    a, b = jnp.broadcast_arrays(a, b)
+    out = a[..., 0] * b[..., 0]
+    for i in range(1, a.shape[-1]):
+        out = out + a[..., i] * b[..., i]
+    return out
+
+
+def _matvec(C, v):
+    """``C @ v`` for a small matrix, unrolled (see :func:`_dot`)."""
+    return _dot(C, v[..., None, :])
+
+
 def skew(v: Vec3) -> Mat3:
     """The cross-product matrix ``[v x]`` with ``skew(a) @ b == cross(a, b)``."""
     z = jnp.zeros((), v.dtype)
@@ -33,7 +52,7 @@ def quat_mul(p: Quat, q: Quat) -> Quat:
     """Hamilton product ``p (x) q``."""
     p0, pv = p[0], p[1:]
     q0, qv = q[0], q[1:]
-    return jnp.concatenate([jnp.reshape(p0 * q0 - pv @ qv, (1,)),
+    return jnp.concatenate([jnp.reshape(p0 * q0 - _dot(pv, qv), (1,)),
                             p0 * qv + q0 * pv + jnp.cross(pv, qv)])
 
 
@@ -50,7 +69,7 @@ def quat_normalize(q: Quat) -> Quat:
 
 def quat_rotate(q: Quat, v: Vec3) -> Vec3:
     """``q (x) v (x) q*`` for a unit ``q``: the body vector ``v`` in the navigation frame."""
-    return dcm_from_quat(q) @ v
+    return _matvec(dcm_from_quat(q), v)
 
 
 def dcm_from_quat(q: Quat) -> Mat3:
@@ -134,7 +153,7 @@ def rotvec_to_quat(phi: Vec3) -> Quat:
 
     Uses the Taylor series below 1e-4 rad so that value and gradient are exact at zero.
     """
-    a2 = phi @ phi
+    a2 = _dot(phi, phi)
     small = a2 < 1e-8
     a = jnp.sqrt(jnp.where(small, 1.0, a2))
     half = 0.5 * a
@@ -148,7 +167,7 @@ def quat_to_rotvec(q: Quat) -> Vec3:
     that the scalar part is non-negative). Safe (value and gradient) near the identity."""
     q = jnp.where(q[0] < 0, -q, q)
     v = q[1:]
-    s2 = v @ v
+    s2 = _dot(v, v)
     small = s2 < 1e-12
     s = jnp.sqrt(jnp.where(small, 1.0, s2))
     angle = 2.0 * jnp.arctan2(s, q[0])

@@ -27,21 +27,26 @@ import jax.numpy as jnp
 
 from .._spaces import AbstractStateSpace
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
-from ._rotation import quat_conj, quat_mul, quat_normalize, quat_to_rotvec, rotvec_to_quat
+from ._rotation import _dot, quat_conj, quat_mul, quat_normalize, quat_to_rotvec, rotvec_to_quat
 
 __all__ = ["InsSpace", "quaternion_mean"]
+
+
+def _wsum(w, X):
+    """``w @ X``, the weighted sum of the rows, as multiply-and-sum (fuses under ``vmap``)."""
+    return jnp.sum(w[:, None] * X, axis=0)
 
 
 def quaternion_mean(Q, w, iterations: int = 5):
     """Weighted mean of unit quaternions ``Q (N, 4)`` (weights may be negative; sum to 1)."""
     ref = Q[jnp.argmax(w)]
-    signs = jnp.where(Q @ ref < 0, -1.0, 1.0)
+    signs = jnp.where(_dot(Q, ref) < 0, -1.0, 1.0)
     Qa = Q * signs[:, None]
-    q = quat_normalize(w @ Qa)
+    q = quat_normalize(_wsum(w, Qa))
 
     def body(_, q):
         phis = jax.vmap(lambda qi: quat_to_rotvec(quat_mul(qi, quat_conj(q))))(Qa)
-        return quat_normalize(quat_mul(rotvec_to_quat(w @ phis), q))
+        return quat_normalize(quat_mul(rotvec_to_quat(_wsum(w, phis)), q))
 
     return jax.lax.fori_loop(0, iterations, body, q)
 
@@ -74,6 +79,6 @@ class InsSpace(AbstractStateSpace):
 
     def mean(self, X, w):
         r_e = jax.vmap(geodetic_to_ecef)(X[:, 0:3])
-        pos = ecef_to_geodetic(w @ r_e)  # Eq. (29)
+        pos = ecef_to_geodetic(_wsum(w, r_e))  # Eq. (29)
         q = quaternion_mean(X[:, 6:10], w, self.quat_iterations)
-        return jnp.concatenate([pos, w @ X[:, 3:6], q, w @ X[:, 10:22]])
+        return jnp.concatenate([pos, _wsum(w, X[:, 3:6]), q, _wsum(w, X[:, 10:22])])

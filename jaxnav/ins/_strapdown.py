@@ -25,7 +25,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
-from ._rotation import dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat, skew
+from ._rotation import _matvec, dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat
 
 __all__ = ["NavState", "strapdown_step", "mechanize", "rates_to_increments"]
 
@@ -77,11 +77,12 @@ def strapdown_step(
             + (jnp.cross(dtheta_prev, dvel) + jnp.cross(dvel_prev, dtheta)) / 12.0)
     # Mid-interval Earth terms from an explicit half step.
     a0, _ = _gravity_coriolis(pos, vel)
-    vel_half = vel + 0.5 * (C_bn @ dvel + a0 * dt)
+    vel_half = vel + 0.5 * (_matvec(C_bn, dvel) + a0 * dt)
     pos_half = pos + 0.5 * dt * _pos_rate(pos, 0.5 * (vel + vel_half))
     a_mid, w_in_mid = _gravity_coriolis(pos_half, vel_half)
     zeta = w_in_mid * dt
-    vel_new = vel + (jnp.eye(3) - 0.5 * skew(zeta)) @ (C_bn @ dv_b) + a_mid * dt
+    dv_n = _matvec(C_bn, dv_b)
+    vel_new = vel + dv_n - 0.5 * jnp.cross(zeta, dv_n) + a_mid * dt  # (I - 1/2 [zeta x]) dv_n
     # Position: trapezoidal velocity, radii at the mid-interval.
     h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
     rm, _ = radii(pos[0])

@@ -30,7 +30,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import ins
-from .._linalg import cholesky
+from .._linalg import cholesky, solve_lower
 from ..filters import AbstractFilter, filter_step
 from ..ins import RtkObservation, imu_samples
 from ._metrics import chi2_interval
@@ -88,12 +88,17 @@ class McResult:
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
-                 per_device: int = 64) -> int:
-    """Runs per chunk: ``per_device`` runs per device (measured on the quiet 2-core CPU,
-    ``benchmarks/bench_mc.py``: the ACKF's cost per run-step is flat to slightly falling from 1 to
-    1024 vmapped runs, so a moderate batch loses nothing and bounds memory), fewer if the per-run
-    inputs and simulation intermediates (about 40 float64 values per run-step) would exceed
-    ``budget_bytes``; a multiple of the device count, and no more than the runs need."""
+                 per_device: int = 16) -> int:
+    """Runs per chunk: ``per_device`` runs per device, fewer if the per-run inputs and
+    simulation intermediates (about 40 float64 values per run-step) would exceed
+    ``budget_bytes``; a multiple of the device count, and no more than the runs need.
+
+    Small batches are faster per run on CPU, where the vmapped sigma points of a small batch
+    stay in the cache. Measured on the 2-core CI machine (ACKF, 400 s circle, 2 devices,
+    ``benchmarks/bench_mc.py --study``), before ``Model.noise_scope``: 8, 16 and 64 runs per
+    device gave 33, 30 and 44 us per run-step; on one core (2-4 s runs) 8, 16, 32, 64 and 256
+    runs gave 51, 56, 64, 67-80 and 111 us.
+    """
     per_run = 40 * 8 * steps
     n = max(1, min(per_device * n_devices, int(budget_bytes // per_run)))
     n = max(n_devices, n - n % n_devices)
@@ -149,7 +154,7 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
             norms = jnp.sqrt(jnp.stack([e[0:3] @ e[0:3], e[3:6] @ e[3:6], e[6:9] @ e[6:9]]))
             ab = ab + jnp.where(after, norms, 0.0)
             L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
-            r = jax.scipy.linalg.solve_triangular(L, nu, lower=True)
+            r = solve_lower(L, nu)
             nis_sum = nis_sum + jnp.where(has & keep, r @ r, 0.0)
             return (m_f, P_f, sq, ab, n_after + after.astype(jnp.int32), nis_sum,
                     health | jnp.where(keep, h, 0)), e

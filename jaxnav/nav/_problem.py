@@ -138,7 +138,8 @@ def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike |
     return Model(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
                  h=RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
                                   ref=jnp.asarray(ref, dtype=float)),
-                 Q=jnp.diag(spec.noise_std() ** 2), R=R, space=InsSpace())
+                 Q=jnp.diag(spec.noise_std() ** 2), R=R, space=InsSpace(),
+                 noise_scope=((6, 18, 10, 22),))  # GM driving noise moves only the error states
 
 
 def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:
