@@ -223,19 +223,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _one_cpu_device_per_core() -> None:
-    """Split the host CPU into one JAX device per core for the Monte-Carlo commands, so that
-    ``run_mc`` shards its runs over all cores (measured on the 2-core CI machine: 2.4x the
-    throughput of the one default device, ``benchmarks/bench_mc.py``). Left alone when the user
-    chose (``JAX_NUM_CPU_DEVICES`` or ``XLA_FLAGS=--xla_force_host_platform_device_count``) or
-    when JAX is already running (the setting only acts before the first computation)."""
+def _cpu_devices_for_mc() -> None:
+    """Split the host CPU into two JAX devices per core for the Monte-Carlo commands, so that
+    ``run_mc`` shards its runs over all cores. Measured on the 2-core CI machine, the
+    1000-run x 400 s ACKF study took 580 s on 4 devices and 642 s on 2 (chunks of 32 runs,
+    ``benchmarks/bench_mc.py --study``); one default device is about 2x slower still. Left
+    alone when the user chose (``JAX_NUM_CPU_DEVICES`` or
+    ``XLA_FLAGS=--xla_force_host_platform_device_count``) or when JAX is already running (the
+    setting only acts before the first computation)."""
     import jax
 
     if "JAX_NUM_CPU_DEVICES" in os.environ or "device_count" in os.environ.get("XLA_FLAGS", ""):
         return
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     try:
-        jax.config.update("jax_num_cpu_devices", max(1, cores or 1))
+        jax.config.update("jax_num_cpu_devices", 2 * max(1, cores or 1))
     except RuntimeError:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 
@@ -247,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     if args.command in ("mc", "reproduce"):
-        _one_cpu_device_per_core()
+        _cpu_devices_for_mc()
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError, FloatingPointError) as exc:

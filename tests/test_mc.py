@@ -159,7 +159,8 @@ def test_bad_arguments_are_named():
 
 def test_choose_chunk():
     assert nav.choose_chunk(10, 20000, 1) == 10  # everything fits
-    assert nav.choose_chunk(5000, 20000, 2) == 128  # 64 per device
+    assert nav.choose_chunk(5000, 20000, 4) == 32  # 8 per CPU device
+    assert nav.choose_chunk(5000, 20000, 1, platform="gpu") == 234  # memory: 234 x 6.4 MB <= 1.5 GB
     assert nav.choose_chunk(5000, 1_000_000, 1) == 4  # memory-bound: 4 x 40 x 8 x 1e6 <= 1.5e9
     assert nav.choose_chunk(3, 100, 2) == 4  # rounded up to the devices
 
@@ -184,3 +185,19 @@ def test_sharded_over_two_devices_equals_one_device():
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
+
+
+def test_mc_commands_use_two_cpu_devices_per_core_unless_told():
+    """``jaxnav mc``/``reproduce`` split the CPU into two devices per core before JAX starts,
+    and leave an explicit ``JAX_NUM_CPU_DEVICES`` alone."""
+    code = ("import os, jax; from jaxnav._cli import _cpu_devices_for_mc; "
+            "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))")
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    n_dev, n_cores = map(int, out.stdout.split())
+    assert n_dev == 2 * n_cores
+    out = subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_NUM_CPU_DEVICES="1"),
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.split()[0] == "1"

@@ -10,11 +10,12 @@ State ``x (22,)`` as in :mod:`jaxnav.ins._model`; tangent ``dx (21,)``:
 * ``mean`` (paper Sec. 3.2, Eqs. 29-30): positions averaged in ECEF and converted back; the
   quaternion by the iterative rotation-vector mean (steps 1-7: ``phi_i = log(q_i (x) q*)``,
   ``q <- exp(sum w_i phi_i) (x) q``) with a fixed number of iterations (jit-friendly), started
-  from the normalised weighted quaternion sum (the chordal mean, sign-aligned), which is within
-  round-off of the answer after two or three iterations. The filter uses 3 (``quat_iterations``;
-  unrolled): a cubature set is symmetric about its mean, and one 20 ms step leaves it nearly so,
-  so the chordal start is already within ~1e-16 of the fixed point for spreads up to 30 deg
-  (measured); :func:`quaternion_mean` defaults to 5. Other components: weighted sums.
+  from the normalised weighted quaternion sum (the chordal mean, sign-aligned). The filter uses 3
+  iterations (``quat_iterations``, a ``fori_loop``); :func:`quaternion_mean` defaults to 5. The
+  count is not negligible where the heading is weakly observed: on the Sec. 4 circle with the
+  uncalibrated ADIS16405 (seed 0, 100 s) the ACKF's attitude error with 2 instead of 3
+  iterations differs by up to 7.7e-5 rad, with 1 by 5e-3 rad (measured; the per-step
+  differences are small, the weakly observed heading accumulates them). Other components: weighted sums.
   Covariances are then formed from ``difference(x_i, mean)`` in the tangent space: this is how
   DESIGN.md resolves the paper's Eq. (30) "quaternion covariance".
 """

@@ -88,17 +88,23 @@ class McResult:
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
-                 per_device: int = 16) -> int:
-    """Runs per chunk: ``per_device`` runs per device, fewer if the per-run inputs and
-    simulation intermediates (about 40 float64 values per run-step) would exceed
-    ``budget_bytes``; a multiple of the device count, and no more than the runs need.
+                 per_device: int | None = None, platform: str = "cpu") -> int:
+    """Runs per chunk: ``per_device`` runs per device (default 8 on CPU devices, 1024 on
+    accelerators), fewer if the per-run inputs and simulation intermediates (about 40 float64
+    values per run-step) would exceed ``budget_bytes``; a multiple of the device count, and no
+    more than the runs need.
 
     Small batches are faster per run on CPU, where the vmapped sigma points of a small batch
-    stay in the cache. Measured on the 2-core CI machine (ACKF, 400 s circle, 2 devices,
-    ``benchmarks/bench_mc.py --study``), before ``Model.noise_scope``: 8, 16 and 64 runs per
-    device gave 33, 30 and 44 us per run-step; on one core (2-4 s runs) 8, 16, 32, 64 and 256
-    runs gave 51, 56, 64, 67-80 and 111 us.
+    stay in the cache. Measured on the 2-core CI machine (ACKF, 400 s circle,
+    ``benchmarks/bench_mc.py --study``): 1000 runs in chunks of 32 took 580 s on 4 forced CPU
+    devices (8 runs each) and 642 s on 2; from 64 runs on 2 devices, 8, 16 and 64 runs per
+    device gave 33, 30 and 44 us per run-step (before ``Model.noise_scope``); on one core
+    (2-4 s runs) 8, 16, 32, 64 and 256 runs gave 51, 56, 64, 67-80 and 111 us. The
+    accelerator default is not measured (no GPU was available); there the memory budget
+    decides.
     """
+    if per_device is None:
+        per_device = 8 if platform == "cpu" else 1024
     per_run = 40 * 8 * steps
     n = max(1, min(per_device * n_devices, int(budget_bytes // per_run)))
     n = max(n_devices, n - n % n_devices)
@@ -221,7 +227,7 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
                          f"interval 1/{setup.imu_rate:g} s.")
     prob = _problem(setup)
     n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
-    chunk = chunk or choose_chunk(len(seeds), n_steps, len(devices))
+    chunk = chunk or choose_chunk(len(seeds), n_steps, len(devices), platform=devices[0].platform)
     if chunk % len(devices):
         raise ValueError(f"run_mc: chunk = {chunk} must be a multiple of the {len(devices)} devices.")
     mesh = Mesh(np.array(devices), ("runs",))
