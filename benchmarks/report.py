@@ -80,8 +80,14 @@ def mc_table(d):
               + "; ".join(f"{NAMES[f]} {r['1_device']['us_per_run_step']:.1f} -> "
                           f"{r['2_device']['us_per_run_step']:.1f} (x{r['ratio_1_over_2']:.2f})"
                           for f, r in sc["filters"].items()) + ".\n")
-    st = d.get("study")
-    if st:
+    for key in ("study", "study_2_devices"):
+        st = d.get(key)
+        if st:
+            _study_line(st)
+
+
+def _study_line(st):
+    if True:
         if st["extrapolated"]:
             what = (f"**{st['extrapolated_1000_s'] / 60:.1f} min, EXTRAPOLATED** from {st['runs']} runs "
                     f"(chunk {st['chunk']}: {st['end_to_end_s']:.0f} s end to end, "
@@ -94,7 +100,7 @@ def mc_table(d):
               f"runs=1000)`, {st['date'][:16]}, load average at the start {st['load_average_start']}, "
               f"{st['n_devices']} device(s)): {what}; target {st['target_s'] / 60:.0f} min: "
               f"{'met' if st['meets_target'] else 'not met'}; {st['diverged']} of {st['runs']} runs "
-              "diverged.")
+              "diverged.\n")
 
 
 if __name__ == "__main__":

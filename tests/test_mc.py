@@ -158,7 +158,8 @@ def test_bad_arguments_are_named():
 
 
 def test_choose_chunk():
-    assert nav.choose_chunk(10, 20000, 1) == 10  # everything fits
+    assert nav.choose_chunk(5, 20000, 1) == 5  # no more than the runs need
+    assert nav.choose_chunk(10, 20000, 1) == 8  # 8 per CPU device
     assert nav.choose_chunk(5000, 20000, 4) == 32  # 8 per CPU device
     assert nav.choose_chunk(5000, 20000, 1, platform="gpu") == 234  # memory: 234 x 6.4 MB <= 1.5 GB
     assert nav.choose_chunk(5000, 1_000_000, 1) == 4  # memory-bound: 4 x 40 x 8 x 1e6 <= 1.5e9
