@@ -60,6 +60,9 @@ def cmd_mc(scenario: str, filters: str, runs: int, out: Path, seed: int = 0,
     setup = StudySetup(scenario=scenario, preset=preset or default_preset,
                        duration=duration if duration is not None else default_duration,
                        q_includes_turn_on=bias_model == "total")
+    if setup.duration <= setup.burn_in:
+        raise ValueError(f"--duration {setup.duration:g} s is not longer than the burn-in "
+                         f"StudySetup.burn_in = {setup.burn_in:g} s: there would be no error statistics.")
     res = run_mc(setup, names, runs=runs, seed=seed, chunk=chunk)
     summary = save_mc(res, out)
     print(f"Monte Carlo (SIMULATED {scenario}, {setup.preset}, {setup.duration:g} s, seeds "

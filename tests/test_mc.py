@@ -71,6 +71,10 @@ def test_nees_recorded_is_the_quadratic_form():
     whose covariances are all kept)."""
     setup = dataclasses.replace(SETUP, duration=314.0)
     res = nav.run_mc(setup, ("ekf",), seeds=[2])
+    no_samples = dataclasses.replace(res, per_filter={"ekf": dict(res.per_filter["ekf"],
+                                                                  n_after=np.zeros(1, int))})
+    assert np.isnan(no_samples.rmse("ekf")["position_m"]).all()  # nothing after the burn-in
+    assert np.isnan(no_samples.mean_abs("ekf")["position_m"]).all()
     prob = nav.study_problem(setup)
     import jax.numpy as jnp
     import jax.random as jr
@@ -139,6 +143,9 @@ def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):
     assert meta["summary"]["ekf"]["position_m"]["mean"] == pytest.approx(summary["ekf"]["position_m"]["mean"])
     out = tmp_path / "cli"
     assert main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "12",
+                 "--out", str(out)]) == 1  # not longer than the 30 s burn-in: no statistics
+    assert "burn-in StudySetup.burn_in = 30 s" in capsys.readouterr().err
+    assert main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "32",
                  "--out", str(out)]) == 0
     assert {"mc.npz", "mc.json", "mc_errors.png", "mc_nees.png"} <= {p.name for p in out.iterdir()}
     assert "EKF" in capsys.readouterr().out

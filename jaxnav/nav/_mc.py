@@ -68,10 +68,11 @@ class McResult:
 
     def rmse(self, name: str) -> dict:
         """Per-run RMSE after the burn-in of the position, velocity and attitude error norms
-        (attitude in degrees, as :func:`rmse_after`) and of the yaw; NaN for diverged runs."""
+        (attitude in degrees, as :func:`rmse_after`) and of the yaw; NaN for diverged runs and for
+        runs no longer than the burn-in."""
         d = self.per_filter[name]
         ms = d["sq_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
-        ok = d["healthy"]
+        ok = d["healthy"] & (d["n_after"] > 0)  # a run no longer than the burn-in has no samples
         out = {k: np.where(ok, np.sqrt(ms[:, s].sum(axis=1)), np.nan) for k, s in _GROUPS.items()}
         out["attitude_deg"] = np.degrees(out["attitude_deg"])
         out["yaw_deg"] = np.where(ok, np.degrees(np.sqrt(ms[:, 8])), np.nan)
@@ -80,10 +81,10 @@ class McResult:
     def mean_abs(self, name: str) -> dict:
         """Per-run time-average after the burn-in of the position, velocity and attitude error
         norms (attitude in degrees): "the average of the absolute estimation errors" of the
-        paper's Table 1; NaN for diverged runs."""
+        paper's Table 1; NaN for diverged runs and for runs no longer than the burn-in."""
         d = self.per_filter[name]
         m = d["abs_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
-        m = np.where(d["healthy"][:, None], m, np.nan)
+        m = np.where((d["healthy"] & (d["n_after"] > 0))[:, None], m, np.nan)
         return {"position_m": m[:, 0], "velocity_mps": m[:, 1], "attitude_deg": np.degrees(m[:, 2])}
 
 
