@@ -28,8 +28,8 @@ def _dot(a, b):
 
     Under ``vmap`` a tiny ``@`` or ``jnp.sum`` becomes a batched ``dot_general`` or ``reduce``
     call per product, which on CPU is handed to a library call costing far more than the
-    arithmetic; the unrolled form fuses with its neighbours (``benchmarks/bench_mc.py``: with
-    :func:`_matvec`, the batched ACKF step got about 25% faster)."""
+    arithmetic; the unrolled form fuses with its neighbours (with :func:`_matvec`, the batched
+    ACKF step got about 10-25% faster in a noisy A/B on the 2-core CI machine)."""
     a, b = jnp.broadcast_arrays(a, b)
     out = a[..., 0] * b[..., 0]
     for i in range(1, a.shape[-1]):

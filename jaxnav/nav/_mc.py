@@ -72,7 +72,7 @@ class McResult:
         runs no longer than the burn-in."""
         d = self.per_filter[name]
         ms = d["sq_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
-        ok = d["healthy"] & (d["n_after"] > 0)  # a run no longer than the burn-in has no samples
+        ok = _scored(d)
         out = {k: np.where(ok, np.sqrt(ms[:, s].sum(axis=1)), np.nan) for k, s in _GROUPS.items()}
         out["attitude_deg"] = np.degrees(out["attitude_deg"])
         out["yaw_deg"] = np.where(ok, np.degrees(np.sqrt(ms[:, 8])), np.nan)
@@ -84,8 +84,13 @@ class McResult:
         paper's Table 1; NaN for diverged runs and for runs no longer than the burn-in."""
         d = self.per_filter[name]
         m = d["abs_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
-        m = np.where((d["healthy"] & (d["n_after"] > 0))[:, None], m, np.nan)
+        m = np.where(_scored(d)[:, None], m, np.nan)
         return {"position_m": m[:, 0], "velocity_mps": m[:, 1], "attitude_deg": np.degrees(m[:, 2])}
+
+
+def _scored(d: dict) -> np.ndarray:
+    """Runs with accuracy statistics: healthy, and with samples after the burn-in."""
+    return d["healthy"] & (d["n_after"] > 0)
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
