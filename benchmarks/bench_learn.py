@@ -45,7 +45,7 @@ import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 
-from jaxnav import ins, learn
+from jaxnav import ins, learn, nav
 from jaxnav.nav import build_steps, initial_cov, make_filter
 
 RESULTS = Path(__file__).parent / "results" / "bench_learn.json"
@@ -79,7 +79,7 @@ def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
                         ref=np.asarray(truth.pos[0]))
     x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
     P0 = initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
-    data = (learn.InsNoiseModel(LEVER, steps.ref), learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
+    data = (nav.InsNoiseModel(LEVER, steps.ref), learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
     return spec, steps, data
 
 
@@ -96,7 +96,7 @@ def _median_time(fn, *args, repeats=3):
 def gradient_case(filter_name: str, chunk: int | None, duration: float, repeats: int) -> dict:
     """One case, in this process (called in a subprocess by :func:`gradient`)."""
     spec, steps, data = problem(duration)
-    params = learn.ins_params(spec, RTK_STD)
+    params = nav.ins_params(spec, RTK_STD)
     filt = make_filter(filter_name)
 
     def loss(p, d):
@@ -156,7 +156,7 @@ def identifiability(duration: float, filter_name: str = "ackf", seeds=(0,)) -> d
     out = {g: [] for g in GROUPS}
     for seed in seeds:
         spec, _, data = problem(duration, seed=seed)
-        truth = learn.ins_params(spec, RTK_STD)
+        truth = nav.ins_params(spec, RTK_STD)
         for g in GROUPS:
             vals = []
             for s in factors:
@@ -186,13 +186,13 @@ def adam(duration: float, filter_name: str = "ackf", steps: int = 40, lr: float 
     seq = data[1]
     rows = {}
     for g in groups:
-        vals = learn.constrain(learn.ins_params(spec, RTK_STD))
+        vals = learn.constrain(nav.ins_params(spec, RTK_STD))
         start = {k: (4.0 * v if k == g else v) for k, v in vals.items()}
         s_spec = ins.ImuErrorSpec(arw=start["arw"], vrw=start["vrw"], gb_std=start["gbstd"],
                                   ab_std=start["abstd"], gs_std=start["gsstd"], as_std=start["asstd"],
                                   corr_time=start["corrtime"])
         t0 = time.perf_counter()
-        res = learn.tune_ins(nav_steps, seq.m0, seq.P0, LEVER, s_spec, start["gnssstd"], (g,),
+        res = nav.tune_ins(nav_steps, seq.m0, seq.P0, LEVER, s_spec, start["gnssstd"], (g,),
                              make_filter(filter_name), n_steps=steps, learning_rate=lr, progress=False)
         ratio = np.asarray(res.values[g]) / np.asarray(vals[g])
         rows[g] = dict(learned_over_true=np.atleast_1d(ratio).tolist(), steps=steps, lr=lr,

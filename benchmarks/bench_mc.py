@@ -164,8 +164,8 @@ def step_flops(name, batch=8):
     """Flops and transcendentals per run-step of filter ``name`` (see the module docstring)."""
     import equinox as eqx
 
+    from jaxnav.filters import make_filter
     from jaxnav.ins import InsSpace, imu_samples
-    from jaxnav.nav._problem import make_filter
 
     setup = StudySetup(duration=4.0, burn_in=0.0)
     prob = _mc._problem(setup)
@@ -302,7 +302,7 @@ def worker_study(args):
     out = dict(runs=args.study_runs, chunk=res.info["chunk"], devices=res.info["devices"],
                steps_per_run=res.info["steps_per_run"], run_steps=res.info["run_steps"],
                end_to_end_s=cold, run_mc_wall_s=res.info["wall_s"],
-               diverged=int((~res.per_filter["ackf"]["healthy"]).sum()))
+               diverged=int((~res.per_filter["ackf"].healthy).sum()))
     if args.study_runs < STUDY_RUNS:
         t0 = time.perf_counter()
         run_mc(setup, ("ackf",), runs=args.study_runs, chunk=args.study_chunk, progress=False)

@@ -10,6 +10,7 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from ._model import Model as Model  # noqa: E402
+from ._model import Observation as Observation  # noqa: E402
 from ._spaces import AbstractStateSpace as AbstractStateSpace  # noqa: E402
 from ._spaces import Euclidean as Euclidean  # noqa: E402
 from .filters import CKF as CKF  # noqa: E402
@@ -18,8 +19,13 @@ from .filters import EKF as EKF  # noqa: E402
 from .filters import UKF as UKF  # noqa: E402
 from .filters import AbstractFilter as AbstractFilter  # noqa: E402
 from .filters import FilterResult as FilterResult  # noqa: E402
+from .filters import Save as Save  # noqa: E402
+from .filters import ScanResult as ScanResult  # noqa: E402
 from .filters import SigmaPointFilter as SigmaPointFilter  # noqa: E402
+from .filters import StepOutput as StepOutput  # noqa: E402
 from .filters import describe_health as describe_health  # noqa: E402
+from .filters import filter_scan as filter_scan  # noqa: E402
+from .filters import filter_step as filter_step  # noqa: E402
 from .filters import run_filter as run_filter  # noqa: E402
 from .transforms import AbstractGaussianRule as AbstractGaussianRule  # noqa: E402
 from .transforms import Cubature as Cubature  # noqa: E402

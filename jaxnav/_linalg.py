@@ -72,7 +72,7 @@ def _unrolled_cholesky(P):
 
 # Small products are written as broadcast-multiply-reduce, which XLA fuses with their
 # neighbours: on CPU a separate dot call on tiny matrices costs more than the arithmetic
-# (measured: the 4-state UKF step drops from 4.4 to 2.3 us). Under vmap the opposite holds (one
+# (benchmarks/bench_generic.py). Under vmap the opposite holds (one
 # batched dot beats a fused reduce), so a custom vmap rule switches to ``jnp.matmul``; a custom
 # JVP with plain matmuls keeps forward and reverse differentiation (and vmap of either) working.
 _FUSE_MAX = 2048

@@ -1,4 +1,5 @@
-"""The state-space model: non-additive process noise, additive measurement noise."""
+"""The state-space model: a process with non-additive noise and any number of observations
+with additive noise."""
 
 from __future__ import annotations
 
@@ -11,26 +12,64 @@ from jaxtyping import Array, Float
 
 from ._spaces import AbstractStateSpace, Euclidean
 
-__all__ = ["Model"]
+__all__ = ["Model", "Observation"]
 
 
 def _as_float_array(x: Any) -> Array:
     return jnp.asarray(x, dtype=float)
 
 
+def _check_square(where: str, M: Array) -> None:
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
+        raise ValueError(f"`{where}` must be a non-empty square matrix; got shape {M.shape}.")
+
+
+class Observation(eqx.Module):
+    """One kind of measurement, ``z = h(x) + v`` with ``v ~ N(0, R)`` (paper Eq. 10).
+
+    Args:
+        h: ``h(x (n,)) -> (m,)``; may be an ``eqx.Module`` carrying (differentiable) arrays.
+        R: default measurement-noise covariance ``(m, m)``, symmetric positive definite; a
+            per-epoch ``Rs`` given to :func:`jaxnav.run_filter` replaces it step by step.
+        name: a label for messages and results (e.g. ``"position"``, ``"velocity"``).
+
+    A :class:`Model` holds any number of them; each is applied at its own epochs (its own
+    ``has_z``) in the order the model lists them.
+    """
+
+    h: Callable
+    R: Float[Array, "m m"] = eqx.field(converter=_as_float_array)
+    name: str = eqx.field(static=True, default="z")
+
+    def __check_init__(self):
+        if not callable(self.h):
+            raise ValueError(f"`jaxnav.Observation(h=...)` must be callable h(x); got {self.h!r}.")
+        _check_square("jaxnav.Observation(R=...)", self.R)
+
+    @property
+    def dim(self) -> int:
+        """``m``, the measurement dimension."""
+        return self.R.shape[0]
+
+
 class Model(eqx.Module):
     """A discrete-time nonlinear model (paper Eq. 10)::
 
-        x_k = f(x_{k-1}, w_{k-1}, u_k),   w ~ N(0, Q)   (non-additive process noise)
-        z_k = h(x_k) + v_k,               v ~ N(0, R)
+        x_k = f(x_{k-1}, w_{k-1}, u_k),   w ~ N(0, Q)        (non-additive process noise)
+        z_k^(j) = h_j(x_k) + v_k^(j),     v^(j) ~ N(0, R_j)  (one or more observations)
+
+    ``Model(f, h, Q, R)`` is the one-observation form (``run_filter`` then takes ``zs (T, m)``);
+    ``Model(f, Q=Q, observations=(Observation(h1, R1), Observation(h2, R2)))`` has several
+    (``run_filter`` then takes tuples ``zs = (zs1, zs2)``, ``has_z = (has1, has2)``), applied
+    in that order within a step. Both may be combined: ``h, R`` then come first.
 
     Args:
         f: ``f(x (n,), w (q,), u) -> (n,)``; ``u`` is the step's input (any pytree, ``None`` when
             ``run_filter`` gets ``us=None``). An additive model is ``f = lambda x, w, u: a(x) + w``.
-        h: ``h(x (n,)) -> (m,)``.
+        h: ``h(x (n,)) -> (m,)`` of the first observation (optional with ``observations``).
         Q: process-noise covariance ``(q, q)``, symmetric positive semi-definite (positive definite
             for the augmented filters, which draw points from it).
-        R: measurement-noise covariance ``(m, m)``, symmetric positive definite.
+        R: measurement-noise covariance ``(m, m)`` of ``h``, symmetric positive definite.
         space: the state space (default :class:`Euclidean`); the covariance lives in its tangent
             space.
         additive_noise: declare that ``f(x, w, u) = f(x, 0, u) [+] w`` (noise dimension equal to
@@ -42,33 +81,53 @@ class Model(eqx.Module):
             noise of Gauss-Markov states, which leaves the rest of the state untouched). The
             augmented filters then evaluate, at the sigma points that differ from the mean only
             in ``w[a:b]``, just ``f(m, w_i, u)[c:e]`` and take the other components from
-            ``f(m, 0, u)``: the same result (the same arithmetic) with fewer full calls of ``f``
-            (the INS model: 55 instead of 78 per step). A false declaration gives wrong
-            results, which the filters cannot detect.
+            ``f(m, 0, u)``: the same result (the same arithmetic) with fewer full calls of
+            ``f``. A false declaration gives wrong results, which the filters cannot detect.
+        observations: further :class:`Observation` s, applied after ``h`` in this order.
 
     ``f`` and ``h`` may be ``eqx.Module`` instances carrying arrays; those arrays, like ``Q`` and
     ``R``, are differentiable inputs of ``run_filter``.
     """
 
     f: Callable
-    h: Callable
-    Q: Float[Array, "q q"] = eqx.field(converter=_as_float_array)
-    R: Float[Array, "m m"] = eqx.field(converter=_as_float_array)
-    space: AbstractStateSpace = Euclidean()
-    additive_noise: bool = eqx.field(static=True, default=False)
-    noise_scope: tuple = eqx.field(static=True, default=())
+    h: Callable | None
+    Q: Float[Array, "q q"]
+    R: Float[Array, "m m"] | None
+    space: AbstractStateSpace
+    additive_noise: bool = eqx.field(static=True)
+    noise_scope: tuple = eqx.field(static=True)
+    extra_observations: tuple
+
+    def __init__(self, f: Callable, h: Callable | None = None, Q: Any = None, R: Any = None,
+                 space: AbstractStateSpace = Euclidean(), additive_noise: bool = False,
+                 noise_scope: tuple = (), observations: tuple | list = ()):
+        if Q is None:
+            raise ValueError("`jaxnav.Model(Q=...)` is required: the process-noise covariance (q, q).")
+        if (h is None) != (R is None):
+            raise ValueError("`jaxnav.Model(h=..., R=...)` go together: give both or neither.")
+        self.f = f
+        self.h = h
+        self.Q = _as_float_array(Q)
+        self.R = None if R is None else _as_float_array(R)
+        self.space = space
+        self.additive_noise = bool(additive_noise)
+        self.noise_scope = noise_scope
+        self.extra_observations = tuple(observations)
 
     def __check_init__(self):
         if not callable(self.f):
             raise ValueError(f"`jaxnav.Model(f=...)` must be callable f(x, w, u); got {self.f!r}.")
-        if not callable(self.h):
+        if self.h is not None and not callable(self.h):
             raise ValueError(f"`jaxnav.Model(h=...)` must be callable h(x); got {self.h!r}.")
-        for name in ("Q", "R"):
-            M = getattr(self, name)
-            if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
-                raise ValueError(
-                    f"`jaxnav.Model({name}=...)` must be a non-empty square matrix; got shape {M.shape}."
-                )
+        _check_square("jaxnav.Model(Q=...)", self.Q)
+        if self.R is not None:
+            _check_square("jaxnav.Model(R=...)", self.R)
+        bad = [o for o in self.extra_observations if not isinstance(o, Observation)]
+        if bad:
+            raise ValueError("`jaxnav.Model(observations=...)` must be jaxnav.Observation objects; "
+                             f"got {bad[0]!r}.")
+        if self.h is None and not self.extra_observations:
+            raise ValueError("`jaxnav.Model` needs an observation: h and R, or observations=(...).")
         q = self.Q.shape[0]
         ok = isinstance(self.noise_scope, tuple) and all(
             isinstance(blk, tuple) and len(blk) == 4
@@ -85,11 +144,17 @@ class Model(eqx.Module):
             )
 
     @property
+    def observations(self) -> tuple[Observation, ...]:
+        """Every observation in the order of the updates: ``(h, R)`` first if given."""
+        first = () if self.h is None else (Observation(self.h, self.R),)
+        return first + self.extra_observations
+
+    @property
     def noise_dim(self) -> int:
         """``q``, the process-noise dimension."""
         return self.Q.shape[0]
 
     @property
     def meas_dim(self) -> int:
-        """``m``, the measurement dimension."""
-        return self.R.shape[0]
+        """``m`` of the first observation."""
+        return self.observations[0].dim

@@ -5,30 +5,30 @@ import sys
 
 import pytest
 
-from jaxnav import _cli
+from jaxnav import cli
 
 
 def test_help_lists_commands(capsys):
     with pytest.raises(SystemExit) as exc:
-        _cli.main(["--help"])
+        cli.main(["--help"])
     assert exc.value.code == 0
     assert "run" in capsys.readouterr().out
 
 
 def test_no_command_prints_help_and_fails(capsys):
-    assert _cli.main([]) == 2
+    assert cli.main([]) == 2
     assert "usage: jaxnav" in capsys.readouterr().out
 
 
 def test_bad_option_is_a_clear_error(capsys):
     with pytest.raises(SystemExit) as exc:
-        _cli.main(["demo", "--runs", "0"])
+        cli.main(["demo", "--runs", "0"])
     assert exc.value.code == 2
     assert "must be > 0; got 0" in capsys.readouterr().err
 
 
 def test_run_default_study_small(capsys):
-    out = _cli.main(["demo", "--runs", "4", "--steps", "120"])
+    out = cli.main(["demo", "--runs", "4", "--steps", "120"])
     assert out == 0
     text = capsys.readouterr().out
     for name in ("EKF", "CKF", "ACKF", "UKF", "AUKF", "CKF5"):

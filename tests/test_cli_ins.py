@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from jaxnav import _cli, ins
+from jaxnav import cli, ins
 from jaxnav import io as nio
 
 
 @pytest.fixture(scope="module")
 def uav_files(tmp_path_factory):
     out = tmp_path_factory.mktemp("uav")
-    assert _cli.main(["simulate", "uav", "--out", str(out), "--imu", "perfect",
+    assert cli.main(["simulate", "uav", "--out", str(out), "--imu", "perfect",
                       "--duration", "125", "--seed", "3"]) == 0
     return out
 
@@ -30,7 +30,7 @@ def test_simulate_writes_kfgins_files(uav_files):
 
 
 def test_pure_ins_from_config_120s(uav_files):
-    assert _cli.main(["run", str(uav_files / "config.yaml"), "--no-gnss"]) == 0
+    assert cli.main(["run", str(uav_files / "config.yaml"), "--no-gnss"]) == 0
     nav = nio.read_nav(uav_files / "output" / "navresult.nav")
     truth = nio.read_nav(uav_files / "truth.nav")
     i = int(np.argmin(np.abs(nav.t - (truth.t[0] + 120.0))))
@@ -43,14 +43,14 @@ def test_pure_ins_from_config_120s(uav_files):
 
 def test_same_seed_same_files_and_different_seed_differs(tmp_path):
     for name, seed in (("a", 1), ("b", 1), ("c", 2)):
-        _cli.main(["simulate", "static", "--out", str(tmp_path / name), "--duration", "5",
+        cli.main(["simulate", "static", "--out", str(tmp_path / name), "--duration", "5",
                    "--seed", str(seed)])
     a, b, c = ((tmp_path / n / "imu.txt").read_text() for n in "abc")
     assert a == b and a != c
 
 
 def test_run_errors_are_clear(tmp_path, capsys):
-    assert _cli.main(["run", str(tmp_path / "missing.yaml")]) == 1
+    assert cli.main(["run", str(tmp_path / "missing.yaml")]) == 1
     assert "missing.yaml" in capsys.readouterr().err
 
 
@@ -59,6 +59,6 @@ def test_config_without_gnsspath_runs_pure_ins(uav_files, tmp_path):
                                                                endtime=float(432000 + 10))
     nio.write_config(tmp_path / "nognss.yaml", cfg)
     assert "gnsspath" not in (tmp_path / "nognss.yaml").read_text()
-    assert _cli.main(["run", str(tmp_path / "nognss.yaml")]) == 0
+    assert cli.main(["run", str(tmp_path / "nognss.yaml")]) == 0
     nav = nio.read_nav(tmp_path / "out" / "navresult.nav")
     assert len(nav) == 500 and nav.t[-1] == pytest.approx(432010.0)

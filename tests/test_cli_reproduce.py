@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from jaxnav import nav
-from jaxnav._cli import main
+from jaxnav.cli import main
 
 
 def _row(text, name):
@@ -39,11 +39,11 @@ def test_reproduce_flight_prints_rmse_after_30s(tmp_path, capsys):
     assert main(["reproduce", "flight", "--case", "shu", "--filters", "ekf", "--duration", "45",
                  "--out", str(out)]) == 0
     text = capsys.readouterr().out
-    ref = nav.reproduce_flight("shu", filters=("ekf",), duration=45.0)["results"]["ekf"]
+    ref = nav.reproduce_flight("shu", filters=("ekf",), duration=45.0).results["ekf"]
     vals = _row(text, "EKF")  # roll [p], pitch [p], yaw [p], position [p], velocity [p]
-    after = ref["t"] >= 30.0
-    rms = np.degrees(np.sqrt(np.mean(ref["err"][after, 6:9] ** 2, axis=0)))
-    expected = [*rms, ref["rmse"]["position_m"], ref["rmse"]["velocity_mps"]]
+    after = ref.t >= 30.0
+    rms = np.degrees(np.sqrt(np.mean(ref.err[after, 6:9] ** 2, axis=0)))
+    expected = [*rms, ref.rmse["position_m"], ref.rmse["velocity_mps"]]
     paper = nav.PAPER_TABLES_FLIGHT["shu"]["ekf"]
     for i, value in enumerate(expected):
         assert vals[2 * i] == pytest.approx(value, abs=1e-4)

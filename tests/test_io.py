@@ -1,5 +1,6 @@
 """jaxnav.io: KF-GINS text files and YAML config, RTKLIB .pos, IMU CSV, atomic writes."""
 
+import dataclasses
 import math
 import os
 import re
@@ -444,3 +445,21 @@ def test_csv_argument_errors(tmp_path):
     cols = dict(t="t", gx="gx", gy="gy", gz="gz", ax="ax", ay="ay", az="az")
     with _raises(ValueError, f"{p} line 1: no column named 'gy' (for 'gy') in the header"):
         io.read_imu_csv(p, cols)
+
+
+def test_config_reference_is_generated_from_the_field_table():
+    """docs/config.md is the generated reference: every key, and regenerated text equal."""
+    from jaxnav.io._fields import FIELDS, NOISE_FIELDS, config_reference
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "config.md"
+    text = doc.read_text()
+    assert text == config_reference() + "\n", "regenerate: python -m jaxnav.io.reference > docs/config.md"
+    for f in FIELDS:
+        assert f"| `{f.key}` |" in text
+    for f in NOISE_FIELDS:
+        assert f"| `imunoise.{f.key}` |" in text
+    # The dataclass, the schema and the SI conversion come from the same table.
+    from jaxnav.io._config_io import SCHEMA
+
+    assert list(SCHEMA) == [f.key for f in FIELDS]
+    assert [f.name for f in dataclasses.fields(io.NavConfig)] == [f.key for f in FIELDS]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import jaxnav
-from jaxnav import ins, learn
+from jaxnav import ins, learn, nav
 from jaxnav import io as nio
 from jaxnav.nav import build_steps, initial_cov, make_filter
 
@@ -144,7 +144,7 @@ def test_errors():
         learn.negative_log_likelihood(p, _model_fn, jaxnav.EKF(), bad)
     with pytest.raises(ValueError, match=re.escape("selects no parameter")):
         learn.fit(lambda q, d: 0.0, p, None, trainable={"q": False, "r": False}, progress=False)
-    from jaxnav._app_tune import parse_params
+    from jaxnav.pipeline import parse_params
 
     with pytest.raises(ValueError, match=re.escape("unknown --params name(s) 'gnss'")):
         parse_params("gnss,arw")
@@ -172,9 +172,9 @@ def test_ins_gradient_matches_central_differences():
     # Away from the truth (gnssstd 2x, vrw and arw 4x) the gradients are O(1-100), well above the
     # round-off of the loss (~1e-7 absolute: the INS works in radians of latitude).
     wrong = eqx.tree_at(lambda s: (s.vrw, s.arw), spec, (4 * spec.vrw, 4 * spec.arw))
-    params = learn.ins_params(wrong, (0.10, 0.10, 0.20))
+    params = nav.ins_params(wrong, (0.10, 0.10, 0.20))
     data = learn.Sequence(x0, P0_ins, steps.zs, steps.us, steps.has_z)
-    noise = learn.InsNoiseModel((0.2, -0.1, -0.5), steps.ref)
+    noise = nav.InsNoiseModel((0.2, -0.1, -0.5), steps.ref)
     filt = make_filter("ackf")
     f = eqx.filter_jit(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))
     grad = eqx.filter_grad(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))(params)
@@ -202,14 +202,14 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     """Simulated KF-GINS files whose GNSS std columns claim 4x the real noise: `jaxnav tune`
     brings gnssstd within 20% of the truth, lowers the loss, and the filter's RMSE with the
     learned values is no worse than with the file's (wrong) std."""
-    from jaxnav import _app_nav, _cli
-    from jaxnav._app_files import simulate_to_files
+    from jaxnav import cli
+    from jaxnav.pipeline import run_config, simulate_to_files
 
     true_std = np.array([0.05, 0.05, 0.10])  # simulate_rtk's default (paper Sec. 4)
     simulate_to_files("circle", tmp_path, seed=2, imu_rate=20.0, gnss_rate=2.0, duration=60.0)
     _scale_gnss_std(tmp_path / "gnss.txt", 4.0)
     cfg_path, out = tmp_path / "config.yaml", tmp_path / "tuned.yaml"
-    assert _cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--steps", "25", "--window", "0",
+    assert cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--steps", "25", "--window", "0",
                       "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     report = json.loads(out.with_suffix(".json").read_text())
@@ -224,11 +224,11 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     assert tuned.replace(gnssstd=None) == cfg
     rmse = {}
     for name, c in (("wrong", cfg), ("tuned", tuned)):
-        s = _app_nav.run_integrated(c.replace(outputpath=tmp_path / name), truth_path=tmp_path / "truth.nav",
-                                    plots=False)
-        rmse[name] = s["rmse_after_30s"]["position_m"]
+        s = run_config(c.replace(outputpath=tmp_path / name), truth_path=tmp_path / "truth.nav",
+                       plots=False)
+        rmse[name] = s.truth.rmse_after_30s["position_m"]
     assert rmse["tuned"] <= rmse["wrong"], rmse
     # Unknown names: a clear error, nothing written.
     bad = tmp_path / "bad.yaml"
-    assert _cli.main(["tune", str(cfg_path), "--params", "gnssstd,foo", "--out", str(bad)]) == 1
+    assert cli.main(["tune", str(cfg_path), "--params", "gnssstd,foo", "--out", str(bad)]) == 1
     assert "unknown --params name(s) 'foo'" in capsys.readouterr().err and not bad.exists()

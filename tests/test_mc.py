@@ -12,8 +12,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from jaxnav import nav
-from jaxnav._cli import main
+from jaxnav import nav, pipeline
+from jaxnav.cli import main
 
 # A short, well-conditioned study: the calibrated UAV flight from 304 s (40 s).
 SETUP = nav.StudySetup(scenario="uav", preset="adis16405-calibrated", start=304.0, duration=344.0,
@@ -42,17 +42,17 @@ def test_vmapped_runs_equal_the_one_run_loop(mc):
             r = ref[name]
             rm = mc.rmse(name)
             for key in ("position_m", "velocity_mps", "attitude_deg", "yaw_deg"):
-                np.testing.assert_allclose(rm[key][i], r["rmse"][key], rtol=tol[name]["rtol"])
-            after = r["t"] >= SETUP.burn_in
+                np.testing.assert_allclose(rm[key][i], r.rmse[key], rtol=tol[name]["rtol"])
+            after = r.t >= SETUP.burn_in
             ma = mc.mean_abs(name)
             for key, sl, scale in (("position_m", slice(0, 3), 1.0), ("velocity_mps", slice(3, 6), 1.0),
                                    ("attitude_deg", slice(6, 9), np.degrees(1.0))):
-                ref_abs = scale * np.mean(np.linalg.norm(r["err"][after, sl], axis=1))
+                ref_abs = scale * np.mean(np.linalg.norm(r.err[after, sl], axis=1))
                 np.testing.assert_allclose(ma[key][i], ref_abs, rtol=tol[name]["rtol"])
-            rec = np.isin(np.round(r["t"] * 50).astype(int), np.round(mc.t_record * 50).astype(int))
-            np.testing.assert_allclose(mc.per_filter[name]["err"][i], r["err"][rec], rtol=0,
+            rec = np.isin(np.round(r.t * 50).astype(int), np.round(mc.t_record * 50).astype(int))
+            np.testing.assert_allclose(mc.per_filter[name].err[i], r.err[rec], rtol=0,
                                        atol=tol[name]["atol"])
-            np.testing.assert_allclose(mc.per_filter[name]["sigma"][i], r["sigma"][rec], rtol=1e-7)
+            np.testing.assert_allclose(mc.per_filter[name].sigma[i], r.sigma[rec], rtol=1e-7)
     assert mc.t_record[0] == pytest.approx(1.0) and mc.t_record[-1] == pytest.approx(40.0)
 
 
@@ -60,10 +60,10 @@ def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
     again = nav.run_mc(SETUP, ("ekf", "ackf"), seeds=mc.seeds, chunk=3)
     one_by_one = nav.run_mc(SETUP, ("ekf",), seeds=mc.seeds, chunk=1)
     for name in ("ekf", "ackf"):
-        for key, value in mc.per_filter[name].items():
-            np.testing.assert_array_equal(again.per_filter[name][key], value)
-    for key, value in mc.per_filter["ekf"].items():
-        np.testing.assert_allclose(one_by_one.per_filter["ekf"][key], value, rtol=1e-9, atol=1e-10)
+        for key, value in mc.per_filter[name].arrays().items():
+            np.testing.assert_array_equal(again.per_filter[name].arrays()[key], value)
+    for key, value in mc.per_filter["ekf"].arrays().items():
+        np.testing.assert_allclose(one_by_one.per_filter["ekf"].arrays()[key], value, rtol=1e-9, atol=1e-10)
 
 
 def test_nees_recorded_is_the_quadratic_form():
@@ -71,8 +71,8 @@ def test_nees_recorded_is_the_quadratic_form():
     whose covariances are all kept)."""
     setup = dataclasses.replace(SETUP, duration=314.0)
     res = nav.run_mc(setup, ("ekf",), seeds=[2])
-    no_samples = dataclasses.replace(res, per_filter={"ekf": dict(res.per_filter["ekf"],
-                                                                  n_after=np.zeros(1, int))})
+    no_samples = dataclasses.replace(res, per_filter={"ekf": dataclasses.replace(
+        res.per_filter["ekf"], n_after=np.zeros(1, int))})
     assert np.isnan(no_samples.rmse("ekf")["position_m"]).all()  # nothing after the burn-in
     assert np.isnan(no_samples.mean_abs("ekf")["position_m"]).all()
     prob = nav.study_problem(setup)
@@ -96,7 +96,7 @@ def test_nees_recorded_is_the_quadratic_form():
     err = nav.nav_errors(np.asarray(out.mean)[idx], truth_nav[idx])
     P = np.asarray(out.cov)[idx][:, :9, :9]
     ref = np.einsum("si,si->s", err, np.linalg.solve(P, err[..., None])[..., 0])
-    np.testing.assert_allclose(res.per_filter["ekf"]["nees"][0], ref, rtol=1e-6)
+    np.testing.assert_allclose(res.per_filter["ekf"].nees[0], ref, rtol=1e-6)
     assert jnp.isfinite(ref).all()
 
 
@@ -109,7 +109,7 @@ def test_summary_statistics_against_numpy():
     healthy = np.array([True, True, False, True, True, True, True])
     nees = rng.chisquare(9, (N, R))
     ab = rng.uniform(1.0, 5.0, (N, 3))
-    per = dict(sq_err_sum=sq, abs_err_sum=ab, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
+    per = nav.McRuns(sq_err_sum=sq, abs_err_sum=ab, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
                n_updates=20, err=np.zeros((N, R, 9)), sigma=np.ones((N, R, 9)), nees=nees)
     res = nav.McResult(setup=nav.StudySetup(burn_in=2.0), seeds=np.arange(N), filters=("ekf",),
                        t_record=np.arange(1.0, R + 1), per_filter={"ekf": per}, info={})
@@ -131,13 +131,13 @@ def test_summary_statistics_against_numpy():
 
 
 def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):
-    summary = nav.save_mc(mc, tmp_path / "a", plots=False)
-    back = nav.load_mc(tmp_path / "a")
+    summary = pipeline.save_mc(mc, tmp_path / "a", plots=False)
+    back = pipeline.load_mc(tmp_path / "a")
     assert back.setup == mc.setup and back.filters == mc.filters
     np.testing.assert_array_equal(back.seeds, mc.seeds)
     for name in mc.filters:
-        for key, value in mc.per_filter[name].items():
-            np.testing.assert_array_equal(back.per_filter[name][key], value)
+        for key, value in mc.per_filter[name].arrays().items():
+            np.testing.assert_array_equal(back.per_filter[name].arrays()[key], value)
     meta = json.loads((tmp_path / "a" / "mc.json").read_text())
     assert meta["seeds"] == mc.seeds.tolist() and meta["setup"]["scenario"] == "uav"
     assert meta["summary"]["ekf"]["position_m"]["mean"] == pytest.approx(summary["ekf"]["position_m"]["mean"])
@@ -177,15 +177,15 @@ def test_sharded_over_two_devices_equals_one_device():
     """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged."""
     code = textwrap.dedent("""
         import jax, numpy as np
-        from jaxnav import nav
+        from jaxnav import nav, pipeline
         assert len(jax.devices()) == 2, jax.devices()
         setup = nav.StudySetup(scenario="static", preset="adis16405-calibrated", duration=8.0,
                                burn_in=2.0)
         two = nav.run_mc(setup, ("ekf",), runs=4, chunk=4)
         one = nav.run_mc(setup, ("ekf",), runs=4, chunk=4, devices=jax.devices()[:1])
         assert len(two.info["devices"]) == 2
-        for k, v in one.per_filter["ekf"].items():
-            np.testing.assert_allclose(two.per_filter["ekf"][k], v, rtol=1e-9, atol=1e-10)
+        for k, v in one.per_filter["ekf"].arrays().items():
+            np.testing.assert_allclose(two.per_filter["ekf"].arrays()[k], v, rtol=1e-9, atol=1e-10)
         print("OK")
     """)
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1")
@@ -198,7 +198,7 @@ def test_sharded_over_two_devices_equals_one_device():
 def test_mc_commands_use_two_cpu_devices_per_core_unless_told():
     """``jaxnav mc``/``reproduce`` split the CPU into two devices per core before JAX starts,
     and leave an explicit ``JAX_NUM_CPU_DEVICES`` alone."""
-    code = ("import os, jax; from jaxnav._cli import _cpu_devices_for_mc; "
+    code = ("import os, jax; from jaxnav.cli import _cpu_devices_for_mc; "
             "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))")
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)

@@ -28,8 +28,8 @@ def shu():
 @pytest.mark.parametrize("name", ["ekf", "ckf", "ackf", "ukf", "aukf"])
 def test_each_filter_converges(shu, name):
     res = shu[name]
-    assert res["healthy"]
-    r = res["rmse"]
+    assert res.healthy
+    r = res.rmse
     # Position near the RTK noise (0.05-0.1 m), velocity a few cm/s, attitude below a degree.
     assert r["position_m"] < 0.15 and r["velocity_mps"] < 0.10 and r["attitude_deg"] < 1.0, r
 
@@ -38,7 +38,7 @@ def test_each_filter_converges(shu, name):
 def test_sigma_point_filters_are_consistent(shu, name):
     """Time-averaged NEES of the 9 navigation states within a factor 2 of its expectation 9 (a
     single run's time average is strongly correlated, so a chi-square band would be too tight)."""
-    assert 4.5 < shu[name]["nees9"] < 18.0, shu[name]["nees9"]
+    assert 4.5 < shu[name].nees9 < 18.0, shu[name].nees9
 
 
 @pytest.mark.parametrize("att_std", [50.0])
@@ -51,9 +51,9 @@ def test_large_heading_error_ackf_recovers_within_60s(att_std):
     setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 90,
                        att_error_deg=(roll, pitch, yaw), att_std_deg=att_std)
     res = run_study(setup, ("ackf",), seed=2)["ackf"]
-    k = np.searchsorted(res["t"], 60.0)
-    assert np.all(np.abs(np.degrees(res["err"][k:, 8])) < 2.0)
-    assert res["rmse"]["attitude_deg"] < 1.0 and res["rmse"]["position_m"] < 0.15, res["rmse"]
+    k = np.searchsorted(res.t, 60.0)
+    assert np.all(np.abs(np.degrees(res.err[k:, 8])) < 2.0)
+    assert res.rmse["attitude_deg"] < 1.0 and res.rmse["position_m"] < 0.15, res.rmse
 
 
 def test_limit_attitude_spread():
@@ -79,7 +79,7 @@ def test_ekf_and_ackf_agree_when_errors_are_tiny():
     setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=374.0, duration=424.0,
                        pos_std=0.05, vel_std=0.02, att_std_deg=0.2)
     res = run_study(setup, ("ekf", "ackf"), seed=3)
-    d = res["ekf"]["err"] - res["ackf"]["err"]  # same truth: the difference of the estimates
+    d = res["ekf"].err - res["ackf"].err  # same truth: the difference of the estimates
     assert np.max(np.abs(d[:, 0:3])) < 0.02 and np.max(np.abs(np.degrees(d[:, 6:9]))) < 0.1
 
 
@@ -100,6 +100,6 @@ def test_large_turn_on_bias_needs_it_in_the_bias_model():
     Gauss-Markov sigma the EKF is overconfident; with the turn-on constant in the bias model's
     sigma it is consistent (NEES of the 9 navigation states near 9)."""
     base = StudySetup(duration=120.0, q_includes_turn_on=False)
-    narrow = run_study(base, ("ekf",), seed=0)["ekf"]["nees9"]
-    wide = run_study(StudySetup(duration=120.0, q_includes_turn_on=True), ("ekf",), seed=0)["ekf"]["nees9"]
+    narrow = run_study(base, ("ekf",), seed=0)["ekf"].nees9
+    wide = run_study(StudySetup(duration=120.0, q_includes_turn_on=True), ("ekf",), seed=0)["ekf"].nees9
     assert narrow > 30.0 and 4.5 < wide < 18.0, (narrow, wide)

@@ -18,11 +18,9 @@ import pymap3d
 import pytest
 
 import jaxnav.io as nio
-from jaxnav._app_data import read_gnss, read_imu, resolve_config
-from jaxnav._app_eval import evaluate
-from jaxnav._app_nav import run_integrated
-from jaxnav._cli import main
-from jaxnav.nav._align import align_static_heading
+from jaxnav.cli import main
+from jaxnav.nav import align_static_heading
+from jaxnav.pipeline import build_problem, evaluate, read_gnss, read_imu, run_config
 
 DATA = Path(__file__).parent / "data" / "realdata"
 CSV, TAG = DATA / "imu_1934_head.csv", DATA / "imu_1934_head.csv.tag"
@@ -247,7 +245,7 @@ def test_gnss_selection():
 
 
 def test_initial_alignment_on_the_drive():
-    cfg = resolve_config(_example())
+    cfg = build_problem(_example()).config
     assert abs(cfg.initatt[1]) < 0.5 and abs(cfg.initatt[0]) < 2.0  # levelled (deg)
     pos = nio.read_rtklib_pos(EXAMPLE / "gnss_1934_sf.pos")
     k = np.searchsorted(pos.t, cfg.starttime)
@@ -258,7 +256,7 @@ def test_initial_alignment_on_the_drive():
                                    math.degrees(pos.lat_rad[k]), math.degrees(pos.lon_rad[k]), pos.h[k])
     assert math.hypot(e, n) < 2.0 and abs(u) < 0.2  # within 0.5 s of driving at ~3 m/s
     # an outage over the start does not take the initial state's fixes away
-    cut = resolve_config(_example(isuseoutage=True, outagetime=243290.0, outagelen=20.0, outageperiod=1000.0))
+    cut = build_problem(_example(isuseoutage=True, outagetime=243290.0, outagelen=20.0, outageperiod=1000.0)).config
     assert (cut.initpos, cut.initvel, cut.initatt) == (cfg.initpos, cfg.initvel, cfg.initatt)
 
 
@@ -268,11 +266,11 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     recomputed here with pymap3d from the files (independent of jaxnav's evaluation)."""
     cfg = _example(filter="ekf", endtime=243400.0, outputpath=tmp_path, isuseoutage=True,
                    outagetime=243370.0, outagelen=10.0, outageperiod=1000.0)
-    run_integrated(cfg, plots=False)
+    run_config(cfg, plots=False)
     res = evaluate(cfg)
     nav = nio.read_nav(tmp_path / "navresult.nav")
     pos = nio.read_rtklib_pos(EXAMPLE / "gnss_1934_sf.pos")
-    t = res["arrays"]["t"]
+    t = res.t
     k = np.searchsorted(pos.t, t)
     np.testing.assert_allclose(pos.t[k], t)
     j = np.searchsorted(nav.t, t)  # the next solution epoch; interpolate to the fix time
@@ -285,28 +283,28 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     lat, lon, h = pymap3d.ned2geodetic(l_n[:, 0], l_n[:, 1], l_n[:, 2], lat, lon, h)
     n, e, d = pymap3d.geodetic2ned(lat, lon, h, np.degrees(pos.lat_rad[k]), np.degrees(pos.lon_rad[k]), pos.h[k])
     hor, ver = np.hypot(n, e), np.abs(d)
-    np.testing.assert_allclose(res["arrays"]["horizontal"], hor, atol=2e-3)
-    np.testing.assert_allclose(res["arrays"]["vertical"], ver, atol=2e-3)
-    aided = ~res["arrays"]["in_outage"]
+    np.testing.assert_allclose(res.horizontal, hor, atol=2e-3)
+    np.testing.assert_allclose(res.vertical, ver, atol=2e-3)
+    aided = ~res.in_outage
     # aided and converged: 10 s after the start and after the outage's end
     settled = aided & (t > cfg.starttime + 10) & ~((t >= 243380.0) & (t < 243390.0))
     assert np.sqrt(np.mean(hor[settled] ** 2)) < 0.15
     assert np.sqrt(np.mean(ver[settled] ** 2)) < 0.10
-    (win,) = res["outage_windows"]
+    (win,) = res.outage_windows
     assert 0.1 < win["horizontal_at_10s"] < 5.0  # the outage is real: the error grows
-    last = np.flatnonzero(res["arrays"]["in_outage"])[-1]
+    last = np.flatnonzero(res.in_outage)[-1]
     assert win["horizontal_end"] == pytest.approx(hor[last], abs=2e-3)
     n_fixed = int(((pos.q == 1) & (pos.t >= nav.t[0]) & (pos.t <= nav.t[-1])).sum())
     frac = np.mod(pos.t - pos.t[0] + 0.5, 1.0) - 0.5  # the 1 Hz grid of the first epoch
     used = ((pos.q == 1) & (np.abs(frac) < 1e-6) & (pos.t >= nav.t[0]) & (pos.t <= nav.t[-1])
             & ~((pos.t >= 243370.0) & (pos.t < 243380.0)))
-    assert res["held_back_fixes"] == n_fixed - int(used.sum())
+    assert res.held_back_fixes == n_fixed - int(used.sum())
     # the CLI on the same config, written out and read back (paths absolute)
     nio.write_config(tmp_path / "c.yaml", cfg)
     assert main(["evaluate", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "e.json")]) == 0
     cli = json.loads((tmp_path / "e.json").read_text())
-    assert cli["outage_windows"] == res["outage_windows"]
-    assert cli["aided"] == res["aided"]
+    assert cli["outage_windows"] == res.outage_windows
+    assert cli["aided"] == res.aided
 
 
 def test_read_imu_resampled_example_grid():

@@ -1,4 +1,5 @@
-"""Gaussian filters: EKF, CKF, UKF, fifth-degree CKF, plain and augmented."""
+"""Gaussian filters: EKF, CKF, UKF, fifth-degree CKF, plain and augmented; the one filtering
+loop (:func:`filter_scan`) and :func:`run_filter` on it; the filter registry."""
 
 from ._filters import CKF as CKF
 from ._filters import CKF5 as CKF5
@@ -6,8 +7,22 @@ from ._filters import EKF as EKF
 from ._filters import UKF as UKF
 from ._filters import AbstractFilter as AbstractFilter
 from ._filters import SigmaPointFilter as SigmaPointFilter
+from ._registry import FILTER_NAMES as FILTER_NAMES
+from ._registry import REGISTRY as REGISTRY
+from ._registry import FilterEntry as FilterEntry
+from ._registry import display_name as display_name
+from ._registry import make_filter as make_filter
 from ._run import FilterResult as FilterResult
-from ._run import clean_inputs as clean_inputs
+from ._run import check_inputs as check_inputs
 from ._run import describe_health as describe_health
-from ._run import filter_step as filter_step
 from ._run import run_filter as run_filter
+from ._scan import HEALTH_CHOLESKY as HEALTH_CHOLESKY
+from ._scan import HEALTH_INNOVATION as HEALTH_INNOVATION
+from ._scan import HEALTH_NONFINITE as HEALTH_NONFINITE
+from ._scan import HEALTH_OK as HEALTH_OK
+from ._scan import Save as Save
+from ._scan import ScanResult as ScanResult
+from ._scan import StepOutput as StepOutput
+from ._scan import clean_inputs as clean_inputs
+from ._scan import filter_scan as filter_scan
+from ._scan import filter_step as filter_step

@@ -9,7 +9,9 @@ tangent space (``(d, d)``), ``q`` the process-noise dimension, ``m_z`` the measu
   ``N(m-, P-)``.
 * Augmented filters (Wang, Lv & Wu 2016, Eqs. 25-35; Särkkä 2013, Alg. 5.17): one point set
   from ``N([m; 0], blkdiag(P, Q))`` per recursion, propagated through ``f(x_i, w_i, u)``; an
-  update right after the predict reuses the propagated points (paper Sec. 3.3).
+  update right after the predict reuses the propagated points (paper Sec. 3.3); a further
+  update in the same step (a second observation) draws fresh points from the updated
+  ``N(m+, P+)``, as the plain filters do (``cache`` is then ``None``).
 * EKF: Jacobians of ``f`` and ``h`` in tangent coordinates by forward-mode autodiff
   (Särkkä 2013, Alg. 5.4 with non-additive noise).
 
@@ -28,7 +30,7 @@ import numpy as np
 from jaxtyping import Array, Bool
 
 from .._linalg import _LOG_2PI, cholesky, mm, solve_lower, symmetrize, vm
-from .._model import Model
+from .._model import Model, Observation
 from ..transforms import AbstractGaussianRule, Cubature, Cubature5, Unscented
 
 __all__ = ["AbstractFilter", "EKF", "SigmaPointFilter", "CKF", "CKF5", "UKF"]
@@ -49,17 +51,28 @@ class AbstractFilter(eqx.Module):
 
     @abc.abstractmethod
     def update(
-        self, model: Model, m: Array, P: Array, cache: Any, z: Array
+        self, model: Model, obs: Observation, m: Array, P: Array, cache: Any, z: Array, R: Array
     ) -> tuple[Array, Array, Array, Array, Array, Bool[Array, ""]]:
-        """``(m+, P+, innovation, S, log N(innovation; 0, S), ok)``."""
+        """``(m+, P+, innovation, S, log N(innovation; 0, S), ok)`` for the measurement ``z`` of
+        ``obs`` with noise covariance ``R``; ``cache`` is the predict's (or ``None``)."""
+
+    def draws_from_Q(self) -> bool:
+        """Whether the filter draws sigma points from ``Q`` (then ``Q`` must be positive
+        definite, not only semi-definite)."""
+        return False
+
+    def sigma_point_dim(self, d: int, q: int) -> int | None:
+        """Dimension of the space the sigma points are drawn in (``None`` for the EKF)."""
+        del d, q
+        return None
 
 
-def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z):
+def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z, R):
     """Eqs. (32)-(35): ``S``, ``P_xz``, gain ``K = P_xz S^-1`` (by Cholesky), ``m+``, ``P+``.
 
     ``dX`` (N, d) and ``dZ`` (N, m) are the weighted-point deviations from ``m`` and ``z_hat``.
     """
-    S = symmetrize(mm((dZ * wc[:, None]).T, dZ) + model.R)
+    S = symmetrize(mm((dZ * wc[:, None]).T, dZ) + R)
     Pxz = mm((dX * wc[:, None]).T, dZ)
     return _gain_step(model, m, P, S, Pxz, z_hat, z)
 
@@ -105,13 +118,13 @@ class EKF(AbstractFilter):
         P_pred = symmetrize(mm(mm(F, P), F.T) + mm(mm(G, model.Q), G.T))
         return m_pred, P_pred, None, jnp.array(True)
 
-    def update(self, model, m, P, cache, z):
+    def update(self, model, obs, m, P, cache, z, R):
         del cache
         d = P.shape[0]
-        z_hat = model.h(m)
-        H = jax.jacfwd(lambda e: model.h(model.space.retract(m, e)))(jnp.zeros(d))
+        z_hat = obs.h(m)
+        H = jax.jacfwd(lambda e: obs.h(model.space.retract(m, e)))(jnp.zeros(d))
         PHt = mm(P, H.T)
-        S = symmetrize(mm(H, PHt) + model.R)
+        S = symmetrize(mm(H, PHt) + R)
         return _gain_step(model, m, P, S, PHt, z_hat, z)
 
 
@@ -141,6 +154,12 @@ class SigmaPointFilter(AbstractFilter):
 
     rule: AbstractGaussianRule
     augmented: bool = eqx.field(static=True, default=False)
+
+    def draws_from_Q(self) -> bool:
+        return self.augmented
+
+    def sigma_point_dim(self, d: int, q: int) -> int:
+        return d + q if self.augmented else d
 
     def _layout(self, model: Model, d: int, dim: int) -> _Layout:
         """The rule's unit points in ``dim`` dims with the rows reordered (the order of a
@@ -216,14 +235,14 @@ class SigmaPointFilter(AbstractFilter):
         _, _, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
         if model.additive_noise:
             return m_pred, symmetrize(P_pred + model.Q), None, ok
-        # Non-additive noise linearised about the previous mean (DESIGN.md): + G Q G^T.
+        # Non-additive noise linearised about the previous mean (docs/design.md): + G Q G^T.
         f0 = model.f(m, jnp.zeros(q), u)
         G = jax.jacfwd(lambda w: model.space.difference(model.f(m, w, u), f0))(jnp.zeros(q))
         return m_pred, symmetrize(P_pred + mm(mm(G, model.Q), G.T)), None, ok
 
-    def update(self, model, m, P, cache, z):
+    def update(self, model, obs, m, P, cache, z, R):
         d = P.shape[0]
-        if self.augmented:
+        if cache is not None:
             # Eqs. (31)-(35): the propagated points, reused.
             Y, dX = cache
             lay = self._layout(model, d, d + model.noise_dim)  # the predict's row order
@@ -235,10 +254,10 @@ class SigmaPointFilter(AbstractFilter):
             dX = mm(X, L.T)
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
         with jax.named_scope("observe"):
-            Z = jax.vmap(model.h)(Y)
+            Z = jax.vmap(obs.h)(Y)
             z_hat = vm(wm, Z)
         with jax.named_scope("correct"):
-            out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z)
+            out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z, R)
         return *out[:-1], out[-1] & ok
 
 

@@ -11,16 +11,19 @@ import numpy as np
 from jaxtyping import Array, ArrayLike, Bool, Float, Int
 
 from .._model import Model
-from ._filters import AbstractFilter, SigmaPointFilter
+from ._filters import AbstractFilter
+from ._scan import (
+    HEALTH_CHOLESKY,
+    HEALTH_INNOVATION,
+    HEALTH_NONFINITE,
+    HEALTH_OK,
+    Save,
+    clean_inputs,
+    filter_scan,
+)
 
 __all__ = ["FilterResult", "run_filter", "HEALTH_OK", "HEALTH_NONFINITE", "HEALTH_CHOLESKY",
-           "HEALTH_INNOVATION", "describe_health", "filter_step", "clean_inputs"]
-
-# Per-step health flags (a bit mask): 0 means the step is fine.
-HEALTH_OK = 0
-HEALTH_NONFINITE = 1  # a mean or covariance entry is NaN or infinite
-HEALTH_CHOLESKY = 2  # the Cholesky factor of P (or of Q, P-) failed: not positive definite
-HEALTH_INNOVATION = 4  # the update failed: S (or, plain filters, P-) is not positive definite
+           "HEALTH_INNOVATION", "describe_health", "check_inputs"]
 _HEALTH_TEXT = {
     HEALTH_NONFINITE: "non-finite mean or covariance",
     HEALTH_CHOLESKY: "covariance not positive definite (Cholesky failed)",
@@ -44,11 +47,13 @@ class FilterResult(eqx.Module):
         cov: filtered covariances ``(T, d, d)`` (tangent space).
         pred_mean: predicted means ``(T, n)``.
         pred_cov: predicted covariances ``(T, d, d)``.
-        innovation: ``z_k - z_hat_k`` ``(T, m)``; zero on steps without a measurement.
-        innovation_cov: ``S_k`` ``(T, m, m)``; zero on steps without a measurement.
-        step_log_likelihood: ``log N(z_k; z_hat_k, S_k)`` ``(T,)``; zero without a measurement.
+        innovation: ``z_k - z_hat_k`` ``(T, m)``; zero on steps without a measurement. For a
+            model with several observations, a tuple with one ``(T, m_j)`` entry each.
+        innovation_cov: ``S_k`` ``(T, m, m)`` (a tuple likewise); zero without a measurement.
+        step_log_likelihood: ``log N(z_k; z_hat_k, S_k)`` ``(T,)`` (summed over the step's
+            updates); zero without a measurement.
         log_likelihood: the sum of ``step_log_likelihood``.
-        has_z: which steps were updated ``(T,)``.
+        has_z: which steps were updated ``(T,)`` (a tuple likewise).
         health: per-step bit mask ``(T,)``; 0 is healthy (see :func:`describe_health`).
     """
 
@@ -56,11 +61,11 @@ class FilterResult(eqx.Module):
     cov: Float[Array, "T d d"]
     pred_mean: Float[Array, "T n"]
     pred_cov: Float[Array, "T d d"]
-    innovation: Float[Array, "T m"]
-    innovation_cov: Float[Array, "T m m"]
+    innovation: Any
+    innovation_cov: Any
     step_log_likelihood: Float[Array, " T"]
     log_likelihood: Float[Array, ""]
-    has_z: Bool[Array, " T"]
+    has_z: Any
     health: Int[Array, " T"]
 
     @property
@@ -95,44 +100,57 @@ def _not_psd(xp, M):
     return xp.min(xp.linalg.eigvalsh(0.5 * (M + M.T))) < -1e-10 * xp.maximum(1.0, xp.max(xp.abs(M)))
 
 
-def _value_checks(filt, model: Model, m0, P0, zs, has_z):
+def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: bool):
     """Tier-2 checks: ValueError on concrete inputs, ``eqx.error_if`` under a transformation.
 
-    Returns ``(m0, P0, zs, Q, R)``, carrying the ``error_if`` checks when traced.
+    Returns ``(m0, P0, zs, Q, Rs_model)``, carrying the ``error_if`` checks when traced.
     """
-    aug = isinstance(filt, SigmaPointFilter) and filt.augmented
-    a_P0, a_Q, a_R = "`jaxnav.run_filter(..., P0=...)`", "`jaxnav.Model(Q=...)`", "`jaxnav.Model(R=...)`"
+    J = len(zs)
+    a_P0, a_Q = "`jaxnav.run_filter(..., P0=...)`", "`jaxnav.Model(Q=...)`"
     checks = [  # (index into args, predicate, message)
         (0, _not_finite, "`jaxnav.run_filter(..., m0=...)` must be finite."),
         (1, _not_finite, f"{a_P0} must be finite."),
         (1, _not_symmetric, f"{a_P0} must be symmetric."),
         (1, _not_pd, f"{a_P0} must be positive definite."),
-        (3, _not_finite, f"{a_Q} must be finite."),
-        (3, _not_symmetric, f"{a_Q} must be symmetric."),
-        (3, _not_pd, f"{a_Q} must be positive definite for an augmented filter, which draws "
-         "sigma points from it.") if aug else (3, _not_psd, f"{a_Q} must be positive semi-definite."),
-        (4, _not_finite, f"{a_R} must be finite."),
-        (4, _not_symmetric, f"{a_R} must be symmetric."),
-        (4, _not_pd, f"{a_R} must be positive definite."),
-        (2, lambda xp, z: xp.any(has_z & ~xp.all(xp.isfinite(z), axis=1)),
-         "`jaxnav.run_filter(..., zs=...)` has non-finite entries on steps where `has_z` is "
-         "True; mark those steps has_z=False."),
+        (2, _not_finite, f"{a_Q} must be finite."),
+        (2, _not_symmetric, f"{a_Q} must be symmetric."),
+        (2, _not_pd, f"{a_Q} must be positive definite for an augmented filter, which draws "
+         "sigma points from it.") if filt.draws_from_Q() else
+        (2, _not_psd, f"{a_Q} must be positive semi-definite."),
     ]
-    args = [m0, P0, zs, model.Q, model.R]
+    obs = model.observations
+    for j in range(J):
+        a_R = "`jaxnav.Model(R=...)`" if bare else f"`jaxnav.Observation({obs[j].name!r}).R`"
+        a_z = "zs" if bare else f"zs[{j}]"
+        a_h = "has_z" if bare else f"has_z[{j}]"
+        iR, iz = 3 + j, 3 + J + j
+        checks += [
+            (iR, _not_finite, f"{a_R} must be finite."),
+            (iR, _not_symmetric, f"{a_R} must be symmetric."),
+            (iR, _not_pd, f"{a_R} must be positive definite."),
+            (iz, lambda xp, z, h=has_z[j]: xp.any(h & ~xp.all(xp.isfinite(z), axis=1)),
+             f"`jaxnav.run_filter(..., {a_z}=...)` has non-finite entries on steps where `{a_h}` "
+             f"is True; mark those steps {a_h}=False."),
+        ]
+    args = [m0, P0, model.Q, *(o.R for o in obs), *zs]
     if _is_concrete(args, has_z):
         np_args = [np.asarray(a) for a in args]
-        has_z = np.asarray(has_z)
+        has_np = tuple(np.asarray(h) for h in has_z)
         with np.errstate(all="ignore"):
             for i, pred, msg in checks:
-                if pred(np, np_args[i]):
+                if i >= 3 + J:
+                    j = i - 3 - J
+                    if np.any(has_np[j] & ~np.all(np.isfinite(np_args[i]), axis=1)):
+                        raise ValueError(msg)
+                elif pred(np, np_args[i]):
                     raise ValueError(msg)
-        return tuple(args)
+        return m0, P0, tuple(zs), model.Q, tuple(o.R for o in obs)
     for i, pred, msg in checks:
         args[i] = eqx.error_if(args[i], pred(jnp, args[i]), msg)
-    return tuple(args)
+    return args[0], args[1], tuple(args[3 + J:]), args[2], tuple(args[3:3 + J])
 
 
-def _structure_checks(filt, model: Model, m0, P0, zs, us, has_z):
+def _structure_checks(filt, model: Model, m0, P0, zs: tuple, us, has_z: tuple, bare: bool):
     """Tier-1 checks (shapes, at trace time): ValueError naming the argument."""
     if not isinstance(filt, AbstractFilter):
         raise ValueError(f"`jaxnav.run_filter(filt, ...)` must be a jaxnav filter; got {filt!r}.")
@@ -146,15 +164,24 @@ def _structure_checks(filt, model: Model, m0, P0, zs, us, has_z):
         raise ValueError(
             f"`jaxnav.run_filter(..., P0=...)` must have shape ({d}, {d}) for a state of size {n}; "
             f"got {P0.shape}.")
-    m = model.meas_dim
-    if zs.ndim != 2 or zs.shape[1] != m or zs.shape[0] == 0:
-        raise ValueError(
-            f"`jaxnav.run_filter(..., zs=...)` must have shape (T, {m}) with T >= 1 (m from Model.R); "
-            f"got {zs.shape}.")
-    T = zs.shape[0]
-    if has_z.shape != (T,):
-        raise ValueError(f"`jaxnav.run_filter(..., has_z=...)` must have shape ({T},) like zs; "
-                         f"got {has_z.shape}.")
+    obs = model.observations
+    T = None
+    for j, (o, z, h) in enumerate(zip(obs, zs, has_z)):
+        a_z = "zs" if bare else f"zs[{j}]"
+        a_h = "has_z" if bare else f"has_z[{j}]"
+        m = o.dim
+        src = "Model.R" if bare else f"Observation {o.name!r}"
+        if z.ndim != 2 or z.shape[1] != m or z.shape[0] == 0 or (T is not None and z.shape[0] != T):
+            want = f"(T, {m}) with T >= 1" if T is None else f"({T}, {m})"
+            raise ValueError(
+                f"`jaxnav.run_filter(..., {a_z}=...)` must have shape {want} (m from {src}); "
+                f"got {z.shape}.")
+        T = z.shape[0]
+        if h.dtype != jnp.bool_:
+            raise ValueError(f"`jaxnav.run_filter(..., {a_h}=...)` must be booleans; got {h.dtype}.")
+        if h.shape != (T,):
+            raise ValueError(f"`jaxnav.run_filter(..., {a_h}=...)` must have shape ({T},) like "
+                             f"{a_z}; got {h.shape}.")
     for leaf in jax.tree_util.tree_leaves(us):
         if jnp.ndim(leaf) == 0 or jnp.shape(leaf)[0] != T:
             raise ValueError(
@@ -170,10 +197,67 @@ def _structure_checks(filt, model: Model, m0, P0, zs, us, has_z):
         raise ValueError(
             f"`jaxnav.Model.f(x, w, u)` must return shape ({n},) for x {m0.shape}, w ({q},); "
             f"got {getattr(x_out, 'shape', x_out)}.")
-    z_out = jax.eval_shape(model.h, m0)
-    if getattr(z_out, "shape", None) != (m,):
-        raise ValueError(f"`jaxnav.Model.h(x)` must return shape ({m},) like Model.R; "
-                         f"got {getattr(z_out, 'shape', z_out)}.")
+    for o in obs:
+        z_out = jax.eval_shape(o.h, m0)
+        if getattr(z_out, "shape", None) != (o.dim,):
+            what = "`jaxnav.Model.h(x)`" if bare else f"`jaxnav.Observation({o.name!r}).h(x)`"
+            like = "Model.R" if bare else "its R"
+            raise ValueError(f"{what} must return shape ({o.dim},) like {like}; "
+                             f"got {getattr(z_out, 'shape', z_out)}.")
+
+
+def check_inputs(filt, model: Model, m0, P0, zs, us=None, has_z=None, Rs=None):
+    """The checks and conversions of :func:`run_filter`, for callers that build their own
+    :func:`jaxnav.filters.filter_scan`: returns ``(model, m0, P0, zs, us, has_z, Rs, bare)``
+    with per-observation tuples (``bare``: the one-observation form, bare arrays given) and
+    the model carrying the checked ``Q`` and ``R``."""
+    J = len(model.observations) if isinstance(model, Model) else 1
+    bare = not isinstance(zs, (tuple, list))
+    if bare and J != 1:
+        raise ValueError(f"`jaxnav.run_filter(..., zs=...)`: the model has {J} observations; pass "
+                         f"zs, has_z (and Rs) as tuples with {J} entries, in the model's order.")
+    zt = (zs,) if bare else tuple(zs)
+    if len(zt) != J:
+        raise ValueError(f"`jaxnav.run_filter(..., zs=...)` must have one entry per observation "
+                         f"of the model ({J}); got {len(zt)}.")
+    zt = tuple(jnp.asarray(z, dtype=float) for z in zt)
+    T = zt[0].shape[0] if zt[0].ndim else 0
+    if has_z is None:
+        ht = tuple(jnp.ones(z.shape[:1], dtype=bool) for z in zt)
+    else:
+        ht = (has_z,) if bare else tuple(has_z)
+        if len(ht) != J:
+            raise ValueError(f"`jaxnav.run_filter(..., has_z=...)` must have one entry per "
+                             f"observation ({J}); got {len(ht)}.")
+        ht = tuple(jnp.ones(T, dtype=bool) if h is None else jnp.asarray(h) for h in ht)
+    us = jax.tree_util.tree_map(jnp.asarray, us)
+    m0 = jnp.asarray(m0, dtype=float)
+    P0 = jnp.asarray(P0, dtype=float)
+    _structure_checks(filt, model, m0, P0, zt, us, ht, bare)
+    m0, P0, zt, Q, R_obs = _value_checks(filt, model, m0, P0, zt, ht, bare)
+    model = _with_noise(model, Q, R_obs)
+    if Rs is None:
+        Rt = (None,) * J
+    else:
+        Rt = (Rs,) if bare else tuple(Rs)
+        if len(Rt) != J:
+            raise ValueError(f"`jaxnav.run_filter(..., Rs=...)` must have one entry per "
+                             f"observation ({J}); got {len(Rt)}.")
+    Rt = tuple(None if R is None else _check_Rs(jnp.asarray(R, dtype=float), z.shape, h,
+                                                "Rs" if bare else f"Rs[{j}]")
+               for j, (R, z, h) in enumerate(zip(Rt, zt, ht)))
+    return model, m0, P0, zt, us, ht, Rt, bare
+
+
+def _with_noise(model: Model, Q, R_obs: tuple) -> Model:
+    """``model`` with its ``Q`` and the observations' ``R`` replaced (the checked values)."""
+    model = eqx.tree_at(lambda mo: mo.Q, model, Q)
+    if model.h is not None:
+        model = eqx.tree_at(lambda mo: mo.R, model, R_obs[0])
+        R_obs = R_obs[1:]
+    if model.extra_observations:
+        model = eqx.tree_at(lambda mo: tuple(o.R for o in mo.extra_observations), model, R_obs)
+    return model
 
 
 def run_filter(
@@ -181,11 +265,11 @@ def run_filter(
     model: Model,
     m0: ArrayLike,
     P0: ArrayLike,
-    zs: ArrayLike,
+    zs: Any,
     us: Any = None,
-    has_z: ArrayLike | None = None,
+    has_z: Any = None,
     *,
-    Rs: ArrayLike | None = None,
+    Rs: Any = None,
     throw: bool = True,
 ) -> FilterResult:
     """Run a filter over ``T`` steps.
@@ -199,12 +283,14 @@ def run_filter(
         model: the :class:`jaxnav.Model`.
         m0: prior mean ``(n,)`` before the first predict.
         P0: prior covariance ``(d, d)`` (tangent space; ``d = n`` for Euclidean models).
-        zs: measurements ``(T, m)``.
+        zs: measurements ``(T, m)``; for a model with several observations a tuple with one
+            ``(T, m_j)`` array per observation, in the model's order (each applied at its own
+            ``has_z``; within a step in that order).
         us: per-step inputs, a pytree whose leaves have a leading axis ``T``; or ``None``.
-        has_z: ``(T,)`` booleans, default all True.
+        has_z: ``(T,)`` booleans, default all True (a tuple likewise; ``None`` entries: all).
         Rs: optional per-step measurement covariances ``(T, m, m)`` replacing ``model.R``
             (e.g. a receiver's per-epoch standard deviations); rows where ``has_z`` is False
-            are ignored.
+            are ignored. A tuple likewise (``None`` entries: the observation's ``R``).
         throw: raise (an ``EquinoxRuntimeError``) if any step is unhealthy (non-finite values, a
             failed Cholesky). With ``throw=False`` the run completes and ``result.health`` says
             which steps failed; use that under ``vmap`` for Monte Carlo.
@@ -215,30 +301,17 @@ def run_filter(
     Works under ``jax.jit``, ``jax.vmap`` (over runs) and ``jax.grad`` (of
     ``result.log_likelihood`` with respect to ``Q``, ``R``, ``m0``, ``P0`` or model arrays).
     """
-    m0 = jnp.asarray(m0, dtype=float)
-    P0 = jnp.asarray(P0, dtype=float)
-    zs = jnp.asarray(zs, dtype=float)
-    us = jax.tree_util.tree_map(jnp.asarray, us)
-    if has_z is None:
-        has_z = jnp.ones(zs.shape[:1], dtype=bool)
-    has_z = jnp.asarray(has_z)
-    if has_z.dtype != jnp.bool_:
-        raise ValueError(f"`jaxnav.run_filter(..., has_z=...)` must be booleans; got {has_z.dtype}.")
-    _structure_checks(filt, model, m0, P0, zs, us, has_z)
-    m0, P0, zs, Q, R = _value_checks(filt, model, m0, P0, zs, has_z)
-    model = eqx.tree_at(lambda mo: (mo.Q, mo.R), model, (Q, R))
-    if Rs is not None:
-        Rs = _check_Rs(jnp.asarray(Rs, dtype=float), zs.shape, has_z)
-    return _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw)
+    model, m0, P0, zs, us, has_z, Rs, bare = check_inputs(filt, model, m0, P0, zs, us, has_z, Rs)
+    return _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare)
 
 
-def _check_Rs(Rs, zs_shape, has_z):
+def _check_Rs(Rs, zs_shape, has_z, name="Rs"):
     T, m = zs_shape
     if Rs.shape != (T, m, m):
-        raise ValueError(f"`jaxnav.run_filter(..., Rs=...)` must have shape ({T}, {m}, {m}); "
+        raise ValueError(f"`jaxnav.run_filter(..., {name}=...)` must have shape ({T}, {m}, {m}); "
                          f"got {Rs.shape}.")
-    msg = ("`jaxnav.run_filter(..., Rs=...)` must be finite, symmetric and positive definite on "
-           "steps where `has_z` is True.")
+    msg = (f"`jaxnav.run_filter(..., {name}=...)` must be finite, symmetric and positive definite "
+           "on steps where `has_z` is True.")
     Rsym = 0.5 * (Rs + jnp.swapaxes(Rs, 1, 2))
     L = jnp.linalg.cholesky(jnp.where(has_z[:, None, None], Rsym, jnp.eye(m)[None]))
     asym = jnp.max(jnp.abs(Rs - jnp.swapaxes(Rs, 1, 2)), axis=(1, 2)) > 1e-9 * jnp.maximum(
@@ -251,61 +324,17 @@ def _check_Rs(Rs, zs_shape, has_z):
     return eqx.error_if(Rs, bad, msg)
 
 
-def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None):
-    """One recursion of :func:`run_filter`: predict with ``u``, then update with ``z`` if
-    ``has_z`` (a traced boolean; ``lax.cond``), with ``R_k`` replacing ``model.R`` if given.
-
-    The building block for custom scans (Monte-Carlo metrics accumulated on the fly, a
-    checkpointed likelihood): returns ``(m_f, P_f, m_p, P_p, nu, S, ll, health)`` with the
-    filtered and predicted moments, the innovation and its covariance (zeros without an
-    update), the step log-likelihood and the health bit mask.
-    """
-    m_dim = model.meas_dim
-    m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
-    model_k = model if R_k is None else eqx.tree_at(lambda mo: mo.R, model, R_k)
-
-    def with_update(_):
-        return filt.update(model_k, m_p, P_p, cache, z)
-
-    def without_update(_):
-        zero = jnp.zeros((), m_p.dtype)
-        return (m_p, P_p, jnp.zeros(m_dim), jnp.zeros((m_dim, m_dim)), zero, jnp.array(True))
-
-    m_f, P_f, nu, S, ll, ok_u = jax.lax.cond(has_z, with_update, without_update, None)
-    # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
-    finite = jnp.isfinite(jnp.sum(m_f) + jnp.sum(P_f) + ll)
-    health = (
-        jnp.where(finite, 0, HEALTH_NONFINITE)
-        | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
-        | jnp.where(ok_u, 0, HEALTH_INNOVATION)
-    ).astype(jnp.int32)
-    return m_f, P_f, m_p, P_p, nu, S, ll, health
-
-
-def clean_inputs(model: Model, zs, has_z, Rs):
-    """Zero the measurement rows without an update (NaN there never reaches a gradient) and
-    put identities in their ``Rs``; as :func:`run_filter` does before its scan."""
-    zs = jnp.where(has_z[:, None], zs, 0.0)
-    if Rs is not None:
-        Rs = jnp.where(has_z[:, None, None], Rs, jnp.eye(model.meas_dim)[None])
-    return zs, Rs
-
-
 @eqx.filter_jit
-def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw):
+def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare):
     zs, Rs = clean_inputs(model, zs, has_z, Rs)
-
-    def step(carry, inp):
-        m, P = carry
-        z, u, has, R_k = inp
-        m_f, P_f, m_p, P_p, nu, S, ll, health = filter_step(filt, model, m, P, z, u, has, R_k)
-        return (m_f, P_f), (m_f, P_f, m_p, P_p, nu, S, ll, health)
-
-    _, (ms, Ps, mps, Pps, nus, Ss, lls, health) = jax.lax.scan(step, (m0, P0),
-                                                                (zs, us, has_z, Rs))
+    out = filter_scan(filt, model, m0, P0, zs, us, has_z, Rs, save=Save()).saved
+    pick = (lambda t: t[0]) if bare else (lambda t: t)
+    health = out.health
     result = FilterResult(
-        mean=ms, cov=Ps, pred_mean=mps, pred_cov=Pps, innovation=nus, innovation_cov=Ss,
-        step_log_likelihood=lls, log_likelihood=jnp.sum(lls), has_z=has_z, health=health,
+        mean=out.mean, cov=out.cov, pred_mean=out.pred_mean, pred_cov=out.pred_cov,
+        innovation=pick(out.innovation), innovation_cov=pick(out.innovation_cov),
+        step_log_likelihood=out.log_likelihood, log_likelihood=jnp.sum(out.log_likelihood),
+        has_z=pick(tuple(has_z)), health=health,
     )
     if throw:
         result = eqx.error_if(

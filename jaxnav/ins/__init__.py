@@ -1,13 +1,82 @@
 """Inertial navigation: WGS-84 Earth, rotations, strapdown mechanization, IMU error model, the
 paper's 22-state RTK/MIMU model, trajectory and sensor simulation."""
 
-from . import _earth as earth  # noqa: F401
-from . import _rotation as rotation  # noqa: F401
-from ._earth import *  # noqa: F403
-from ._imu import *  # noqa: F403
-from ._model import *  # noqa: F403
-from ._rotation import *  # noqa: F403
-from ._sensors import *  # noqa: F403
-from ._space import *  # noqa: F403
-from ._strapdown import *  # noqa: F403
-from ._trajectory import *  # noqa: F403
+from ._earth import OMEGA_IE as OMEGA_IE
+from ._earth import WGS84_A as WGS84_A
+from ._earth import WGS84_B as WGS84_B
+from ._earth import WGS84_E2 as WGS84_E2
+from ._earth import WGS84_F as WGS84_F
+from ._earth import WGS84_GM as WGS84_GM
+from ._earth import dcm_ecef_from_ned as dcm_ecef_from_ned
+from ._earth import ecef_to_geodetic as ecef_to_geodetic
+from ._earth import geodetic_to_ecef as geodetic_to_ecef
+from ._earth import gravity as gravity
+from ._earth import gravity_ned as gravity_ned
+from ._earth import ned_offset as ned_offset
+from ._earth import ned_to_geodetic_offset as ned_to_geodetic_offset
+from ._earth import omega_en_n as omega_en_n
+from ._earth import omega_ie_n as omega_ie_n
+from ._earth import radii as radii
+from ._imu import ARW_UNIT as ARW_UNIT
+from ._imu import DEG as DEG
+from ._imu import DEG_PER_H as DEG_PER_H
+from ._imu import HOUR as HOUR
+from ._imu import IMU_PRESETS as IMU_PRESETS
+from ._imu import MG as MG
+from ._imu import MGAL as MGAL
+from ._imu import PPM as PPM
+from ._imu import VRW_UNIT as VRW_UNIT
+from ._imu import ImuErrors as ImuErrors
+from ._imu import ImuErrorSpec as ImuErrorSpec
+from ._imu import gm_phi as gm_phi
+from ._imu import imu_preset as imu_preset
+from ._imu import simulate_imu_errors as simulate_imu_errors
+from ._layout import NOISE as NOISE
+from ._layout import NOISE_DIM as NOISE_DIM
+from ._layout import STATE as STATE
+from ._layout import STATE_DIM as STATE_DIM
+from ._layout import TANGENT as TANGENT
+from ._layout import TANGENT_DIM as TANGENT_DIM
+from ._model import INS_NOISE_SCOPE as INS_NOISE_SCOPE
+from ._model import ImuSample as ImuSample
+from ._model import InsProcess as InsProcess
+from ._model import RtkObservation as RtkObservation
+from ._model import compensate_increments as compensate_increments
+from ._model import imu_samples as imu_samples
+from ._model import initial_cov as initial_cov
+from ._model import ins_model as ins_model
+from ._model import ins_observation as ins_observation
+from ._model import ins_propagate as ins_propagate
+from ._rotation import dcm_from_euler as dcm_from_euler
+from ._rotation import dcm_from_quat as dcm_from_quat
+from ._rotation import euler_from_dcm as euler_from_dcm
+from ._rotation import euler_from_quat as euler_from_quat
+from ._rotation import quat_conj as quat_conj
+from ._rotation import quat_from_dcm as quat_from_dcm
+from ._rotation import quat_from_euler as quat_from_euler
+from ._rotation import quat_mul as quat_mul
+from ._rotation import quat_normalize as quat_normalize
+from ._rotation import quat_rotate as quat_rotate
+from ._rotation import quat_to_rotvec as quat_to_rotvec
+from ._rotation import rotvec_to_quat as rotvec_to_quat
+from ._rotation import skew as skew
+from ._sensors import RTK_STD as RTK_STD
+from ._sensors import RtkFixes as RtkFixes
+from ._sensors import SimulatedDataset as SimulatedDataset
+from ._sensors import simulate_dataset as simulate_dataset
+from ._sensors import simulate_rtk as simulate_rtk
+from ._space import InsSpace as InsSpace
+from ._space import quaternion_mean as quaternion_mean
+from ._strapdown import NavState as NavState
+from ._strapdown import mechanize as mechanize
+from ._strapdown import rates_to_increments as rates_to_increments
+from ._strapdown import strapdown_step as strapdown_step
+from ._trajectory import SCENARIOS as SCENARIOS
+from ._trajectory import AbstractTrajectory as AbstractTrajectory
+from ._trajectory import InclinedCircle as InclinedCircle
+from ._trajectory import Static as Static
+from ._trajectory import TruthData as TruthData
+from ._trajectory import UavFlight as UavFlight
+from ._trajectory import scenario as scenario
+from ._trajectory import simulate_truth as simulate_truth
+from ._trajectory import trajectory_summary as trajectory_summary

@@ -3,7 +3,7 @@ geodetic <-> ECEF.
 
 Sources: NIMA TR8350.2 (2000) Tables 3.1-3.3 and Eq. 4-1 (Somigliana) with the height
 correction Eq. 4-3; Groves (2013) Eqs. 2.105-2.106 (radii), 2.112/2.113 (geodetic <-> ECEF),
-5.41/5.44 (Earth and transport rates). The radii follow DESIGN.md (the paper's text swaps the
+5.41/5.44 (Earth and transport rates). The radii follow docs/design.md (the paper's text swaps the
 names): meridian ``R_M = a (1 - e^2) / (1 - e^2 sin^2 lat)^(3/2)``, prime vertical
 ``R_N = a / sqrt(1 - e^2 sin^2 lat)``. Positions are ``[lat, lon, h]`` in rad, rad, m.
 """

@@ -13,7 +13,7 @@ and each of ``b_g, b_a, s_g, s_a`` follows Eq. (3), ``dx/dt = -x / T + w``, disc
 
 with stationary standard deviation ``sigma`` (the spec sheet's bias instability / scale-factor
 stability). A turn-on constant (the "bias repeatability", e.g. the ADIS16405's 3 deg/s) is added
-once per run: it is not in-run noise (DESIGN.md).
+once per run: it is not in-run noise (docs/design.md).
 """
 
 from __future__ import annotations

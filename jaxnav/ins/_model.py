@@ -11,18 +11,22 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import ArrayLike, Float
+from jaxtyping import Array, ArrayLike, Float
 
+from .._model import Model, Observation
 from ._earth import radii
-from ._imu import gm_phi
+from ._imu import ImuErrorSpec, gm_phi
+from ._layout import NOISE, NOISE_DIM, STATE, STATE_DIM, TANGENT_DIM
 from ._rotation import _matvec, dcm_from_quat
+from ._space import InsSpace
 from ._strapdown import NavState, strapdown_step
 
-__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "imu_samples",
-           "ins_propagate", "compensate_increments"]
+__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "TANGENT_DIM",
+           "imu_samples", "ins_propagate", "compensate_increments", "ins_model",
+           "ins_observation", "initial_cov", "INS_NOISE_SCOPE"]
 
-STATE_DIM = 22
-NOISE_DIM = 18
+#: The Gauss-Markov driving noise changes only the sensor-error states (``Model.noise_scope``).
+INS_NOISE_SCOPE = ((NOISE.gm.start, NOISE.gm.stop, STATE.sensor.start, STATE.sensor.stop),)
 
 
 class ImuSample(eqx.Module):
@@ -56,14 +60,15 @@ class InsProcess(eqx.Module):
     corr_time: Float[ArrayLike, "4"]
 
     def __call__(self, x: Float[ArrayLike, "22"], w: Float[ArrayLike, "18"], u: ImuSample):
-        bg, ba, sg, sa = x[10:13], x[13:16], x[16:19], x[19:22]
-        w_v, w_phi = w[0:3], w[3:6]
+        S = STATE
+        bg, ba, sg, sa = x[S.gyro_bias], x[S.accel_bias], x[S.gyro_scale], x[S.accel_scale]
+        w_v, w_phi = w[NOISE.vel], w[NOISE.att]
         dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
         dth_p, dv_p = compensate_increments(u.dtheta_prev, u.dvel_prev, u.dt, bg, ba, sg, sa)
         nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt)
         phi = gm_phi(u.dt, self.corr_time)
         gain = jnp.sqrt(1.0 - phi**2)
-        errs = x[10:22].reshape(4, 3) * phi[:, None] + w[6:18].reshape(4, 3) * gain[:, None]
+        errs = x[S.sensor].reshape(4, 3) * phi[:, None] + w[NOISE.gm].reshape(4, 3) * gain[:, None]
         return jnp.concatenate([nav.to_vector(), errs.reshape(12)])
 
 
@@ -87,8 +92,8 @@ class RtkObservation(eqx.Module):
 
     def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         """Geodetic antenna position (Eq. 7)."""
-        pos = x[0:3]
-        l_n = _matvec(dcm_from_quat(x[6:10]), self.lever_arm)
+        pos = x[STATE.pos]
+        l_n = _matvec(dcm_from_quat(x[STATE.quat]), self.lever_arm)
         rm, rn = radii(pos[0])
         return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
                                 -l_n[2]])
@@ -116,3 +121,36 @@ def ins_propagate(process: InsProcess, x0: Float[ArrayLike, "22"], dtheta, dvel,
 
     _, xs = jax.lax.scan(step, x0, imu_samples(dtheta, dvel, dt))
     return xs
+
+
+def ins_observation(lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
+                    R: ArrayLike | tuple = (0.05, 0.05, 0.10)) -> Observation:
+    """The RTK position fix (Eqs. 7-8) as an :class:`jaxnav.Observation` named ``"position"``:
+    :class:`RtkObservation` with the lever arm [m] in the chart of ``ref``; ``R`` a covariance
+    ``(3, 3)`` or standard deviations ``(3,)`` [m]."""
+    R = jnp.asarray(R, dtype=float)
+    R = jnp.diag(R**2) if R.ndim == 1 else R
+    return Observation(RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
+                                      ref=jnp.asarray(ref, dtype=float)), R, name="position")
+
+
+def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
+              R: ArrayLike | tuple = (0.05, 0.05, 0.10), observations: tuple = ()) -> Model:
+    """The paper's 22-state model as a :class:`jaxnav.Model` on :class:`InsSpace`: process
+    :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)`` (Eq. 5, non-additive noise) and
+    the RTK position observation (:func:`ins_observation`; per-epoch ``Rs`` override ``R``),
+    then ``observations`` (further :class:`jaxnav.Observation` s, applied after it). Declares
+    :data:`INS_NOISE_SCOPE`: the Gauss-Markov drivers move only the sensor-error states."""
+    pos = ins_observation(lever_arm, ref, R)
+    return Model(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)), h=pos.h,
+                 Q=jnp.diag(spec.noise_std() ** 2), R=pos.R, space=InsSpace(),
+                 noise_scope=INS_NOISE_SCOPE, observations=observations)
+
+
+def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:
+    """``P0 (21, 21)`` in the tangent layout (:data:`TANGENT`) from per-axis standard
+    deviations (SI, attitude in rad; the attitude spread is used as the navigation-frame
+    rotation-vector spread)."""
+    parts = [jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,)) for v in
+             (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)]
+    return jnp.diag(jnp.concatenate(parts) ** 2)

@@ -1,7 +1,7 @@
 """Rotations: quaternions (Hamilton, scalar first), direction cosine matrices, ZYX Euler angles and
 rotation vectors. Pure, differentiable, vmap-able.
 
-Conventions (DESIGN.md): ``q_b^n`` rotates body-frame vectors into the navigation frame,
+Conventions (docs/design.md): ``q_b^n`` rotates body-frame vectors into the navigation frame,
 ``v^n = q (x) v^b (x) q*``; ``C_b^n = dcm_from_quat(q_b^n)``; Euler angles are ZYX,
 ``C_b^n = R_z(yaw) R_y(pitch) R_x(roll)``, passed as ``[roll, pitch, yaw]`` in radians.
 References: Groves (2013) Sec. 2.2; Savage (1998) Vol. 1 Ch. 3; Shin (2005) App. A.
@@ -28,8 +28,7 @@ def _dot(a, b):
 
     Under ``vmap`` a tiny ``@`` or ``jnp.sum`` becomes a batched ``dot_general`` or ``reduce``
     call per product, which on CPU is handed to a library call costing far more than the
-    arithmetic; the unrolled form fuses with its neighbours (with :func:`_matvec`, the batched
-    ACKF step got about 10-25% faster in a noisy A/B on the 2-core CI machine)."""
+    arithmetic; the unrolled form fuses with its neighbours."""
     a, b = jnp.broadcast_arrays(a, b)
     out = a[..., 0] * b[..., 0]
     for i in range(1, a.shape[-1]):

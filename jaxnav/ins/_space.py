@@ -1,6 +1,6 @@
 """The INS state manifold: geodetic position, velocity, attitude quaternion, sensor errors.
 
-State ``x (22,)`` as in :mod:`jaxnav.ins._model`; tangent ``dx (21,)``:
+State ``x (22,)`` and tangent ``dx (21,)`` as in :mod:`jaxnav.ins._layout`:
 ``[dp_NED (m), dv (m/s), phi (rad, navigation-frame rotation vector), d errors (12)]``.
 
 * ``retract``: position moved by a NED step in the local chart at ``x`` (``lat + dN/(R_M+h)``,
@@ -12,12 +12,10 @@ State ``x (22,)`` as in :mod:`jaxnav.ins._model`; tangent ``dx (21,)``:
   ``q <- exp(sum w_i phi_i) (x) q``) with a fixed number of iterations (jit-friendly), started
   from the normalised weighted quaternion sum (the chordal mean, sign-aligned). The filter uses 3
   iterations (``quat_iterations``, a ``fori_loop``); :func:`quaternion_mean` defaults to 5. The
-  count is not negligible where the heading is weakly observed: on the Sec. 4 circle with the
-  uncalibrated ADIS16405 (seed 0, 100 s) the ACKF's attitude error with 2 instead of 3
-  iterations differs by up to 7.7e-5 rad, with 1 by 5e-3 rad (measured; the per-step
-  differences are small, the weakly observed heading accumulates them). Other components: weighted sums.
+  count is not negligible where the heading is weakly observed, which accumulates the small
+  per-step differences (the README gives the measured effect). Other components: weighted sums.
   Covariances are then formed from ``difference(x_i, mean)`` in the tangent space: this is how
-  DESIGN.md resolves the paper's Eq. (30) "quaternion covariance".
+  docs/design.md resolves the paper's Eq. (30) "quaternion covariance".
 """
 
 from __future__ import annotations
@@ -28,6 +26,7 @@ import jax.numpy as jnp
 
 from .._spaces import AbstractStateSpace
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
+from ._layout import STATE, TANGENT
 from ._rotation import _dot, quat_conj, quat_mul, quat_normalize, quat_to_rotvec, rotvec_to_quat
 
 __all__ = ["InsSpace", "quaternion_mean"]
@@ -63,23 +62,26 @@ class InsSpace(AbstractStateSpace):
         return 21
 
     def retract(self, x, dx):
-        pos = x[0:3]
+        S, D = STATE, TANGENT
+        pos = x[S.pos]
         rm, rn = radii(pos[0])
         new_pos = pos + jnp.stack([dx[0] / (rm + pos[2]),
                                    dx[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -dx[2]])
-        q = quat_normalize(quat_mul(rotvec_to_quat(dx[6:9]), x[6:10]))
-        return jnp.concatenate([new_pos, x[3:6] + dx[3:6], q, x[10:22] + dx[9:21]])
+        q = quat_normalize(quat_mul(rotvec_to_quat(dx[D.att]), x[S.quat]))
+        return jnp.concatenate([new_pos, x[S.vel] + dx[D.vel], q, x[S.sensor] + dx[D.sensor]])
 
     def difference(self, y, x):
-        pos = x[0:3]
+        S = STATE
+        pos = x[S.pos]
         rm, rn = radii(pos[0])
         dp = jnp.stack([(y[0] - pos[0]) * (rm + pos[2]),
                         (y[1] - pos[1]) * (rn + pos[2]) * jnp.cos(pos[0]), -(y[2] - pos[2])])
-        phi = quat_to_rotvec(quat_mul(y[6:10], quat_conj(x[6:10])))
-        return jnp.concatenate([dp, y[3:6] - x[3:6], phi, y[10:22] - x[10:22]])
+        phi = quat_to_rotvec(quat_mul(y[S.quat], quat_conj(x[S.quat])))
+        return jnp.concatenate([dp, y[S.vel] - x[S.vel], phi, y[S.sensor] - x[S.sensor]])
 
     def mean(self, X, w):
-        r_e = jax.vmap(geodetic_to_ecef)(X[:, 0:3])
+        S = STATE
+        r_e = jax.vmap(geodetic_to_ecef)(X[:, S.pos])
         pos = ecef_to_geodetic(_wsum(w, r_e))  # Eq. (29)
-        q = quaternion_mean(X[:, 6:10], w, self.quat_iterations)
-        return jnp.concatenate([pos, _wsum(w, X[:, 3:6]), q, _wsum(w, X[:, 10:22])])
+        q = quaternion_mean(X[:, S.quat], w, self.quat_iterations)
+        return jnp.concatenate([pos, _wsum(w, X[:, S.vel]), q, _wsum(w, X[:, S.sensor])])

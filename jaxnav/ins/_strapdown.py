@@ -25,6 +25,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
+from ._layout import STATE
 from ._rotation import _matvec, dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat
 
 __all__ = ["NavState", "strapdown_step", "mechanize", "rates_to_increments"]
@@ -45,11 +46,11 @@ class NavState(eqx.Module):
     @classmethod
     def from_vector(cls, x: Float[ArrayLike, " k"]) -> NavState:
         """The first 10 entries of a state vector: pos, vel, quat."""
-        return cls(pos=x[0:3], vel=x[3:6], quat=x[6:10])
+        return cls(pos=x[STATE.pos], vel=x[STATE.vel], quat=x[STATE.quat])
 
 
 def _pos_rate(pos: Vec3, vel: Vec3) -> Vec3:
-    """``d[lat, lon, h]/dt = D^-1 v`` (paper Eq. 4, with DESIGN.md's radii)."""
+    """``d[lat, lon, h]/dt = D^-1 v`` (paper Eq. 4, with the radii of docs/design.md)."""
     rm, rn = radii(pos[0])
     return jnp.stack([vel[0] / (rm + pos[2]), vel[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -vel[2]])
 

@@ -1,9 +1,7 @@
 """Reading and writing the KF-GINS YAML configuration (:class:`~jaxnav.io.NavConfig`).
 
-Schema: i2Nav-WHU/KF-GINS ``dataset/kf-gins.yaml`` / ``loadConfig`` in ``src/kf_gins.cpp``,
-the outage keys of i2Nav-WHU/OB_GINS ``config/ob_gins.yaml``, jaxnav's ``filter`` and
-``gnssstd``, and jaxnav's raw-data keys (``imuformat`` ... ``initalign``; see
-:class:`~jaxnav.io.NavConfig`). Parsing is PyYAML's safe loader, extended to read ``1e-5``
+The schema (kinds, required keys, units) is the field table :mod:`jaxnav.io._fields`.
+Parsing is PyYAML's safe loader, extended to read ``1e-5``
 (no decimal point) as a number, as yaml-cpp does, and to reject duplicate keys.
 """
 
@@ -20,61 +18,15 @@ import yaml
 
 from ._atomic import atomic_write
 from ._config import FILTERS, GNSS_FORMATS, IMU_FORMATS, ImuNoise, NavConfig
+from ._fields import FIELDS, NOISE_FIELDS
 
 __all__ = ["load_config", "write_config"]
 
-# key: (kind, required, units/meaning). The units double as comments in written files.
-SCHEMA: dict[str, tuple[str, bool, str]] = {
-    "imupath": ("path", True, "KF-GINS IMU text file"),
-    "gnsspath": ("path", False, "KF-GINS GNSS text file (absent: pure INS)"),
-    "outputpath": ("path", True, "output folder"),
-    "imudatalen": ("columns", False, "columns of the IMU file, >= 7; the first 7 are used"),
-    "imudatarate": ("positive", True, "[Hz]"),
-    "starttime": ("nonneg", True, "[s of GPS week]"),
-    "endtime": ("number", False, "[s of GPS week], -1: to the end of the IMU file"),
-    "initpos": ("vec3", False, "[lat deg, lon deg, h m]"),
-    "initvel": ("vec3", False, "[vN, vE, vD m/s]"),
-    "initatt": ("vec3", False, "[roll, pitch, yaw deg]"),
-    "initgyrbias": ("vec3", False, "[deg/h]"),
-    "initaccbias": ("vec3", False, "[mGal]"),
-    "initgyrscale": ("vec3", False, "[ppm]"),
-    "initaccscale": ("vec3", False, "[ppm]"),
-    "initposstd": ("std3", True, "[N, E, D m]"),
-    "initvelstd": ("std3", True, "[N, E, D m/s]"),
-    "initattstd": ("std3", True, "[roll, pitch, yaw deg]"),
-    "initbgstd": ("std3", False, "[deg/h], default imunoise.gbstd"),
-    "initbastd": ("std3", False, "[mGal], default imunoise.abstd"),
-    "initsgstd": ("std3", False, "[ppm], default imunoise.gsstd"),
-    "initsastd": ("std3", False, "[ppm], default imunoise.asstd"),
-    "imunoise": ("mapping", True, "IMU noise model"),
-    "antlever": ("vec3", True, "[forward, right, down m] in the IMU frame"),
-    "isuseoutage": ("bool", False, "simulate GNSS outages (OB_GINS)"),
-    "outagetime": ("nonneg", False, "[s of GPS week] start of the first outage"),
-    "outagelen": ("nonneg", False, "[s] length of each outage"),
-    "outageperiod": ("nonneg", False, "[s] time from one outage start to the next"),
-    "filter": ("filter", False, "jaxnav's filter"),
-    "gnssstd": ("std3", False, "jaxnav: [N, E, D m], replaces the GNSS file's std"),
-    "imuformat": ("imuformat", False, "jaxnav: kfgins (default) or rtklib-csv (raw CSV + .tag)"),
-    "imutag": ("path", False, "jaxnav: TIMETAG file of an rtklib-csv log (default imupath.tag)"),
-    "imutimeoffset": ("number", False, "[s] jaxnav: added to the IMU times (rtklib-csv)"),
-    "imumount": ("vec3", False, "[roll, pitch, yaw deg] jaxnav: body frame relative to the IMU "
-                 "axes (rtklib-csv)"),
-    "imuresample": ("positive", False, "[Hz] jaxnav: integrate the IMU to this rate (rtklib-csv)"),
-    "gnssformat": ("gnssformat", False, "jaxnav: kfgins (default) or rtklib-pos (RTKLIB .pos)"),
-    "gnssdecimate": ("decimate", False, "jaxnav: use every n-th epoch (rtklib-pos), default 1"),
-    "gnssfloat": ("bool", False, "jaxnav: also use float (Q=2) epochs (rtklib-pos)"),
-    "initalign": ("bool", False, "jaxnav: initpos/initvel/initatt from levelling and GNSS "
-                  "velocity heading"),
-}
-NOISE_SCHEMA: dict[str, tuple[str, bool, str]] = {
-    "arw": ("std3", True, "[deg/sqrt(h)]"),
-    "vrw": ("std3", True, "[m/s/sqrt(h)]"),
-    "gbstd": ("std3", True, "[deg/h]"),
-    "abstd": ("std3", True, "[mGal]"),
-    "gsstd": ("std3", True, "[ppm]"),
-    "asstd": ("std3", True, "[ppm]"),
-    "corrtime": ("positive", True, "[h]"),
-}
+# key: (kind, required, units/meaning), from the field table. The units double as comments in
+# written files and are quoted in error messages.
+SCHEMA: dict[str, tuple[str, bool, str]] = {f.key: (f.kind, f.required, f.note) for f in FIELDS}
+NOISE_SCHEMA: dict[str, tuple[str, bool, str]] = {f.key: (f.kind, f.required, f.note)
+                                                  for f in NOISE_FIELDS}
 _EXPECTED = {
     "path": "a path (a string)",
     "columns": "a whole number >= 7",
@@ -269,9 +221,8 @@ def _path_text(p: Path, base: Path) -> str:
     return json.dumps(text or ".")  # JSON strings are valid YAML double-quoted strings
 
 
-#: The raw-data keys' defaults (not written when a config has them).
-_RAW_DEFAULTS = {"imuformat": "kfgins", "imutimeoffset": 0.0, "gnssformat": "kfgins",
-                 "gnssdecimate": 1, "gnssfloat": False, "initalign": False}
+#: The raw-data keys' defaults (not written when a config has them: KF-GINS behaviour).
+_RAW_DEFAULTS = {f.key: f.default for f in FIELDS if f.group == "raw" and f.default is not None}
 
 
 def config_text(cfg: NavConfig, base: Path) -> str:

@@ -63,16 +63,15 @@ def gpst_to_week_sow(
     return week, weekday * 86400.0 + hour * 3600.0 + minute * 60.0 + second
 
 
-def _column_header(path: str) -> tuple[list[str], str]:
+def _column_header(path: str, raw: list[str]) -> tuple[list[str], str]:
     """Column names from the last ``%`` line before the data (or the defaults), and where."""
-    with open(path, encoding="utf-8-sig", errors="replace") as stream:
-        head = []
-        for number, line in enumerate(stream, 1):
-            if not line.startswith("%"):
-                if line.strip():
-                    break
-                continue
-            head.append((number, line[1:].split()))
+    head = []
+    for number, line in enumerate(raw, 1):
+        if not line.startswith("%"):
+            if line.strip():
+                break
+            continue
+        head.append((number, line[1:].split()))
     for number, names in reversed(head):
         if names and names[0] in ("GPST", "UTC", "JST"):
             return names, f"{path} line {number}"
@@ -158,8 +157,9 @@ def read_rtklib_pos(path: str | os.PathLike[str]) -> PosData:
             time not after the previous line's.
     """
     path = str(path)
-    lines = _table.read_lines(path, comments=("%",))
-    names, where = _column_header(path)
+    raw = _table.read_raw(path)  # the file is opened once
+    lines = _table.read_lines(path, comments=("%",), raw=raw)
+    names, where = _column_header(path, raw)
     short = _check_header(names, where)
     ncol = len(names) + 1  # GPST takes two columns
     parts = [s.split(None, 2) for s in lines.text]

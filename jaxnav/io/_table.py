@@ -61,6 +61,7 @@ def read_lines(
     comments: Sequence[str] = ("#",),
     commas_as_space: bool = True,
     delimiter: str | None = None,
+    raw: Sequence[str] | None = None,
 ) -> Lines:
     """The non-blank, non-comment lines of a text file, with their line numbers.
 
@@ -69,9 +70,10 @@ def read_lines(
         comments: Prefixes of whole-line comments (after leading blanks).
         commas_as_space: Treat commas as whitespace (KF-GINS splits on any of ``", \\t"``).
         delimiter: Column separator, or None for whitespace.
+        raw: The file's lines if already read (:func:`read_raw`); else the file is read.
     """
-    with open(path, encoding="utf-8-sig", errors="replace") as stream:  # -sig: drop a BOM
-        raw = stream.read().splitlines()
+    if raw is None:
+        raw = read_raw(path)
     prefixes = tuple(comments)
     numbers, text = [], []
     for i, line in enumerate(raw):
@@ -80,6 +82,12 @@ def read_lines(
             numbers.append(i + 1)
             text.append(line.replace(",", " ") if commas_as_space else line)
     return Lines(str(path), np.asarray(numbers, dtype=np.int64), text, delimiter)
+
+
+def read_raw(path: str | os.PathLike[str]) -> list[str]:
+    """Every line of a text file (UTF-8, a BOM dropped, undecodable bytes replaced)."""
+    with open(path, encoding="utf-8-sig", errors="replace") as stream:  # -sig: drop a BOM
+        return stream.read().splitlines()
 
 
 def _is_number(token: str) -> bool:

@@ -27,10 +27,10 @@ from typing import Any
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-from jaxtyping import Array, ArrayLike, Bool, Float, Int
+from jaxtyping import Array, ArrayLike, Float, Int
 
 from .._model import Model
-from ..filters import AbstractFilter, clean_inputs, filter_step
+from ..filters import AbstractFilter, clean_inputs, filter_scan
 from ..filters._run import _structure_checks
 from ._params import constrain
 
@@ -45,7 +45,8 @@ class Sequence(eqx.Module):
     Attributes:
         m0: prior mean ``(n,)`` before the first predict.
         P0: prior covariance ``(d, d)`` (tangent space).
-        zs: measurements ``(T, m)``; rows without a measurement are ignored (may hold NaN).
+        zs: measurements ``(T, m)``; rows without a measurement are ignored (may hold NaN). A
+            tuple with one entry per observation for a model with several (as ``run_filter``).
         us: per-step inputs, a pytree with leading axis ``T``, or ``None``.
         has_z: ``(T,)`` booleans (default all True).
         Rs: optional per-step measurement covariances ``(T, m, m)`` replacing the model's ``R``
@@ -59,65 +60,65 @@ class Sequence(eqx.Module):
 
     m0: Float[Array, " n"]
     P0: Float[Array, "d d"]
-    zs: Float[Array, "T m"]
+    zs: Any
     us: Any = None
-    has_z: Bool[Array, " T"] | None = None
-    Rs: Float[Array, "T m m"] | None = None
+    has_z: Any = None
+    Rs: Any = None
     weight: Float[Array, " T"] | None = None
 
-    def __init__(self, m0: ArrayLike | tuple | list, P0: ArrayLike, zs: ArrayLike, us: Any = None,
-                 has_z: ArrayLike | None = None, Rs: ArrayLike | None = None,
-                 weight: ArrayLike | None = None):
+    def __init__(self, m0: ArrayLike | tuple | list, P0: ArrayLike, zs: Any, us: Any = None,
+                 has_z: Any = None, Rs: Any = None, weight: ArrayLike | None = None):
         self.m0 = jnp.asarray(m0, dtype=float)
         self.P0 = jnp.asarray(P0, dtype=float)
-        zs = jnp.asarray(zs, dtype=float)
-        if zs.ndim != 2:
-            raise ValueError(f"`jaxnav.learn.Sequence(zs=...)` must have shape (T, m); got {zs.shape}.")
-        self.zs = zs
+        bare = not isinstance(zs, (tuple, list))
+        zt = tuple(jnp.asarray(z, dtype=float) for z in ((zs,) if bare else zs))
+        for j, z in enumerate(zt):
+            if z.ndim != 2:
+                name = "zs" if bare else f"zs[{j}]"
+                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must have shape (T, m); "
+                                 f"got {z.shape}.")
+        T = zt[0].shape[:1]
+        if has_z is None:
+            ht = tuple(jnp.ones(T, dtype=bool) for _ in zt)
+        else:
+            ht = tuple(jnp.asarray(h) for h in ((has_z,) if bare else has_z))
+        for j, h in enumerate(ht):
+            if h.dtype != jnp.bool_ or h.shape != T or len(ht) != len(zt):
+                name = "has_z" if bare else f"has_z[{j}]"
+                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must be booleans of shape "
+                                 f"{T}; got {h.dtype} {h.shape}.")
+        if Rs is None:
+            Rt = (None,) * len(zt)
+        else:
+            Rt = tuple(None if R is None else jnp.asarray(R, dtype=float)
+                       for R in ((Rs,) if bare else Rs))
+        for j, (R, z) in enumerate(zip(Rt, zt)):
+            if R is not None and R.shape != z.shape + z.shape[1:]:
+                name = "Rs" if bare else f"Rs[{j}]"
+                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must have shape "
+                                 f"{z.shape + z.shape[1:]}; got {R.shape}.")
+        unwrap = (lambda t: t[0]) if bare else (lambda t: t)
+        self.zs, self.has_z, self.Rs = unwrap(zt), unwrap(ht), unwrap(Rt)
         self.us = jax.tree_util.tree_map(jnp.asarray, us)
-        has_z = jnp.ones(zs.shape[:1], dtype=bool) if has_z is None else jnp.asarray(has_z)
-        if has_z.dtype != jnp.bool_ or has_z.shape != zs.shape[:1]:
-            raise ValueError(f"`jaxnav.learn.Sequence(has_z=...)` must be booleans of shape "
-                             f"{zs.shape[:1]}; got {has_z.dtype} {has_z.shape}.")
-        self.has_z = has_z
-        self.Rs = None if Rs is None else jnp.asarray(Rs, dtype=float)
-        if self.Rs is not None and self.Rs.shape != zs.shape + zs.shape[1:]:
-            raise ValueError(f"`jaxnav.learn.Sequence(Rs=...)` must have shape "
-                             f"{zs.shape + zs.shape[1:]}; got {self.Rs.shape}.")
         self.weight = None if weight is None else jnp.asarray(weight, dtype=float)
-        if self.weight is not None and self.weight.shape != zs.shape[:1]:
-            raise ValueError(f"`jaxnav.learn.Sequence(weight=...)` must have shape {zs.shape[:1]}; "
+        if self.weight is not None and self.weight.shape != T:
+            raise ValueError(f"`jaxnav.learn.Sequence(weight=...)` must have shape {T}; "
                              f"got {self.weight.shape}.")
 
 
 def _scan(filt, model, seq: Sequence, chunk_size):
-    """Sum of the step log-likelihoods and OR of the health flags of one sequence."""
+    """Sum of the (weighted) step log-likelihoods and OR of the health flags of one sequence:
+    :func:`jaxnav.filters.filter_scan` keeping nothing per step, checkpointed in chunks."""
     zs, Rs = clean_inputs(model, seq.zs, seq.has_z, seq.Rs)
-    xs = (zs, seq.us, seq.has_z, Rs, seq.weight)
-    T = zs.shape[0]
 
-    def step(carry, inp):
-        m, P, ll_sum, bad = carry
-        z, u, has, R_k, w = inp
-        m_f, P_f, _, _, _, _, ll, health = filter_step(filt, model, m, P, z, u, has, R_k)
-        return (m_f, P_f, ll_sum + (ll if w is None else w * ll), bad | health), None
+    def weighted(acc, out, w):
+        return acc + w * out.log_likelihood
 
-    def run(carry, part):
-        return jax.lax.scan(step, carry, part)[0]
-
-    carry = (seq.m0, seq.P0, jnp.zeros(()), jnp.zeros((), jnp.int32))
-    if chunk_size is None or chunk_size >= T:
-        carry = run(carry, xs)
-    else:
-        n = T // chunk_size
-        inner = jax.checkpoint(run)
-        head = jax.tree_util.tree_map(lambda a: a[: n * chunk_size].reshape(
-            (n, chunk_size) + a.shape[1:]), xs)
-        carry, _ = jax.lax.scan(lambda c, part: (inner(c, part), None), carry, head)
-        if T % chunk_size:
-            carry = inner(carry, jax.tree_util.tree_map(lambda a: a[n * chunk_size:], xs))
-    _, _, ll_sum, bad = carry
-    return ll_sum, bad
+    res = filter_scan(filt, model, seq.m0, seq.P0, zs, seq.us, seq.has_z, Rs, aux=seq.weight,
+                      save=None, accumulate=None if seq.weight is None else weighted,
+                      acc0=None if seq.weight is None else jnp.zeros(()), checkpoint=chunk_size)
+    ll = res.log_likelihood if seq.weight is None else res.acc
+    return ll, res.health
 
 
 def _check(filt, model, seq):
@@ -127,7 +128,13 @@ def _check(filt, model, seq):
     if not isinstance(model, Model):
         raise ValueError("`jaxnav.learn.negative_log_likelihood(..., model_fn=...)` must return a "
                          f"jaxnav.Model; got {type(model).__name__}.")
-    _structure_checks(filt, model, seq.m0, seq.P0, seq.zs, seq.us, seq.has_z)
+    bare = not isinstance(seq.zs, tuple)
+    tup = (lambda x: (x,)) if bare else tuple
+    J = len(model.observations)
+    if len(tup(seq.zs)) != J:
+        raise ValueError(f"`jaxnav.learn.Sequence(zs=...)` must have one entry per observation of "
+                         f"the model ({J}); got {len(tup(seq.zs))}.")
+    _structure_checks(filt, model, seq.m0, seq.P0, tup(seq.zs), seq.us, tup(seq.has_z), bare)
 
 
 def _sequences(data) -> tuple:

@@ -1,8 +1,50 @@
-"""RTK/MIMU integrated navigation: step building, the five filters, alignment, metrics, studies
-(one run and batched Monte Carlo)."""
+"""RTK/MIMU integrated navigation on the INS model: step building, alignment, metrics, studies
+(one run and batched Monte Carlo), noise learning of the INS parameters, the paper's tables."""
 
-from ._align import *  # noqa: F403
-from ._mc import *  # noqa: F403
-from ._metrics import *  # noqa: F403
-from ._problem import *  # noqa: F403
-from ._study import *  # noqa: F403
+from ._align import Alignment as Alignment
+from ._align import align_static_heading as align_static_heading
+from ._learn import INS_PARAMS as INS_PARAMS
+from ._learn import InsNoiseModel as InsNoiseModel
+from ._learn import InsTuneResult as InsTuneResult
+from ._learn import ins_params as ins_params
+from ._learn import ins_values_to_kfgins as ins_values_to_kfgins
+from ._learn import tune_ins as tune_ins
+from ._mc import McResult as McResult
+from ._mc import McRuns as McRuns
+from ._mc import choose_chunk as choose_chunk
+from ._mc import error_percentiles as error_percentiles
+from ._mc import run_mc as run_mc
+from ._mc import summarise_mc as summarise_mc
+from ._metrics import chi2_interval as chi2_interval
+from ._metrics import nav_errors as nav_errors
+from ._metrics import nees as nees
+from ._metrics import nis as nis
+from ._metrics import rmse_after as rmse_after
+from ._problem import FILTER_NAMES as FILTER_NAMES
+from ._problem import MAX_POINT_ANGLE as MAX_POINT_ANGLE
+from ._problem import NavResult as NavResult
+from ._problem import NavSteps as NavSteps
+from ._problem import build_steps as build_steps
+from ._problem import initial_cov as initial_cov
+from ._problem import ins_model as ins_model
+from ._problem import limit_attitude_spread as limit_attitude_spread
+from ._problem import make_filter as make_filter
+from ._problem import outage_mask as outage_mask
+from ._problem import run_navigation as run_navigation
+from ._reproduce import DEFAULT_PRESETS as DEFAULT_PRESETS
+from ._reproduce import FLIGHT_CASES as FLIGHT_CASES
+from ._reproduce import PAPER_FILTERS as PAPER_FILTERS
+from ._reproduce import PAPER_TABLE1 as PAPER_TABLE1
+from ._reproduce import PAPER_TABLES_FLIGHT as PAPER_TABLES_FLIGHT
+from ._reproduce import DefaultStudy as DefaultStudy
+from ._reproduce import FlightResult as FlightResult
+from ._reproduce import Table1Result as Table1Result
+from ._reproduce import default_study as default_study
+from ._reproduce import reproduce_flight as reproduce_flight
+from ._reproduce import reproduce_table1 as reproduce_table1
+from ._study import SCENARIO_DEFAULTS as SCENARIO_DEFAULTS
+from ._study import StudyProblem as StudyProblem
+from ._study import StudyRun as StudyRun
+from ._study import StudySetup as StudySetup
+from ._study import run_study as run_study
+from ._study import study_problem as study_problem

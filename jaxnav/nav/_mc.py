@@ -19,9 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -31,16 +29,50 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import ins
 from .._linalg import cholesky, solve_lower
-from ..filters import AbstractFilter, filter_step
-from ..ins import RtkObservation, imu_samples
+from ..filters import AbstractFilter, Save, filter_scan
+from ..ins import STATE, TANGENT, RtkObservation, imu_samples
 from ._metrics import chi2_interval
 from ._problem import limit_attitude_spread, make_filter
-from ._study import PAPER_TABLE1, StudyProblem, StudySetup, study_problem
+from ._study import StudyProblem, StudySetup, study_problem
 
-__all__ = ["McResult", "run_mc", "summarise_mc", "error_percentiles", "save_mc", "load_mc",
-           "reproduce_table1", "choose_chunk"]
+__all__ = ["McRuns", "McResult", "run_mc", "summarise_mc", "error_percentiles", "choose_chunk"]
 
-_GROUPS = {"position_m": slice(0, 3), "velocity_mps": slice(3, 6), "attitude_deg": slice(6, 9)}
+_GROUPS = {"position_m": TANGENT.pos, "velocity_mps": TANGENT.vel, "attitude_deg": TANGENT.att}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class McRuns:
+    """One filter's per-run metrics of a Monte-Carlo study (NumPy; ``N`` runs, ``R`` records).
+
+    Attributes:
+        sq_err_sum: ``(N, 9)`` sums of the squared navigation errors after the burn-in.
+        abs_err_sum: ``(N, 3)`` sums of the position, velocity and attitude error norms.
+        n_after: ``(N,)`` IMU steps after the burn-in.
+        nis_sum: ``(N,)`` sums of the update NIS. n_updates: updates per run.
+        healthy: ``(N,)`` the run's health flag never fired.
+        err, sigma: ``(N, R, 9)`` the error and the filter's standard deviation at the records.
+        nees: ``(N, R)`` the NEES of the 9 navigation states at the records.
+    """
+
+    sq_err_sum: np.ndarray
+    abs_err_sum: np.ndarray
+    n_after: np.ndarray
+    nis_sum: np.ndarray
+    healthy: np.ndarray
+    err: np.ndarray
+    sigma: np.ndarray
+    nees: np.ndarray
+    n_updates: int
+
+    def arrays(self) -> dict:
+        """Every field by name (``n_updates`` as an int), e.g. to save or compare."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> McRuns:
+        values = dict(arrays)
+        values["n_updates"] = int(values["n_updates"])
+        return cls(**values)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -52,10 +84,7 @@ class McResult:
         seeds: ``(N,)`` PRNG seeds of the runs.
         filters: the filter names.
         t_record: ``(R,)`` record times [s since the start].
-        per_filter: ``{name: dict}`` with ``sq_err_sum (N, 9)``, ``abs_err_sum (N, 3)`` (sums of
-            the position, velocity and attitude error norms) and ``n_after`` (IMU steps after
-            the burn-in), ``healthy (N,)``, ``nis_sum (N,)``, ``n_updates``, and at the record
-            times ``err (N, R, 9)``, ``sigma (N, R, 9)``, ``nees (N, R)``.
+        per_filter: ``{name: McRuns}``, the per-run metrics of each filter.
         info: run information (chunk size, devices, wall time).
     """
 
@@ -63,7 +92,7 @@ class McResult:
     seeds: np.ndarray
     filters: tuple
     t_record: np.ndarray
-    per_filter: dict
+    per_filter: dict[str, McRuns]
     info: dict
 
     def rmse(self, name: str) -> dict:
@@ -71,7 +100,7 @@ class McResult:
         (attitude in degrees, as :func:`rmse_after`) and of the yaw; NaN for diverged runs and for
         runs no longer than the burn-in."""
         d = self.per_filter[name]
-        ms = d["sq_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
+        ms = d.sq_err_sum / np.maximum(d.n_after, 1)[:, None]
         ok = _scored(d)
         out = {k: np.where(ok, np.sqrt(ms[:, s].sum(axis=1)), np.nan) for k, s in _GROUPS.items()}
         out["attitude_deg"] = np.degrees(out["attitude_deg"])
@@ -83,14 +112,14 @@ class McResult:
         norms (attitude in degrees): "the average of the absolute estimation errors" of the
         paper's Table 1; NaN for diverged runs and for runs no longer than the burn-in."""
         d = self.per_filter[name]
-        m = d["abs_err_sum"] / np.maximum(d["n_after"], 1)[:, None]
+        m = d.abs_err_sum / np.maximum(d.n_after, 1)[:, None]
         m = np.where(_scored(d)[:, None], m, np.nan)
         return {"position_m": m[:, 0], "velocity_mps": m[:, 1], "attitude_deg": np.degrees(m[:, 2])}
 
 
-def _scored(d: dict) -> np.ndarray:
+def _scored(d: McRuns) -> np.ndarray:
     """Runs with accuracy statistics: healthy, and with samples after the burn-in."""
-    return d["healthy"] & (d["n_after"] > 0)
+    return d.healthy & (d.n_after > 0)
 
 
 def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
@@ -101,13 +130,8 @@ def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.
     more than the runs need.
 
     Small batches are faster per run on CPU, where the vmapped sigma points of a small batch
-    stay in the cache. Measured on the 2-core CI machine (ACKF, 400 s circle,
-    ``benchmarks/bench_mc.py --study``): 1000 runs in chunks of 32 took 580 s on 4 forced CPU
-    devices (8 runs each) and 642 s on 2; from 64 runs on 2 devices, 8, 16 and 64 runs per
-    device gave 33, 30 and 44 us per run-step (before ``Model.noise_scope``); on one core
-    (2-4 s runs) 8, 16, 32, 64 and 256 runs gave 51, 56, 64, 67-80 and 111 us. The
-    accelerator default is not measured (no GPU was available); there the memory budget
-    decides.
+    stay in the cache (``benchmarks/bench_mc.py``; the figures are in the README). On an
+    accelerator the memory budget decides.
     """
     if per_device is None:
         per_device = 8 if platform == "cpu" else 1024
@@ -128,11 +152,37 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
     k0, model, x0 = prob.k0, prob.model, prob.x0
     P0, _ = limit_attitude_spread(filt, prob.P0)  # sigma points inside the attitude chart
     n_blocks = -(-n_steps // block)
-    pad = n_blocks * block - n_steps
     ref = prob.truth.pos[k0]
     obs = RtkObservation(lever_arm=jnp.zeros(3), ref=ref)
     burn_in = setup.burn_in
     space = model.space
+    D = TANGENT
+
+    def nav_error(m, x_true):
+        """Tangent error of the 9 navigation states against the truth ``x_true (10,)``."""
+        return space.difference(m, jnp.concatenate([x_true, m[STATE.sensor]]))[D.nav]
+
+    def accumulate(acc, out, aux):
+        sq, ab, n_after, nis_sum = acc
+        x_true, tr = aux
+        e = nav_error(out.mean, x_true)
+        after = tr >= burn_in
+        sq = sq + jnp.where(after, e**2, 0.0)
+        norms = jnp.sqrt(jnp.stack([e[D.pos] @ e[D.pos], e[D.vel] @ e[D.vel], e[D.att] @ e[D.att]]))
+        ab = ab + jnp.where(after, norms, 0.0)
+        has, nu, S = out.has_z[0], out.innovation[0], out.innovation_cov[0]
+        L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
+        r = solve_lower(L, nu)
+        nis_sum = nis_sum + jnp.where(has, r @ r, 0.0)
+        return sq, ab, n_after + after.astype(jnp.int32), nis_sum
+
+    def record(out, aux):
+        x_true, _ = aux
+        e = nav_error(out.mean, x_true)
+        P9 = out.cov[D.nav, D.nav]
+        L, _ = cholesky(P9)
+        r = jax.scipy.linalg.solve_triangular(L, e, lower=True)
+        return e, jnp.sqrt(jnp.diagonal(P9)), r @ r
 
     def one(seed, truth):
         ds = ins.simulate_dataset(jr.key(seed), traj, prob.spec, imu_rate=setup.imu_rate,
@@ -145,48 +195,13 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
         has_z = jnp.zeros(n_steps, dtype=bool).at[fix_idx - 1 - k0].set(True)
         tn = jnp.concatenate([truth.pos, truth.vel, truth.quat], axis=1)[k0 + 1:]
         t_rel = truth.t[k0 + 1:] - truth.t[k0]
-        valid = jnp.ones(n_steps, dtype=bool)
-        if pad:
-            zero = lambda a: jnp.concatenate([a, jnp.zeros((pad,) + a.shape[1:], a.dtype)])  # noqa: E731
-            us, zs, has_z, tn, t_rel, valid = jax.tree_util.tree_map(
-                zero, (us, zs, has_z, tn, t_rel, valid))
-        blocks = jax.tree_util.tree_map(
-            lambda a: a.reshape((n_blocks, block) + a.shape[1:]), (us, zs, has_z, tn, t_rel, valid))
-
-        def step(carry, inp):
-            m, P, sq, ab, n_after, nis_sum, health = carry
-            u, z, has, x_true, tr, ok_step = inp
-            m_f, P_f, _, _, nu, S, _, h = filter_step(filt, model, m, P, z, u, has)
-            keep = ok_step
-            m_f = jnp.where(keep, m_f, m)
-            P_f = jnp.where(keep, P_f, P)
-            e = space.difference(m_f, jnp.concatenate([x_true, m_f[10:]]))[:9]
-            after = keep & (tr >= burn_in)
-            sq = sq + jnp.where(after, e**2, 0.0)
-            norms = jnp.sqrt(jnp.stack([e[0:3] @ e[0:3], e[3:6] @ e[3:6], e[6:9] @ e[6:9]]))
-            ab = ab + jnp.where(after, norms, 0.0)
-            L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
-            r = solve_lower(L, nu)
-            nis_sum = nis_sum + jnp.where(has & keep, r @ r, 0.0)
-            return (m_f, P_f, sq, ab, n_after + after.astype(jnp.int32), nis_sum,
-                    health | jnp.where(keep, h, 0)), e
-
-        def record(carry, blk):
-            carry, errs = jax.lax.scan(step, carry, blk)
-            P = carry[1]
-            e = errs[-1]
-            P9 = P[:9, :9]
-            L, _ = cholesky(P9)
-            r = jax.scipy.linalg.solve_triangular(L, e, lower=True)
-            return carry, (e, jnp.sqrt(jnp.diagonal(P9)), r @ r)
-
-        init = (x0, P0, jnp.zeros(9), jnp.zeros(3), jnp.zeros((), jnp.int32), jnp.zeros(()),
-                jnp.zeros((), jnp.int32))
-        (_, _, sq, ab, n_after, nis_sum, health), (err, sig, nees) = jax.lax.scan(record, init,
-                                                                                 blocks)
+        acc0 = (jnp.zeros(9), jnp.zeros(3), jnp.zeros((), jnp.int32), jnp.zeros(()))
+        res = filter_scan(filt, model, x0, P0, zs, us, has_z, aux=(tn, t_rel),
+                          save=Save(fn=record, every=block), accumulate=accumulate, acc0=acc0)
+        sq, ab, n_after, nis_sum = res.acc
+        err, sig, nees = res.saved
         return dict(sq_err_sum=sq, abs_err_sum=ab, n_after=n_after, nis_sum=nis_sum,
-                    healthy=health == 0,
-                    err=err, sigma=sig, nees=nees)
+                    healthy=res.health == 0, err=err, sigma=sig, nees=nees)
 
     return one, n_blocks
 
@@ -252,8 +267,8 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
             s_pad = np.concatenate([s, np.full(chunk - len(s), s[-1])])
             out = fn(jax.device_put(jnp.asarray(s_pad), runs_sharding), truth_rep)
             parts.append(jax.tree_util.tree_map(lambda a, n=len(s): np.asarray(a)[:n], out))
-        per_filter[name] = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-        per_filter[name]["n_updates"] = n_updates
+        per_filter[name] = McRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
+                                  n_updates=n_updates)
     t_rec = (np.arange(n_blocks) + 1) * block / setup.imu_rate
     t_rec = np.minimum(t_rec, n_steps / setup.imu_rate)
     info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=time.perf_counter() - t0,
@@ -311,7 +326,7 @@ def summarise_mc(res: McResult) -> dict:
     after = res.t_record >= res.setup.burn_in
     for name in res.filters:
         d = res.per_filter[name]
-        ok = d["healthy"]
+        ok = d.healthy
         n_ok = int(ok.sum())
         rm = res.rmse(name)
         row = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) | {"median": float(np.nanmedian(v))
@@ -319,21 +334,21 @@ def summarise_mc(res: McResult) -> dict:
                for k, v in rm.items()}
         row["mean_abs"] = {k: dict(zip(("mean", "ci95"), _mean_ci(v)))
                            for k, v in res.mean_abs(name).items()}
-        comp = np.sqrt(d["sq_err_sum"][ok] / np.maximum(d["n_after"][ok], 1)[:, None])  # (n_ok, 9)
-        comp[:, 6:9] = np.degrees(comp[:, 6:9])
+        comp = np.sqrt(d.sq_err_sum[ok] / np.maximum(d.n_after[ok], 1)[:, None])  # (n_ok, 9)
+        comp[:, TANGENT.att] = np.degrees(comp[:, TANGENT.att])
         row["rmse_components"] = dict(
             names=["N m", "E m", "D m", "vN m/s", "vE m/s", "vD m/s", "phiN deg", "phiE deg", "phiD deg"],
             mean=comp.mean(axis=0).tolist() if n_ok else [float("nan")] * 9)
         row["runs"] = int(len(ok))
         row["diverged"] = int(len(ok) - n_ok)
         if n_ok:
-            nees_t = np.mean(d["nees"][ok], axis=0)  # (R,)
+            nees_t = np.mean(d.nees[ok], axis=0)  # (R,)
             lo, hi = chi2_interval(9, n_ok)
             sel = nees_t[after] if after.any() else nees_t
             row["nees9"] = dict(mean=float(np.mean(sel)), band95=(lo, hi),
                                 fraction_in_band=float(np.mean((sel >= lo) & (sel <= hi))))
-            n_nis = n_ok * d["n_updates"]
-            row["nis3"] = dict(mean=float(np.sum(d["nis_sum"][ok]) / n_nis),
+            n_nis = n_ok * d.n_updates
+            row["nis3"] = dict(mean=float(np.sum(d.nis_sum[ok]) / n_nis),
                                band95=chi2_interval(3, n_nis))
         out[name] = row
     return out
@@ -344,8 +359,8 @@ def error_percentiles(res: McResult, name: str, q=(50.0, 95.0)) -> dict:
     error norms at each record time: ``{group: (len(q), R)}``, and the median filter sigma
     (root of the trace of the group's block) as ``sigma_<group>``."""
     d = res.per_filter[name]
-    ok = d["healthy"]
-    e, s = d["err"][ok], d["sigma"][ok]
+    ok = d.healthy
+    e, s = d.err[ok], d.sigma[ok]
     out = {}
     for k, sl in _GROUPS.items():
         norm = np.linalg.norm(e[:, :, sl], axis=2)
@@ -355,88 +370,3 @@ def error_percentiles(res: McResult, name: str, q=(50.0, 95.0)) -> dict:
         out[k] = np.percentile(norm, q, axis=0) if len(norm) else np.full((len(q), e.shape[1]), np.nan)
         out["sigma_" + k] = np.median(sig, axis=0) if len(sig) else np.full(e.shape[1], np.nan)
     return out
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
-def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
-    """Write ``mc.npz`` (per-run metrics and record series, keys ``<filter>/<name>``; also the
-    error percentiles over the runs, ``<filter>/percentiles_50_95/<group>``, and the median
-    sigmas ``<filter>/median_sigma_<group>``),
-    ``mc.json`` (the setup, the seeds, the summary, run information) and, with ``plots``,
-    ``mc_errors.png`` (median and 95th-percentile error norms with the median 3-sigma) and
-    ``mc_nees.png``, each file atomically. Returns the summary."""
-    import io as _io
-
-    from .. import __version__
-    from .._plots import plot_mc_errors, plot_mc_nees
-    from ..io import atomic_write
-
-    out = Path(out)
-    summary = summarise_mc(res)
-    arrays = {"seeds": res.seeds, "t_record": res.t_record}
-    for name in res.filters:
-        for k, v in res.per_filter[name].items():
-            arrays[f"{name}/{k}"] = np.asarray(v)
-        for k, v in error_percentiles(res, name).items():  # (2, R): 50th and 95th percentiles
-            key = f"{name}/median_{k}" if k.startswith("sigma_") else f"{name}/percentiles_50_95/{k}"
-            arrays[key] = v
-    buf = _io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    meta = dict(jaxnav=__version__, setup=dataclasses.asdict(res.setup), filters=list(res.filters),
-                seeds=res.seeds.tolist(), summary=summary, info=res.info)
-    out.mkdir(parents=True, exist_ok=True)
-    atomic_write(out / "mc.npz", buf.getvalue())
-    atomic_write(out / "mc.json", json.dumps(_jsonable(meta), indent=2) + "\n")
-    if plots:
-        pct = {name: error_percentiles(res, name) for name in res.filters}
-        plot_mc_errors(out / "mc_errors.png", res.t_record, pct,
-                       title=f"{res.setup.scenario}: {len(res.seeds)} runs (simulated)")
-        nees_t = {name: np.mean(res.per_filter[name]["nees"][res.per_filter[name]["healthy"]], axis=0)
-                  for name in res.filters if res.per_filter[name]["healthy"].any()}
-        bands = {name: summary[name]["nees9"]["band95"] for name in nees_t}
-        plot_mc_nees(out / "mc_nees.png", res.t_record, nees_t, bands,
-                     title=f"{res.setup.scenario}: average NEES of the 9 navigation states")
-    return summary
-
-
-def load_mc(folder: str | Path) -> McResult:
-    """Read back what :func:`save_mc` wrote."""
-    folder = Path(folder)
-    meta = json.loads((folder / "mc.json").read_text())
-    setup_d = meta["setup"]
-    setup = StudySetup(**{k: tuple(v) if isinstance(v, list) else v for k, v in setup_d.items()})
-    with np.load(folder / "mc.npz") as z:
-        per = {name: {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith(name + "/")
-                      and not k.split("/", 1)[1].startswith(("percentiles_", "median_"))}
-               for name in meta["filters"]}
-        seeds, t_rec = z["seeds"], z["t_record"]
-    for name in per:
-        per[name]["n_updates"] = int(per[name]["n_updates"])
-    return McResult(setup=setup, seeds=seeds, filters=tuple(meta["filters"]), t_record=t_rec,
-                    per_filter=per, info=meta["info"])
-
-
-def reproduce_table1(runs: int = 10, filters=("ekf", "ckf", "ukf", "ackf", "aukf"),
-                     setup: StudySetup | None = None, seed: int = 0, progress=None,
-                     chunk: int | None = None) -> dict:
-    """Sec. 4 / Table 1 on the Monte-Carlo engine: inclined circle, ``runs`` seeds, mean and
-    95% interval of the RMSE after the burn-in for each filter, beside the paper's numbers."""
-    setup = setup or StudySetup()
-    res = run_mc(setup, filters, runs=runs, seed=seed, progress=progress, chunk=chunk)
-    summary = summarise_mc(res)
-    for name in filters:
-        summary[name]["paper"] = PAPER_TABLE1.get(name)
-    return dict(setup=dataclasses.asdict(setup), runs=runs, table=summary, result=res)

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import stats
 
-from ..ins import InsSpace
+from ..ins import STATE, TANGENT, InsSpace
 
 __all__ = ["nav_errors", "rmse_after", "nees", "nis", "chi2_interval"]
 
@@ -18,10 +18,10 @@ def nav_errors(mean, truth_nav) -> np.ndarray:
     ``truth_nav (S, 10)`` = [pos, vel, quat]: NED position [m], velocity [m/s] and attitude
     rotation vector [rad] (``x_est [-] x_true`` on the INS manifold)."""
     space = InsSpace()
-    pad = jnp.zeros((mean.shape[0], 12))
-    a = jnp.concatenate([jnp.asarray(mean)[:, :10], pad], axis=1)
-    b = jnp.concatenate([jnp.asarray(truth_nav)[:, :10], pad], axis=1)
-    return np.asarray(jax.vmap(space.difference)(a, b))[:, :9]
+    pad = jnp.zeros((mean.shape[0], STATE.sensor.stop - STATE.sensor.start))
+    a = jnp.concatenate([jnp.asarray(mean)[:, STATE.nav], pad], axis=1)
+    b = jnp.concatenate([jnp.asarray(truth_nav)[:, STATE.nav], pad], axis=1)
+    return np.asarray(jax.vmap(space.difference)(a, b))[:, TANGENT.nav]
 
 
 def rmse_after(t, err, t_from: float) -> dict:
@@ -30,9 +30,10 @@ def rmse_after(t, err, t_from: float) -> dict:
     sel = np.asarray(t) >= t_from
     e = np.asarray(err)[sel]
     r = lambda x: float(np.sqrt(np.mean(np.sum(x**2, axis=1))))  # noqa: E731
-    return dict(position_m=r(e[:, 0:3]), velocity_mps=r(e[:, 3:6]),
-                attitude_deg=float(np.degrees(r(e[:, 6:9]))),
-                yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, 8] ** 2)))))
+    D = TANGENT
+    return dict(position_m=r(e[:, D.pos]), velocity_mps=r(e[:, D.vel]),
+                attitude_deg=float(np.degrees(r(e[:, D.att]))),
+                yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, D.att.stop - 1] ** 2)))))
 
 
 def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:

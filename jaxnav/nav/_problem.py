@@ -14,32 +14,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jaxtyping import Array, ArrayLike, Float
+from jaxtyping import Array, Float
 
 from .._model import Model
-from ..filters import CKF, EKF, UKF, AbstractFilter, run_filter
-from ..ins import InsProcess, InsSpace, RtkObservation, imu_samples
-from ..ins._imu import ImuErrorSpec
-from ..io._config import FILTERS
+from ..filters import FILTER_NAMES, AbstractFilter, make_filter, run_filter
+from ..ins import TANGENT, RtkObservation, imu_samples, initial_cov, ins_model
 
 __all__ = ["FILTER_NAMES", "make_filter", "NavSteps", "build_steps", "ins_model", "initial_cov",
            "NavResult", "run_navigation", "outage_mask", "limit_attitude_spread", "MAX_POINT_ANGLE"]
-
-FILTER_NAMES = FILTERS  # the config's `filter` values
-
-
-def make_filter(name: str) -> AbstractFilter:
-    """``ekf``, ``ckf``, ``ackf`` (augmented CKF), ``ukf`` or ``aukf`` (augmented UKF).
-
-    The UKFs use ``alpha = 1, beta = 2, kappa = 0`` (points at ``sqrt(n)`` like the CKF, a
-    zero-weight centre for the mean and weight 2 for the covariance).
-    """
-    table = {"ekf": lambda: EKF(), "ckf": lambda: CKF(), "ackf": lambda: CKF(augmented=True),
-             "ukf": lambda: UKF(), "aukf": lambda: UKF(augmented=True)}
-    if name not in table:
-        raise ValueError(f"unknown filter {name!r}; expected one of {', '.join(FILTER_NAMES)}.")
-    return table[name]()
-
 
 class NavSteps(eqx.Module):
     """The filter's step sequence (``S`` steps): inputs, fixes and bookkeeping.
@@ -127,29 +109,6 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
                     has_z=jnp.asarray(has_z), is_imu=jnp.asarray(is_imu), ref=jnp.asarray(ref))
 
 
-def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
-              R: ArrayLike | tuple = (0.05, 0.05, 0.10)) -> Model:
-    """The paper's model as a :class:`jaxnav.Model` on :class:`jaxnav.ins.InsSpace`:
-    process :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)``, observation
-    :class:`RtkObservation` (lever arm, metres in the chart of ``ref``), default ``R`` from the
-    standard deviations ``R`` (per-epoch ``Rs`` override it in :func:`run_navigation`)."""
-    R = jnp.asarray(R, dtype=float)
-    R = jnp.diag(R**2) if R.ndim == 1 else R
-    return Model(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
-                 h=RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
-                                  ref=jnp.asarray(ref, dtype=float)),
-                 Q=jnp.diag(spec.noise_std() ** 2), R=R, space=InsSpace(),
-                 noise_scope=((6, 18, 10, 22),))  # GM driving noise moves only the error states
-
-
-def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:
-    """``P0 (21, 21)`` from per-axis standard deviations (SI, attitude in rad; the attitude
-    spread is used as the navigation-frame rotation-vector spread)."""
-    parts = [jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,)) for v in
-             (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)]
-    return jnp.diag(jnp.concatenate(parts) ** 2)
-
-
 #: Largest attitude offset [rad] of a sigma point from the mean: the rotation-vector chart of
 #: :class:`jaxnav.ins.InsSpace` is one-to-one only for angles below pi; 0.9 pi keeps a margin.
 MAX_POINT_ANGLE = 0.9 * math.pi
@@ -163,26 +122,25 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     A sigma-point filter places its points at ``m [+] L xi`` with ``|xi|`` up to ``sqrt(n)``
     (cubature: ``n = 21 + 18 = 39`` for the augmented form), so an initial attitude sigma above
     about ``pi / sqrt(39) = 29 deg`` puts attitude points beyond 180 deg, where the rotation
-    vector wraps round and the point set no longer describes the prior (measured: from the LHU
-    33 deg heading error, ACKF with a 50 deg sigma ends at 1.27 deg attitude RMSE, with 28 deg at
-    0.24 deg). Returns ``(P0', s)``: the attitude rows and columns scaled by ``s <= 1`` (``P0'
+    vector wraps round and the point set no longer describes the prior (the README gives the
+    effect from the LHU heading error; ``tests/test_nav.py`` tests the recovery). Returns
+    ``(P0', s)``: the attitude rows and columns scaled by ``s <= 1`` (``P0'
     = S P0 S``, still positive definite) so that the largest attitude offset of any point is
     ``max_angle``; ``s = 1`` (``P0`` unchanged) if it already is, and always for the EKF.
     """
     P0 = jnp.asarray(P0, dtype=float)
-    rule = getattr(filt, "rule", None)
-    if rule is None:
-        return P0, 1.0
     d = P0.shape[0]
-    dim = d + noise_dim if filt.augmented else d
-    X, _, _ = rule.unit_points(dim)
+    dim = filt.sigma_point_dim(d, noise_dim)
+    if dim is None:  # no sigma points (the EKF)
+        return P0, 1.0
+    X, _, _ = filt.rule.unit_points(dim)
     L = np.linalg.cholesky(np.asarray(P0))
-    att = np.asarray(X)[:, :d] @ L[6:9].T
+    att = np.asarray(X)[:, :d] @ L[TANGENT.att].T
     worst = float(np.max(np.linalg.norm(att, axis=1)))
     if worst <= max_angle:
         return P0, 1.0
     s = max_angle / worst
-    scale = jnp.ones(d).at[6:9].set(s)
+    scale = jnp.ones(d).at[TANGENT.att].set(s)
     return P0 * scale[:, None] * scale[None, :], s
 
 

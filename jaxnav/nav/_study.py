@@ -1,9 +1,8 @@
 """Simulated studies of the paper: one scenario, several filters, the same data, P0, Q and R.
 
 ``run_study`` simulates a scenario (jaxnav.ins), builds the filter steps, runs each filter and
-scores it against the truth; ``reproduce_table1`` repeats it over seeds (Sec. 4 / Table 1) and
-``reproduce_flight`` runs the SHU/LHU segments of the simulated UAV flight (Sec. 5 / Tables 4-7).
-All of it is simulation and labelled so: the paper's flight data are not available.
+scores it against the truth (:class:`StudyRun` per filter). The paper's tables are reproduced
+in :mod:`jaxnav.nav._reproduce`. All of it is simulation and labelled so.
 """
 
 from __future__ import annotations
@@ -17,45 +16,25 @@ import numpy as np
 from jaxtyping import Array
 
 from .. import ins
+from ..filters import FILTER_NAMES
 from ._metrics import chi2_interval, nav_errors, rmse_after
 from ._metrics import nees as nees_of
 from ._problem import (
     build_steps,
-    initial_cov,
     ins_model,
     limit_attitude_spread,
     make_filter,
     run_navigation,
 )
 
-__all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "PAPER_TABLE1",
-           "PAPER_TABLES_FLIGHT", "FLIGHT_CASES", "reproduce_flight"]
+__all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "StudyRun",
+           "SCENARIO_DEFAULTS"]
+
+#: Per built-in scenario: the sensor preset and the duration [s] of a Monte-Carlo study.
+SCENARIO_DEFAULTS = {"circle": ("adis16405", 400.0), "uav": ("adis16405-calibrated", 700.0),
+                     "static": ("adis16405-calibrated", 300.0)}
 
 from .._units import DEG  # noqa: E402
-
-# Wang, Lv & Wu (2016) Table 1 (inclined circle, simulation): RMSE position m, velocity m/s,
-# attitude deg.
-PAPER_TABLE1 = {
-    "ekf": (0.0852, 0.0514, 3.6017), "ckf": (0.1035, 0.0537, 2.2424),
-    "ukf": (0.1036, 0.0537, 2.2441), "ackf": (0.0753, 0.0274, 1.8218),
-    "aukf": (0.0757, 0.0277, 1.8065),
-}
-# Tables 6 and 7 (real flight; Table 4/5 repeat the CKF columns): roll, pitch, yaw deg,
-# position m, velocity m/s, RMSE after 30 s.
-PAPER_TABLES_FLIGHT = {
-    "shu": {"ekf": (0.6340, 1.0564, 1.5488, 0.6520, 0.4296),
-            "ckf": (1.0490, 2.0328, 3.8618, 0.2996, 0.3519),
-            "ukf": (1.0490, 2.0325, 3.8623, 0.2988, 0.3520),
-            "aukf": (0.6014, 0.9596, 1.3037, 0.2074, 0.2556),
-            "ackf": (0.6021, 0.9959, 1.3415, 0.2102, 0.2579)},
-    "lhu": {"ekf": (0.7941, 1.1255, 1.4961, 0.6816, 0.4720),
-            "ckf": (1.1563, 1.9625, 3.6820, 0.3072, 0.3629),
-            "ukf": (1.1565, 1.9622, 3.6829, 0.3073, 0.3630),
-            "aukf": (0.7304, 1.0109, 1.3564, 0.2192, 0.2758),
-            "ackf": (0.7236, 1.0505, 1.3889, 0.2217, 0.2780)},
-}
-# Table 3: start time in the flight [s] and initial attitude errors (yaw, pitch, roll) [deg].
-FLIGHT_CASES = {"shu": (374.0, (2.3185, 1.0559, 1.2606)), "lhu": (304.0, (33.2472, 2.9161, -2.4738))}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,7 +63,7 @@ class StudySetup:
     # default), or the in-run instability only (False, KF-GINS style). The simulation always
     # draws the turn-on constant once per run; with False the filter's bias model (mean decaying
     # with T, tight in-run sigma) is mis-specified for large turn-on biases and the filters
-    # become overconfident (NEES 40-600 on the Sec. 4 circle, measured).
+    # become overconfident (tests/test_nav.py; the README's Table 1 section).
     q_includes_turn_on: bool = True
 
 
@@ -119,15 +98,45 @@ def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
     err_att = jnp.asarray(setup.att_error_deg) * DEG
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
-    P0 = initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG, *spread)
+    P0 = ins.initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG, *spread)
     return StudyProblem(spec=spec, truth=truth, k0=k0, model=model, x0=x0, P0=P0)
 
 
-def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
-              truth=None, progress: bool = False) -> dict:
-    """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns, per filter,
-    the RMSE after the burn-in (position m, velocity m/s, attitude deg, yaw deg), the average
-    NEES of the 9 navigation states with its 95% interval, the health, and the error series.
+@dataclasses.dataclass(frozen=True, eq=False)
+class StudyRun:
+    """One filter's run of :func:`run_study`.
+
+    Attributes:
+        healthy: the filter stayed healthy over the whole run (else the rest is ``None``).
+        rmse: RMSE after the burn-in (:func:`jaxnav.nav.rmse_after`: position m, velocity m/s,
+            attitude deg, yaw deg).
+        nees9: time-average NEES of the 9 navigation states after the burn-in; nees9_95: the
+            95% interval of one chi-square(9) value.
+        t: ``(N,)`` seconds since the start. err: ``(N, 9)`` errors (tangent layout).
+        sigma: ``(N, 9)`` the filter's standard deviations.
+    """
+
+    healthy: bool
+    rmse: dict | None = None
+    nees9: float | None = None
+    nees9_95: tuple | None = None
+    t: np.ndarray | None = None
+    err: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+
+    def mean_abs(self, burn_in: float) -> dict:
+        """Time-averaged error norms after ``burn_in`` s (the paper's Table 1 metric)."""
+        e = self.err[self.t >= burn_in]
+        n = lambda x: float(np.mean(np.linalg.norm(x, axis=1)))  # noqa: E731
+        D = ins.TANGENT
+        return dict(position_m=n(e[:, D.pos]), velocity_mps=n(e[:, D.vel]),
+                    attitude_deg=float(np.degrees(n(e[:, D.att]))))
+
+
+def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
+              truth=None, progress: bool = False) -> dict[str, StudyRun]:
+    """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns a
+    :class:`StudyRun` per filter name.
 
     One run at a time (full covariances kept); :func:`jaxnav.nav.run_mc` is the batched
     engine for many seeds (the same data for the same seed)."""
@@ -156,28 +165,13 @@ def run_study(setup: StudySetup, filters=("ekf", "ckf", "ukf", "ackf", "aukf"), 
         healthy = bool(np.all(np.asarray(res.health) == 0)) and mean.shape[0] == truth_nav.shape[0]
         tt = np.asarray(res.t)[imu] - t[k0]
         if not healthy:
-            out[name] = dict(healthy=False)
+            out[name] = StudyRun(healthy=False)
             continue
         err = nav_errors(mean, truth_nav)
         after = tt >= setup.burn_in
-        nees = nees_of(err[after], cov[after][:, :9, :9])
-        out[name] = dict(healthy=True, rmse=rmse_after(tt, err, setup.burn_in),
-                         nees9=float(np.mean(nees)), nees9_95=chi2_interval(9, 1),
-                         t=tt, err=err, sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, :9])
+        nav = ins.TANGENT.nav
+        nees = nees_of(err[after], cov[after][:, nav, nav])
+        out[name] = StudyRun(healthy=True, rmse=rmse_after(tt, err, setup.burn_in),
+                             nees9=float(np.mean(nees)), nees9_95=chi2_interval(9, 1), t=tt, err=err,
+                             sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, ins.TANGENT.nav])
     return out
-
-
-def reproduce_flight(case: str = "lhu", filters=("ekf", "ckf", "ukf", "ackf", "aukf"), seed: int = 0,
-                     progress=False, duration: float | None = None) -> dict:
-    """Sec. 5 / Tables 4-7 on the SIMULATED UAV flight: the filter starts at the case's time
-    (SHU 374 s, LHU 304 s) with Table 3's initial attitude errors and runs to the end (700 s),
-    or for ``duration`` seconds."""
-    if case not in FLIGHT_CASES:
-        raise ValueError(f"unknown flight case {case!r}; expected 'shu' or 'lhu'.")
-    start, (yaw, pitch, roll) = FLIGHT_CASES[case]
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start,
-                       duration=None if duration is None else start + duration,
-                       att_error_deg=(roll, pitch, yaw), att_std_deg=max(15.0, abs(yaw)))
-    res = run_study(setup, filters, seed=seed, progress=progress)
-    return dict(case=case, setup=dataclasses.asdict(setup), results=res,
-                paper=PAPER_TABLES_FLIGHT[case])

@@ -1,30 +1,24 @@
-"""Glue between the INS layer and the files: ``jaxnav simulate`` and pure-INS ``jaxnav run``."""
+"""Simulate a scenario into KF-GINS files (``jaxnav simulate``): IMU, GNSS, truth and a config
+that ``jaxnav run`` processes as it is."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 
-from . import ins
-from . import io as nio
+from .. import ins
+from .. import io as nio
+from ..ins import STATE
+from ._run import nav_data
+
+__all__ = ["simulate_to_files", "DEFAULT_WEEK", "DEFAULT_SOW"]
 
 DEFAULT_WEEK = 2300
 DEFAULT_SOW = 432000.0  # Friday 00:00 GPST of the default week
 # Smallest noise / initial spread written to a config (KF-GINS units).
 _FLOORS = dict(arw=1e-3, vrw=1e-3, gbstd=0.1, abstd=1.0, gsstd=1.0, asstd=1.0)
-
-
-def nav_data(t, x, week: int = 0) -> nio.NavData:
-    """A KF-GINS ``.nav`` table from states ``x (N, >=10)`` at SOW ``t (N,)``."""
-    x = np.asarray(x)
-    euler = np.asarray(jax.vmap(ins.euler_from_quat)(jnp.asarray(x[:, 6:10])))
-    return nio.NavData(week=np.full(len(t), week, dtype=int), t=np.asarray(t, dtype=float),
-                       lat_rad=x[:, 0].copy(), lon_rad=x[:, 1].copy(), h=x[:, 2].copy(),
-                       vel_ned=x[:, 3:6].copy(), euler_rad=euler)
 
 
 def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: float = 50.0,
@@ -72,7 +66,7 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
         imudatalen=7, imudatarate=float(imu_rate), starttime=float(t[0]), endtime=-1.0,
         initpos=(float(np.degrees(x_truth[0, 0])), float(np.degrees(x_truth[0, 1])),
                  float(x_truth[0, 2])),
-        initvel=tuple(float(v) for v in x_truth[0, 3:6]),
+        initvel=tuple(float(v) for v in x_truth[0, STATE.vel]),
         initatt=tuple(float(v) for v in np.degrees(nav.euler_rad[0])),
         initposstd=(1.0, 1.0, 1.0), initvelstd=(0.5, 0.5, 0.5), initattstd=(15.0, 15.0, 15.0),
         initbgstd=spread(0, ins.DEG_PER_H, "gbstd"),
@@ -91,59 +85,3 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     summary = ins.trajectory_summary(truth, traj)
     summary.update(imu_samples=len(imu), fixes=len(gnss), seed=seed, preset=preset)
     return summary
-
-
-def initial_state(si: nio.NavConfigSI) -> jnp.ndarray:
-    """The 22-state vector of a config's initial values (KF-GINS ``init*`` keys)."""
-    q = ins.quat_from_euler(jnp.asarray(si.initatt))
-    return jnp.concatenate([jnp.asarray(si.initpos), jnp.asarray(si.initvel), q,
-                            jnp.asarray(si.initgyrbias), jnp.asarray(si.initaccbias),
-                            jnp.asarray(si.initgyrscale), jnp.asarray(si.initaccscale)])
-
-
-def load_imu_window(si: nio.NavConfigSI) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt`` (the config's
-    ``imuformat``, read by :func:`jaxnav._app_data.read_imu`).
-
-    The first interval starts at ``starttime``: a sample at ``t_0`` covers
-    ``(t_0 - dt, t_0]``; if ``starttime`` falls inside it, the increment is scaled to the part
-    after ``starttime`` (KF-GINS interpolates the same way).
-    """
-    from ._app_data import read_imu
-
-    imu = read_imu(si)  # any imuformat, as body-frame increments
-    keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
-    idx = np.nonzero(keep)[0]
-    if idx.size < 2:
-        raise ValueError(f"{si.imupath}: fewer than 2 IMU samples between starttime "
-                         f"{si.starttime} and endtime {si.endtime}.")
-    t = imu.t[idx]
-    dt = np.diff(imu.t[max(idx[0] - 1, 0): idx[-1] + 1])
-    if idx[0] == 0:
-        dt = np.concatenate([[1.0 / si.imudatarate], dt])
-    dth, dv = imu.dtheta[idx].copy(), imu.dvel[idx].copy()
-    first = t[0] - si.starttime
-    if first < dt[0]:  # starttime inside the first interval
-        dth[0] *= first / dt[0]
-        dv[0] *= first / dt[0]
-        dt[0] = first
-    return t, dth, dv, dt
-
-
-def run_pure_ins(cfg: nio.NavConfig) -> dict:
-    """Pure inertial navigation from the config's initial state; writes ``navresult.nav``."""
-    from ._app_data import resolve_config
-
-    si = resolve_config(cfg).si()
-    t, dth, dv, dt = load_imu_window(si)
-    process = ins.InsProcess(corr_time=jnp.full(4, si.corrtime))
-    xs = ins.ins_propagate(process, initial_state(si), jnp.asarray(dth), jnp.asarray(dv),
-                           jnp.asarray(dt))
-    xs = np.asarray(xs)
-    if not np.all(np.isfinite(xs)):
-        raise FloatingPointError("pure INS produced non-finite values; check the IMU file units")
-    out = Path(si.outputpath)
-    out.mkdir(parents=True, exist_ok=True)
-    nio.write_nav(out / "navresult.nav", nav_data(t, xs))
-    return dict(mode="ins", samples=int(len(t)), start=float(si.starttime), end=float(t[-1]),
-                output=str(out / "navresult.nav"))

@@ -1,6 +1,6 @@
-"""Noise learning for the paper's 22-state RTK/MIMU model (jaxnav.nav): the parameters of a
-KF-GINS config (``gnssstd`` and the ``imunoise`` block) as unconstrained log-stds, the model they
-build, and one call that learns a chosen subset from a navigation run.
+"""Noise learning for the paper's 22-state RTK/MIMU model, on the generic :mod:`jaxnav.learn`:
+the parameters of a KF-GINS config (``gnssstd`` and the ``imunoise`` block) as unconstrained
+log-stds, the model they build, and one call that learns a chosen subset from a navigation run.
 
 Parameter names are the config's keys; values inside are SI (the units of
 :class:`jaxnav.ins.ImuErrorSpec`), and :func:`ins_values_to_kfgins` converts to the file's.
@@ -19,11 +19,18 @@ from jaxtyping import Array, ArrayLike, Float
 from .._model import Model
 from .._units import DEG_PER_H, DEG_PER_SQRT_H, HOUR, MGAL, MPS_PER_SQRT_H, PPM
 from ..filters import AbstractFilter
-from ..ins._imu import ImuErrorSpec
-from ..nav._problem import NavSteps, ins_model
-from ._fit import default_optimizer, fit
-from ._loss import DEFAULT_CHUNK, Sequence, negative_log_likelihood
-from ._params import Positive, constrain, trainable_mask
+from ..ins import ImuErrorSpec, ins_model
+from ..learn import (
+    DEFAULT_CHUNK,
+    Positive,
+    Sequence,
+    constrain,
+    default_optimizer,
+    fit,
+    negative_log_likelihood,
+    trainable_mask,
+)
+from ._problem import NavSteps
 
 __all__ = ["INS_PARAMS", "ins_params", "InsNoiseModel", "ins_values_to_kfgins", "InsTuneResult",
            "tune_ins"]
@@ -56,7 +63,7 @@ def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform
         v = jnp.broadcast_to(jnp.asarray(value, dtype=float), (3,)) if name == "gnssstd" else \
             jnp.asarray(value, dtype=float)
         if not bool(jnp.all(v > 0)):
-            raise ValueError(f"`jaxnav.learn.ins_params`: {name} must be > 0 on every axis to be "
+            raise ValueError(f"`jaxnav.nav.ins_params`: {name} must be > 0 on every axis to be "
                              f"learned in log space; got {np.asarray(v).tolist()} (SI).")
         out[name] = Positive.of(v, transform)
     return out
@@ -82,7 +89,7 @@ class InsNoiseModel(eqx.Module):
     def __call__(self, values: dict) -> Model:
         missing = [k for k in INS_PARAMS if k not in values]
         if missing:
-            raise ValueError(f"`jaxnav.learn.InsNoiseModel`: missing parameter(s) {missing}.")
+            raise ValueError(f"`jaxnav.nav.InsNoiseModel`: missing parameter(s) {missing}.")
         spec = ImuErrorSpec(arw=values["arw"], vrw=values["vrw"], gb_std=values["gbstd"],
                             ab_std=values["abstd"], gs_std=values["gsstd"], as_std=values["asstd"],
                             corr_time=values["corrtime"])
@@ -171,7 +178,7 @@ def tune_ins(
     mask = trainable_mask(params, train)
     trained = tuple(k for k in params if k in (train if not isinstance(train, str) else (train,)))
     if use_step_rs and "gnssstd" in trained:
-        raise ValueError("`jaxnav.learn.tune_ins`: gnssstd cannot be trained while the per-epoch "
+        raise ValueError("`jaxnav.nav.tune_ins`: gnssstd cannot be trained while the per-epoch "
                          "std of the data is used (use_step_rs=True).")
     seq = Sequence(x0, P0, steps.zs, steps.us, steps.has_z, steps.Rs if use_step_rs else None)
     data = (InsNoiseModel(lever_arm, steps.ref), seq)

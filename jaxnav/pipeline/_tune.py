@@ -1,6 +1,6 @@
-"""``jaxnav tune CONFIG.yaml --params gnssstd,arw,... --out TUNED.yaml``: learn noise parameters
-of a KF-GINS config from its own IMU and GNSS files (maximum innovation likelihood,
-:mod:`jaxnav.learn`) and write a config of the same schema with the learned values."""
+"""Learn noise parameters of a KF-GINS config from its own IMU and GNSS files (maximum
+innovation likelihood, :func:`jaxnav.nav.tune_ins`) and write a config of the same schema with
+the learned values: ``jaxnav tune CONFIG.yaml --params gnssstd,arw,... --out TUNED.yaml``."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import io as nio
-from ._app_files import initial_state, load_imu_window
-from ._app_nav import load_fixes, spec_from_config
-from .learn import INS_PARAMS, ins_values_to_kfgins, tune_ins
-from .nav import build_steps, initial_cov, limit_attitude_spread, make_filter
+from .. import io as nio
+from ..nav import INS_PARAMS, build_steps, ins_values_to_kfgins, tune_ins
+from ._problem import build_problem, imu_error_spec
+
+__all__ = ["parse_params", "tune_config", "write_tuned", "DEFAULT_STEPS",
+           "DEFAULT_LR", "DEFAULT_WINDOW"]
 
 DEFAULT_STEPS = 30
 DEFAULT_LR = 0.2
@@ -44,32 +45,27 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     std; when it is not learned and the config has none, the file's per-epoch std are used
     as they are.
     """
-    from ._app_data import resolve_config
-
-    si = resolve_config(cfg).si()  # initalign: the initial state from the data, as `jaxnav run`
-    if si.gnsspath is None:
+    problem = build_problem(cfg, filter_name=filter_name)  # initalign: as `jaxnav run`
+    si = problem.si
+    if problem.fixes is None:
         raise ValueError("tune needs GNSS fixes: the config has no gnsspath.")
-    t, dth, dv, dt = load_imu_window(si)
+    w = problem.window
     if window is not None and window > 0:
-        keep = t <= si.starttime + window
+        keep = w.t <= si.starttime + window
         if keep.sum() < 2:
             raise ValueError(f"--window {window} s holds fewer than 2 IMU samples.")
-        t, dth, dv, dt = t[keep], dth[keep], dv[keep], dt[keep]
-    t_fix, pos_fix, std_fix, _ = load_fixes(si)
-    in_win = (t_fix > t[0] - dt[0]) & (t_fix <= t[-1])
+        w = w.select(keep)
+    fx = problem.fixes
+    in_win = (fx.t > w.t[0] - w.dt[0]) & (fx.t <= w.t[-1])
     if int(in_win.sum()) < 3:
         raise ValueError(f"tune needs at least 3 GNSS fixes in the window; got {int(in_win.sum())}.")
     gnss_start = (np.asarray(si.gnssstd) if si.gnssstd is not None
-                  else np.median(std_fix[in_win], axis=0))
-    steps_nav = build_steps(t, dth, dv, dt, t_fix, pos_fix, std_fix, ref=si.initpos)
-    P0 = initial_cov(si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd,
-                     si.initsgstd, si.initsastd)
-    filter_name = filter_name or cfg.filter
-    filt = make_filter(filter_name)
-    P0, _ = limit_attitude_spread(filt, P0)  # as `jaxnav run` does (sigma points inside the chart)
+                  else np.median(fx.std[in_win], axis=0))
+    steps_nav = build_steps(w.t, w.dtheta, w.dvel, w.dt, fx.t, fx.pos, fx.std, ref=problem.init.pos)
+    filter_name = problem.filter_name
     use_rs = "gnssstd" not in params and si.gnssstd is None
-    res = tune_ins(steps_nav, initial_state(si), P0, si.antlever, spec_from_config(si), gnss_start,
-                   params, filt, use_step_rs=use_rs, n_steps=steps,
+    res = tune_ins(steps_nav, problem.x0, problem.P0, si.antlever, imu_error_spec(si), gnss_start,
+                   params, problem.filt, use_step_rs=use_rs, n_steps=steps,
                    learning_rate=learning_rate, progress=progress)
     hist = np.asarray(res.loss_history)
     if not np.isfinite(hist[0]):
@@ -84,7 +80,8 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     tuned = cfg.replace(**changes)
     report = dict(
         params=list(params), filter=filter_name, steps=int(steps), learning_rate=float(learning_rate),
-        window_s=float(t[-1] - t[0] + dt[0]), imu_samples=int(len(t)), fixes=int(in_win.sum()),
+        window_s=float(w.t[-1] - w.t[0] + w.dt[0]), imu_samples=int(len(w)),
+        fixes=int(in_win.sum()),
         units={k: INS_PARAMS[k][1] for k in params},
         initial={k: initial[k] for k in params}, learned={k: learned[k] for k in params},
         loss_history=[float(x) for x in hist], loss_initial=float(hist[0]),
@@ -93,21 +90,15 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     return tuned, report
 
 
-def cmd_tune(config: str, params: str, out: str, *, steps: int = DEFAULT_STEPS,
-             learning_rate: float = DEFAULT_LR, window: float | None = DEFAULT_WINDOW,
-             filter_name: str | None = None, json_path: str | None = None,
-             progress: bool = True) -> dict:
-    """The CLI command: writes ``out`` (YAML) and the JSON report (default ``out`` with
-    ``.json``), each atomically, only after the optimisation has finished."""
-    names = parse_params(params)
-    cfg = nio.load_config(config)
-    tuned, report = tune_config(cfg, names, steps=steps, learning_rate=learning_rate, window=window,
-                                filter_name=filter_name, progress=progress)
+def write_tuned(cfg_path: str | Path, out: str | Path, tuned: nio.NavConfig, report: dict,
+                json_path: str | Path | None = None) -> dict:
+    """Write the tuned config ``out`` (YAML) and the JSON report (default ``out`` with
+    ``.json``), each atomically; returns the report with the paths added."""
     out = Path(out)
     jpath = Path(json_path) if json_path else out.with_suffix(".json")
     out.parent.mkdir(parents=True, exist_ok=True)
     jpath.parent.mkdir(parents=True, exist_ok=True)
-    report = dict(config=str(Path(config).resolve()), tuned_config=str(out.resolve()), **report)
+    report = dict(config=str(Path(cfg_path).resolve()), tuned_config=str(out.resolve()), **report)
     nio.write_config(out, tuned)
     nio.atomic_write(jpath, json.dumps(report, indent=2) + "\n")
     report["json"] = str(jpath.resolve())

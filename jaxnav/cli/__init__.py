@@ -1,98 +1,22 @@
-"""The ``jaxnav`` command line."""
+"""The ``jaxnav`` command line: argument parsing and dispatch. Each command is a module of its
+own (``_run``, ``_evaluate``, ``_tune``, ``_simulate``, ``_mc``, ``_reproduce``, ``_demo``) that
+calls one library function and prints; no command imports another."""
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from pathlib import Path
 
-from .io._config import FILTERS as FILTER_CHOICES
+from ..filters import FILTER_NAMES as FILTER_CHOICES
+from ..ins import IMU_PRESETS
+from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS
 
-IMU_CHOICES = ("adis16405", "adis16405-calibrated", "adis16405-gyro-calibrated", "perfect")
+__all__ = ["main", "build_parser", "compilation_cache", "CACHE_DIR"]
 
-
-def _cmd_run(args: argparse.Namespace) -> int:
-    if args.config is None:
-        from . import _app_study
-
-        _app_study.run_default(seed=args.seed)
-        return 0
-    from . import _app_files
-    from . import io as nio
-
-    cfg = nio.load_config(args.config)
-    if args.filter is not None:
-        cfg = cfg.replace(filter=args.filter)
-    if args.no_gnss or cfg.gnsspath is None:
-        summary = _app_files.run_pure_ins(cfg)
-    else:
-        from . import _app_nav
-
-        summary = _app_nav.run_integrated(cfg, truth_path=args.truth)
-    print(json.dumps(summary, indent=2))
-    return 0
-
-
-def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from . import _app_eval
-
-    res = _app_eval.cmd_evaluate(args.config, args.nav, args.out)
-    print(json.dumps(res, indent=2))
-    return 0
-
-
-def _cmd_demo(args: argparse.Namespace) -> int:
-    from . import _demo
-
-    _demo.main(runs=args.runs, steps=args.steps, seed=args.seed)
-    return 0
-
-
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from . import _app_mc, _app_study
-
-    out = Path(args.out) if args.out else None
-    filters = _app_mc.parse_filters(args.filters)
-    if args.what == "table1":
-        _app_study.cmd_table1(args.runs, out, bias_model=args.bias_model, seed=args.seed,
-                              filters=filters, duration=args.duration, preset=args.imu)
-    else:
-        _app_study.cmd_flight(args.case, out, filters=filters, duration=args.duration)
-    return 0
-
-
-def _cmd_mc(args: argparse.Namespace) -> int:
-    from . import _app_mc
-
-    _app_mc.cmd_mc(args.scenario, args.filters, args.runs, Path(args.out), seed=args.seed,
-                   duration=args.duration, preset=args.imu, bias_model=args.bias_model,
-                   chunk=args.chunk)
-    return 0
-
-
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from . import _app_files
-
-    summary = _app_files.simulate_to_files(
-        args.scenario, Path(args.out), seed=args.seed, imu_rate=args.imu_rate,
-        gnss_rate=args.gnss_rate, preset=args.imu, duration=args.duration)
-    print(json.dumps(summary, indent=2))
-    print(f"wrote imu.txt, gnss.txt, truth.nav, truth_imuerror.txt, config.yaml in {args.out}")
-    return 0
-
-
-def _cmd_tune(args: argparse.Namespace) -> int:
-    from . import _app_tune
-
-    report = _app_tune.cmd_tune(args.config, args.params, args.out, steps=args.steps,
-                                learning_rate=args.lr, window=args.window, filter_name=args.filter,
-                                json_path=args.json)
-    summary = {k: report[k] for k in ("tuned_config", "json", "params", "filter", "initial",
-                                      "learned", "loss_initial", "loss_final", "seconds")}
-    print(json.dumps(summary, indent=2))
-    return 0
+IMU_CHOICES = tuple(IMU_PRESETS)
+SCENARIOS = tuple(SCENARIO_DEFAULTS)
 
 
 def _positive(kind):
@@ -106,7 +30,7 @@ def _positive(kind):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+    from .. import __version__
 
     parser = argparse.ArgumentParser(
         prog="jaxnav",
@@ -125,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-gnss", action="store_true", help="pure inertial navigation")
     run.add_argument("--truth", type=Path, help="reference .nav file: adds errors, RMSE and NEES")
     run.add_argument("--seed", type=int, default=0, help="default study: PRNG seed (default 0)")
-    run.set_defaults(func=_cmd_run)
+    run.set_defaults(command_module="_run")
 
     ev = sub.add_parser(
         "evaluate", help="score a navresult.nav against the config's held-back RTK fixes",
@@ -136,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("config", help="the YAML configuration that produced the solution")
     ev.add_argument("--nav", type=Path, help="solution (default: OUTPUTPATH/navresult.nav)")
     ev.add_argument("--out", type=Path, help="also write the JSON report here")
-    ev.set_defaults(func=_cmd_evaluate)
+    ev.set_defaults(command_module="_evaluate")
 
     demo = sub.add_parser(
         "demo", help="generic-filter Monte-Carlo demo",
@@ -145,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--runs", type=_positive(int), default=64, help="Monte-Carlo runs (default 64)")
     demo.add_argument("--steps", type=_positive(int), default=600, help="steps per run (default 600)")
     demo.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
-    demo.set_defaults(func=_cmd_demo)
+    demo.set_defaults(command_module="_demo")
 
     rep = sub.add_parser(
         "reproduce", help="reproduce the paper's tables on simulated data",
@@ -160,19 +84,19 @@ def build_parser() -> argparse.ArgumentParser:
                      help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
                      "the turn-on spread (default: the consistent choice, see README)")
     rep.add_argument("--seed", type=int, default=0, help="table1: first seed (default 0)")
-    rep.add_argument("--filters", default="ekf,ckf,ukf,ackf,aukf",
+    rep.add_argument("--filters", default=",".join(PAPER_FILTERS),
                      help="comma-separated subset (default: all five)")
     rep.add_argument("--duration", type=_positive(float),
                      help="seconds (table1: default 400; flight: from the case's start to 700 s)")
     rep.add_argument("--out", help="folder for JSON and PNG plots")
-    rep.set_defaults(func=_cmd_reproduce)
+    rep.set_defaults(command_module="_reproduce")
 
     mc = sub.add_parser(
         "mc", help="batched Monte-Carlo study of a simulated scenario",
         description="Simulate RUNS seeds of a scenario and run each filter on all of them, "
         "vmapped in chunks and sharded over every JAX device; write mc.npz (per-run metrics, "
         "record series), mc.json (setup, seeds, summary) and PNG plots into --out.")
-    mc.add_argument("scenario", choices=("circle", "uav", "static"))
+    mc.add_argument("scenario", choices=SCENARIOS)
     mc.add_argument("--filters", default="ackf", help="comma-separated, e.g. ackf,ekf (default ackf)")
     mc.add_argument("--runs", type=_positive(int), default=100, help="Monte-Carlo runs (default 100)")
     mc.add_argument("--out", required=True, help="output folder")
@@ -185,13 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on "
                     "spread (default)")
     mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
-    mc.set_defaults(func=_cmd_mc)
+    mc.set_defaults(command_module="_mc")
 
     sim = sub.add_parser(
         "simulate", help="simulate a scenario into KF-GINS files",
         description="Simulate a trajectory, IMU errors and RTK fixes; write imu.txt, gnss.txt, "
         "truth.nav, truth_imuerror.txt and config.yaml (KF-GINS formats) into --out.")
-    sim.add_argument("scenario", choices=("circle", "uav", "static"))
+    sim.add_argument("scenario", choices=SCENARIOS)
     sim.add_argument("--out", required=True, help="output folder")
     sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     sim.add_argument("--imu-rate", type=_positive(float), default=50.0, help="Hz (default 50)")
@@ -200,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
                      choices=IMU_CHOICES,
                      help="IMU error preset (default adis16405-calibrated)")
     sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
-    sim.set_defaults(func=_cmd_simulate)
+    sim.set_defaults(command_module="_simulate")
 
     tune = sub.add_parser(
         "tune", help="learn noise parameters of a config from its own data",
@@ -219,15 +143,14 @@ def build_parser() -> argparse.ArgumentParser:
                       help="learn from the first WINDOW s after starttime; 0: all data (default 200)")
     tune.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
     tune.add_argument("--json", help="JSON report (default: OUT with .json)")
-    tune.set_defaults(func=_cmd_tune)
+    tune.set_defaults(command_module="_tune")
     return parser
 
 
 def _cpu_devices_for_mc() -> None:
     """Split the host CPU into two JAX devices per core for the Monte-Carlo commands, so that
-    ``run_mc`` shards its runs over all cores. Measured on the 2-core CI machine, the
-    1000-run x 400 s ACKF study took 580 s on 4 devices and 642 s on 2 (chunks of 32 runs,
-    ``benchmarks/bench_mc.py --study``); one default device is about 2x slower still. Left
+    ``run_mc`` shards its runs over all cores (faster than one device per core on this CPU:
+    ``benchmarks/bench_mc.py``, figures in the README). Left
     alone when the user chose (``JAX_NUM_CPU_DEVICES`` or
     ``XLA_FLAGS=--xla_force_host_platform_device_count``) or when JAX is already running (the
     setting only acts before the first computation)."""
@@ -242,6 +165,34 @@ def _cpu_devices_for_mc() -> None:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 
 
+#: Default folder of the persistent compilation cache of the commands.
+CACHE_DIR = Path.home() / ".cache" / "jaxnav" / "xla"
+
+
+def compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache for the commands, so that a second run of the
+    same shapes in a new process loads its compiled programs instead of compiling them.
+
+    Location: ``JAXNAV_CACHE_DIR`` or :data:`CACHE_DIR` (``~/.cache/jaxnav/xla``); off with
+    ``JAXNAV_CACHE_DIR=off`` (or ``0``/``none``). Left alone if ``JAX_COMPILATION_CACHE_DIR`` is
+    set (JAX then uses it). Programs that compile in under a second are not cached (JAX's
+    default threshold). Returns the folder in use, or None.
+    """
+    import jax
+
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return os.environ["JAX_COMPILATION_CACHE_DIR"]
+    where = os.environ.get("JAXNAV_CACHE_DIR", str(CACHE_DIR))
+    if where.strip().lower() in ("", "off", "0", "none", "false"):
+        return None
+    try:
+        Path(where).mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None  # an unwritable cache folder only costs the compile time
+    jax.config.update("jax_compilation_cache_dir", where)
+    return where
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -250,8 +201,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.command in ("mc", "reproduce"):
         _cpu_devices_for_mc()
+    compilation_cache()
+    import importlib
+
+    module = importlib.import_module(f"{__name__}.{args.command_module}")
     try:
-        return args.func(args)
+        return module.command(args)
     except (ValueError, FileNotFoundError, FloatingPointError) as exc:
         print(f"jaxnav {args.command}: error: {exc}", file=sys.stderr)
         return 1

@@ -1,4 +1,4 @@
-"""The embedded default job of ``jaxnav run``: a generic nonlinear-filter study.
+"""`jaxnav demo`: a generic nonlinear-filter Monte-Carlo study (no INS).
 
 A vehicle in a coordinated turn whose speed and turn rate are driven by noise that enters
 non-additively (the turn-rate noise is scaled by the speed), observed by range and bearing to
@@ -7,7 +7,7 @@ at once with ``jax.vmap``; the table gives each filter's position RMSE (mean ove
 a burn-in), its median over seeds, the average normalised estimation error squared (NEES / n: 1 for a
 consistent filter), the mean innovation log-likelihood per update, and how many runs stayed
 healthy (no non-finite value or failed factorisation).
-This is a demonstration of the generic layer; the INS studies replace it once they land.
+This is a demonstration of the generic layer.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
 
-from ._model import Model
-from .filters import CKF, CKF5, EKF, UKF, run_filter
+from .._model import Model
+from ..filters import CKF, CKF5, EKF, UKF, run_filter
 
 DT = 0.1
 BEACON = jnp.array([40.0, -20.0])
@@ -108,3 +108,8 @@ def main(runs: int = 64, steps: int = 600, seed: int = 0) -> dict:
     print("RMSE and NEES after the first 20% of each run, over the healthy runs; time includes "
           "compilation.")
     return out
+
+
+def command(args) -> int:
+    main(runs=args.runs, steps=args.steps, seed=args.seed)
+    return 0

@@ -1,8 +1,8 @@
-"""``jaxnav evaluate CONFIG.yaml``: score a ``navresult.nav`` against the held-back RTK fixes.
+"""Score a ``navresult.nav`` against the held-back RTK fixes (``jaxnav evaluate CONFIG.yaml``).
 
 The reference is the config's GNSS file itself (there is no independent truth for real data):
 the fixed (Q=1) epochs that the filter did not use (thinned out by ``gnssdecimate`` or inside
-an outage window; :mod:`jaxnav._app_data`). The RTK fixes are good to about 1-2 cm, so errors
+an outage window; :mod:`jaxnav.pipeline._data`). The RTK fixes are good to about 1-2 cm, so errors
 much below that are not resolved.
 
 Lever arm: ``navresult.nav`` holds the IMU position; the fix is the antenna. The solution is
@@ -23,36 +23,34 @@ after each outage's end (the filter has re-converged), and for the fixes inside 
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import math
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
-from . import io as nio
-from ._app_data import read_gnss
+from .. import ins
+from .. import io as nio
+from ..ins import STATE
+from ._data import read_gnss
 
-__all__ = ["antenna_errors", "outage_windows", "evaluate", "stats"]
+__all__ = ["antenna_errors", "outage_windows", "evaluate", "stats", "Evaluation", "HORIZONS",
+           "SETTLE"]
 
 HORIZONS = (10.0, 20.0, 30.0)
 #: Seconds after the start and after an outage before an aided fix counts as "settled".
 SETTLE = 5.0
 
 
-def _radii(lat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from .ins._earth import WGS84_A, WGS84_E2
+@jax.jit
+def _antenna_offsets(x, fixes, lever_arm):
+    """NED offsets [m] of the antennas of states ``x (K, 22)`` from ``fixes (K, 3)``."""
+    def one(xk, fix):
+        return ins.RtkObservation(lever_arm=lever_arm, ref=fix)(xk)
 
-    s2 = np.sin(lat) ** 2
-    return WGS84_A * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5, WGS84_A / np.sqrt(1 - WGS84_E2 * s2)
-
-
-def _dcm(euler: np.ndarray) -> np.ndarray:
-    """``C_b^n`` (K, 3, 3) from ZYX ``[roll, pitch, yaw]`` (K, 3) [rad]."""
-    r, p, y = euler[:, 0], euler[:, 1], euler[:, 2]
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.stack([np.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], -1),
-                     np.stack([sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], -1),
-                     np.stack([-sp, cp * sr, cp * cr], -1)], -2)
+    return jax.vmap(one)(x, fixes)
 
 
 def antenna_errors(nav: nio.NavData, t: np.ndarray, pos: np.ndarray, lever_arm: np.ndarray
@@ -63,18 +61,15 @@ def antenna_errors(nav: nio.NavData, t: np.ndarray, pos: np.ndarray, lever_arm: 
     t = np.asarray(t, dtype=float)
     if len(t) and (t.min() < nav.t[0] or t.max() > nav.t[-1]):
         raise ValueError("antenna_errors: fix times outside the solution's span")
+    if not len(t):
+        return np.zeros((0, 3))
     interp = lambda x: np.interp(t, nav.t, x)  # noqa: E731
-    lat, lon, h = interp(nav.lat_rad), interp(nav.lon_rad), interp(nav.h)
     euler = np.column_stack([interp(np.unwrap(nav.euler_rad[:, i])) for i in range(3)])
-    l_n = _dcm(euler) @ np.asarray(lever_arm, dtype=float)
-    rm, rn = _radii(lat)
-    lat_a = lat + l_n[:, 0] / (rm + h)
-    lon_a = lon + l_n[:, 1] / ((rn + h) * np.cos(lat))
-    h_a = h - l_n[:, 2]
-    rm0, rn0 = _radii(pos[:, 0])
-    return np.column_stack([(lat_a - pos[:, 0]) * (rm0 + pos[:, 2]),
-                            (lon_a - pos[:, 1]) * (rn0 + pos[:, 2]) * np.cos(pos[:, 0]),
-                            -(h_a - pos[:, 2])])
+    x = np.zeros((len(t), ins.STATE_DIM))
+    x[:, STATE.pos] = np.column_stack([interp(nav.lat_rad), interp(nav.lon_rad), interp(nav.h)])
+    x[:, STATE.quat] = np.asarray(jax.vmap(ins.quat_from_euler)(jnp.asarray(euler)))
+    return np.asarray(_antenna_offsets(jnp.asarray(x), jnp.asarray(pos, dtype=float),
+                                       jnp.asarray(lever_arm, dtype=float)))
 
 
 def stats(x: np.ndarray) -> dict:
@@ -102,11 +97,48 @@ def outage_windows(si: nio.NavConfigSI, t0: float, t1: float) -> list[tuple[floa
     return out
 
 
-def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> dict:
+@dataclasses.dataclass(frozen=True, eq=False)
+class Evaluation:
+    """What :func:`evaluate` found (errors [m]); :meth:`to_json` gives the JSON report.
+
+    Attributes:
+        nav, reference: The scored solution and the GNSS file. lever_arm_m: The lever arm.
+        span: ``[start, end]`` of the solution [s]. held_back_fixes: Reference fixes used.
+        aided, aided_settled, outage: ``{"horizontal": stats, "vertical": stats}`` of the
+            fixes outside outages, of those at least ``SETTLE`` s after the start and after
+            each outage, and inside outages (:func:`stats`).
+        outage_windows: Per window: ``start``, ``end``, ``n``, ``horizontal_at_<h>s``,
+            ``horizontal_end``, ``vertical_end``, ``t_end``, ``horizontal_max``.
+        outage_summary: Mean, RMS, median and maximum over the windows of each of those.
+        t, err_ned, horizontal, vertical, in_outage: Per reference fix (not in the JSON).
+    """
+
+    nav: str
+    reference: str
+    lever_arm_m: list
+    span: list
+    held_back_fixes: int
+    aided: dict
+    aided_settled: dict
+    outage: dict
+    outage_windows: list
+    outage_summary: dict
+    t: np.ndarray
+    err_ned: np.ndarray
+    horizontal: np.ndarray
+    vertical: np.ndarray
+    in_outage: np.ndarray
+
+    def to_json(self) -> dict:
+        """The JSON report: every field but the per-fix arrays."""
+        arrays = ("t", "err_ned", "horizontal", "vertical", "in_outage")
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name not in arrays}
+
+
+def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
     """Score ``nav_path`` (default ``outputpath/navresult.nav``) against the config's
-    held-back fixes; the module docstring says how. Returns a JSON-ready dict with the error
-    statistics outside and inside outages, and per outage window the horizontal error at 10,
-    20, 30 s and at the end. ``arrays`` (not JSON) holds the per-fix times and errors."""
+    held-back fixes; the module docstring says how."""
     si = cfg.si()
     path = Path(nav_path) if nav_path is not None else Path(si.outputpath) / "navresult.nav"
     nav = nio.read_nav(path)
@@ -150,7 +182,7 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> dict:
         if vals:
             per_h[key] = dict(mean=float(np.mean(vals)), rms=float(np.sqrt(np.mean(np.square(vals)))),
                               median=float(np.median(vals)), max=float(np.max(vals)))
-    return dict(
+    return Evaluation(
         nav=str(path), reference=str(si.gnsspath), lever_arm_m=si.antlever.tolist(),
         span=[float(nav.t[0]), float(nav.t[-1])], held_back_fixes=int(ref.sum()),
         aided=dict(horizontal=stats(hor[~inside]), vertical=stats(ver[~inside])),
@@ -158,15 +190,5 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> dict:
                            settle_s=SETTLE),
         outage=dict(horizontal=stats(hor[inside]), vertical=stats(ver[inside])),
         outage_windows=windows, outage_summary=per_h,
-        arrays=dict(t=t, err_ned=err, horizontal=hor, vertical=ver, in_outage=inside),
+        t=t, err_ned=err, horizontal=hor, vertical=ver, in_outage=inside,
     )
-
-
-def cmd_evaluate(config: str, nav: Path | None, out: Path | None) -> dict:
-    """The CLI: evaluate, print the JSON (without the arrays), write it to ``out``."""
-    res = evaluate(nio.load_config(config), nav)
-    res.pop("arrays")
-    text = json.dumps(res, indent=2) + "\n"
-    if out is not None:
-        nio.atomic_write(out, text)
-    return res

@@ -1,0 +1,77 @@
+"""``jaxnav reproduce table1|flight``: the paper's tables on simulated data
+(:func:`jaxnav.nav.reproduce_table1`, :func:`jaxnav.nav.reproduce_flight`), printed beside the
+paper's numbers."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..filters import display_name
+from ..ins import TANGENT
+from ..nav import PAPER_FILTERS, StudySetup, reproduce_flight, reproduce_table1
+from ..pipeline import save_flight, save_mc
+from ._tables import parse_filters, print_mc_table
+
+
+def table1(runs: int, out: Path | None, bias_model: str = "total", seed: int = 0,
+           chunk: int | None = None, filters=PAPER_FILTERS,
+           duration: float | None = None, preset: str = "adis16405"):
+    setup = StudySetup(q_includes_turn_on=bias_model == "total", duration=duration, preset=preset)
+    rep = reproduce_table1(runs=runs, filters=filters, setup=setup, seed=seed, chunk=chunk)
+    print(f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
+          f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error "
+          f"norms after {setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
+          "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets")
+    print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} "
+          f"{'diverged':>8}")
+    for f, row in rep.table.items():
+        p = row["paper"]
+        cells = []
+        for i, key in enumerate(("position_m", "velocity_mps", "attitude_deg")):
+            m, h = row["mean_abs"][key]["mean"], row["mean_abs"][key]["ci95"]
+            cell = (f"{m:.4f} +- {h:.4f}" if np.isfinite(h) else f"{m:.4f}") + f" [{p[i]:.4f}]"
+            cells.append(f"{cell:>28}")
+        print(f"{display_name(f):<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
+    print("RMSE and consistency of the same runs:")
+    print_mc_table({f: {k: v for k, v in row.items() if k != "paper"} for f, row in rep.table.items()},
+                   runs)
+    if out is not None:
+        save_mc(rep.result, out)
+        print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
+    return rep
+
+
+def flight(case: str, out: Path | None, filters=PAPER_FILTERS,
+           duration: float | None = None):
+    rep = reproduce_flight(case, filters=filters, duration=duration)
+    print(f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's "
+          "flight data are not available): RMSE after 30 s; paper's value in brackets")
+    print(f"{'filter':<6} {'roll [deg]':>16} {'pitch [deg]':>16} {'yaw [deg]':>16} {'position [m]':>16} "
+          f"{'velocity [m/s]':>16}")
+    for f, res in rep.results.items():
+        p = rep.paper[f]
+        if not res.healthy:
+            print(f"{display_name(f):<6} failed")
+            continue
+        after = res.t >= 30.0
+        rms = np.degrees(np.sqrt(np.mean(res.err[after, TANGENT.att] ** 2, axis=0)))
+        r = res.rmse
+        vals = [rms[0], rms[1], rms[2], r["position_m"], r["velocity_mps"]]
+        print(f"{display_name(f):<6} " + " ".join(f"{v:>7.4f} [{pp:.4f}]" for v, pp in zip(vals, p)))
+    if out is not None:
+        save_flight(out, rep)
+    return rep
+
+
+def command(args: argparse.Namespace) -> int:
+    out = Path(args.out) if args.out else None
+    filters = parse_filters(args.filters)
+    if args.what == "table1":
+        table1(args.runs, out, bias_model=args.bias_model, seed=args.seed, filters=filters,
+               duration=args.duration, preset=args.imu)
+    else:
+        flight(args.case, out, filters=filters, duration=args.duration)
+    return 0

@@ -1,0 +1,49 @@
+"""``jaxnav run [CONFIG.yaml]``: process a config (:func:`jaxnav.pipeline.run_config`), or with no
+config run the embedded default study (:func:`jaxnav.nav.default_study`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .. import io as nio
+from ..nav import DEFAULT_PRESETS, PAPER_TABLE1, default_study
+from ..pipeline import run_config
+
+
+def print_default(seed: int = 0) -> None:
+    """Run the default study and print its table beside the paper's Table 1."""
+    res = default_study(seed)
+    setup = res.setup
+    print(f"jaxnav: ACKF on the SIMULATED inclined circle (paper Sec. 4), seed {seed}: "
+          f"{setup.duration or 400:.0f} s, 50 Hz IMU, 1 Hz RTK. Time-averaged error norms after "
+          f"{setup.burn_in:.0f} s (Table 1's metric); RMSE in brackets")
+    cases = DEFAULT_PRESETS
+    print(f"{'':<15}" + "".join(f"{v:>22}" for v in cases.values()) + f"{'paper T1':>10}")
+    paper = PAPER_TABLE1["ackf"]
+    for i, (key, label) in enumerate((("position_m", "position [m]"), ("velocity_mps", "velocity [m/s]"),
+                                      ("attitude_deg", "attitude [deg]"))):
+        cells = "".join(f"{res.mean_abs[p][key]:>12.3f} [{res.rmse[p][key]:>7.3f}]" for p in cases)
+        print(f"{label:<15}{cells}{paper[i]:>10.4f}")
+    print(f"{'NEES9':<15}" + "".join(f"{res.nees9[p]:>22.1f}" for p in cases) + f"{'':>10}")
+    print("paper's IMU: ADIS16405 with its 3 deg/s and 50 mg turn-on biases; gyro calibrated: the "
+          "gyro turn-on reduced to 0.05 deg/s. NEES9: time-average over the 9 navigation states "
+          "(9 when consistent). One seed; Monte Carlo: `jaxnav reproduce table1`.")
+
+
+def command(args: argparse.Namespace) -> int:
+    if args.config is None:
+        print_default(seed=args.seed)
+        return 0
+    cfg = nio.load_config(args.config)
+    report = run_config(cfg, filter_name=args.filter, gnss=not args.no_gnss, truth_path=args.truth)
+    if report.problem.att_scale < 1.0:
+        print(f"jaxnav run: initattstd scaled by {report.problem.att_scale:.3f} for the "
+              f"{report.problem.filter_name} filter so its sigma points stay within 162 deg of the "
+              "initial attitude (the rotation-vector chart wraps at 180 deg)", file=sys.stderr)
+    summary = report.summary()
+    if report.problem.aided:
+        summary["output"] = str(report.output)
+    print(json.dumps(summary, indent=2))
+    return 0

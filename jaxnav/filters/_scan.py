@@ -1,0 +1,292 @@
+"""The one filtering loop: :func:`filter_step` (one predict and the step's updates) and
+:func:`filter_scan` (``lax.scan`` over time, keeping what the caller asks for).
+
+``run_filter`` (everything per step), the noise-learning loss (only the log-likelihood, with
+checkpointing), the Monte-Carlo engine (per-step error sums against a truth, a record every
+k-th step) and navigation all run on :func:`filter_scan`; only what they keep differs, as with
+diffrax's ``SaveAt(fn=...)`` and ``RecursiveCheckpointAdjoint(checkpoints=...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Bool, Float, Int
+
+from .._model import Model
+from ._filters import AbstractFilter
+
+__all__ = ["StepOutput", "filter_step", "Save", "ScanResult", "filter_scan", "clean_inputs",
+           "HEALTH_OK", "HEALTH_NONFINITE", "HEALTH_CHOLESKY", "HEALTH_INNOVATION"]
+
+# Per-step health flags (a bit mask): 0 means the step is fine.
+HEALTH_OK = 0
+HEALTH_NONFINITE = 1  # a mean or covariance entry is NaN or infinite
+HEALTH_CHOLESKY = 2  # the Cholesky factor of P (or of Q, P-) failed: not positive definite
+HEALTH_INNOVATION = 4  # the update failed: S (or, plain filters, P-) is not positive definite
+
+
+class StepOutput(eqx.Module):
+    """What one recursion of :func:`filter_step` produces.
+
+    Attributes:
+        mean, cov: filtered mean ``(n,)`` and covariance ``(d, d)`` (after the step's updates).
+        pred_mean, pred_cov: the predicted moments.
+        innovation: ``z - z_hat`` per observation (zeros without an update): a tuple with one
+            ``(m_j,)`` entry per observation of the model.
+        innovation_cov: ``S`` per observation (zeros without an update), ``(m_j, m_j)`` each.
+        log_likelihood: the sum over the step's updates of ``log N(z; z_hat, S)``.
+        has_z: which observations were applied, ``(J,)`` booleans.
+        health: the bit mask (0: healthy; :func:`jaxnav.describe_health`).
+    """
+
+    mean: Float[Array, " n"]
+    cov: Float[Array, "d d"]
+    pred_mean: Float[Array, " n"]
+    pred_cov: Float[Array, "d d"]
+    innovation: tuple
+    innovation_cov: tuple
+    log_likelihood: Float[Array, ""]
+    has_z: Bool[Array, " J"]
+    health: Int[Array, ""]
+
+
+def _as_tuple(x, n: int) -> tuple:
+    """Per-observation values as a tuple (the one-observation form passes them bare)."""
+    if isinstance(x, (tuple, list)):
+        return tuple(x)
+    return (x,) * n if x is None else (x,)
+
+
+def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None) -> StepOutput:
+    """One recursion: predict with ``u``, then apply each observation ``j`` of the model, in
+    order, where ``has_z[j]`` (a traced boolean; ``lax.cond``) with ``R_k[j]`` replacing its
+    ``R`` if given. ``z``, ``has_z``, ``R_k`` are tuples with one entry per observation (bare
+    values for a one-observation model).
+
+    An augmented filter's update reuses the predict's propagated points (paper Sec. 3.3) if no
+    earlier update of this step changed the state; otherwise it draws fresh points from the
+    current ``N(m, P)``, as a plain filter does.
+    """
+    obs_all = model.observations
+    J = len(obs_all)
+    zs, hs, Rs = _as_tuple(z, J), _as_tuple(has_z, J), _as_tuple(R_k, J)
+    if not len(zs) == len(hs) == len(Rs) == J:
+        raise ValueError(f"`jaxnav.filter_step`: the model has {J} observation(s); got "
+                         f"{len(zs)} measurement(s), {len(hs)} has_z and {len(Rs)} R.")
+    m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
+    m_c, P_c = m_p, P_p
+    updated = jnp.array(False)
+    ok_u = jnp.array(True)
+    ll = jnp.zeros((), m_p.dtype)
+    nus, Ss = [], []
+    for obs, z_j, h_j, R_j in zip(obs_all, zs, hs, Rs):
+        R_use = obs.R if R_j is None else R_j
+        md = obs.dim
+
+        def fresh(args, obs=obs, R_use=R_use):
+            mm_, PP_, zz = args
+            return filt.update(model, obs, mm_, PP_, None, zz, R_use)
+
+        def cached(args, obs=obs, R_use=R_use):
+            mm_, PP_, zz = args
+            return filt.update(model, obs, mm_, PP_, cache, zz, R_use)
+
+        if cache is None:
+            apply = fresh
+        elif not nus:  # the first observation: nothing can have changed the state yet
+            apply = cached
+        else:
+            def apply(args, fresh=fresh, cached=cached, updated=updated):
+                return jax.lax.cond(updated, fresh, cached, args)
+
+        def skip(args, md=md):
+            mm_, PP_, _ = args
+            zero = jnp.zeros((), mm_.dtype)
+            return mm_, PP_, jnp.zeros(md), jnp.zeros((md, md)), zero, jnp.array(True)
+
+        m_c, P_c, nu, S, ll_j, ok_j = jax.lax.cond(h_j, apply, skip, (m_c, P_c, z_j))
+        nus.append(nu)
+        Ss.append(S)
+        ll = ll + ll_j
+        ok_u = ok_u & ok_j
+        updated = updated | h_j
+    # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
+    finite = jnp.isfinite(jnp.sum(m_c) + jnp.sum(P_c) + ll)
+    health = (
+        jnp.where(finite, 0, HEALTH_NONFINITE)
+        | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
+        | jnp.where(ok_u, 0, HEALTH_INNOVATION)
+    ).astype(jnp.int32)
+    return StepOutput(mean=m_c, cov=P_c, pred_mean=m_p, pred_cov=P_p, innovation=tuple(nus),
+                      innovation_cov=tuple(Ss), log_likelihood=ll,
+                      has_z=jnp.stack([jnp.asarray(h) for h in hs]), health=health)
+
+
+def clean_inputs(model: Model, zs, has_z, Rs):
+    """Zero the measurement rows without an update (NaN there never reaches a gradient) and put
+    identities in their ``Rs``; per observation (tuples, or bare values for one)."""
+    J = len(model.observations)
+    bare = not isinstance(zs, (tuple, list))
+    zt, ht, Rt = _as_tuple(zs, J), _as_tuple(has_z, J), _as_tuple(Rs, J)
+    zo = tuple(jnp.where(h[:, None], z, 0.0) for z, h in zip(zt, ht))
+    Ro = tuple(None if R is None else jnp.where(h[:, None, None], R, jnp.eye(o.dim)[None])
+               for R, h, o in zip(Rt, ht, model.observations))
+    if bare:
+        return zo[0], Ro[0]
+    return zo, Ro
+
+
+class Save(eqx.Module):
+    """What :func:`filter_scan` keeps per step.
+
+    Args:
+        fn: ``fn(out: StepOutput, aux) -> pytree`` stored per kept step (``aux``: that step's
+            slice of the ``aux`` input); ``None`` keeps the whole :class:`StepOutput`.
+        every: keep every ``every``-th step (steps ``every - 1, 2 every - 1, ...``, and the last
+            step of a shorter final block); ``fn`` is evaluated only there.
+    """
+
+    fn: Callable | None = eqx.field(static=True, default=None)
+    every: int = eqx.field(static=True, default=1)
+
+    def __check_init__(self):
+        if not (isinstance(self.every, int) and self.every >= 1):
+            raise ValueError(f"`jaxnav.Save(every=...)` must be an integer >= 1; got {self.every!r}.")
+
+
+class ScanResult(eqx.Module):
+    """What :func:`filter_scan` returns.
+
+    Attributes:
+        mean, cov: the state after the last step.
+        saved: the kept values, with a leading axis over the kept steps (``None`` without
+            ``save``).
+        acc: the final value of the ``accumulate`` carry (``None`` without it).
+        log_likelihood: the sum of the step log-likelihoods.
+        health: the OR of the step health masks.
+    """
+
+    mean: Array
+    cov: Array
+    saved: Any
+    acc: Any
+    log_likelihood: Array
+    health: Array
+
+
+def _grouped(fn, carry, xs, T: int, g: int, wrap=lambda f: f):
+    """Apply ``fn(carry, group)`` over consecutive groups of ``g`` items of ``xs`` (leading axis
+    ``T``) with ``lax.scan``; a final shorter group is applied on its own. Returns the carry and
+    the outputs stacked over the groups."""
+    n, r = divmod(T, g)
+    body = wrap(fn)
+    ys = None
+    if n:
+        head = jax.tree_util.tree_map(lambda a: a[:n * g].reshape((n, g) + a.shape[1:]), xs)
+        carry, ys = jax.lax.scan(body, carry, head)
+    if r:
+        tail = jax.tree_util.tree_map(lambda a: a[n * g:], xs)
+        carry, y = body(carry, tail)
+        y = jax.tree_util.tree_map(lambda a: a[None], y)
+        ys = y if ys is None else jax.tree_util.tree_map(
+            lambda a, b: jnp.concatenate([a, b]), ys, y)
+    return carry, ys
+
+
+def filter_scan(
+    filt: AbstractFilter,
+    model: Model,
+    m0: Array,
+    P0: Array,
+    zs: Any,
+    us: Any,
+    has_z: Any,
+    Rs: Any = None,
+    *,
+    aux: Any = None,
+    save: Save | None = Save(),
+    accumulate: Callable | None = None,
+    acc0: Any = None,
+    checkpoint: int | None = None,
+) -> ScanResult:
+    """Run ``filt`` over ``T`` steps in one ``lax.scan`` and keep what is asked for.
+
+    Inputs are as for :func:`jaxnav.run_filter` (already checked and cleaned: rows without a
+    measurement finite); ``aux`` is any pytree with leading axis ``T`` handed to ``save.fn``
+    and ``accumulate`` (e.g. the truth, for errors computed on the fly).
+
+    Args:
+        save: what to keep per step (:class:`Save`); ``None``: nothing per step.
+        accumulate: ``accumulate(acc, out: StepOutput, aux) -> acc``, folded over the steps
+            from ``acc0`` (statistics that must not be stored per step).
+        checkpoint: steps per ``jax.checkpoint`` ed chunk (a multiple of ``save.every``):
+            reverse-mode memory then grows like ``T / checkpoint + checkpoint`` steps instead of
+            ``T``, for about one more forward pass (Griewank & Walther 2008, ch. 12).
+
+    Not jitted itself (callers jit the whole computation); pure and differentiable.
+    """
+    T = int(jax.tree_util.tree_leaves(has_z)[0].shape[0])
+    every = 1 if save is None else save.every
+    if checkpoint is not None and (checkpoint < 1 or checkpoint % every):
+        raise ValueError(f"`jaxnav.filter_scan(checkpoint=...)` must be a positive multiple of "
+                         f"save.every = {every}; got {checkpoint}.")
+    keep = None if save is None else (save.fn or (lambda out, a: out))
+    xs = (zs, us, has_z, Rs, aux)
+
+    def step(carry, x):
+        m, P, ll, health, acc = carry
+        z, u, h, R, a = x
+        out = filter_step(filt, model, m, P, z, u, h, R)
+        if accumulate is not None:
+            acc = accumulate(acc, out, a)
+        return (out.mean, out.cov, ll + out.log_likelihood, health | out.health, acc), (out, a)
+
+    carry0 = (m0, P0, jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), acc0)
+
+    if every == 1:
+        def unit(carry, x):
+            carry, (out, a) = step(carry, x)
+            return carry, (None if keep is None else keep(out, a))
+
+        def over_units(carry, part):  # a chunk of single steps
+            return jax.lax.scan(unit, carry, part)
+    else:
+        def block(carry, blk):  # every steps; keep only the last one's output
+            x0 = jax.tree_util.tree_map(lambda a: a[0], blk)
+            out0, a0 = jax.eval_shape(lambda c, x: step(c, x)[1], carry, x0)
+            last0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (out0, a0))
+
+            def inner(c, x):
+                (m, P, ll, health, acc), _ = c
+                c2, last = step((m, P, ll, health, acc), x)
+                return (c2, last), None
+
+            (carry, (out, a)), _ = jax.lax.scan(inner, (carry, last0), blk)
+            return carry, keep(out, a)
+
+        def over_units(carry, part):
+            n = int(jax.tree_util.tree_leaves(part[2])[0].shape[0])
+            return _grouped(block, carry, part, n, every)
+
+    if checkpoint is None or checkpoint >= T:
+        if every == 1:
+            carry, saved = jax.lax.scan(unit, carry0, xs)
+        else:
+            carry, saved = _grouped(block, carry0, xs, T, every)
+    else:
+        n_full, r = divmod(T, checkpoint)
+        ck = jax.checkpoint(over_units)
+        head = jax.tree_util.tree_map(
+            lambda a: a[:n_full * checkpoint].reshape((n_full, checkpoint) + a.shape[1:]), xs)
+        carry, saved = jax.lax.scan(ck, carry0, head)
+        saved = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), saved)
+        if r:
+            carry, s_tail = ck(carry, jax.tree_util.tree_map(lambda a: a[n_full * checkpoint:], xs))
+            saved = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), saved, s_tail)
+    m, P, ll, health, acc = carry
+    return ScanResult(mean=m, cov=P, saved=saved, acc=acc, log_likelihood=ll, health=health)

@@ -1,0 +1,193 @@
+"""The configuration's one field table: every key of the YAML file with its kind, whether it is
+required, its unit, meaning, default and SI conversion.
+
+:class:`~jaxnav.io.NavConfig` and :class:`~jaxnav.io.NavConfigSI` (their fields and defaults),
+:meth:`NavConfig.si` (the conversion), the schema check and the writer of
+:mod:`jaxnav.io._config_io`, and the config reference (:func:`config_reference`, in
+``docs/config.md``) are all derived from :data:`FIELDS` and :data:`NOISE_FIELDS`.
+
+Sources: i2Nav-WHU/KF-GINS ``dataset/kf-gins.yaml`` and ``loadConfig`` in ``src/kf_gins.cpp``;
+the GNSS-outage keys of i2Nav-WHU/OB_GINS ``config/ob_gins.yaml``; jaxnav's own keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from .._units import DEG, DEG_PER_H, DEG_PER_SQRT_H, HOUR, MGAL, MPS_PER_SQRT_H, PPM
+
+__all__ = ["Field", "FIELDS", "NOISE_FIELDS", "GROUPS", "config_reference"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    """One configuration key.
+
+    Attributes:
+        key: The YAML key (and the dataclass field).
+        kind: What the value must be (a key of ``_config_io._EXPECTED``): ``path``, ``vec3``,
+            ``std3``, ``positive``, ...
+        required: Must be present (``initpos``/``initvel``/``initatt`` are required unless
+            ``initalign``, a relation checked separately).
+        note: The unit in brackets (``[deg/h]``) or a short note; written as the comment in
+            files and quoted in error messages.
+        meaning: One line for the config reference.
+        default: The value when absent, in the file's units (``None``: absent).
+        si: Factor from the file's unit to SI (a number, or one per component); ``None``: the
+            value is kept as it is.
+        group: ``kfgins`` (KF-GINS keys), ``outage`` (OB_GINS), ``jaxnav`` or ``raw`` (the
+            raw-data keys of jaxnav).
+    """
+
+    key: str
+    kind: str
+    required: bool
+    note: str
+    meaning: str
+    default: Any = None
+    si: Any = None
+    group: str = "kfgins"
+
+
+def _f(key, kind, required, note, meaning, default=None, si=None, group="kfgins") -> Field:
+    return Field(key, kind, required, note, meaning, default, si, group)
+
+
+FIELDS: tuple[Field, ...] = (
+    _f("imupath", "path", True, "KF-GINS IMU text file",
+       "IMU file: KF-GINS text increments, or a raw CSV with `imuformat: rtklib-csv`; relative "
+       "paths are taken from the config's folder"),
+    _f("gnsspath", "path", False, "KF-GINS GNSS text file (absent: pure INS)",
+       "GNSS file (KF-GINS text, or RTKLIB .pos with `gnssformat: rtklib-pos`); absent: pure INS"),
+    _f("outputpath", "path", True, "output folder", "folder for the results"),
+    _f("imudatalen", "columns", False, "columns of the IMU file, >= 7; the first 7 are used",
+       "columns of the IMU text file (the first 7 are used)", 7),
+    _f("imudatarate", "positive", True, "[Hz]", "IMU data rate"),
+    _f("starttime", "nonneg", True, "[s of GPS week]", "start of processing"),
+    _f("endtime", "number", False, "[s of GPS week], -1: to the end of the IMU file",
+       "end of processing; -1: to the end of the IMU file", -1.0),
+    _f("initpos", "vec3", False, "[lat deg, lon deg, h m]",
+       "initial IMU position (required unless `initalign`)", None, (DEG, DEG, 1.0)),
+    _f("initvel", "vec3", False, "[vN, vE, vD m/s]", "initial velocity (required unless `initalign`)",
+       None, 1.0),
+    _f("initatt", "vec3", False, "[roll, pitch, yaw deg]",
+       "initial attitude (required unless `initalign`)", None, DEG),
+    _f("initgyrbias", "vec3", False, "[deg/h]", "initial gyro bias", (0.0, 0.0, 0.0), DEG_PER_H),
+    _f("initaccbias", "vec3", False, "[mGal]", "initial accelerometer bias", (0.0, 0.0, 0.0), MGAL),
+    _f("initgyrscale", "vec3", False, "[ppm]", "initial gyro scale factor", (0.0, 0.0, 0.0), PPM),
+    _f("initaccscale", "vec3", False, "[ppm]", "initial accelerometer scale factor", (0.0, 0.0, 0.0),
+       PPM),
+    _f("initposstd", "std3", True, "[N, E, D m]", "initial position standard deviation", None, 1.0),
+    _f("initvelstd", "std3", True, "[N, E, D m/s]", "initial velocity standard deviation", None, 1.0),
+    _f("initattstd", "std3", True, "[roll, pitch, yaw deg]", "initial attitude standard deviation",
+       None, DEG),
+    _f("initbgstd", "std3", False, "[deg/h], default imunoise.gbstd",
+       "initial gyro bias standard deviation", "imunoise.gbstd", DEG_PER_H),
+    _f("initbastd", "std3", False, "[mGal], default imunoise.abstd",
+       "initial accelerometer bias standard deviation", "imunoise.abstd", MGAL),
+    _f("initsgstd", "std3", False, "[ppm], default imunoise.gsstd",
+       "initial gyro scale-factor standard deviation", "imunoise.gsstd", PPM),
+    _f("initsastd", "std3", False, "[ppm], default imunoise.asstd",
+       "initial accelerometer scale-factor standard deviation", "imunoise.asstd", PPM),
+    _f("imunoise", "mapping", True, "IMU noise model", "the IMU noise model (the keys below)"),
+    _f("antlever", "vec3", True, "[forward, right, down m] in the IMU frame",
+       "GNSS antenna lever arm in the IMU (body) frame", None, 1.0),
+    _f("isuseoutage", "bool", False, "simulate GNSS outages (OB_GINS)",
+       "simulate GNSS outages (the filter gets no fix inside them)", False, group="outage"),
+    _f("outagetime", "nonneg", False, "[s of GPS week] start of the first outage",
+       "start of the first outage", 0.0, group="outage"),
+    _f("outagelen", "nonneg", False, "[s] length of each outage", "length of each outage (> 0 when "
+       "`isuseoutage`)", 0.0, group="outage"),
+    _f("outageperiod", "nonneg", False, "[s] time from one outage start to the next",
+       "time from one outage start to the next (> `outagelen` when `isuseoutage`)", 0.0,
+       group="outage"),
+    _f("filter", "filter", False, "jaxnav's filter", "the filter (registry name)", "ackf",
+       group="jaxnav"),
+    _f("gnssstd", "std3", False, "jaxnav: [N, E, D m], replaces the GNSS file's std",
+       "GNSS position standard deviation replacing the file's per-epoch values", None, 1.0,
+       group="jaxnav"),
+    _f("imuformat", "imuformat", False, "jaxnav: kfgins (default) or rtklib-csv (raw CSV + .tag)",
+       "IMU file format: KF-GINS text, or a raw rtklibexplorer CSV (g, deg/s) with its TIMETAG file",
+       "kfgins", group="raw"),
+    _f("imutag", "path", False, "jaxnav: TIMETAG file of an rtklib-csv log (default imupath.tag)",
+       "TIMETAG file of an rtklib-csv log (default: imupath + .tag)", None, group="raw"),
+    _f("imutimeoffset", "number", False, "[s] jaxnav: added to the IMU times (rtklib-csv)",
+       "added to the IMU times (rtklib-csv)", 0.0, group="raw"),
+    _f("imumount", "vec3", False, "[roll, pitch, yaw deg] jaxnav: body frame relative to the IMU "
+       "axes (rtklib-csv)", "body frame relative to the IMU axes (rtklib-csv); absent: IMU axes are "
+       "the body axes", None, None, group="raw"),
+    _f("imuresample", "positive", False, "[Hz] jaxnav: integrate the IMU to this rate (rtklib-csv)",
+       "integrate the IMU to this rate (rtklib-csv); absent: increments between the raw samples",
+       None, group="raw"),
+    _f("gnssformat", "gnssformat", False, "jaxnav: kfgins (default) or rtklib-pos (RTKLIB .pos)",
+       "GNSS file format: KF-GINS text, or an RTKLIB .pos solution", "kfgins", group="raw"),
+    _f("gnssdecimate", "decimate", False, "jaxnav: use every n-th epoch (rtklib-pos), default 1",
+       "use every n-th epoch of the solution's rate grid (rtklib-pos); the others are held back "
+       "for `jaxnav evaluate`", 1, group="raw"),
+    _f("gnssfloat", "bool", False, "jaxnav: also use float (Q=2) epochs (rtklib-pos)",
+       "also use float (Q=2) epochs with their own std (rtklib-pos)", False, group="raw"),
+    _f("initalign", "bool", False, "jaxnav: initpos/initvel/initatt from levelling and GNSS "
+       "velocity heading", "compute initpos/initvel/initatt (and initgyrbias) at starttime from "
+       "the data: levelling on the static start, heading from the GNSS course", False, group="raw"),
+)
+
+NOISE_FIELDS: tuple[Field, ...] = (
+    _f("arw", "std3", True, "[deg/sqrt(h)]", "gyro angle random walk", None, DEG_PER_SQRT_H),
+    _f("vrw", "std3", True, "[m/s/sqrt(h)]", "accelerometer velocity random walk", None,
+       MPS_PER_SQRT_H),
+    _f("gbstd", "std3", True, "[deg/h]", "gyro bias standard deviation (first-order Gauss-Markov)",
+       None, DEG_PER_H),
+    _f("abstd", "std3", True, "[mGal]", "accelerometer bias standard deviation (Gauss-Markov)",
+       None, MGAL),
+    _f("gsstd", "std3", True, "[ppm]", "gyro scale-factor standard deviation (Gauss-Markov)", None,
+       PPM),
+    _f("asstd", "std3", True, "[ppm]", "accelerometer scale-factor standard deviation (Gauss-Markov)",
+       None, PPM),
+    _f("corrtime", "positive", True, "[h]", "correlation time of the Gauss-Markov processes", None,
+       HOUR),
+)
+
+GROUPS = {"kfgins": "KF-GINS keys", "outage": "GNSS outages (OB_GINS keys)",
+          "jaxnav": "jaxnav keys", "raw": "raw-data keys (jaxnav)"}
+
+
+def _unit(note: str) -> str:
+    return note[1:note.index("]")] if note.startswith("[") else ""
+
+
+def _default_text(f: Field) -> str:
+    if f.default is None:
+        return "required" if f.required else "absent"
+    if isinstance(f.default, bool):
+        return "true" if f.default else "false"
+    if isinstance(f.default, tuple):
+        return "[" + ", ".join(f"{v:g}" for v in f.default) + "]"
+    return str(f.default) if isinstance(f.default, str) else f"{f.default:g}"
+
+
+def config_reference() -> str:
+    """The config reference in Markdown: every key with its meaning, unit, default and allowed
+    values, generated from :data:`FIELDS` (``docs/config.md`` is this text; a test checks it)."""
+    from ._config_io import _EXPECTED
+
+    lines = ["# Configuration reference", "",
+             "<!-- generated by `python -m jaxnav.io.reference > docs/config.md`; do not edit -->", "",
+             "`jaxnav run CONFIG.yaml` reads a KF-GINS configuration (YAML). Units are those of the "
+             "file (KF-GINS: degrees, deg/h, mGal, ppm, hours); jaxnav converts them to SI once. "
+             "Relative paths are taken from the config's folder. A key set to `null` counts as "
+             "absent; an unknown key is an error.", ""]
+    for group, title in GROUPS.items():
+        lines += [f"## {title}", "", "| key | meaning | unit | default | allowed |",
+                  "|---|---|---|---|---|"]
+        for f in FIELDS:
+            if f.group != group:
+                continue
+            lines.append(f"| `{f.key}` | {f.meaning} | {_unit(f.note)} | {_default_text(f)} | "
+                         f"{_EXPECTED[f.kind]} |")
+            if f.key == "imunoise":
+                for n in NOISE_FIELDS:
+                    lines.append(f"| `imunoise.{n.key}` | {n.meaning} | {_unit(n.note)} | "
+                                 f"{_default_text(n)} | {_EXPECTED[n.kind]} |")
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,155 @@
+"""A config's IMU and GNSS data in any supported format, read once: the IMU window the filter
+integrates, the fixes it uses and those it holds back.
+
+Formats (:class:`jaxnav.io.NavConfig`): ``imuformat: kfgins`` (KF-GINS text increments) or
+``rtklib-csv`` (raw CSV + TIMETAG, time offset, mounting rotation, optional resampling);
+``gnssformat: kfgins`` (KF-GINS GNSS text) or ``rtklib-pos`` (RTKLIB ``.pos`` with its Q flag,
+decimation, optional float epochs).
+
+Which fixes the filter uses: for ``rtklib-pos``, the epochs on every ``gnssdecimate``-th point
+of the solution's rate grid (``n = round((t - t_first) / dt_median)``, ``n % gnssdecimate ==
+0``, so a missing epoch does not shift the pattern) that are fixed (Q=1), or float (Q=2) with
+``gnssfloat``; then the outage windows remove some. The held-back fixes, the reference of
+:func:`jaxnav.pipeline.evaluate`, are the fixed epochs that the filter does not use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+
+from .. import io as nio
+from ..io._resample import increments_from_rates, mount_dcm
+from ..io._tag import read_rtklib_imu_csv
+from ..nav import outage_mask
+
+__all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used"]
+
+
+def read_imu(si: nio.NavConfigSI) -> nio.ImuData:
+    """The config's whole IMU file as increments in the body frame (SI)."""
+    if si.imuformat == "kfgins":
+        return nio.read_imu_text(si.imupath)
+    raw = read_rtklib_imu_csv(si.imupath, si.imutag, si.imutimeoffset)
+    mount = None if si.imumount is None else mount_dcm(si.imumount)
+    return increments_from_rates(raw.t, raw.gyro, raw.accel, si.imuresample, mount=mount,
+                                 where=os.fspath(si.imupath), lines=raw.line)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GnssEpochs:
+    """Every epoch of the config's GNSS file, and which the filter uses.
+
+    Attributes:
+        gnss: The epochs (antenna positions, std, velocities if the file has them).
+        q: RTKLIB quality flag per epoch (all 1 for KF-GINS text).
+        selected: Decimation and quality applied, outages not (the alignment's fixes).
+        used: Fed to the filter (decimation, quality, outages applied).
+        in_outage: Inside a simulated outage.
+        held: Fixed (Q=1) epochs that the filter does not use: the evaluation reference.
+    """
+
+    gnss: nio.GnssData
+    q: np.ndarray
+    selected: np.ndarray
+    used: np.ndarray
+    in_outage: np.ndarray
+    held: np.ndarray
+
+
+def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
+    """The config's GNSS epochs and the selection of the module docstring."""
+    if si.gnsspath is None:
+        raise ValueError("the config has no gnsspath")
+    if si.gnssformat == "kfgins":
+        gnss = nio.read_gnss_text(si.gnsspath)
+        q = np.ones(len(gnss), dtype=np.int64)
+        cand = np.ones(len(gnss), dtype=bool)
+    else:
+        pos = nio.read_rtklib_pos(si.gnsspath)
+        gnss, q = nio.pos_to_gnss(pos, velocity=True), pos.q
+        good = (q == 1) | ((q == 2) & si.gnssfloat)
+        cand = good
+        if si.gnssdecimate > 1:
+            if len(gnss) < 2:
+                raise ValueError(f"{si.gnsspath}: need at least 2 epochs to decimate")
+            step = float(np.median(np.diff(gnss.t)))
+            n = np.round((gnss.t - gnss.t[0]) / step).astype(np.int64)
+            cand = good & (n % si.gnssdecimate == 0)
+    in_out = np.zeros(len(gnss), dtype=bool)
+    if si.isuseoutage:
+        in_out = outage_mask(gnss.t, si.outagetime, si.outagelen, si.outageperiod)
+    used = cand & ~in_out
+    return GnssEpochs(gnss=gnss, q=q, selected=cand, used=used, in_outage=in_out,
+                      held=(q == 1) & ~used)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ImuWindow:
+    """The IMU samples the filter integrates (SI): times ``t (N,)``, increments ``dtheta (N,
+    3)`` [rad] and ``dvel (N, 3)`` [m/s] over ``(t - dt, t]``, intervals ``dt (N,)`` [s]."""
+
+    t: np.ndarray
+    dtheta: np.ndarray
+    dvel: np.ndarray
+    dt: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def select(self, keep: np.ndarray) -> ImuWindow:
+        return ImuWindow(self.t[keep], self.dtheta[keep], self.dvel[keep], self.dt[keep])
+
+
+def imu_window(imu: nio.ImuData, si: nio.NavConfigSI) -> ImuWindow:
+    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt``.
+
+    The first interval starts at ``starttime``: a sample at ``t_0`` covers
+    ``(t_0 - dt, t_0]``; if ``starttime`` falls inside it, the increment is scaled to the part
+    after ``starttime`` (KF-GINS interpolates the same way).
+    """
+    keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
+    idx = np.nonzero(keep)[0]
+    if idx.size < 2:
+        raise ValueError(f"{si.imupath}: fewer than 2 IMU samples between starttime "
+                         f"{si.starttime} and endtime {si.endtime}.")
+    t = imu.t[idx]
+    dt = np.diff(imu.t[max(idx[0] - 1, 0): idx[-1] + 1])
+    if idx[0] == 0:
+        dt = np.concatenate([[1.0 / si.imudatarate], dt])
+    dth, dv = imu.dtheta[idx].copy(), imu.dvel[idx].copy()
+    first = t[0] - si.starttime
+    if first < dt[0]:  # starttime inside the first interval
+        dth[0] *= first / dt[0]
+        dv[0] *= first / dt[0]
+        dt[0] = first
+    return ImuWindow(t=t, dtheta=dth, dvel=dv, dt=dt)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Fixes:
+    """The GNSS fixes the filter uses: times ``t (M,)`` [s], antenna positions ``pos (M, 3)``
+    [lat rad, lon rad, h m], standard deviations ``std (M, 3)`` NED [m] (the file's, or
+    ``gnssstd``), and how many epochs the outage windows removed."""
+
+    t: np.ndarray
+    pos: np.ndarray
+    std: np.ndarray
+    n_outage: int
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def fixes_used(ep: GnssEpochs, si: nio.NavConfigSI) -> Fixes:
+    """The fixes of ``ep`` that the filter uses (``ep.used``), with their std."""
+    gnss = ep.gnss
+    pos = np.column_stack([gnss.lat_rad, gnss.lon_rad, gnss.h])
+    std = gnss.std_ned if si.gnssstd is None else np.tile(si.gnssstd, (len(gnss), 1))
+    keep = ep.used
+    if np.any(~(std[keep] > 0)):
+        raise ValueError(f"{si.gnsspath}: every GNSS standard deviation must be > 0 "
+                         "(or set gnssstd in the config).")
+    return Fixes(t=gnss.t[keep], pos=pos[keep], std=std[keep], n_outage=int(ep.in_outage.sum()))
