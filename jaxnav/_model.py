@@ -32,6 +32,12 @@ class Observation(eqx.Module):
         R: default measurement-noise covariance ``(m, m)``, symmetric positive definite; a
             per-epoch ``Rs`` given to :func:`jaxnav.run_filter` replaces it step by step.
         name: a label for messages and results (e.g. ``"position"``, ``"velocity"``).
+        gate: innovation gating: reject a measurement whose NIS ``nu^T S^-1 nu`` exceeds the
+            chi-square quantile of this probability with ``m`` degrees of freedom (Bar-Shalom
+            et al. 2001, Sec. 5.4); ``None``: every measurement is applied.
+        gate_reset: after this many consecutive rejections the next measurement is applied
+            whatever its NIS, so that the filter cannot lock itself out (after a long outage
+            or a true jump of the measured quantity); ``None``: never.
 
     A :class:`Model` holds any number of them; each is applied at its own epochs (its own
     ``has_z``) in the order the model lists them.
@@ -40,11 +46,28 @@ class Observation(eqx.Module):
     h: Callable
     R: Float[Array, "m m"] = eqx.field(converter=_as_float_array)
     name: str = eqx.field(static=True, default="z")
+    gate: float | None = eqx.field(static=True, default=None)
+    gate_reset: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if not callable(self.h):
             raise ValueError(f"`jaxnav.Observation(h=...)` must be callable h(x); got {self.h!r}.")
         _check_square("jaxnav.Observation(R=...)", self.R)
+        if self.gate is not None and not (isinstance(self.gate, float) and 0.0 < self.gate < 1.0):
+            raise ValueError(f"`jaxnav.Observation(gate=...)` must be a probability in (0, 1) or "
+                             f"None; got {self.gate!r}.")
+        if self.gate_reset is not None and not (isinstance(self.gate_reset, int)
+                                                and self.gate_reset >= 1):
+            raise ValueError(f"`jaxnav.Observation(gate_reset=...)` must be an integer >= 1 or "
+                             f"None; got {self.gate_reset!r}.")
+
+    def gate_threshold(self) -> float | None:
+        """The NIS above which a measurement is rejected (``None``: no gating)."""
+        if self.gate is None:
+            return None
+        from scipy import stats
+
+        return float(stats.chi2.ppf(self.gate, self.dim))
 
     @property
     def dim(self) -> int:

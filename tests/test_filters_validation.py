@@ -138,5 +138,12 @@ def test_divergence_is_flagged_not_silent():
     res = jaxnav.run_filter(jaxnav.CKF(), model, np.ones(2), np.eye(2), zs, throw=False)
     assert not bool(res.ok)
     assert jaxnav.describe_health(int(res.health[-1])) != "ok"
-    with pytest.raises(eqx.EquinoxRuntimeError, match="became unhealthy"):
+    with pytest.raises(eqx.EquinoxRuntimeError, match="became unhealthy") as info:
         jax.block_until_ready(jaxnav.run_filter(jaxnav.CKF(), model, np.ones(2), np.eye(2), zs).mean)
+    first = str(info.value).splitlines()[0]  # jaxnav's message first, with the step
+    k = int(np.flatnonzero(np.asarray(res.health) != 0)[0])
+    assert first.startswith("`jaxnav.run_filter`: the filter became unhealthy at step ")
+    assert f"at step {k} of 8" in first
+    with pytest.raises(jax.errors.JaxRuntimeError, match="became unhealthy"):  # under jax.jit
+        jax.block_until_ready(jax.jit(lambda z: jaxnav.run_filter(
+            jaxnav.CKF(), model, np.ones(2), np.eye(2), z).mean)(zs))

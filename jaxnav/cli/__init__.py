@@ -13,7 +13,14 @@ from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
 from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS
 
-__all__ = ["main", "build_parser", "compilation_cache", "CACHE_DIR"]
+__all__ = ["main", "build_parser", "compilation_cache", "CACHE_DIR", "EXIT_INPUT_ERROR",
+           "EXIT_FILTER_FAILED"]
+
+#: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
+#: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
+#: 4 the filter failed numerically (nothing written).
+EXIT_INPUT_ERROR = 1
+EXIT_FILTER_FAILED = 4
 
 IMU_CHOICES = tuple(IMU_PRESETS)
 SCENARIOS = tuple(SCENARIO_DEFAULTS)
@@ -207,9 +214,15 @@ def main(argv: list[str] | None = None) -> int:
     module = importlib.import_module(f"{__name__}.{args.command_module}")
     try:
         return module.command(args)
-    except (ValueError, FileNotFoundError, FloatingPointError) as exc:
+    except FloatingPointError as exc:  # the filter failed numerically: nothing written
         print(f"jaxnav {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+        return EXIT_FILTER_FAILED
+    except (ValueError, OSError) as exc:  # the user's input: config, data, paths
+        text = str(exc)
+        if isinstance(exc, OSError) and exc.filename and exc.strerror:
+            text = f"{exc.filename}: {exc.strerror}"
+        print(f"jaxnav {args.command}: error: {text}", file=sys.stderr)
+        return EXIT_INPUT_ERROR
 
 
 if __name__ == "__main__":

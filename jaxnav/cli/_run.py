@@ -32,18 +32,42 @@ def print_default(seed: int = 0) -> None:
           "(9 when consistent). One seed; Monte Carlo: `jaxnav reproduce table1`.")
 
 
+#: Exit status of ``jaxnav run`` when the outputs were written but a self-check failed.
+EXIT_CHECK_FAILED = 3
+
+
+def _warn(text: str) -> None:
+    print(f"jaxnav run: {text}", file=sys.stderr)
+
+
 def command(args: argparse.Namespace) -> int:
     if args.config is None:
         print_default(seed=args.seed)
         return 0
     cfg = nio.load_config(args.config)
     report = run_config(cfg, filter_name=args.filter, gnss=not args.no_gnss, truth_path=args.truth)
-    if report.problem.att_scale < 1.0:
-        print(f"jaxnav run: initattstd scaled by {report.problem.att_scale:.3f} for the "
-              f"{report.problem.filter_name} filter so its sigma points stay within 162 deg of the "
-              "initial attitude (the rotation-vector chart wraps at 180 deg)", file=sys.stderr)
+    p = report.problem
+    if p.att_scale < 1.0:
+        _warn(f"initattstd scaled by {p.att_scale:.3f} for the {p.filter_name} filter so its "
+              "sigma points stay within 162 deg of the initial attitude (the rotation-vector "
+              "chart wraps at 180 deg)")
+    for gap in p.window.gaps:
+        _warn(f"warning: bridged a gap in {p.si.imupath}, {gap.describe()} (rates interpolated "
+              f"across it, IMU noise x {p.si.imugapnoise:g}; imugapmax = {p.si.imugapmax:g} s)")
+    n_rej = int(report.solution.fix_rejected.sum())
+    if n_rej:
+        _warn(f"{n_rej} of {len(report.solution.fix_t)} fixes rejected by the gate "
+              f"(gnssgate = {p.si.gnssgate:g}); their times are in summary.json")
     summary = report.summary()
-    if report.problem.aided:
+    if p.aided:
         summary["output"] = str(report.output)
     print(json.dumps(summary, indent=2))
+    if report.failed:
+        lines = ["", "=" * 78, "WARNING: the run finished, but its own checks say the answer is "
+                 "probably wrong:"]
+        lines += [f"  - {c.name}: {c.message}" for c in report.failed]
+        lines += [f"The outputs were written to {report.output} (summary.json lists the failed "
+                  f"checks); exit status {EXIT_CHECK_FAILED}.", "=" * 78]
+        print("\n".join(lines), file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return 0

@@ -52,9 +52,10 @@ class AbstractFilter(eqx.Module):
     @abc.abstractmethod
     def update(
         self, model: Model, obs: Observation, m: Array, P: Array, cache: Any, z: Array, R: Array
-    ) -> tuple[Array, Array, Array, Array, Array, Bool[Array, ""]]:
-        """``(m+, P+, innovation, S, log N(innovation; 0, S), ok)`` for the measurement ``z`` of
-        ``obs`` with noise covariance ``R``; ``cache`` is the predict's (or ``None``)."""
+    ) -> tuple[Array, Array, Array, Array, Array, Array, Bool[Array, ""]]:
+        """``(m+, P+, innovation, S, log N(innovation; 0, S), NIS, ok)`` for the measurement
+        ``z`` of ``obs`` with noise covariance ``R``; ``cache`` is the predict's (or ``None``).
+        The NIS is ``nu^T S^-1 nu``."""
 
     def draws_from_Q(self) -> bool:
         """Whether the filter draws sigma points from ``Q`` (then ``Q`` must be positive
@@ -88,8 +89,9 @@ def _gain_step(model: Model, m, P, S, Pxz, z_hat, z):
     m_new = model.space.retract(m, vm(a, A))
     P_new = symmetrize(P - mm(A.T, A))
     logdet = 2.0 * jnp.sum(jnp.log(jnp.diag(L_S)))
-    ll = -0.5 * (a @ a + logdet + nu.shape[0] * _LOG_2PI)
-    return m_new, P_new, nu, S, ll, ok
+    nis = a @ a
+    ll = -0.5 * (nis + logdet + nu.shape[0] * _LOG_2PI)
+    return m_new, P_new, nu, S, ll, nis, ok
 
 
 class EKF(AbstractFilter):

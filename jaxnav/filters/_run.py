@@ -53,7 +53,9 @@ class FilterResult(eqx.Module):
         step_log_likelihood: ``log N(z_k; z_hat_k, S_k)`` ``(T,)`` (summed over the step's
             updates); zero without a measurement.
         log_likelihood: the sum of ``step_log_likelihood``.
-        has_z: which steps were updated ``(T,)`` (a tuple likewise).
+        has_z: which steps had a measurement ``(T,)`` (a tuple likewise).
+        nis: ``nu^T S^-1 nu`` ``(T,)`` (zero without a measurement; a tuple likewise).
+        rejected: ``(T,)`` measurements refused by the observation's gate (a tuple likewise).
         health: per-step bit mask ``(T,)``; 0 is healthy (see :func:`describe_health`).
     """
 
@@ -66,6 +68,8 @@ class FilterResult(eqx.Module):
     step_log_likelihood: Float[Array, " T"]
     log_likelihood: Float[Array, ""]
     has_z: Any
+    nis: Any
+    rejected: Any
     health: Int[Array, " T"]
 
     @property
@@ -291,8 +295,11 @@ def run_filter(
         Rs: optional per-step measurement covariances ``(T, m, m)`` replacing ``model.R``
             (e.g. a receiver's per-epoch standard deviations); rows where ``has_z`` is False
             are ignored. A tuple likewise (``None`` entries: the observation's ``R``).
-        throw: raise (an ``EquinoxRuntimeError``) if any step is unhealthy (non-finite values, a
-            failed Cholesky). With ``throw=False`` the run completes and ``result.health`` says
+        throw: raise if any step is unhealthy (non-finite values, a failed Cholesky): called
+            with concrete arrays, an ``equinox.EquinoxRuntimeError`` whose first line names the
+            first unhealthy step and what failed; under ``jax.jit`` a
+            ``jax.errors.JaxRuntimeError`` carrying the same text without the step (under
+            ``eqx.filter_jit``, an ``EquinoxRuntimeError``). With ``throw=False`` the run completes and ``result.health`` says
             which steps failed; use that under ``vmap`` for Monte Carlo.
 
     Returns:
@@ -302,6 +309,18 @@ def run_filter(
     ``result.log_likelihood`` with respect to ``Q``, ``R``, ``m0``, ``P0`` or model arrays).
     """
     model, m0, P0, zs, us, has_z, Rs, bare = check_inputs(filt, model, m0, P0, zs, us, has_z, Rs)
+    if throw and _is_concrete(m0, P0, zs, us, has_z, Rs, model):
+        # Eager: run without the in-graph check and say on the host which step failed.
+        result = _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, False, bare)
+        health = np.asarray(result.health)
+        bad = np.flatnonzero(health != HEALTH_OK)
+        if bad.size:
+            k = int(bad[0])
+            raise eqx.EquinoxRuntimeError(
+                f"`jaxnav.run_filter`: the filter became unhealthy at step {k} of {len(health)} "
+                f"({describe_health(int(health[k]))}); pass throw=False and inspect "
+                "`result.health`.")
+        return result
     return _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare)
 
 
@@ -334,7 +353,8 @@ def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare):
         mean=out.mean, cov=out.cov, pred_mean=out.pred_mean, pred_cov=out.pred_cov,
         innovation=pick(out.innovation), innovation_cov=pick(out.innovation_cov),
         step_log_likelihood=out.log_likelihood, log_likelihood=jnp.sum(out.log_likelihood),
-        has_z=pick(tuple(has_z)), health=health,
+        has_z=pick(tuple(has_z)), nis=pick(tuple(out.nis.T)), rejected=pick(tuple(out.rejected.T)),
+        health=health,
     )
     if throw:
         result = eqx.error_if(

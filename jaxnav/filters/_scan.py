@@ -39,8 +39,11 @@ class StepOutput(eqx.Module):
         innovation: ``z - z_hat`` per observation (zeros without an update): a tuple with one
             ``(m_j,)`` entry per observation of the model.
         innovation_cov: ``S`` per observation (zeros without an update), ``(m_j, m_j)`` each.
-        log_likelihood: the sum over the step's updates of ``log N(z; z_hat, S)``.
-        has_z: which observations were applied, ``(J,)`` booleans.
+        log_likelihood: the sum over the step's applied updates of ``log N(z; z_hat, S)``.
+        has_z: which observations had a measurement, ``(J,)`` booleans.
+        nis: ``nu^T S^-1 nu`` per observation ``(J,)`` (zero without a measurement).
+        rejected: ``(J,)`` measurements refused by the observation's gate (not applied).
+        gate_count: ``(J,)`` consecutive rejections so far (the gate's memory).
         health: the bit mask (0: healthy; :func:`jaxnav.describe_health`).
     """
 
@@ -52,6 +55,9 @@ class StepOutput(eqx.Module):
     innovation_cov: tuple
     log_likelihood: Float[Array, ""]
     has_z: Bool[Array, " J"]
+    nis: Float[Array, " J"]
+    rejected: Bool[Array, " J"]
+    gate_count: Int[Array, " J"]
     health: Int[Array, ""]
 
 
@@ -62,7 +68,8 @@ def _as_tuple(x, n: int) -> tuple:
     return (x,) * n if x is None else (x,)
 
 
-def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None) -> StepOutput:
+def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
+                gate_count=None) -> StepOutput:
     """One recursion: predict with ``u``, then apply each observation ``j`` of the model, in
     order, where ``has_z[j]`` (a traced boolean; ``lax.cond``) with ``R_k[j]`` replacing its
     ``R`` if given. ``z``, ``has_z``, ``R_k`` are tuples with one entry per observation (bare
@@ -71,6 +78,10 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None)
     An augmented filter's update reuses the predict's propagated points (paper Sec. 3.3) if no
     earlier update of this step changed the state; otherwise it draws fresh points from the
     current ``N(m, P)``, as a plain filter does.
+
+    Gating (:class:`jaxnav.Observation` ``gate``): a measurement whose NIS exceeds the gate's
+    chi-square quantile is not applied (state, covariance and likelihood as without it) unless
+    ``gate_count[j]`` (its consecutive rejections so far, default 0) has reached ``gate_reset``.
     """
     obs_all = model.observations
     J = len(obs_all)
@@ -83,8 +94,9 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None)
     updated = jnp.array(False)
     ok_u = jnp.array(True)
     ll = jnp.zeros((), m_p.dtype)
-    nus, Ss = [], []
-    for obs, z_j, h_j, R_j in zip(obs_all, zs, hs, Rs):
+    counts = jnp.zeros(J, jnp.int32) if gate_count is None else jnp.asarray(gate_count, jnp.int32)
+    nus, Ss, nis_all, rej_all, cnt_all = [], [], [], [], []
+    for j, (obs, z_j, h_j, R_j) in enumerate(zip(obs_all, zs, hs, Rs)):
         R_use = obs.R if R_j is None else R_j
         md = obs.dim
 
@@ -107,14 +119,30 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None)
         def skip(args, md=md):
             mm_, PP_, _ = args
             zero = jnp.zeros((), mm_.dtype)
-            return mm_, PP_, jnp.zeros(md), jnp.zeros((md, md)), zero, jnp.array(True)
+            return mm_, PP_, jnp.zeros(md), jnp.zeros((md, md)), zero, zero, jnp.array(True)
 
-        m_c, P_c, nu, S, ll_j, ok_j = jax.lax.cond(h_j, apply, skip, (m_c, P_c, z_j))
+        m_u, P_u, nu, S, ll_j, nis_j, ok_j = jax.lax.cond(h_j, apply, skip, (m_c, P_c, z_j))
+        thr = obs.gate_threshold()
+        if thr is None:
+            accept = jnp.array(True)
+            count = counts[j]
+        else:
+            forced = (jnp.array(False) if obs.gate_reset is None
+                      else counts[j] >= obs.gate_reset)
+            accept = (nis_j <= thr) | forced
+            count = jnp.where(h_j, jnp.where(accept, 0, counts[j] + 1), counts[j])
+            m_u = jnp.where(accept, m_u, m_c)
+            P_u = jnp.where(accept, P_u, P_c)
+            ll_j = jnp.where(accept, ll_j, 0.0)
+        m_c, P_c = m_u, P_u
         nus.append(nu)
         Ss.append(S)
+        nis_all.append(nis_j)
+        rej_all.append(h_j & ~accept)
+        cnt_all.append(count)
         ll = ll + ll_j
         ok_u = ok_u & ok_j
-        updated = updated | h_j
+        updated = updated | (h_j & accept)
     # One fused reduction: a NaN or inf anywhere makes the sum non-finite.
     finite = jnp.isfinite(jnp.sum(m_c) + jnp.sum(P_c) + ll)
     health = (
@@ -124,7 +152,8 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None)
     ).astype(jnp.int32)
     return StepOutput(mean=m_c, cov=P_c, pred_mean=m_p, pred_cov=P_p, innovation=tuple(nus),
                       innovation_cov=tuple(Ss), log_likelihood=ll,
-                      has_z=jnp.stack([jnp.asarray(h) for h in hs]), health=health)
+                      has_z=jnp.stack([jnp.asarray(h) for h in hs]), nis=jnp.stack(nis_all),
+                      rejected=jnp.stack(rej_all), gate_count=jnp.stack(cnt_all), health=health)
 
 
 def clean_inputs(model: Model, zs, has_z, Rs):
@@ -169,6 +198,7 @@ class ScanResult(eqx.Module):
         acc: the final value of the ``accumulate`` carry (``None`` without it).
         log_likelihood: the sum of the step log-likelihoods.
         health: the OR of the step health masks.
+        gate_count: ``(J,)`` consecutive gate rejections at the end (to continue a run).
     """
 
     mean: Array
@@ -177,6 +207,7 @@ class ScanResult(eqx.Module):
     acc: Any
     log_likelihood: Array
     health: Array
+    gate_count: Array
 
 
 def _grouped(fn, carry, xs, T: int, g: int, wrap=lambda f: f):
@@ -213,6 +244,7 @@ def filter_scan(
     accumulate: Callable | None = None,
     acc0: Any = None,
     checkpoint: int | None = None,
+    gate_count0: Any = None,
 ) -> ScanResult:
     """Run ``filt`` over ``T`` steps in one ``lax.scan`` and keep what is asked for.
 
@@ -227,6 +259,8 @@ def filter_scan(
         checkpoint: steps per ``jax.checkpoint`` ed chunk (a multiple of ``save.every``):
             reverse-mode memory then grows like ``T / checkpoint + checkpoint`` steps instead of
             ``T``, for about one more forward pass (Griewank & Walther 2008, ch. 12).
+        gate_count0: ``(J,)`` gate rejections carried in from an earlier part of the run
+            (``ScanResult.gate_count``); default zeros.
 
     Not jitted itself (callers jit the whole computation); pure and differentiable.
     """
@@ -238,15 +272,19 @@ def filter_scan(
     keep = None if save is None else (save.fn or (lambda out, a: out))
     xs = (zs, us, has_z, Rs, aux)
 
+    J = len(model.observations)
+
     def step(carry, x):
-        m, P, ll, health, acc = carry
+        m, P, ll, health, gates, acc = carry
         z, u, h, R, a = x
-        out = filter_step(filt, model, m, P, z, u, h, R)
+        out = filter_step(filt, model, m, P, z, u, h, R, gates)
         if accumulate is not None:
             acc = accumulate(acc, out, a)
-        return (out.mean, out.cov, ll + out.log_likelihood, health | out.health, acc), (out, a)
+        return ((out.mean, out.cov, ll + out.log_likelihood, health | out.health, out.gate_count,
+                 acc), (out, a))
 
-    carry0 = (m0, P0, jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), acc0)
+    g0 = jnp.zeros(J, jnp.int32) if gate_count0 is None else jnp.asarray(gate_count0, jnp.int32)
+    carry0 = (m0, P0, jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0, acc0)
 
     if every == 1:
         def unit(carry, x):
@@ -262,8 +300,7 @@ def filter_scan(
             last0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (out0, a0))
 
             def inner(c, x):
-                (m, P, ll, health, acc), _ = c
-                c2, last = step((m, P, ll, health, acc), x)
+                c2, last = step(c[0], x)
                 return (c2, last), None
 
             (carry, (out, a)), _ = jax.lax.scan(inner, (carry, last0), blk)
@@ -288,5 +325,6 @@ def filter_scan(
         if r:
             carry, s_tail = ck(carry, jax.tree_util.tree_map(lambda a: a[n_full * checkpoint:], xs))
             saved = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), saved, s_tail)
-    m, P, ll, health, acc = carry
-    return ScanResult(mean=m, cov=P, saved=saved, acc=acc, log_likelihood=ll, health=health)
+    m, P, ll, health, gates, acc = carry
+    return ScanResult(mean=m, cov=P, saved=saved, acc=acc, log_likelihood=ll, health=health,
+                      gate_count=gates)

@@ -31,13 +31,19 @@ INS_NOISE_SCOPE = ((NOISE.gm.start, NOISE.gm.stop, STATE.sensor.start, STATE.sen
 
 class ImuSample(eqx.Module):
     """One step's input: the raw (measured) increments of this and the previous sample [rad,
-    m/s] and the interval [s]; with a leading time axis ``*T`` for a whole run."""
+    m/s] and the interval [s]; with a leading time axis ``*T`` for a whole run.
+
+    ``noise_scale`` (optional) multiplies the white IMU noise of the step (``w_v``, ``w_phi``):
+    greater than 1 on steps whose increments were not measured but bridged across a gap in the
+    data (their motion is only interpolated; docs/design.md). ``None``: 1 everywhere.
+    """
 
     dtheta_prev: Float[ArrayLike, "*T 3"]
     dvel_prev: Float[ArrayLike, "*T 3"]
     dtheta: Float[ArrayLike, "*T 3"]
     dvel: Float[ArrayLike, "*T 3"]
     dt: Float[ArrayLike, "*T"]
+    noise_scale: Float[ArrayLike, "*T"] | None = None
 
 
 def compensate_increments(dtheta, dvel, dt, bg, ba, sg, sa, w_phi=None, w_v=None):
@@ -63,6 +69,8 @@ class InsProcess(eqx.Module):
         S = STATE
         bg, ba, sg, sa = x[S.gyro_bias], x[S.accel_bias], x[S.gyro_scale], x[S.accel_scale]
         w_v, w_phi = w[NOISE.vel], w[NOISE.att]
+        if u.noise_scale is not None:  # bridged steps: interpolated motion, more noise
+            w_v, w_phi = w_v * u.noise_scale, w_phi * u.noise_scale
         dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
         dth_p, dv_p = compensate_increments(u.dtheta_prev, u.dvel_prev, u.dt, bg, ba, sg, sa)
         nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt)
@@ -102,12 +110,13 @@ class RtkObservation(eqx.Module):
         return self.chart(self.antenna(x))
 
 
-def imu_samples(dtheta, dvel, dt) -> ImuSample:
+def imu_samples(dtheta, dvel, dt, noise_scale=None) -> ImuSample:
     """Per-step inputs ``(N,)`` from raw increments: sample ``k`` with its predecessor (the first
-    sample is its own predecessor)."""
+    sample is its own predecessor); ``noise_scale (N,)`` optional (:class:`ImuSample`)."""
     dth_p = jnp.concatenate([dtheta[:1], dtheta[:-1]])
     dv_p = jnp.concatenate([dvel[:1], dvel[:-1]])
-    return ImuSample(dtheta_prev=dth_p, dvel_prev=dv_p, dtheta=dtheta, dvel=dvel, dt=dt)
+    return ImuSample(dtheta_prev=dth_p, dvel_prev=dv_p, dtheta=dtheta, dvel=dvel, dt=dt,
+                     noise_scale=noise_scale)
 
 
 @eqx.filter_jit
@@ -124,27 +133,35 @@ def ins_propagate(process: InsProcess, x0: Float[ArrayLike, "22"], dtheta, dvel,
 
 
 def ins_observation(lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
-                    R: ArrayLike | tuple = (0.05, 0.05, 0.10)) -> Observation:
+                    R: ArrayLike | tuple = (0.05, 0.05, 0.10), gate: float | None = None,
+                    gate_reset: int | None = None) -> Observation:
     """The RTK position fix (Eqs. 7-8) as an :class:`jaxnav.Observation` named ``"position"``:
     :class:`RtkObservation` with the lever arm [m] in the chart of ``ref``; ``R`` a covariance
-    ``(3, 3)`` or standard deviations ``(3,)`` [m]."""
+    ``(3, 3)`` or standard deviations ``(3,)`` [m]; ``gate``/``gate_reset`` as for
+    :class:`jaxnav.Observation`."""
     R = jnp.asarray(R, dtype=float)
     R = jnp.diag(R**2) if R.ndim == 1 else R
     return Observation(RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
-                                      ref=jnp.asarray(ref, dtype=float)), R, name="position")
+                                      ref=jnp.asarray(ref, dtype=float)), R, name="position",
+                       gate=gate, gate_reset=gate_reset)
 
 
 def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
-              R: ArrayLike | tuple = (0.05, 0.05, 0.10), observations: tuple = ()) -> Model:
+              R: ArrayLike | tuple = (0.05, 0.05, 0.10), observations: tuple = (),
+              gate: float | None = None, gate_reset: int | None = None) -> Model:
     """The paper's 22-state model as a :class:`jaxnav.Model` on :class:`InsSpace`: process
     :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)`` (Eq. 5, non-additive noise) and
     the RTK position observation (:func:`ins_observation`; per-epoch ``Rs`` override ``R``),
     then ``observations`` (further :class:`jaxnav.Observation` s, applied after it). Declares
-    :data:`INS_NOISE_SCOPE`: the Gauss-Markov drivers move only the sensor-error states."""
-    pos = ins_observation(lever_arm, ref, R)
-    return Model(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)), h=pos.h,
-                 Q=jnp.diag(spec.noise_std() ** 2), R=pos.R, space=InsSpace(),
-                 noise_scope=INS_NOISE_SCOPE, observations=observations)
+    :data:`INS_NOISE_SCOPE`: the Gauss-Markov drivers move only the sensor-error states. With a
+    ``gate`` the position observation is gated (it is then ``model.observations[0]``; without,
+    it is also ``model.h``/``model.R``)."""
+    pos = ins_observation(lever_arm, ref, R, gate, gate_reset)
+    process = dict(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
+                   Q=jnp.diag(spec.noise_std() ** 2), space=InsSpace(), noise_scope=INS_NOISE_SCOPE)
+    if gate is None:
+        return Model(h=pos.h, R=pos.R, observations=observations, **process)
+    return Model(observations=(pos, *observations), **process)
 
 
 def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:

@@ -46,7 +46,8 @@ class _Replace:
 
 
 _PY_TYPES = {"path": Path, "columns": int, "decimate": int, "positive": float, "nonneg": float,
-             "number": float, "vec3": Vec3, "std3": Vec3, "bool": bool, "filter": str,
+             "probability": float,
+             "number": float, "vec3": Vec3, "std3": Vec3, "pos3": Vec3, "bool": bool, "filter": str,
              "imuformat": str, "gnssformat": str}
 
 
@@ -105,7 +106,7 @@ class _NavConfigBase(_Replace):
                 continue
             if f.name.endswith("path") or f.name == "imutag":
                 value = Path(value)
-            elif f.name in ("imudatalen", "gnssdecimate"):
+            elif f.name in ("imudatalen", "gnssdecimate", "gnssgatereset"):
                 value = int(value)
             elif isinstance(value, (list, tuple, np.ndarray)):
                 value = _vec3(value)
@@ -127,7 +128,7 @@ def _to_si(f: Field, value: Any) -> Any:
     factor if it has one; everything else as it is."""
     if value is None:
         return None
-    if f.kind in ("vec3", "std3"):
+    if f.kind in ("vec3", "std3", "pos3"):
         factor = 1.0 if f.si is None else np.asarray(f.si, dtype=np.float64)
         return np.asarray(value, dtype=np.float64) * factor
     return value if f.si is None else value * f.si

@@ -35,11 +35,13 @@ _EXPECTED = {
     "number": "a number",
     "vec3": "a list of 3 numbers",
     "std3": "a list of 3 non-negative numbers",
+    "pos3": "a list of 3 positive numbers",
     "bool": "true or false",
     "filter": "one of " + ", ".join(FILTERS),
     "imuformat": "one of " + ", ".join(IMU_FORMATS),
     "gnssformat": "one of " + ", ".join(GNSS_FORMATS),
     "decimate": "a whole number >= 1",
+    "probability": "a number in [0, 1)",
     "mapping": "a mapping of " + ", ".join(NOISE_SCHEMA),
 }
 
@@ -69,9 +71,9 @@ def _is_number(v: Any) -> bool:
 
 
 def _valid(kind: str, v: Any) -> bool:
-    if kind in ("vec3", "std3"):
+    if kind in ("vec3", "std3", "pos3"):
         ok = isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)
-        return ok and (kind == "vec3" or min(v) >= 0)
+        return ok and (kind == "vec3" or (min(v) >= 0 if kind == "std3" else min(v) > 0))
     checks = {
         "path": lambda: isinstance(v, str) and v.strip() != "",
         "columns": lambda: _is_number(v) and float(v).is_integer() and v >= 7,
@@ -83,6 +85,7 @@ def _valid(kind: str, v: Any) -> bool:
         "imuformat": lambda: v in IMU_FORMATS,
         "gnssformat": lambda: v in GNSS_FORMATS,
         "decimate": lambda: _is_number(v) and float(v).is_integer() and v >= 1,
+        "probability": lambda: _is_number(v) and 0 <= v < 1,
         "mapping": lambda: isinstance(v, dict),
     }
     return checks[kind]()
@@ -146,6 +149,8 @@ def _check_relations(where: str, raw: dict) -> None:
 
 
 def _read_yaml(path: str | os.PathLike[str]) -> dict:
+    if os.path.isdir(path):
+        raise ValueError(f"{path} is a folder; expected a YAML configuration file")
     with open(path, encoding="utf-8") as stream:
         try:
             raw = yaml.load(stream, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
@@ -189,9 +194,9 @@ def _convert(kind: str, value: Any, base: Path) -> Any:
     """A validated YAML value as the type of its :class:`NavConfig` field."""
     if kind == "path":  # relative to the configuration file's folder
         return Path(os.path.normpath(base / os.path.expanduser(value)))
-    if kind in ("vec3", "std3"):
+    if kind in ("vec3", "std3", "pos3"):
         return tuple(float(v) for v in value)
-    if kind in ("positive", "nonneg", "number"):
+    if kind in ("positive", "nonneg", "number", "probability"):
         return float(value)
     if kind in ("columns", "decimate"):
         return int(value)
@@ -222,7 +227,8 @@ def _path_text(p: Path, base: Path) -> str:
 
 
 #: The raw-data keys' defaults (not written when a config has them: KF-GINS behaviour).
-_RAW_DEFAULTS = {f.key: f.default for f in FIELDS if f.group == "raw" and f.default is not None}
+_RAW_DEFAULTS = {f.key: f.default for f in FIELDS if f.group in ("raw", "jaxnav")
+                 and f.key != "filter" and f.default is not None}
 
 
 def config_text(cfg: NavConfig, base: Path) -> str:
@@ -237,7 +243,7 @@ def config_text(cfg: NavConfig, base: Path) -> str:
                 lines.append(f"  {sub}: {_fmt(getattr(value, sub))}  # {sub_units}")
             continue
         if value is None or (key in _RAW_DEFAULTS and value == _RAW_DEFAULTS[key]):
-            continue  # the raw-data keys at their defaults are left out (KF-GINS behaviour)
+            continue  # jaxnav's keys at their defaults are left out (KF-GINS behaviour)
         if key.endswith("path") or key == "imutag":
             text = _path_text(value, base)
         elif key == "imudatarate" and float(value).is_integer():

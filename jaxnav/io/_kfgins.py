@@ -54,7 +54,7 @@ def read_imu_text(path: str | os.PathLike[str]) -> ImuData:
     lines = _table.read_lines(path)
     data = _table.parse_numeric(lines, IMU_COLUMNS, (7,), at_least=True, layout=_IMU_LAYOUT)
     _table.check_increasing(lines, data[:, 0], "SOW")
-    return ImuData(t=data[:, 0], dtheta=data[:, 1:4], dvel=data[:, 4:7])
+    return ImuData(t=data[:, 0], dtheta=data[:, 1:4], dvel=data[:, 4:7], line=lines.numbers)
 
 
 def write_imu_text(path: str | os.PathLike[str], data: ImuData) -> Path:

@@ -65,12 +65,17 @@ class ImuData(_Series):
         t: Time of each sample [s] (GPS seconds of week in KF-GINS files), shape (N,).
         dtheta: Angle increments [rad], shape (N, 3).
         dvel: Velocity increments [m/s], shape (N, 3).
+        line: 1-based line of each sample in the file it was read from, shape (N,); None when
+            not read from a file (messages then name the time only).
     """
 
     t: np.ndarray
     dtheta: np.ndarray
     dvel: np.ndarray
+    line: np.ndarray | None = None
     _tails: ClassVar = {"dtheta": (3,), "dvel": (3,)}
+    _ints: ClassVar = frozenset({"line"})
+    _optional: ClassVar = frozenset({"line"})
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

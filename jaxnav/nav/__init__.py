@@ -24,11 +24,13 @@ from ._problem import FILTER_NAMES as FILTER_NAMES
 from ._problem import MAX_POINT_ANGLE as MAX_POINT_ANGLE
 from ._problem import NavResult as NavResult
 from ._problem import NavSteps as NavSteps
+from ._problem import NavTrack as NavTrack
 from ._problem import build_steps as build_steps
 from ._problem import initial_cov as initial_cov
 from ._problem import ins_model as ins_model
 from ._problem import limit_attitude_spread as limit_attitude_spread
 from ._problem import make_filter as make_filter
+from ._problem import navigate as navigate
 from ._problem import outage_mask as outage_mask
 from ._problem import run_navigation as run_navigation
 from ._reproduce import DEFAULT_PRESETS as DEFAULT_PRESETS

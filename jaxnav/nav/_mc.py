@@ -28,7 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import ins
-from .._linalg import cholesky, solve_lower
+from .._linalg import cholesky
 from ..filters import AbstractFilter, Save, filter_scan
 from ..ins import STATE, TANGENT, RtkObservation, imu_samples
 from ._metrics import chi2_interval
@@ -170,10 +170,7 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
         sq = sq + jnp.where(after, e**2, 0.0)
         norms = jnp.sqrt(jnp.stack([e[D.pos] @ e[D.pos], e[D.vel] @ e[D.vel], e[D.att] @ e[D.att]]))
         ab = ab + jnp.where(after, norms, 0.0)
-        has, nu, S = out.has_z[0], out.innovation[0], out.innovation_cov[0]
-        L, _ = cholesky(jnp.where(has, S, jnp.eye(3)))
-        r = solve_lower(L, nu)
-        nis_sum = nis_sum + jnp.where(has, r @ r, 0.0)
+        nis_sum = nis_sum + jnp.where(out.has_z[0], out.nis[0], 0.0)
         return sq, ab, n_after + after.astype(jnp.int32), nis_sum
 
     def record(out, aux):

@@ -8,6 +8,7 @@ the filter predicts to the fix time, updates, then predicts on.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import equinox as eqx
@@ -17,11 +18,21 @@ import numpy as np
 from jaxtyping import Array, Float
 
 from .._model import Model
-from ..filters import FILTER_NAMES, AbstractFilter, make_filter, run_filter
+from ..filters import (
+    FILTER_NAMES,
+    AbstractFilter,
+    Save,
+    check_inputs,
+    clean_inputs,
+    filter_scan,
+    make_filter,
+    run_filter,
+)
 from ..ins import TANGENT, RtkObservation, imu_samples, initial_cov, ins_model
 
 __all__ = ["FILTER_NAMES", "make_filter", "NavSteps", "build_steps", "ins_model", "initial_cov",
-           "NavResult", "run_navigation", "outage_mask", "limit_attitude_spread", "MAX_POINT_ANGLE"]
+           "NavResult", "run_navigation", "outage_mask", "limit_attitude_spread", "MAX_POINT_ANGLE",
+           "NavTrack", "navigate"]
 
 class NavSteps(eqx.Module):
     """The filter's step sequence (``S`` steps): inputs, fixes and bookkeeping.
@@ -55,8 +66,8 @@ def outage_mask(t_fix: np.ndarray, start: float, length: float, period: float) -
     return (rel >= 0) & (rel < length)
 
 
-def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol: float = 1e-6
-                ) -> NavSteps:
+def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol: float = 1e-6,
+                noise_scale=None) -> NavSteps:
     """Merge IMU samples and GNSS fixes into filter steps (NumPy, at the edge).
 
     Args:
@@ -65,6 +76,8 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
         t_fix (M,), pos_fix (M, 3) geodetic [rad, rad, m], std_fix (M, 3) NED [m].
         ref: chart origin (default: the first fix).
         tol: a fix within ``tol`` seconds of an IMU sample is applied at that sample.
+        noise_scale (N,): optional IMU-noise factor per sample (bridged gaps; kept on both
+            parts of a split interval).
     """
     t_imu, dt = np.asarray(t_imu, float), np.asarray(dt, float)
     dtheta, dvel = np.asarray(dtheta, float), np.asarray(dvel, float)
@@ -76,7 +89,13 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
     on_sample = np.abs(t_imu[k] - t_fix) <= tol
     ks = k[~on_sample]  # intervals split at a fix
     if len(np.unique(ks)) != len(ks):
-        raise ValueError("two GNSS fixes fall inside one IMU interval; decimate the fixes.")
+        u, c = np.unique(ks, return_counts=True)
+        j = int(u[c > 1][0])
+        inside_j = t_fix[~on_sample][ks == j]
+        raise ValueError(
+            f"GNSS fixes at t = {inside_j[0]:.3f} and {inside_j[1]:.3f} s fall inside one IMU "
+            f"interval ({start[j]:.3f}, {t_imu[j]:.3f}] s: the fixes come faster than the IMU "
+            "samples there; decimate the fixes (gnssdecimate) or use a faster IMU rate.")
     before = np.zeros(len(t_imu))  # fraction of each interval before its fix (0: not split)
     before[ks] = (t_fix[~on_sample] - start[ks]) / dt[ks]
     is_split = before > 0
@@ -104,7 +123,13 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
         zs[fix_step] = np.asarray(jax.vmap(obs.chart)(jnp.asarray(pos_fix)))
         Rs[fix_step] = np.einsum("ij,ki->kij", np.eye(3), std_fix**2)
         has_z[fix_step] = True
-    us = imu_samples(jnp.asarray(dth_s), jnp.asarray(dv_s), jnp.asarray(dt_s))
+    ns_s = None
+    if noise_scale is not None:
+        ns_s = np.ones(S)
+        ns_s[end_idx] = np.asarray(noise_scale, float)
+        ns_s[first] = np.asarray(noise_scale, float)[ks]
+        ns_s = jnp.asarray(ns_s)
+    us = imu_samples(jnp.asarray(dth_s), jnp.asarray(dv_s), jnp.asarray(dt_s), ns_s)
     return NavSteps(t=jnp.asarray(t_s), us=us, zs=jnp.asarray(zs), Rs=jnp.asarray(Rs),
                     has_z=jnp.asarray(has_z), is_imu=jnp.asarray(is_imu), ref=jnp.asarray(ref))
 
@@ -195,3 +220,86 @@ def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
     return NavResult(t=steps.t[:k], mean=cat("mean"), cov=cat("cov"), innovation=cat("innovation"),
                      innovation_cov=cat("innovation_cov"), has_z=steps.has_z[:k],
                      is_imu=steps.is_imu[:k], health=cat("health"))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class NavTrack:
+    """What :func:`navigate` keeps (NumPy): at the IMU sample times ``t (N,)`` the states
+    ``mean (N, 22)``, the tangent standard deviations ``sigma (N, 21)`` and, if asked for,
+    ``cov_nav (N, 9, 9)``; at each fix (``fix_t (K,)``) its NIS and whether the gate rejected
+    it; ``bad_t``: the time of the first unhealthy step (``None`` if none), where the run
+    stopped."""
+
+    t: np.ndarray
+    mean: np.ndarray
+    sigma: np.ndarray
+    cov_nav: np.ndarray | None
+    fix_t: np.ndarray
+    fix_nis: np.ndarray
+    fix_rejected: np.ndarray
+    bad_t: float | None
+
+
+@eqx.filter_jit
+def _nav_chunk(filt, model, m, P, gates, zs, us, has_z, Rs, keep_cov):
+    zs, Rs = clean_inputs(model, zs, has_z, Rs)
+    nav = TANGENT.nav
+
+    def keep(out, aux):
+        del aux
+        d = dict(mean=out.mean, sigma=jnp.sqrt(jnp.diagonal(out.cov)), nis=out.nis[0],
+                 rejected=out.rejected[0], health=out.health)
+        if keep_cov:
+            d["cov_nav"] = out.cov[nav, nav]
+        return d
+
+    res = filter_scan(filt, model, m, P, zs, us, has_z, Rs, save=Save(fn=keep), gate_count0=gates)
+    return res.mean, res.cov, res.gate_count, res.saved
+
+
+def navigate(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
+             keep_cov_nav: bool = False, chunk_seconds: float = 60.0,
+             progress: bool | None = None) -> NavTrack:
+    """Run ``filt`` over ``steps`` keeping per step only what a navigation output needs
+    (:class:`NavTrack`): memory grows with the log only by those arrays, not by the
+    ``(S, 21, 21)`` covariances. Chunks of about ``chunk_seconds`` share one compilation (the
+    last is padded with no-op steps whose outputs are dropped); the gate's memory carries over
+    from chunk to chunk. The inputs are checked as by :func:`jaxnav.run_filter`."""
+    from tqdm.auto import tqdm
+
+    S = int(steps.t.shape[0])
+    if S < 2:
+        raise ValueError("navigate needs at least 2 steps.")
+    dt_mean = float(steps.t[-1] - steps.t[0]) / (S - 1)
+    n = max(1, min(S, int(math.ceil(chunk_seconds / max(dt_mean, 1e-9)))))
+    chunks = [(i, min(i + n, S)) for i in range(0, S, n)]
+    show = progress if progress is not None else len(chunks) > 3
+    first = jax.tree_util.tree_map(lambda x: x[:n], (steps.us, steps.zs, steps.Rs, steps.has_z))
+    model, m, P, *_ = check_inputs(filt, model, x0, P0, first[1], first[0], first[3], first[2])
+    gates = jnp.zeros(len(model.observations), jnp.int32)
+    t_all, is_imu, has = np.asarray(steps.t), np.asarray(steps.is_imu), np.asarray(steps.has_z)
+    keep: dict[str, list] = {}
+    bad_t = None
+    for a, b in tqdm(chunks, disable=not show, desc=type(filt).__name__, unit="chunk"):
+        part = jax.tree_util.tree_map(lambda x: x[a:b], (steps.us, steps.zs, steps.Rs, steps.has_z))
+        part = _pad(part, n) if b - a < n else part
+        us, zs, Rs, has_z = part
+        m, P, gates, saved = _nav_chunk(filt, model, m, P, gates, zs, us, has_z, Rs, keep_cov_nav)
+        saved = {k: np.asarray(v)[: b - a] for k, v in saved.items()}
+        bad = np.flatnonzero(saved["health"] != 0)
+        stop = b - a if not bad.size else int(bad[0])
+        imu, fix = is_imu[a:a + stop], has[a:a + stop]
+        for k in ("mean", "sigma", "cov_nav"):
+            if k in saved:
+                keep.setdefault(k, []).append(saved[k][:stop][imu])
+        keep.setdefault("t", []).append(t_all[a:a + stop][imu])
+        keep.setdefault("fix_t", []).append(t_all[a:a + stop][fix])
+        keep.setdefault("fix_nis", []).append(saved["nis"][:stop][fix])
+        keep.setdefault("fix_rejected", []).append(saved["rejected"][:stop][fix])
+        if bad.size:
+            bad_t = float(t_all[a + int(bad[0])])
+            break
+    cat = {k: np.concatenate(v) for k, v in keep.items()}
+    return NavTrack(t=cat["t"], mean=cat["mean"], sigma=cat["sigma"], cov_nav=cat.get("cov_nav"),
+                    fix_t=cat["fix_t"], fix_nis=cat["fix_nis"],
+                    fix_rejected=cat["fix_rejected"].astype(bool), bad_t=bad_t)

@@ -25,7 +25,11 @@ from ..io._resample import increments_from_rates, mount_dcm
 from ..io._tag import read_rtklib_imu_csv
 from ..nav import outage_mask
 
-__all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used"]
+__all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used",
+           "ImuGap", "GAP_FACTOR"]
+
+#: An IMU interval longer than this many nominal intervals (``1 / imudatarate``) is a gap.
+GAP_FACTOR = 1.5
 
 
 def read_imu(si: nio.NavConfigSI) -> nio.ImuData:
@@ -86,30 +90,120 @@ def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
                       held=(q == 1) & ~used)
 
 
+@dataclasses.dataclass(frozen=True)
+class ImuGap:
+    """A gap in the IMU data: no sample between ``t_before`` and ``t_after`` [s] for longer
+    than :data:`GAP_FACTOR` nominal intervals; ``missing`` [s] is the unmeasured time (the
+    sample at ``t_after`` holds one nominal interval's increment). ``line``: the file line of
+    the sample after the gap (None if unknown). ``bridged``: filled in (else refused)."""
+
+    t_before: float
+    t_after: float
+    missing: float
+    line: int | None
+    bridged: bool
+
+    def describe(self) -> str:
+        at = f"line {self.line}: " if self.line is not None else ""
+        return (f"{at}{self.missing:.3f} s without IMU data between t = {self.t_before:.3f} and "
+                f"{self.t_after:.3f} s")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class ImuWindow:
     """The IMU samples the filter integrates (SI): times ``t (N,)``, increments ``dtheta (N,
-    3)`` [rad] and ``dvel (N, 3)`` [m/s] over ``(t - dt, t]``, intervals ``dt (N,)`` [s]."""
+    3)`` [rad] and ``dvel (N, 3)`` [m/s] over ``(t - dt, t]``, intervals ``dt (N,)`` [s];
+    ``noise_scale (N,)`` the IMU-noise factor (> 1 on bridged samples; ``None`` without gaps)
+    and the ``gaps`` found in the window."""
 
     t: np.ndarray
     dtheta: np.ndarray
     dvel: np.ndarray
     dt: np.ndarray
+    noise_scale: np.ndarray | None = None
+    gaps: tuple = ()
 
     def __len__(self) -> int:
         return len(self.t)
 
     def select(self, keep: np.ndarray) -> ImuWindow:
-        return ImuWindow(self.t[keep], self.dtheta[keep], self.dvel[keep], self.dt[keep])
+        ns = None if self.noise_scale is None else self.noise_scale[keep]
+        return ImuWindow(self.t[keep], self.dtheta[keep], self.dvel[keep], self.dt[keep], ns,
+                         self.gaps)
+
+
+def _bridge(t, dth, dv, i, nominal, noise):
+    """Samples filling the gap before sample ``i``: rates interpolated linearly between the
+    samples on either side (each taken as one nominal interval's increment), at the nominal
+    spacing; returns ``(t, dtheta, dvel, noise_scale)`` of the new samples."""
+    missing = t[i] - t[i - 1] - nominal
+    n = max(1, int(round(missing / nominal)))
+    h = missing / n
+    f = ((np.arange(n) + 0.5) / n)[:, None]
+    rate = lambda x: ((1 - f) * x[i - 1] + f * x[i]) / nominal  # noqa: E731
+    tt = t[i - 1] + h * (np.arange(n) + 1)
+    return tt, rate(dth) * h, rate(dv) * h, np.full(n, noise)
+
+
+def _fill_gaps(imu: nio.ImuData, si: nio.NavConfigSI) -> tuple[nio.ImuData, np.ndarray | None, tuple]:
+    """Find the gaps after ``starttime`` (to ``endtime``); bridge those up to ``imugapmax`` s
+    (:func:`_bridge`, noise scaled by ``imugapnoise``), refuse longer ones naming the file, the
+    line, the time and the length."""
+    nominal = 1.0 / si.imudatarate
+    t = imu.t
+    dt = np.diff(t)
+    idx = np.flatnonzero(dt > GAP_FACTOR * nominal) + 1
+    idx = idx[(t[idx] > si.starttime) & (t[idx] <= si.endtime)]
+    if idx.size == 0:
+        return imu, None, ()
+    line = imu.line
+    gaps = []
+    for i in idx:
+        missing = float(t[i] - t[i - 1] - nominal)
+        gap = ImuGap(t_before=float(t[i - 1]), t_after=float(t[i]), missing=missing,
+                     line=None if line is None else int(line[i]), bridged=missing <= si.imugapmax)
+        if not gap.bridged:
+            raise ValueError(
+                f"{si.imupath} {gap.describe()} (nominal interval {nominal:.4f} s); gaps up to "
+                f"imugapmax = {si.imugapmax:g} s are bridged. Raise imugapmax, or choose "
+                "starttime/endtime around the gap.")
+        gaps.append(gap)
+    parts_t, parts_th, parts_v, parts_ns = [], [], [], []
+    prev = 0
+    for i in idx:
+        parts_t.append(t[prev:i])
+        parts_th.append(imu.dtheta[prev:i])
+        parts_v.append(imu.dvel[prev:i])
+        parts_ns.append(np.ones(i - prev))
+        bt, bth, bv, bns = _bridge(t, imu.dtheta, imu.dvel, i, nominal, si.imugapnoise)
+        parts_t.append(bt)
+        parts_th.append(bth)
+        parts_v.append(bv)
+        parts_ns.append(bns)
+        prev = i
+    parts_t.append(t[prev:])
+    parts_th.append(imu.dtheta[prev:])
+    parts_v.append(imu.dvel[prev:])
+    parts_ns.append(np.ones(len(t) - prev))
+    filled = nio.ImuData(t=np.concatenate(parts_t), dtheta=np.concatenate(parts_th),
+                         dvel=np.concatenate(parts_v))
+    return filled, np.concatenate(parts_ns), tuple(gaps)
 
 
 def imu_window(imu: nio.ImuData, si: nio.NavConfigSI) -> ImuWindow:
-    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt``.
+    """IMU samples with ``starttime < t <= endtime`` and their intervals ``dt``, gaps bridged.
 
     The first interval starts at ``starttime``: a sample at ``t_0`` covers
     ``(t_0 - dt, t_0]``; if ``starttime`` falls inside it, the increment is scaled to the part
     after ``starttime`` (KF-GINS interpolates the same way).
+
+    Gaps (an interval over :data:`GAP_FACTOR` nominal ones): the sample after a gap is taken to
+    hold one nominal interval's increment (a logger that dropped samples); the unmeasured time
+    before it, up to ``imugapmax`` s, is filled with samples at the nominal rate whose rates are
+    interpolated between the neighbours, with the IMU noise scaled by ``imugapnoise`` there (the
+    motion in the gap is not measured). Longer gaps are an error naming the line and time.
     """
+    imu, noise_scale, gaps = _fill_gaps(imu, si)
     keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
     idx = np.nonzero(keep)[0]
     if idx.size < 2:
@@ -125,7 +219,8 @@ def imu_window(imu: nio.ImuData, si: nio.NavConfigSI) -> ImuWindow:
         dth[0] *= first / dt[0]
         dv[0] *= first / dt[0]
         dt[0] = first
-    return ImuWindow(t=t, dtheta=dth, dvel=dv, dt=dt)
+    ns = None if noise_scale is None else noise_scale[idx]
+    return ImuWindow(t=t, dtheta=dth, dvel=dv, dt=dt, noise_scale=ns, gaps=gaps)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

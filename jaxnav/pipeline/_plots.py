@@ -31,13 +31,18 @@ def _plt():
     return plt
 
 
-def plot_trajectory(path, north, east, fix_north=None, fix_east=None, title="trajectory"):
-    """Horizontal trajectory (and the fixes) in metres about the chart origin."""
+def plot_trajectory(path, north, east, fix_north=None, fix_east=None, title="trajectory",
+                    rejected=None):
+    """Horizontal trajectory (and the fixes; ``rejected = (north, east)`` marks the fixes the
+    gate refused) in metres about the chart origin."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6, 5))
     ax.plot(east, north, lw=1.0, label="solution")
     if fix_north is not None and len(fix_north):
         ax.plot(fix_east, fix_north, ".", ms=2, color="tab:orange", label="GNSS fixes")
+    if rejected is not None and len(rejected[0]):
+        ax.plot(rejected[1], rejected[0], "x", ms=5, color="tab:red",
+                label=f"rejected fixes ({len(rejected[0])})")
     ax.set(xlabel="East [m]", ylabel="North [m]", title=title, aspect="equal")
     ax.legend(loc="best")
     fig.tight_layout()

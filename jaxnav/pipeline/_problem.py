@@ -173,6 +173,10 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
         init = InitialState(pos=si.initpos, vel=si.initvel, att=si.initatt,
                             gyro_bias=si.initgyrbias, accel_bias=si.initaccbias,
                             gyro_scale=si.initgyrscale, accel_scale=si.initaccscale)
+    for key in ("initbgstd", "initbastd", "initsgstd", "initsastd"):
+        if np.any(getattr(si, key) <= 0):
+            raise ValueError(f"{key} (default: the imunoise entry of the same sensor error) has a "
+                             "zero entry; initial standard deviations must be positive")
     x0 = initial_state_vector(init)
     P0 = ins.initial_cov(si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd,
                          si.initsgstd, si.initsastd)
@@ -181,8 +185,17 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
     if gnss and ep is not None:
         fixes = fixes_used(ep, si)
         steps = build_steps(window.t, window.dtheta, window.dvel, window.dt, fixes.t, fixes.pos,
-                            fixes.std, ref=init.pos)
-        model = ins.ins_model(imu_error_spec(si), si.antlever, init.pos)
+                            fixes.std, ref=init.pos, noise_scale=window.noise_scale)
+        if filt.draws_from_Q():
+            zero = [k for k in ("arw", "vrw", "gbstd", "abstd", "gsstd", "asstd")
+                    if np.any(getattr(si, k) <= 0)]
+            if zero:
+                raise ValueError(f"imunoise.{zero[0]} has a zero entry: the {name} filter draws "
+                                 "sigma points from the process noise, which must then be "
+                                 "positive on every axis (use the EKF, or a small positive value)")
+        gate = si.gnssgate if si.gnssgate > 0 else None
+        model = ins.ins_model(imu_error_spec(si), si.antlever, init.pos, gate=gate,
+                              gate_reset=si.gnssgatereset if gate is not None else None)
         P0, att_scale = limit_attitude_spread(filt, P0)
     return NavProblem(config=config, si=si, imu=imu, window=window, gnss=ep, fixes=fixes,
                       steps=steps, model=model, init=init, x0=x0, P0=P0, filter_name=name,

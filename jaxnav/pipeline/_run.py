@@ -21,11 +21,13 @@ from .. import ins
 from .. import io as nio
 from ..filters import display_name
 from ..ins import STATE, TANGENT
-from ..nav import chi2_interval, nav_errors, nees, nis, rmse_after, run_navigation
+from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after
 from . import _plots
+from ._outputs import check_input_file, check_output_folder, write_output_set
 from ._problem import NavProblem, build_problem
 
-__all__ = ["NavSolution", "RunReport", "solve", "nav_data", "run_config", "compare_truth"]
+__all__ = ["NavSolution", "RunReport", "Check", "solve", "nav_data", "run_config", "compare_truth",
+           "self_checks", "TruthComparison", "NIS_FACTOR", "MAX_REJECTED"]
 
 
 def nav_data(t, x, week: int = 0) -> nio.NavData:
@@ -44,25 +46,40 @@ class NavSolution:
     Attributes:
         t: ``(N,)`` times [s]. mean: ``(N, 22)`` states.
         sigma: ``(N, 21)`` standard deviations of the tangent (``None`` for pure INS).
-        cov_nav: ``(N, 9, 9)`` covariance of the navigation states (``None`` for pure INS).
-        nis: NIS of each applied fix ``(K,)``. fixes_used: ``K``.
+        cov_nav: ``(N, 9, 9)`` covariance of the navigation states (only when asked for).
+        fix_t, fix_nis, fix_rejected: per fix that reached the filter: time [s], NIS, and
+            whether the gate rejected it.
     """
 
     t: np.ndarray
     mean: np.ndarray
     sigma: np.ndarray | None
     cov_nav: np.ndarray | None
-    nis: np.ndarray
-    fixes_used: int
+    fix_t: np.ndarray
+    fix_nis: np.ndarray
+    fix_rejected: np.ndarray
+
+    @property
+    def fixes_used(self) -> int:
+        """Fixes applied (not rejected by the gate)."""
+        return int(np.sum(~self.fix_rejected))
+
+    @property
+    def nis(self) -> np.ndarray:
+        """NIS of the applied fixes."""
+        return self.fix_nis[~self.fix_rejected]
 
 
-def solve(problem: NavProblem, progress: bool | None = None) -> NavSolution:
-    """Run the problem's filter over its steps (or integrate the IMU for pure INS).
+def solve(problem: NavProblem, progress: bool | None = None, keep_cov_nav: bool = False
+          ) -> NavSolution:
+    """Run the problem's filter over its steps (or integrate the IMU for pure INS), keeping per
+    step only what the outputs need (:func:`jaxnav.nav.navigate`: bounded memory).
 
     Raises:
         FloatingPointError: if the filter became unhealthy (naming the time) or pure INS gave
             non-finite values.
     """
+    empty = np.zeros(0)
     if not problem.aided:
         w = problem.window
         process = ins.InsProcess(corr_time=jnp.full(4, problem.si.corrtime))
@@ -70,25 +87,16 @@ def solve(problem: NavProblem, progress: bool | None = None) -> NavSolution:
                                           jnp.asarray(w.dvel), jnp.asarray(w.dt)))
         if not np.all(np.isfinite(xs)):
             raise FloatingPointError("pure INS produced non-finite values; check the IMU file units")
-        return NavSolution(t=w.t, mean=xs, sigma=None, cov_nav=None, nis=np.zeros(0), fixes_used=0)
-    steps = problem.steps
-    res = run_navigation(problem.filt, problem.model, problem.x0, problem.P0, steps,
-                         progress=progress)
-    health = np.asarray(res.health)
-    bad = np.nonzero(health != 0)[0]
-    if len(bad) or res.mean.shape[0] < steps.t.shape[0]:
-        k = int(bad[0]) if len(bad) else int(res.mean.shape[0])
+        return NavSolution(t=w.t, mean=xs, sigma=None, cov_nav=None, fix_t=empty, fix_nis=empty,
+                           fix_rejected=np.zeros(0, bool))
+    track = navigate(problem.filt, problem.model, problem.x0, problem.P0, problem.steps,
+                     keep_cov_nav=keep_cov_nav, progress=progress)
+    if track.bad_t is not None:
         raise FloatingPointError(
-            f"the {problem.filter_name} filter failed at t = "
-            f"{float(steps.t[min(k, len(steps.t) - 1)]):.3f} s (non-finite values or a covariance "
-            "that is not positive definite); no output written.")
-    imu = np.asarray(res.is_imu)
-    cov = np.asarray(res.cov)[imu]
-    return NavSolution(t=np.asarray(res.t)[imu], mean=np.asarray(res.mean)[imu],
-                       sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2)),
-                       cov_nav=cov[:, TANGENT.nav, TANGENT.nav],
-                       nis=nis(res.innovation, res.innovation_cov, res.has_z),
-                       fixes_used=int(np.sum(np.asarray(res.has_z))))
+            f"the {problem.filter_name} filter failed at t = {track.bad_t:.3f} s (non-finite "
+            "values or a covariance that is not positive definite); no output written.")
+    return NavSolution(t=track.t, mean=track.mean, sigma=track.sigma, cov_nav=track.cov_nav,
+                       fix_t=track.fix_t, fix_nis=track.fix_nis, fix_rejected=track.fix_rejected)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -101,14 +109,22 @@ class TruthComparison:
     nees9_mean_after_30s: float
 
 
-def compare_truth(solution: NavSolution, truth_path: Path) -> TruthComparison:
-    """Score the solution against a KF-GINS ``.nav`` truth with an epoch at every IMU time."""
-    truth = nio.read_nav(truth_path)
-    t_out = solution.t
-    idx = np.searchsorted(truth.t, t_out - 1e-6)
+def _truth_index(truth: nio.NavData, t: np.ndarray, where) -> np.ndarray:
+    idx = np.searchsorted(truth.t, t - 1e-6)
     near = truth.t[np.minimum(idx, len(truth) - 1)]
-    if np.any(idx >= len(truth)) or np.any(np.abs(near - t_out) > 1e-4):
-        raise ValueError(f"{truth_path}: no truth epoch for every IMU sample time.")
+    if np.any(idx >= len(truth)) or np.any(np.abs(near - t) > 1e-4):
+        k = int(np.flatnonzero((idx >= len(truth)) | (np.abs(near - t) > 1e-4))[0])
+        raise ValueError(f"{where}: no truth epoch at the IMU sample time {t[k]:.4f} s (the "
+                         "truth needs an epoch at every IMU sample time of the run)")
+    return idx
+
+
+def compare_truth(solution: NavSolution, truth: nio.NavData | Path) -> TruthComparison:
+    """Score the solution against a KF-GINS ``.nav`` truth with an epoch at every IMU time."""
+    where = truth if isinstance(truth, (str, Path)) else "truth"
+    truth = nio.read_nav(truth) if isinstance(truth, (str, Path)) else truth
+    t_out = solution.t
+    idx = _truth_index(truth, t_out, where)
     q = np.asarray(jax.vmap(ins.quat_from_euler)(jnp.asarray(truth.euler_rad[idx])))
     tn = np.column_stack([truth.lat_rad[idx], truth.lon_rad[idx], truth.h[idx],
                           truth.vel_ned[idx], q])
@@ -119,6 +135,71 @@ def compare_truth(solution: NavSolution, truth_path: Path) -> TruthComparison:
                            nees9_mean_after_30s=float(np.mean(nees_v[after])))
 
 
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """One self-check of a run: ``name``, whether it passed, the measured ``value``, the
+    ``limit`` it was held against, and a ``message`` naming the likely cause when it failed."""
+
+    name: str
+    ok: bool
+    value: object
+    limit: str
+    message: str = ""
+
+
+#: Self-check limits: the mean NIS of the applied fixes may be at most this many times the upper
+#: end of its 95% band (or this many times below the lower end); at most this fraction of the
+#: fixes may be rejected by the gate; the NIS check needs this many fixes.
+NIS_FACTOR = 5.0
+MAX_REJECTED = 0.10
+MIN_FIXES_FOR_NIS = 10
+
+
+def self_checks(problem: NavProblem, solution: NavSolution) -> tuple[Check, ...]:
+    """Checks that catch a wrong answer the filter itself did not notice: fixes used at all,
+    the NIS far outside its band (noise settings, units, lever arm, time offset), too many fixes
+    rejected (outliers, a wrong model). Pure INS has none."""
+    if not problem.aided:
+        return ()
+    checks = []
+    n_in = len(solution.fix_t)
+    n_used = solution.fixes_used
+    n_file = 0 if problem.gnss is None else len(problem.gnss.gnss)
+    if n_used == 0:
+        if n_in == 0:
+            why = (f"none of the {len(problem.fixes)} fixes the config selects (of {n_file} epochs "
+                   f"in {problem.si.gnsspath}) falls inside the IMU data "
+                   f"({problem.window.t[0] - problem.window.dt[0]:.3f}-{problem.window.t[-1]:.3f} s):"
+                   " check starttime/endtime, the outage keys and the files' time systems")
+        else:
+            why = (f"all {n_in} fixes were rejected by the gate (gnssgate): the solution and the "
+                   "fixes disagree far beyond their uncertainty; check the IMU units, imunoise, "
+                   "the lever arm and the initial state")
+        checks.append(Check("fixes_used", False, 0, "> 0", f"no GNSS fix was used: {why}"))
+    else:
+        checks.append(Check("fixes_used", True, n_used, "> 0"))
+    if n_used >= MIN_FIXES_FOR_NIS:
+        lo, hi = chi2_interval(3, n_used)
+        mean = float(np.mean(solution.nis))
+        ok = lo / NIS_FACTOR <= mean <= hi * NIS_FACTOR
+        msg = "" if ok else (
+            f"mean NIS {mean:.3g} of the applied fixes is far {'above' if mean > hi else 'below'} "
+            f"its 95% band [{lo:.2f}, {hi:.2f}] (3 when consistent): "
+            + ("the filter is overconfident: imunoise or the fix std too small, IMU data in the "
+               "wrong units (e.g. gyro in deg instead of rad), a wrong lever arm or IMU time "
+               "offset" if mean > hi else "the noise settings (imunoise, gnssstd) are too large"))
+        checks.append(Check("nis", ok, mean, f"[{lo / NIS_FACTOR:.3g}, {hi * NIS_FACTOR:.3g}]", msg))
+    if n_in:
+        frac = float(np.mean(solution.fix_rejected))
+        ok = frac <= MAX_REJECTED
+        msg = "" if ok else (
+            f"{frac:.0%} of the fixes were rejected by the gate (gnssgate = {problem.si.gnssgate:g}):"
+            " outliers in the GNSS file, or a filter that does not follow the fixes (IMU units, "
+            "imunoise, lever arm, initial state)")
+        checks.append(Check("rejected_fixes", ok, frac, f"<= {MAX_REJECTED:g}", msg))
+    return tuple(checks)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class RunReport:
     """What :func:`run_config` did; :meth:`summary` is the content of ``summary.json``."""
@@ -127,13 +208,23 @@ class RunReport:
     solution: NavSolution
     truth: TruthComparison | None
     output: Path
+    checks: tuple = ()
+    outputs: tuple = ()
+
+    @property
+    def failed(self) -> tuple[Check, ...]:
+        """The self-checks that failed."""
+        return tuple(c for c in self.checks if not c.ok)
 
     def summary(self) -> dict:
         p, s = self.problem, self.solution
         cfg = p.config
+        gaps = [dict(t_before=g.t_before, t_after=g.t_after, missing_s=g.missing, line=g.line,
+                     bridged=g.bridged) for g in p.window.gaps]
         if not p.aided:
             return dict(mode="ins", samples=int(len(s.t)), start=float(p.si.starttime),
-                        end=float(s.t[-1]), output=str(self.output / "navresult.nav"))
+                        end=float(s.t[-1]), imu_gaps=gaps, outputs=list(self.outputs),
+                        output=str(self.output / "navresult.nav"))
         n_upd = s.fixes_used
         sig = s.sigma[-1]
         D = TANGENT
@@ -145,40 +236,54 @@ class RunReport:
                    nis_95=chi2_interval(3, n_upd) if n_upd else None,
                    final_std=dict(position_m=sig[D.pos].tolist(), velocity_mps=sig[D.vel].tolist(),
                                   attitude_deg=np.degrees(sig[D.att]).tolist()))
+        out["rejected_fixes"] = dict(count=int(np.sum(s.fix_rejected)), gate=p.si.gnssgate,
+                                     t=s.fix_t[s.fix_rejected].tolist())
+        out["imu_gaps"] = gaps
         if self.truth is not None:
             out["rmse_after_30s"] = self.truth.rmse_after_30s
             out["nees9_mean_after_30s"] = self.truth.nees9_mean_after_30s
+        out["checks"] = {c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message)
+                         for c in self.checks}
+        out["failed_checks"] = [c.name for c in self.failed]
+        out["outputs"] = list(self.outputs)
         return out
 
 
-def _write_outputs(report: RunReport, plots: bool) -> None:
-    p, s, out = report.problem, report.solution, report.output
-    out.mkdir(parents=True, exist_ok=True)
-    nio.write_nav(out / "navresult.nav", nav_data(s.t, s.mean))
-    if not p.aided:
-        return
-    S, D = STATE, TANGENT
-    m, sig = s.mean, s.sigma
-    nio.write_imu_error(out / "imuerror.txt", nio.ImuErrorData(
-        t=s.t, gyr_bias=m[:, S.gyro_bias], acc_bias=m[:, S.accel_bias],
-        gyr_scale=m[:, S.gyro_scale], acc_scale=m[:, S.accel_scale]))
-    nio.write_state_std(out / "std.txt", nio.StateStdData(
-        t=s.t, pos=sig[:, D.pos], vel=sig[:, D.vel], att=sig[:, D.att], gyr_bias=sig[:, D.gyro_bias],
-        acc_bias=sig[:, D.accel_bias], gyr_scale=sig[:, D.gyro_scale],
-        acc_scale=sig[:, D.accel_scale]))
-    if plots:
-        ref = jnp.asarray(p.init.pos)
-        chart = jax.vmap(ins.RtkObservation(lever_arm=jnp.zeros(3), ref=ref).chart)
-        ne = np.asarray(chart(jnp.asarray(m[:, S.pos])))
-        fx = np.asarray(chart(jnp.asarray(p.fixes.pos))) if len(p.fixes) else np.zeros((0, 3))
-        name = display_name(p.filter_name)
-        err = None if report.truth is None else report.truth.err
-        _plots.plot_trajectory(out / "trajectory.png", ne[:, 0], ne[:, 1], fx[:, 0], fx[:, 1],
-                               title=f"{name} solution")
-        _plots.plot_errors(out / "errors.png", s.t - s.t[0], err, sig[:, D.nav],
-                           title=f"{name}: errors and 3-sigma" if err is not None
-                           else f"{name}: 3-sigma envelopes (no truth)")
-    nio.atomic_write(out / "summary.json", json.dumps(report.summary(), indent=2) + "\n")
+def _writers(report: RunReport, plots: bool) -> dict:
+    """name -> write(path) of every output file of the run (``summary.json`` last)."""
+    p, s = report.problem, report.solution
+    w = {"navresult.nav": lambda path: nio.write_nav(path, nav_data(s.t, s.mean))}
+    if p.aided:
+        S, D = STATE, TANGENT
+        m, sig = s.mean, s.sigma
+        w["imuerror.txt"] = lambda path: nio.write_imu_error(path, nio.ImuErrorData(
+            t=s.t, gyr_bias=m[:, S.gyro_bias], acc_bias=m[:, S.accel_bias],
+            gyr_scale=m[:, S.gyro_scale], acc_scale=m[:, S.accel_scale]))
+        w["std.txt"] = lambda path: nio.write_state_std(path, nio.StateStdData(
+            t=s.t, pos=sig[:, D.pos], vel=sig[:, D.vel], att=sig[:, D.att],
+            gyr_bias=sig[:, D.gyro_bias], acc_bias=sig[:, D.accel_bias],
+            gyr_scale=sig[:, D.gyro_scale], acc_scale=sig[:, D.accel_scale]))
+        if plots:
+            ref = jnp.asarray(p.init.pos)
+            chart = jax.vmap(ins.RtkObservation(lever_arm=jnp.zeros(3), ref=ref).chart)
+            ne = np.asarray(chart(jnp.asarray(m[:, S.pos])))
+            fx = np.asarray(chart(jnp.asarray(p.fixes.pos))) if len(p.fixes) else np.zeros((0, 3))
+            rej_t = s.fix_t[s.fix_rejected]
+            rej = fx[np.isin(np.round(p.fixes.t, 6), np.round(rej_t, 6))] if len(rej_t) else None
+            name = display_name(p.filter_name)
+            err = None if report.truth is None else report.truth.err
+            w["trajectory.png"] = lambda path: _plots.plot_trajectory(
+                path, ne[:, 0], ne[:, 1], fx[:, 0], fx[:, 1], title=f"{name} solution",
+                rejected=None if rej is None else (rej[:, 0], rej[:, 1]))
+            w["errors.png"] = lambda path: _plots.plot_errors(
+                path, s.t - s.t[0], err, sig[:, D.nav],
+                title=f"{name}: errors and 3-sigma" if err is not None
+                else f"{name}: 3-sigma envelopes (no truth)")
+    names = list(w) + ["summary.json"]
+    final = dataclasses.replace(report, outputs=tuple(names))
+    w["summary.json"] = lambda path: nio.atomic_write(
+        path, json.dumps(final.summary(), indent=2) + "\n")
+    return w, final
 
 
 def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool = True,
@@ -186,11 +291,25 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
                progress: bool | None = None) -> RunReport:
     """Config -> problem -> solution -> files (module docstring). ``filter_name`` overrides
     the config's filter; ``gnss=False`` (or a config without ``gnsspath``) gives pure inertial
-    navigation; ``truth_path`` adds the errors, RMSE and NEES against a reference ``.nav``."""
+    navigation; ``truth_path`` adds the errors, RMSE and NEES against a reference ``.nav``.
+
+    The output folder and the truth file are checked before anything is computed; the outputs
+    are written all or nothing (:func:`jaxnav.pipeline.write_output_set`). The self-checks
+    (:func:`self_checks`) are in ``report.checks`` and ``summary.json``; failing ones do not
+    stop the writing (the caller decides: ``jaxnav run`` exits with status 3).
+    """
+    check_output_folder(cfg.outputpath)
+    truth = None
+    if truth_path is not None:
+        check_input_file(truth_path, "--truth")
+        truth = nio.read_nav(truth_path)
     problem = build_problem(cfg, filter_name=filter_name, gnss=gnss)
-    solution = solve(problem, progress=progress)
-    truth = compare_truth(solution, truth_path) if truth_path is not None and problem.aided else None
-    report = RunReport(problem=problem, solution=solution, truth=truth,
-                       output=Path(problem.si.outputpath))
-    _write_outputs(report, plots)
+    if truth is not None and problem.aided:
+        _truth_index(truth, problem.window.t, truth_path)  # before the filter runs
+    solution = solve(problem, progress=progress, keep_cov_nav=truth is not None)
+    comparison = (compare_truth(solution, truth) if truth is not None and problem.aided else None)
+    report = RunReport(problem=problem, solution=solution, truth=comparison,
+                       output=Path(problem.si.outputpath), checks=self_checks(problem, solution))
+    writers, report = _writers(report, plots)
+    write_output_set(report.output, writers)
     return report

@@ -61,7 +61,8 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
         raise ValueError(f"tune needs at least 3 GNSS fixes in the window; got {int(in_win.sum())}.")
     gnss_start = (np.asarray(si.gnssstd) if si.gnssstd is not None
                   else np.median(fx.std[in_win], axis=0))
-    steps_nav = build_steps(w.t, w.dtheta, w.dvel, w.dt, fx.t, fx.pos, fx.std, ref=problem.init.pos)
+    steps_nav = build_steps(w.t, w.dtheta, w.dvel, w.dt, fx.t, fx.pos, fx.std, ref=problem.init.pos,
+                            noise_scale=w.noise_scale)
     filter_name = problem.filter_name
     use_rs = "gnssstd" not in params and si.gnssstd is None
     res = tune_ins(steps_nav, problem.x0, problem.P0, si.antlever, imu_error_spec(si), gnss_start,
