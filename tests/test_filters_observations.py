@@ -95,18 +95,25 @@ def test_augmented_second_update_draws_fresh_points():
     obs1, obs2 = model.observations
     m, P = jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0)
     z1, z2 = jnp.array([11.0, -0.4]), jnp.array([4.8])
-    m_p, P_p, cache, _ = filt.predict(model, m, P, None)
-    m1, P1, *_ = filt.update(model, obs1, m_p, P_p, cache, z1, obs1.R)
-    m2, P2, *_ = filt.update(model, obs2, m1, P1, None, z2, obs2.R)
-    out = filter_step(filt, model, m, P, (z1, z2), None, (jnp.array(True), jnp.array(True)))
+
+    @jax.jit
+    def by_hand(m, P):
+        m_p, P_p, cache, _ = filt.predict(model, m, P, None)
+        m1, P1, *_ = filt.update(model, obs1, m_p, P_p, cache, z1, obs1.R)
+        m2, P2, *_ = filt.update(model, obs2, m1, P1, None, z2, obs2.R)
+        m_stale, *_ = filt.update(model, obs2, m1, P1, cache, z2, obs2.R)
+        m_only, P_only, *_ = filt.update(model, obs2, m_p, P_p, cache, z2, obs2.R)
+        return m2, P2, m_stale, m_only, P_only
+
+    step = jax.jit(lambda m, P, h1: filter_step(filt, model, m, P, (z1, z2), None, (h1, jnp.array(True))))
+    m2, P2, m_stale, m_only, P_only = by_hand(m, P)
+    out = step(m, P, jnp.array(True))
     tree_allclose(out.mean, m2, rtol=1e-13, atol=1e-13)
     tree_allclose(out.cov, P2, rtol=1e-13, atol=1e-13)
     # Reusing the stale points for the second update would give another answer.
-    m_stale, *_ = filt.update(model, obs2, m1, P1, cache, z2, obs2.R)
     assert float(jnp.max(jnp.abs(m_stale - m2))) > 1e-6
     # Only the second sensor: it reuses the propagated points.
-    m_only, P_only, *_ = filt.update(model, obs2, m_p, P_p, cache, z2, obs2.R)
-    out = filter_step(filt, model, m, P, (z1, z2), None, (jnp.array(False), jnp.array(True)))
+    out = step(m, P, jnp.array(False))
     tree_allclose(out.mean, m_only, rtol=1e-13, atol=1e-13)
     tree_allclose(out.cov, P_only, rtol=1e-13, atol=1e-13)
 
@@ -159,6 +166,7 @@ def test_checkpointed_scan_same_value_and_gradient(checkpoint):
     filt = jaxnav.CKF(augmented=True)
     zc = jnp.where(jnp.asarray(has_z)[:, None], jnp.asarray(zs), 0.0)
 
+    @jax.jit
     def ll(r):
         model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, jnp.diag(r**2))
         return filter_scan(filt, model, jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0), zc, None,

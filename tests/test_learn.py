@@ -200,7 +200,7 @@ def _scale_gnss_std(path, factor):
 
 def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     """Simulated KF-GINS files whose GNSS std columns claim 4x the real noise: `jaxnav tune`
-    brings gnssstd within 20% of the truth, lowers the loss, and the filter's RMSE with the
+    (with the EKF, the cheapest likelihood) brings gnssstd within 20% of the truth, lowers the loss, and the filter's RMSE with the
     learned values is no worse than with the file's (wrong) std."""
     from jaxnav import cli
     from jaxnav.pipeline import run_config, simulate_to_files
@@ -210,7 +210,7 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     _scale_gnss_std(tmp_path / "gnss.txt", 4.0)
     cfg_path, out = tmp_path / "config.yaml", tmp_path / "tuned.yaml"
     assert cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--steps", "25", "--window", "0",
-                      "--out", str(out)]) == 0
+                      "--filter", "ekf", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     report = json.loads(out.with_suffix(".json").read_text())
     learned = np.asarray(report["learned"]["gnssstd"])
@@ -224,8 +224,8 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     assert tuned.replace(gnssstd=None) == cfg
     rmse = {}
     for name, c in (("wrong", cfg), ("tuned", tuned)):
-        s = run_config(c.replace(outputpath=tmp_path / name), truth_path=tmp_path / "truth.nav",
-                       plots=False)
+        s = run_config(c.replace(outputpath=tmp_path / name), filter_name="ekf",
+                       truth_path=tmp_path / "truth.nav", plots=False)
         rmse[name] = s.truth.rmse_after_30s["position_m"]
     assert rmse["tuned"] <= rmse["wrong"], rmse
     # Unknown names: a clear error, nothing written.

@@ -127,7 +127,7 @@ def test_summary_statistics_against_numpy():
     assert row["nees9"]["mean"] == pytest.approx(avg.mean())
     lo, hi = nav.chi2_interval(9, 6)
     assert row["nees9"]["fraction_in_band"] == pytest.approx(np.mean((avg >= lo) & (avg <= hi)))
-    assert row["nis3"]["mean"] == pytest.approx(per["nis_sum"][healthy].sum() / (6 * 20))
+    assert row["nis3"]["mean"] == pytest.approx(per.nis_sum[healthy].sum() / (6 * 20))
 
 
 def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):

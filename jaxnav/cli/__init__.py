@@ -13,7 +13,7 @@ from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
 from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS
 
-__all__ = ["main", "build_parser", "compilation_cache", "CACHE_DIR"]
+__all__ = ["main", "build_parser", "compilation_cache"]
 
 IMU_CHOICES = tuple(IMU_PRESETS)
 SCENARIOS = tuple(SCENARIO_DEFAULTS)
@@ -165,26 +165,21 @@ def _cpu_devices_for_mc() -> None:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 
 
-#: Default folder of the persistent compilation cache of the commands.
-CACHE_DIR = Path.home() / ".cache" / "jaxnav" / "xla"
-
-
 def compilation_cache() -> str | None:
-    """Turn on JAX's persistent compilation cache for the commands, so that a second run of the
-    same shapes in a new process loads its compiled programs instead of compiling them.
-
-    Location: ``JAXNAV_CACHE_DIR`` or :data:`CACHE_DIR` (``~/.cache/jaxnav/xla``); off with
-    ``JAXNAV_CACHE_DIR=off`` (or ``0``/``none``). Left alone if ``JAX_COMPILATION_CACHE_DIR`` is
-    set (JAX then uses it). Programs that compile in under a second are not cached (JAX's
-    default threshold). Returns the folder in use, or None.
+    """JAX's persistent compilation cache for the commands, opt-in: with ``JAXNAV_CACHE_DIR``
+    set to a folder, a second run of the same shapes in a new process loads its compiled
+    programs instead of compiling them (``off``, ``0`` or empty: no cache). Off by default:
+    with jax/jaxlib 0.10.2 on CPU, writing some of jaxnav's executables to the cache aborted
+    the process in the test suite (``compilation_cache.put_executable_and_time``), so it is not
+    turned on behind the user's back. ``JAX_COMPILATION_CACHE_DIR`` (JAX's own variable) is
+    left to JAX. Returns the folder in use, or None.
     """
     import jax
 
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        return os.environ["JAX_COMPILATION_CACHE_DIR"]
-    where = os.environ.get("JAXNAV_CACHE_DIR", str(CACHE_DIR))
-    if where.strip().lower() in ("", "off", "0", "none", "false"):
-        return None
+    where = os.environ.get("JAXNAV_CACHE_DIR", "")
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or where.strip().lower() in (
+            "", "off", "0", "none", "false"):
+        return os.environ.get("JAX_COMPILATION_CACHE_DIR") or None
     try:
         Path(where).mkdir(parents=True, exist_ok=True)
     except OSError:
