@@ -12,7 +12,8 @@ from tests.helpers import linear_data, linear_model, tree_allclose
 
 def _gated_kf(A, Qx, H, R, m0, P0, zs, has_z, B, us, thr, reset):
     """Brute force: the exact KF; a measurement whose NIS exceeds ``thr`` is skipped unless
-    ``reset`` rejections in a row came before it."""
+    ``reset`` rejections in a row came before it, and then applied with the prior covariance
+    scaled by NIS / thr."""
     m, P, count = m0.copy(), P0.copy(), 0
     means, rejected = [], []
     for k in range(len(zs)):
@@ -23,6 +24,9 @@ def _gated_kf(A, Qx, H, R, m0, P0, zs, has_z, B, us, thr, reset):
             nu = zs[k] - H @ m
             nis = nu @ np.linalg.solve(S, nu)
             if nis <= thr or (reset is not None and count >= reset):
+                if nis > thr:  # forced: inflate the prior
+                    P = P * nis / thr
+                    S = H @ P @ H.T + R
                 K = np.linalg.solve(S, H @ P).T
                 m, P = m + K @ nu, P - K @ S @ K.T
                 count = 0

@@ -57,7 +57,7 @@ def test_problem_holds_what_a_run_needs(tmp_path):
     np.testing.assert_allclose(np.sqrt(np.diag(np.asarray(prob.P0)))[6:9],
                                prob.att_scale * np.radians(40.0), rtol=1e-12)
     assert len(prob.fixes) == int(np.asarray(prob.steps.has_z).sum()) == 5
-    np.testing.assert_allclose(np.asarray(prob.model.h.lever_arm), cfg.antlever)
+    np.testing.assert_allclose(np.asarray(prob.model.observations[0].h.lever_arm), cfg.antlever)
     ins_only = pipeline.build_problem(cfg, gnss=False)
     assert not ins_only.aided and ins_only.gnss is None and ins_only.att_scale == 1.0
 

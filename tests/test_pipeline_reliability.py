@@ -6,9 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from jaxnav import cli
+from jaxnav import cli, pipeline
 from jaxnav import io as nio
-from jaxnav import pipeline
 
 DURATION = 60.0
 
@@ -53,7 +52,7 @@ def test_short_imu_hole_is_bridged_and_reported(flight, capsys):
     assert "bridged a gap" in err and f"between t = {a:.3f}" in err
     summary = json.loads((root / "hole" / "summary.json").read_text())
     (gap,) = summary["imu_gaps"]
-    assert gap["bridged"] and gap["missing_s"] == pytest.approx(0.9 - 0.02, abs=1e-6)
+    assert gap["bridged"] and gap["missing_s"] == pytest.approx(0.9, abs=1e-6)
     assert summary["rmse_after_30s"]["position_m"] <= 0.3
     assert clean.truth.rmse_after_30s["position_m"] < 0.3
 
@@ -176,3 +175,39 @@ def test_memory_does_not_keep_covariances(flight):
     sol = pipeline.solve(prob)
     assert sol.cov_nav is None and sol.sigma.shape == (len(sol.t), 21)
     assert sol.mean.nbytes + sol.sigma.nbytes == len(sol.t) * 43 * 8
+
+
+def test_bridged_samples_restore_a_constant_rate_exactly(tmp_path):
+    """Constant rates with 0.5 s of samples missing: the bridge restores the missing samples'
+    times and increments (linear interpolation is exact for constant and linear rates) and marks
+    them with the gap noise factor; a longer gap than imugapmax is refused."""
+    rate = np.array([0.01, -0.02, 0.03])
+    acc = np.array([0.1, 0.0, -9.8])
+    t = 100.0 + 0.02 * np.arange(1, 501)
+    full = nio.ImuData(t=t, dtheta=np.tile(rate * 0.02, (500, 1)), dvel=np.tile(acc * 0.02, (500, 1)))
+    hole = (t > 104.0) & (t <= 104.5)
+    nio.write_imu_text(tmp_path / "imu.txt", full.select(~hole))
+    si = _gap_config(tmp_path, imugapmax=1.0).si()
+    imu = pipeline.read_imu(si)
+    w = pipeline.imu_window(imu, si)
+    np.testing.assert_allclose(w.t, t, atol=1e-9)
+    np.testing.assert_allclose(w.dtheta, full.dtheta, atol=1e-15)
+    np.testing.assert_allclose(w.dvel, full.dvel, atol=1e-14)
+    np.testing.assert_array_equal(w.noise_scale[hole], 10.0)
+    np.testing.assert_array_equal(w.noise_scale[~hole], 1.0)
+    (gap,) = w.gaps
+    assert gap.line == int(np.flatnonzero(~hole & (t > 104.0))[0] - hole.sum() + 1)
+    with pytest.raises(ValueError, match=r"imu.txt line \d+: 0.500 s without IMU data between t = "
+                       r"104.000 and 104.520 s"):
+        pipeline.imu_window(imu, _gap_config(tmp_path, imugapmax=0.4).si())
+
+
+def _gap_config(tmp_path, **changes):
+    return nio.NavConfig(imupath=tmp_path / "imu.txt", outputpath=tmp_path / "out", imudatarate=50.0,
+                         starttime=100.0, initpos=(30.0, 114.0, 20.0), initvel=(0.0, 0.0, 0.0),
+                         initatt=(0.0, 0.0, 0.0), initposstd=(1.0, 1.0, 1.0),
+                         initvelstd=(0.1, 0.1, 0.1), initattstd=(1.0, 1.0, 1.0),
+                         imunoise=nio.ImuNoise(arw=(0.1,) * 3, vrw=(0.1,) * 3, gbstd=(10.0,) * 3,
+                                               abstd=(100.0,) * 3, gsstd=(100.0,) * 3,
+                                               asstd=(100.0,) * 3, corrtime=1.0),
+                         antlever=(0.0, 0.0, 0.0), **changes)

@@ -27,6 +27,10 @@ initalign: true
 starttime: 243300.0
 endtime: -1
 filter: "ackf"
+# No innovation gate: this consumer IMU's error model is imperfect and the filter's NIS on valid
+# RTK fixes reaches 98 (mean 5); the default gate (0.999999, NIS 30.7) would reject 4 valid fixes
+# and raise the aided horizontal RMS from 0.033 to 0.048 m (README, "Faults ...").
+gnssgate: 0
 # Initial spread (the publisher's drive_config.py: attitude 2, 2, 10 deg; gyro bias 0.1 deg/s
 # = 360 deg/h; accel bias 0.1 m/s^2 = 10000 mGal; scale 1000 ppm).
 initposstd: [0.05, 0.05, 0.1]

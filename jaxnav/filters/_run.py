@@ -299,8 +299,9 @@ def run_filter(
             with concrete arrays, an ``equinox.EquinoxRuntimeError`` whose first line names the
             first unhealthy step and what failed; under ``jax.jit`` a
             ``jax.errors.JaxRuntimeError`` carrying the same text without the step (under
-            ``eqx.filter_jit``, an ``EquinoxRuntimeError``). With ``throw=False`` the run completes and ``result.health`` says
-            which steps failed; use that under ``vmap`` for Monte Carlo.
+            ``eqx.filter_jit``, an ``EquinoxRuntimeError``). With ``throw=False`` the run
+            completes and ``result.health`` says which steps failed; use that under ``vmap``
+            for Monte Carlo.
 
     Returns:
         A :class:`FilterResult`.

@@ -81,7 +81,9 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
 
     Gating (:class:`jaxnav.Observation` ``gate``): a measurement whose NIS exceeds the gate's
     chi-square quantile is not applied (state, covariance and likelihood as without it) unless
-    ``gate_count[j]`` (its consecutive rejections so far, default 0) has reached ``gate_reset``.
+    ``gate_count[j]`` (its consecutive rejections so far, default 0) has reached ``gate_reset``;
+    then it is applied with the prior covariance inflated by NIS / threshold, so that the filter
+    can follow a true jump.
     """
     obs_all = model.observations
     J = len(obs_all)
@@ -127,9 +129,23 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
             accept = jnp.array(True)
             count = counts[j]
         else:
+            over = nis_j > thr
             forced = (jnp.array(False) if obs.gate_reset is None
                       else counts[j] >= obs.gate_reset)
-            accept = (nis_j <= thr) | forced
+            accept = ~over | forced
+            if obs.gate_reset is not None:
+                # A forced acceptance re-opens the filter: the prior covariance is inflated by
+                # NIS / threshold (fading memory; Bar-Shalom et al. 2001, Sec. 11.7) so that the
+                # measurement is consistent with it, and the update uses fresh points.
+                def inflated(args, fresh=fresh, thr=thr):
+                    mm_, PP_, zz, nis0 = args
+                    return fresh((mm_, PP_ * (nis0 / thr), zz))
+
+                def keep(args, out=(m_u, P_u, nu, S, ll_j, nis_j, ok_j)):
+                    return out
+
+                m_u, P_u, nu, S, ll_j, _, ok_j = jax.lax.cond(
+                    h_j & forced & over, inflated, keep, (m_c, P_c, z_j, nis_j))
             count = jnp.where(h_j, jnp.where(accept, 0, counts[j] + 1), counts[j])
             m_u = jnp.where(accept, m_u, m_c)
             P_u = jnp.where(accept, P_u, P_c)

@@ -115,10 +115,11 @@ FIELDS: tuple[Field, ...] = (
        group="jaxnav"),
     _f("gnssgate", "probability", False, "jaxnav: chi-square gate of the fix NIS, 0: off",
        "reject a fix whose NIS exceeds the chi-square quantile of this probability (3 degrees "
-       "of freedom); 0: no gating", 0.9999, group="jaxnav"),
+       "of freedom); 0: no gating", 0.999999, group="jaxnav"),
     _f("gnssgatereset", "decimate", False, "jaxnav: accept a fix after this many rejections",
        "after this many consecutive rejected fixes the next one is accepted whatever its NIS "
-       "(the filter cannot lock itself out after an outage or a true jump)", 5, group="jaxnav"),
+       "with its prior covariance inflated by NIS / threshold (the filter cannot lock itself out "
+       "after an outage or a true jump)", 1, group="jaxnav"),
     _f("imuformat", "imuformat", False, "jaxnav: kfgins (default) or rtklib-csv (raw CSV + .tag)",
        "IMU file format: KF-GINS text, or a raw rtklibexplorer CSV (g, deg/s) with its TIMETAG file",
        "kfgins", group="raw"),

@@ -9,8 +9,10 @@ outputs (``jaxnav run``); :func:`evaluate` scores a solution against the held-ba
 of these.
 """
 
+from ._data import GAP_FACTOR as GAP_FACTOR
 from ._data import Fixes as Fixes
 from ._data import GnssEpochs as GnssEpochs
+from ._data import ImuGap as ImuGap
 from ._data import ImuWindow as ImuWindow
 from ._data import fixes_used as fixes_used
 from ._data import imu_window as imu_window
@@ -25,17 +27,26 @@ from ._evaluate import outage_windows as outage_windows
 from ._evaluate import stats as stats
 from ._mc_files import load_mc as load_mc
 from ._mc_files import save_mc as save_mc
+from ._outputs import OUTPUT_NAMES as OUTPUT_NAMES
+from ._outputs import check_input_file as check_input_file
+from ._outputs import check_output_folder as check_output_folder
+from ._outputs import write_output_set as write_output_set
 from ._problem import InitialState as InitialState
 from ._problem import NavProblem as NavProblem
 from ._problem import align as align
 from ._problem import build_problem as build_problem
 from ._problem import imu_error_spec as imu_error_spec
 from ._problem import initial_state_vector as initial_state_vector
+from ._run import MAX_REJECTED as MAX_REJECTED
+from ._run import NIS_FACTOR as NIS_FACTOR
+from ._run import Check as Check
 from ._run import NavSolution as NavSolution
 from ._run import RunReport as RunReport
+from ._run import TruthComparison as TruthComparison
 from ._run import compare_truth as compare_truth
 from ._run import nav_data as nav_data
 from ._run import run_config as run_config
+from ._run import self_checks as self_checks
 from ._run import solve as solve
 from ._simulate import DEFAULT_SOW as DEFAULT_SOW
 from ._simulate import DEFAULT_WEEK as DEFAULT_WEEK

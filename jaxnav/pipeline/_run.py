@@ -249,7 +249,7 @@ class RunReport:
         return out
 
 
-def _writers(report: RunReport, plots: bool) -> dict:
+def _writers(report: RunReport, plots: bool) -> tuple[dict, RunReport]:
     """name -> write(path) of every output file of the run (``summary.json`` last)."""
     p, s = report.problem, report.solution
     w = {"navresult.nav": lambda path: nio.write_nav(path, nav_data(s.t, s.mean))}
