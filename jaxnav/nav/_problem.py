@@ -188,6 +188,18 @@ def _pad(tree, n):
         lambda a: jnp.concatenate([a, jnp.zeros((n - a.shape[0],) + a.shape[1:], a.dtype)]), tree)
 
 
+def _chunk_plan(steps: NavSteps, chunk_seconds: float, progress, who: str):
+    """Chunk length ``n`` (steps of about ``chunk_seconds``), the ``(start, stop)`` of each
+    chunk, and whether to show a progress bar (more than 3 chunks unless told)."""
+    S = int(steps.t.shape[0])
+    if S < 2:
+        raise ValueError(f"{who} needs at least 2 steps.")
+    dt_mean = float(steps.t[-1] - steps.t[0]) / (S - 1)
+    n = max(1, min(S, int(math.ceil(chunk_seconds / max(dt_mean, 1e-9)))))
+    chunks = [(i, min(i + n, S)) for i in range(0, S, n)]
+    return n, chunks, progress if progress is not None else len(chunks) > 3
+
+
 def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
                    chunk_seconds: float = 60.0, progress: bool | None = None) -> NavResult:
     """Run ``filt`` over ``steps`` in chunks of about ``chunk_seconds`` (bounded memory, a
@@ -195,13 +207,7 @@ def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
     steps of zero length, which leave the state and covariance unchanged)."""
     from tqdm.auto import tqdm
 
-    S = int(steps.t.shape[0])
-    if S < 2:
-        raise ValueError("run_navigation needs at least 2 steps.")
-    dt_mean = float(steps.t[-1] - steps.t[0]) / (S - 1)
-    n = max(1, min(S, int(math.ceil(chunk_seconds / max(dt_mean, 1e-9)))))
-    chunks = [(i, min(i + n, S)) for i in range(0, S, n)]
-    show = progress if progress is not None else len(chunks) > 3
+    n, chunks, show = _chunk_plan(steps, chunk_seconds, progress, "run_navigation")
     m, P = jnp.asarray(x0, dtype=float), jnp.asarray(P0, dtype=float)
     outs = []
     for a, b in tqdm(chunks, disable=not show, desc=f"{type(filt).__name__}", unit="chunk"):
@@ -267,13 +273,7 @@ def navigate(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
     from chunk to chunk. The inputs are checked as by :func:`jaxnav.run_filter`."""
     from tqdm.auto import tqdm
 
-    S = int(steps.t.shape[0])
-    if S < 2:
-        raise ValueError("navigate needs at least 2 steps.")
-    dt_mean = float(steps.t[-1] - steps.t[0]) / (S - 1)
-    n = max(1, min(S, int(math.ceil(chunk_seconds / max(dt_mean, 1e-9)))))
-    chunks = [(i, min(i + n, S)) for i in range(0, S, n)]
-    show = progress if progress is not None else len(chunks) > 3
+    n, chunks, show = _chunk_plan(steps, chunk_seconds, progress, "navigate")
     first = jax.tree_util.tree_map(lambda x: x[:n], (steps.us, steps.zs, steps.Rs, steps.has_z))
     model, m, P, *_ = check_inputs(filt, model, x0, P0, first[1], first[0], first[3], first[2])
     gates = jnp.zeros(len(model.observations), jnp.int32)
