@@ -152,6 +152,13 @@ def test_outputs_are_all_or_nothing(flight, tmp_path):
     (tmp_path / "std.txt").mkdir()
     with pytest.raises(ValueError, match="std.txt is a folder"):
         pipeline.run_config(_cfg(root, tmp_path), plots=False)
+    # A read-only output file (one the user protected) is refused before computing, exit 1.
+    (out / "std.txt").chmod(0o444)
+    cfg_path = root / "ro.yaml"
+    nio.write_config(cfg_path, _cfg(root, out))
+    assert cli.main(["run", str(cfg_path)]) == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    (out / "std.txt").chmod(0o644)
     # --no-gnss into the aided folder: only its own files remain, listed in summary.json.
     report = pipeline.run_config(_cfg(root, out), gnss=False)
     assert sorted(p.name for p in out.iterdir()) == ["navresult.nav", "summary.json"]
@@ -211,3 +218,24 @@ def _gap_config(tmp_path, **changes):
                                                abstd=(100.0,) * 3, gsstd=(100.0,) * 3,
                                                asstd=(100.0,) * 3, corrtime=1.0),
                          antlever=(0.0, 0.0, 0.0), **changes)
+
+
+def test_heading_stays_consistent_at_a_long_standstill(tmp_path):
+    """The simulated UAV lands at 700 s and stands still (heading unobservable with position
+    fixes): over 300 s of standing the yaw error stays within 3 sigma in >= 95% of the epochs,
+    because the config's Gauss-Markov bias sigmas include the turn-on spread (with the in-run
+    sigma alone the z-gyro bias estimate decays towards zero and the yaw error leaves its band).
+    NEES of the 9 navigation states, flight and standstill separately: near 9 in both."""
+    pipeline.simulate_to_files("uav", tmp_path, seed=0, duration=1000.0)
+    cfg = nio.load_config(tmp_path / "config.yaml").replace(filter="ekf", outputpath=tmp_path / "o")
+    rep = pipeline.run_config(cfg, truth_path=tmp_path / "truth.nav", plots=False)
+    t = rep.solution.t - rep.solution.t[0]
+    yaw_sigma = rep.solution.sigma[:, 8]
+    stand = t > 720.0
+    ratio = np.abs(rep.truth.err[:, 8]) / yaw_sigma
+    assert np.mean(ratio[stand] <= 3.0) >= 0.95
+    nees = np.einsum("si,si->s", rep.truth.err, np.linalg.solve(rep.solution.cov_nav,
+                                                               rep.truth.err[..., None])[..., 0])
+    fly = (t > 30.0) & (t < 690.0)
+    assert 3.0 < nees[fly].mean() < 20.0 and 3.0 < nees[stand].mean() < 20.0, (nees[fly].mean(),
+                                                                                nees[stand].mean())

@@ -57,9 +57,14 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     if not os.access(base, os.W_OK | os.X_OK):
         raise ValueError(f"outputpath {folder}: {base} is not writable")
     for name in OUTPUT_NAMES:
-        if (folder / name).is_dir():
+        target = folder / name
+        if target.is_dir():
             raise ValueError(f"outputpath {folder}: {name} is a folder; it cannot be replaced by "
                              "the output file")
+        if target.exists() and not (target.stat().st_mode & 0o222 and os.access(target, os.W_OK)):
+            # Read-only: the user protected it (also honoured when running as root).
+            raise ValueError(f"outputpath {folder}: {name} is read-only; make it writable or "
+                             "remove it (nothing was written)")
     return folder
 
 

@@ -30,10 +30,12 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
 
     Everything is computed before the first file is written, and each file is written
     atomically. The config's initial state is the truth at the start, its ``imunoise`` the
-    preset's, its initial standard deviations those of the paper's Sec. 4 (1 m, 0.5 m/s, 15 deg)
-    and the preset's bias/scale-factor spread. A filter needs positive noise and initial
-    spreads, so zeros (the ``perfect`` preset) are written as small floors (``_FLOORS``):
-    the data stay perfect, the config merely admits a little uncertainty.
+    preset's white noise with Gauss-Markov sigmas that include the turn-on spread (the consistent
+    choice for a sensor with turn-on biases; docs/design.md), its initial standard deviations
+    those of the paper's Sec. 4 (1 m, 0.5 m/s, 15 deg) and the preset's bias/scale-factor spread.
+    A filter needs positive noise and initial spreads, so zeros (the ``perfect`` preset) are
+    written as small floors (``_FLOORS``): the data stay perfect, the config merely admits a
+    little uncertainty.
     """
     traj = ins.scenario(scenario)
     spec = ins.imu_preset(preset)
@@ -60,6 +62,14 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
 
     def spread(i, unit, key):
         return tuple(max(float(v), _FLOORS[key]) for v in total[i] / unit)
+
+    # The Gauss-Markov sigmas include the turn-on spread (as StudySetup.q_includes_turn_on):
+    # a GM state decays towards zero, so with the in-run sigma alone the estimate of the
+    # turn-on constant decays wherever it is unobservable (the heading and z-gyro bias at a
+    # standstill) while the filter's sigma stays small; docs/design.md.
+    for i, (key, unit) in enumerate((("gbstd", ins.DEG_PER_H), ("abstd", ins.MGAL),
+                                     ("gsstd", ins.PPM), ("asstd", ins.PPM))):
+        noise[key] = spread(i, unit, key)
 
     cfg = nio.NavConfig(
         imupath=out / "imu.txt", gnsspath=out / "gnss.txt", outputpath=out / "output",
