@@ -110,6 +110,9 @@ def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: boo
     Returns ``(m0, P0, zs, Q, Rs_model)``, carrying the ``error_if`` checks when traced.
     """
     J = len(zs)
+    args = [m0, P0, model.Q, *(o.R for o in model.observations), *zs]
+    concrete = _is_concrete(args, has_z)
+    has = tuple(np.asarray(h) for h in has_z) if concrete else has_z
     a_P0, a_Q = "`jaxnav.run_filter(..., P0=...)`", "`jaxnav.Model(Q=...)`"
     checks = [  # (index into args, predicate, message)
         (0, _not_finite, "`jaxnav.run_filter(..., m0=...)` must be finite."),
@@ -132,21 +135,15 @@ def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: boo
             (iR, _not_finite, f"{a_R} must be finite."),
             (iR, _not_symmetric, f"{a_R} must be symmetric."),
             (iR, _not_pd, f"{a_R} must be positive definite."),
-            (iz, lambda xp, z, h=has_z[j]: xp.any(h & ~xp.all(xp.isfinite(z), axis=1)),
+            (iz, lambda xp, z, h=has[j]: xp.any(h & ~xp.all(xp.isfinite(z), axis=1)),
              f"`jaxnav.run_filter(..., {a_z}=...)` has non-finite entries on steps where `{a_h}` "
              f"is True; mark those steps {a_h}=False."),
         ]
-    args = [m0, P0, model.Q, *(o.R for o in obs), *zs]
-    if _is_concrete(args, has_z):
+    if concrete:
         np_args = [np.asarray(a) for a in args]
-        has_np = tuple(np.asarray(h) for h in has_z)
         with np.errstate(all="ignore"):
             for i, pred, msg in checks:
-                if i >= 3 + J:
-                    j = i - 3 - J
-                    if np.any(has_np[j] & ~np.all(np.isfinite(np_args[i]), axis=1)):
-                        raise ValueError(msg)
-                elif pred(np, np_args[i]):
+                if pred(np, np_args[i]):
                     raise ValueError(msg)
         return m0, P0, tuple(zs), model.Q, tuple(o.R for o in obs)
     for i, pred, msg in checks:
