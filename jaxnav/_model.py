@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
@@ -131,7 +132,10 @@ class Model(eqx.Module):
         observations: further :class:`Observation` s, applied after ``h`` in this order.
 
     ``f`` and ``h`` may be ``eqx.Module`` instances carrying arrays; those arrays, like ``Q`` and
-    ``R``, are differentiable inputs of ``run_filter``.
+    ``R``, are differentiable inputs of ``run_filter``. ``f`` may also have a method
+    ``f.points(X (N, n), W (N, q), u) -> (N, n)``: ``f`` at a batch of points, equal to
+    ``vmap(f)`` to round-off but cheaper (work shared by nearby points, e.g. the INS process's
+    Earth terms); the sigma-point filters call it through :meth:`propagate_points`.
     """
 
     f: Callable
@@ -193,6 +197,14 @@ class Model(eqx.Module):
         """Every observation in the order of the updates: ``(h, R)`` first if given."""
         first = () if self.h is None else (Observation(self.h, self.R),)
         return first + self.extra_observations
+
+    def propagate_points(self, X, W, u):
+        """``f`` at the points ``X (N, n)`` with noises ``W (N, q)``: ``f.points`` when the
+        process provides it, else ``vmap(f)``."""
+        points = getattr(self.f, "points", None)
+        if points is not None:
+            return points(X, W, u)
+        return jax.vmap(self.f, in_axes=(0, 0, None))(X, W, u)
 
     @property
     def noise_dim(self) -> int:

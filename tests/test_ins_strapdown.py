@@ -102,3 +102,48 @@ def test_coning_small_angle_agreement():
     plain = ins.rotvec_to_quat(th2)
     err = lambda q: float(jnp.linalg.norm(ins.quat_to_rotvec(ins.quat_mul(ins.quat_conj(exact), q))))
     assert err(coned) < 0.05 * err(plain)
+
+
+def test_local_earth_equals_the_exact_terms_near_its_centre():
+    """The shared expansion (addition theorems and short series) against the closed forms: to
+    round-off within 1 km at every latitude to 80 deg, and 1e-12 at 30 km up to 60 deg (the
+    error grows as (r / R * max(1, tan lat))^5; the docstring's claim)."""
+    for lat0 in (0.0, 0.6, 1.0, 1.4):
+        loc = ins.local_earth(jnp.asarray(lat0), jnp.asarray(250.0))
+        for r, tol in ((10.0, 2e-15), (1e3, 5e-15), (3e4, 1e-12 if lat0 <= 1.05 else 1e-7)):
+            for sgn in (1.0, -1.0):
+                lat, h = lat0 + sgn * r / 6.4e6, 250.0 + sgn * 0.3 * r
+                exact = np.array(ins.earth_terms(jnp.asarray(lat), jnp.asarray(h)))
+                approx = np.array(loc(jnp.asarray(lat), jnp.asarray(h)))
+                np.testing.assert_allclose(approx, exact, rtol=tol, atol=1e-300)
+    e = ins.earth_terms(jnp.asarray(0.6), jnp.asarray(250.0))
+    rm, rn = ins.radii(jnp.asarray(0.6))
+    np.testing.assert_allclose([e.inv_rm_h, e.inv_rn_h, e.g],
+                               [1 / (rm + 250.0), 1 / (rn + 250.0), ins.gravity(jnp.asarray(0.6), 250.0)],
+                               rtol=1e-15)
+
+
+def test_process_at_points_equals_the_process_per_point():
+    """``InsProcess.points`` (Earth terms shared through ``local_earth``) equals ``vmap`` of
+    the process at sigma-point-like spreads (metres, and 2 km): the navigation states to
+    1e-14 relative and the sensor states exactly."""
+    spec = ins.imu_preset("adis16405")
+    proc = ins.InsProcess(corr_time=jnp.asarray(spec.corr_time))
+    rng = np.random.default_rng(0)
+    for spread_m in (5.0, 2000.0):
+        n = 40
+        pos = np.array([0.6, 2.0, 300.0]) + rng.normal(size=(n, 3)) * np.array(
+            [spread_m / 6.4e6, spread_m / 6.4e6, spread_m])
+        q = rng.normal(size=(n, 4))
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        X = jnp.asarray(np.concatenate([pos, 20 * rng.normal(size=(n, 3)), q,
+                                        1e-3 * rng.normal(size=(n, 12))], axis=1))
+        W = jnp.asarray(rng.normal(size=(n, 18)) * 1e-3)
+        u = ins.ImuSample(dtheta_prev=jnp.array([0.01, -0.02, 0.03]), dvel_prev=jnp.array([0.1, 0.0, -0.2]),
+                          dtheta=jnp.array([0.012, -0.018, 0.031]), dvel=jnp.array([0.12, 0.01, -0.19]),
+                          dt=jnp.asarray(0.02))
+        got = np.asarray(proc.points(X, W, u))
+        ref = np.asarray(jax.vmap(proc, in_axes=(0, 0, None))(X, W, u))
+        np.testing.assert_allclose(got[:, :2], ref[:, :2], rtol=1e-15)
+        np.testing.assert_allclose(got[:, 2:10], ref[:, 2:10], rtol=1e-14, atol=1e-14)
+        np.testing.assert_array_equal(got[:, 10:], ref[:, 10:])

@@ -226,7 +226,7 @@ class SigmaPointFilter(AbstractFilter):
 
     def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
         with jax.named_scope("process"):
-            Y = jax.vmap(model.f, in_axes=(0, 0, None))(pts[:lay.n_full], W[:lay.n_full], u)
+            Y = model.propagate_points(pts[:lay.n_full], W[:lay.n_full], u)
             if lay.blocks:  # Model.noise_scope: only the components the noise block changes
                 f0 = model.f(m, jnp.zeros(model.noise_dim), u)
                 parts = [Y]

@@ -15,11 +15,14 @@ from ._earth import WGS84_B as WGS84_B
 from ._earth import WGS84_E2 as WGS84_E2
 from ._earth import WGS84_F as WGS84_F
 from ._earth import WGS84_GM as WGS84_GM
+from ._earth import EarthTerms as EarthTerms
 from ._earth import dcm_ecef_from_ned as dcm_ecef_from_ned
+from ._earth import earth_terms as earth_terms
 from ._earth import ecef_to_geodetic as ecef_to_geodetic
 from ._earth import geodetic_to_ecef as geodetic_to_ecef
 from ._earth import gravity as gravity
 from ._earth import gravity_ned as gravity_ned
+from ._earth import local_earth as local_earth
 from ._earth import ned_offset as ned_offset
 from ._earth import ned_to_geodetic_offset as ned_to_geodetic_offset
 from ._earth import omega_en_n as omega_en_n

@@ -10,13 +10,16 @@ names): meridian ``R_M = a (1 - e^2) / (1 - e^2 sin^2 lat)^(3/2)``, prime vertic
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import jax.numpy as jnp
 from jaxtyping import ArrayLike, Float
 
 __all__ = [
     "WGS84_A", "WGS84_F", "WGS84_E2", "WGS84_B", "WGS84_GM", "OMEGA_IE", "radii", "gravity",
     "gravity_ned", "omega_ie_n", "omega_en_n", "geodetic_to_ecef", "ecef_to_geodetic",
-    "dcm_ecef_from_ned", "ned_offset", "ned_to_geodetic_offset",
+    "dcm_ecef_from_ned", "ned_offset", "ned_to_geodetic_offset", "EarthTerms", "earth_terms",
+    "local_earth",
 ]
 
 WGS84_A = 6378137.0  # semi-major axis [m]
@@ -121,3 +124,87 @@ def ned_to_geodetic_offset(dn: Vec3, ref: Vec3) -> Vec3:
     """Inverse of :func:`ned_offset`: ``ref`` moved by the NED step ``dn`` [m]."""
     rm, rn = radii(ref[0])
     return ref + jnp.stack([dn[0] / (rm + ref[2]), dn[1] / ((rn + ref[2]) * jnp.cos(ref[0])), -dn[2]])
+
+
+class EarthTerms(NamedTuple):
+    """The latitude- and height-dependent terms of one strapdown step at ``(lat, h)``:
+    ``sin lat``, ``cos lat``, ``1/(R_M+h)``, ``1/(R_N+h)``, ``tan lat/(R_N+h)``,
+    ``1/((R_N+h) cos lat)`` and the normal gravity ``g``."""
+
+    sin: Scalar
+    cos: Scalar
+    inv_rm_h: Scalar
+    inv_rn_h: Scalar
+    tan_rn_h: Scalar
+    inv_rn_h_cos: Scalar
+    g: Scalar
+
+
+def earth_terms(lat: Scalar, h: Scalar) -> EarthTerms:
+    """:class:`EarthTerms` at ``(lat, h)``, exactly (Groves 2.105-2.106, 5.41, 5.44;
+    TR8350.2 Eqs. 4-1, 4-3)."""
+    sl, cl = jnp.sin(lat), jnp.cos(lat)
+    w = 1.0 - WGS84_E2 * sl * sl
+    sw = jnp.sqrt(w)
+    rm, rn = WGS84_A * (1.0 - WGS84_E2) / (w * sw), WGS84_A / sw
+    inv_rn_h = 1.0 / (rn + h)
+    return EarthTerms(sin=sl, cos=cl, inv_rm_h=1.0 / (rm + h), inv_rn_h=inv_rn_h,
+                      tan_rn_h=sl / cl * inv_rn_h, inv_rn_h_cos=inv_rn_h / cl,
+                      g=gravity(lat, h))
+
+
+def _inv_one_plus(x):
+    """``1 / (1 + x)`` for ``|x| << 1`` by its series to ``x^6`` (relative error ``x^7``)."""
+    return 1.0 - x * (1.0 - x * (1.0 - x * (1.0 - x * (1.0 - x * (1.0 - x)))))
+
+
+def _inv_sqrt_one_plus(x):
+    """``(1 + x)^(-1/2)`` for ``|x| << 1`` by its series to ``x^4``."""
+    return 1.0 - x * (0.5 - x * (0.375 - x * (0.3125 - x * 0.2734375)))
+
+
+def local_earth(lat0: Scalar, h0: Scalar):
+    """``(lat, h) -> EarthTerms`` for points near ``(lat0, h0)``: the sines, square roots and
+    divisions of :func:`earth_terms` are taken once at ``(lat0, h0)``; at each point the
+    addition theorems (``sin(lat0 + d) = sin lat0 cos d + cos lat0 sin d``) and short series
+    in the small offsets (``cos d``, ``sin d`` to ``d^5``; ``(1 + x)^-1``, ``(1 + x)^(-1/2)`` to
+    ``x^4`` and ``x^6``) give the terms with multiplies and adds only.
+
+    The relative error is about ``x^5`` with ``x ~ (r / 6.4e6) max(1, tan lat)`` for points
+    ``r`` metres away: round-off for sigma points metres or kilometres apart
+    (``tests/test_ins_strapdown.py`` checks 1e-15 at 1 km and 1e-12 at 30 km). The sigma-point
+    filters evaluate the INS process this way at their points (:meth:`InsProcess.points`).
+    """
+    s0, c0 = jnp.sin(lat0), jnp.cos(lat0)
+    w0 = 1.0 - WGS84_E2 * s0 * s0
+    inv_sw0 = 1.0 / jnp.sqrt(w0)
+    inv_w0 = inv_sw0 * inv_sw0
+    rm0 = WGS84_A * (1.0 - WGS84_E2) * inv_sw0 * inv_w0
+    rn0 = WGS84_A * inv_sw0
+    inv_dm0, inv_dn0 = 1.0 / (rm0 + h0), 1.0 / (rn0 + h0)
+    inv_c0 = 1.0 / c0
+    t0 = s0 * inv_c0
+
+    def terms(lat: Scalar, h: Scalar) -> EarthTerms:
+        d = lat - lat0
+        d2 = d * d
+        cos_d = 1.0 - d2 * (0.5 - d2 / 24.0)
+        sin_d = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0))
+        sl = s0 * cos_d + c0 * sin_d
+        cl = c0 * cos_d - s0 * sin_d
+        # w = 1 - e^2 sin^2 lat = w0 (1 + eps)
+        eps = WGS84_E2 * (s0 * s0 - sl * sl) * inv_w0
+        inv_sw = inv_sw0 * _inv_sqrt_one_plus(eps)
+        rn = WGS84_A * inv_sw
+        rm = WGS84_A * (1.0 - WGS84_E2) * inv_sw * inv_sw * inv_sw
+        inv_rm_h = inv_dm0 * _inv_one_plus((rm - rm0 + (h - h0)) * inv_dm0)
+        inv_rn_h = inv_dn0 * _inv_one_plus((rn - rn0 + (h - h0)) * inv_dn0)
+        inv_c = inv_c0 * _inv_one_plus((cos_d - 1.0) - t0 * sin_d)  # cos lat = c0 (cos d - t0 sin d)
+        s2 = sl * sl
+        g0 = _G_EQUATOR * (1.0 + _K_SOMIGLIANA * s2) * inv_sw
+        g = g0 * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + _M - 2.0 * WGS84_F * s2) * h
+                  + 3.0 / WGS84_A**2 * h * h)
+        return EarthTerms(sin=sl, cos=cl, inv_rm_h=inv_rm_h, inv_rn_h=inv_rn_h,
+                          tan_rn_h=sl * inv_c * inv_rn_h, inv_rn_h_cos=inv_rn_h * inv_c, g=g)
+
+    return terms

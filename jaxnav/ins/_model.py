@@ -14,7 +14,7 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from .._model import Model, Observation
-from ._earth import radii
+from ._earth import earth_terms, local_earth, radii
 from ._imu import ImuErrorSpec, gm_phi
 from ._layout import NOISE, NOISE_DIM, STATE, STATE_DIM, TANGENT_DIM
 from ._rotation import _matvec, dcm_from_quat
@@ -66,6 +66,18 @@ class InsProcess(eqx.Module):
     corr_time: Float[ArrayLike, "4"]
 
     def __call__(self, x: Float[ArrayLike, "22"], w: Float[ArrayLike, "18"], u: ImuSample):
+        return self._step(x, w, u, earth_terms)
+
+    def points(self, X: Float[ArrayLike, "N 22"], W: Float[ArrayLike, "N 18"], u: ImuSample):
+        """``f`` at a batch of nearby points (the sigma points): the Earth terms come from one
+        expansion about the points' mean latitude and height (:func:`jaxnav.ins.local_earth`),
+        which is exact to round-off for points within a few kilometres of each other, and the
+        points then need no sines, square roots or divisions for them."""
+        ref = jax.lax.stop_gradient(jnp.mean(X[:, :3], axis=0))
+        earth = local_earth(ref[0], ref[2])
+        return jax.vmap(lambda x, w: self._step(x, w, u, earth))(X, W)
+
+    def _step(self, x, w, u: ImuSample, earth):
         S = STATE
         bg, ba, sg, sa = x[S.gyro_bias], x[S.accel_bias], x[S.gyro_scale], x[S.accel_scale]
         w_v, w_phi = w[NOISE.vel], w[NOISE.att]
@@ -73,7 +85,7 @@ class InsProcess(eqx.Module):
             w_v, w_phi = w_v * u.noise_scale, w_phi * u.noise_scale
         dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
         dth_p, dv_p = compensate_increments(u.dtheta_prev, u.dvel_prev, u.dt, bg, ba, sg, sa)
-        nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt)
+        nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt, earth)
         phi = gm_phi(u.dt, self.corr_time)
         gain = jnp.sqrt(1.0 - phi**2)
         errs = x[S.sensor].reshape(4, 3) * phi[:, None] + w[NOISE.gm].reshape(4, 3) * gain[:, None]

@@ -62,7 +62,7 @@ def quat_conj(q: Quat) -> Quat:
 
 def quat_normalize(q: Quat) -> Quat:
     """Unit quaternion with a non-negative scalar part (the two signs are the same rotation)."""
-    q = q / jnp.linalg.norm(q)
+    q = q / jnp.sqrt(_dot(q, q))  # unrolled (see _dot): a reduce per point under vmap is slow
     return jnp.where(q[0] < 0, -q, q)
 
 

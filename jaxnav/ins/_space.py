@@ -7,15 +7,27 @@ State ``x (22,)`` and tangent ``dx (21,)`` as in :mod:`jaxnav.ins._layout`:
   ``lon + dE/((R_N+h) cos lat)``, ``h - dD``), velocity added, ``q <- exp(phi) (x) q``
   (left, navigation-frame perturbation), errors added.
 * ``difference``: its exact inverse.
-* ``mean`` (paper Sec. 3.2, Eqs. 29-30): positions averaged in ECEF and converted back; the
-  quaternion by the iterative rotation-vector mean (steps 1-7: ``phi_i = log(q_i (x) q*)``,
-  ``q <- exp(sum w_i phi_i) (x) q``) with a fixed number of iterations (jit-friendly), started
-  from the normalised weighted quaternion sum (the chordal mean, sign-aligned). The filter uses 3
-  iterations (``quat_iterations``, a ``fori_loop``); :func:`quaternion_mean` defaults to 5. The
-  count is not negligible where the heading is weakly observed, which accumulates the small
-  per-step differences (the README gives the measured effect). Other components: weighted sums.
-  Covariances are then formed from ``difference(x_i, mean)`` in the tangent space: this is how
-  docs/design.md resolves the paper's Eq. (30) "quaternion covariance".
+* ``mean`` (paper Sec. 3.2, Eqs. 29-30), two choices per part (docs/design.md, "Means on the
+  manifold"):
+
+  - position ``"chart"`` (default): the weighted sum of latitude, longitude and height, which is
+    the exact tangent mean of ``difference`` (``sum w_i (x_i [-] m) = 0`` in position, since the
+    chart at ``m`` is linear in the coordinates); ``"ecef"``: the paper's Eq. (29), positions
+    averaged in ECEF and converted back (differs by the Earth's curvature over the spread of
+    the points, micrometres for metre-spread points);
+  - attitude ``"newton"`` (default): from the normalised, sign-aligned weighted quaternion sum
+    (the chordal mean ``q_c``), one Newton step on ``sum w_i log(q_i (x) q*) = 0`` with the
+    rotation vectors ``phi_i = log(q_i (x) q_c*)`` and the inverse right Jacobian of SO(3),
+    ``log(exp(phi) exp(-d)) = phi - J_r^-1(phi) d + O(d^2)`` (Barfoot 2017, Eq. 7.76):
+    ``d = (sum w_i J_i)^-1 sum w_i phi_i``. It is as close to the intrinsic mean as three
+    iterations of the paper's scheme (``tests/test_ins_space.py`` measures both on skewed point
+    sets), with one logarithm per point instead of three. ``"iterative"``: the paper's steps 1-7,
+    ``phi_i = log(q_i (x) q*)``, ``q <- exp(sum w_i phi_i) (x) q``, ``quat_iterations`` times
+    from the chordal mean (:func:`quaternion_mean`).
+
+  Other components: weighted sums. Covariances are formed from ``difference(x_i, mean)`` in the
+  tangent space: this is how docs/design.md resolves the paper's Eq. (30) "quaternion
+  covariance".
 """
 
 from __future__ import annotations
@@ -24,6 +36,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._linalg import vm
 from .._spaces import AbstractStateSpace
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
 from ._layout import STATE, TANGENT
@@ -52,9 +65,25 @@ def quaternion_mean(Q, w, iterations: int = 5):
 
 
 class InsSpace(AbstractStateSpace):
-    """The 22-state INS manifold (21-dim tangent)."""
+    """The 22-state INS manifold (21-dim tangent).
 
+    Args:
+        position_mean: ``"chart"`` (default) or ``"ecef"`` (the paper's Eq. 29).
+        quat_mean: ``"newton"`` (default) or ``"iterative"`` (the paper's steps 1-7).
+        quat_iterations: iterations of the ``"iterative"`` quaternion mean.
+    """
+
+    position_mean: str = eqx.field(static=True, default="chart")
+    quat_mean: str = eqx.field(static=True, default="newton")
     quat_iterations: int = eqx.field(static=True, default=3)
+
+    def __check_init__(self):
+        if self.position_mean not in ("chart", "ecef"):
+            raise ValueError(f"InsSpace(position_mean=...) must be 'chart' or 'ecef'; got "
+                             f"{self.position_mean!r}.")
+        if self.quat_mean not in ("newton", "iterative"):
+            raise ValueError(f"InsSpace(quat_mean=...) must be 'newton' or 'iterative'; got "
+                             f"{self.quat_mean!r}.")
 
     def tangent_dim(self, n: int) -> int:
         if n != 22:
@@ -72,16 +101,108 @@ class InsSpace(AbstractStateSpace):
 
     def difference(self, y, x):
         S = STATE
-        pos = x[S.pos]
-        rm, rn = radii(pos[0])
-        dp = jnp.stack([(y[0] - pos[0]) * (rm + pos[2]),
-                        (y[1] - pos[1]) * (rn + pos[2]) * jnp.cos(pos[0]), -(y[2] - pos[2])])
         phi = quat_to_rotvec(quat_mul(y[S.quat], quat_conj(x[S.quat])))
-        return jnp.concatenate([dp, y[S.vel] - x[S.vel], phi, y[S.sensor] - x[S.sensor]])
+        return jnp.concatenate([_position_offsets(y[None, S.pos], x[S.pos])[0], y[S.vel] - x[S.vel],
+                                phi, y[S.sensor] - x[S.sensor]])
 
     def mean(self, X, w):
+        return self._mean(X, w)
+
+    def _mean(self, X, w):
         S = STATE
-        r_e = jax.vmap(geodetic_to_ecef)(X[:, S.pos])
-        pos = ecef_to_geodetic(_wsum(w, r_e))  # Eq. (29)
-        q = quaternion_mean(X[:, S.quat], w, self.quat_iterations)
-        return jnp.concatenate([pos, _wsum(w, X[:, S.vel]), q, _wsum(w, X[:, S.sensor])])
+        if self.position_mean == "ecef" or self.quat_mean == "iterative":
+            if self.position_mean == "ecef":  # Eq. (29)
+                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[:, S.pos])))
+            else:
+                pos = _chart_mean(X[:, S.pos], w)
+            if self.quat_mean == "newton":
+                q = _newton_quaternion_mean(X[:, S.quat], w)
+            else:
+                q = quaternion_mean(X[:, S.quat], w, self.quat_iterations)
+            return jnp.concatenate([pos, _wsum(w, X[:, S.vel]), q, _wsum(w, X[:, S.sensor])])
+        # The defaults: every weighted sum of the points in one product (one batched matvec
+        # under vmap instead of a reduction per component).
+        lon0 = X[0, 1]
+        sign = jnp.where(_dot(X[:, S.quat], X[jnp.argmax(w), S.quat]) < 0, -1.0, 1.0)
+        Xa = jnp.concatenate([X[:, :1], _wrap_pi(X[:, 1:2] - lon0), X[:, 2:6],
+                              X[:, S.quat] * sign[:, None], X[:, S.sensor]], axis=1)
+        s = vm(w, Xa)
+        q = _newton_quaternion_mean(Xa[:, S.quat], w, quat_normalize(s[S.quat]))
+        pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
+        return jnp.concatenate([pos, s[S.vel], q, s[S.sensor]])
+
+
+def _wrap_pi(a):
+    """Angle in ``[-pi, pi]`` (by rounding, cheaper than a remainder)."""
+    return a - (2.0 * jnp.pi) * jnp.round(a / (2.0 * jnp.pi))
+
+
+def _position_offsets(P, ref):
+    """NED offsets ``(N, 3)`` [m] of the geodetic positions ``P (N, 3)`` from ``ref`` in the
+    chart at ``ref`` (radii at ``ref``; longitude differences wrapped)."""
+    rm, rn = radii(ref[0])
+    return jnp.stack([(P[:, 0] - ref[0]) * (rm + ref[2]),
+                      _wrap_pi(P[:, 1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
+                      -(P[:, 2] - ref[2])], axis=1)
+
+
+def _chart_mean(P, w):
+    """Weighted mean of geodetic positions in the coordinates (longitudes relative to the
+    first point, so the mean does not break across +-180 deg)."""
+    lon0 = P[0, 1]
+    lon = lon0 + jnp.sum(w * _wrap_pi(P[:, 1] - lon0))
+    return jnp.stack([jnp.sum(w * P[:, 0]), _wrap_pi(lon), jnp.sum(w * P[:, 2])])
+
+
+def _log_and_jacobian_coeff(q):
+    """``(phi, c)`` for unit quaternions ``q (N, 4)``: the rotation vectors (as
+    :func:`quat_to_rotvec`) and ``c = 1/theta^2 - (1 + cos theta)/(2 theta sin theta)``, the
+    coefficient of ``[phi x]^2`` in the inverse right Jacobian
+    ``J_r^-1(phi) = I + 1/2 [phi x] + c [phi x]^2`` (Barfoot 2017, Eq. 7.76), from the same
+    half-angle: ``(1 + cos theta)/(2 sin theta) = q0 / (2 |v|)``."""
+    q = jnp.where(q[:, :1] < 0, -q, q)
+    v, q0 = q[:, 1:], q[:, 0]
+    s2 = _dot(v, v)
+    small = s2 < 1e-12
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    theta = 2.0 * jnp.arctan2(s, q0)
+    scale = jnp.where(small, 2.0 / q0 - 2.0 * s2 / (3.0 * q0**3), theta / s)
+    t2 = jnp.where(small, 1.0, theta * theta)
+    c = jnp.where(small | (t2 < 1e-8), 1.0 / 12.0 + t2 / 720.0,
+                  1.0 / t2 - q0 / (2.0 * jnp.where(small, 1.0, theta) * s))
+    return scale[:, None] * v, c
+
+
+def _newton_quaternion_mean(Q, w, qc=None):
+    """One Newton step from the chordal mean ``qc`` (module docstring; computed from ``Q``
+    when not given, else ``Q`` must be sign-aligned with it)."""
+    if qc is None:
+        Q = Q * jnp.where(_dot(Q, Q[jnp.argmax(w)]) < 0, -1.0, 1.0)[:, None]
+        qc = quat_normalize(_wsum(w, Q))
+    phi, c = _log_and_jacobian_coeff(jax.vmap(quat_mul, in_axes=(0, None))(Q, quat_conj(qc)))
+    # A = sum w_i J_i = I + 1/2 [b x] + sum w_i c_i (phi_i phi_i^T - |phi_i|^2 I), b = sum w phi.
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    sums = vm(w, jnp.concatenate([phi, c[:, None] * jnp.stack([phi[:, i] * phi[:, j] for i, j in pairs],
+                                                              axis=1)], axis=1))
+    b = sums[:3]
+    Mp = dict(zip(pairs, sums[3:]))
+    M = [[Mp[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]
+    tr = M[0][0] + M[1][1] + M[2][2]
+    A = [[M[i][j] + (1.0 - tr if i == j else 0.0) for j in range(3)] for i in range(3)]
+    A[0][1], A[0][2], A[1][2] = A[0][1] - 0.5 * b[2], A[0][2] + 0.5 * b[1], A[1][2] - 0.5 * b[0]
+    A[1][0], A[2][0], A[2][1] = A[1][0] + 0.5 * b[2], A[2][0] - 0.5 * b[1], A[2][1] + 0.5 * b[0]
+    d = _solve3(A, b)
+    return quat_normalize(quat_mul(rotvec_to_quat(d), qc))
+
+
+def _solve3(A, b):
+    """``A^-1 b`` for a 3 x 3 ``A`` (nested lists of scalars) by Cramer's rule (``A`` is near
+    the identity here)."""
+    c0 = [A[1][1] * A[2][2] - A[1][2] * A[2][1], A[1][2] * A[2][0] - A[1][0] * A[2][2],
+          A[1][0] * A[2][1] - A[1][1] * A[2][0]]
+    det = A[0][0] * c0[0] + A[0][1] * c0[1] + A[0][2] * c0[2]
+    adj = [[c0[0], A[0][2] * A[2][1] - A[0][1] * A[2][2], A[0][1] * A[1][2] - A[0][2] * A[1][1]],
+           [c0[1], A[0][0] * A[2][2] - A[0][2] * A[2][0], A[0][2] * A[1][0] - A[0][0] * A[1][2]],
+           [c0[2], A[0][1] * A[2][0] - A[0][0] * A[2][1], A[0][0] * A[1][1] - A[0][1] * A[1][0]]]
+    return jnp.stack([(adj[i][0] * b[0] + adj[i][1] * b[1] + adj[i][2] * b[2]) / det
+                      for i in range(3)])

@@ -19,14 +19,16 @@ the state and this and the previous IMU sample.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
-from ._earth import gravity_ned, omega_en_n, omega_ie_n, radii
+from ._earth import OMEGA_IE, EarthTerms, earth_terms, radii
 from ._layout import STATE
-from ._rotation import _matvec, dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat
+from ._rotation import _dot, _matvec, dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat
 
 __all__ = ["NavState", "strapdown_step", "mechanize", "rates_to_increments"]
 
@@ -55,11 +57,23 @@ def _pos_rate(pos: Vec3, vel: Vec3) -> Vec3:
     return jnp.stack([vel[0] / (rm + pos[2]), vel[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -vel[2]])
 
 
-def _gravity_coriolis(pos: Vec3, vel: Vec3) -> tuple[Vec3, Vec3]:
-    """``(g - (2 w_ie + w_en) x v, w_in)`` at a position and velocity."""
-    w_ie = omega_ie_n(pos[0])
-    w_en = omega_en_n(pos[0], pos[2], vel)
-    return gravity_ned(pos[0], pos[2]) - jnp.cross(2.0 * w_ie + w_en, vel), w_ie + w_en
+def _gravity_coriolis(e: EarthTerms, vel: Vec3) -> tuple[Vec3, Vec3]:
+    """``(g - (2 w_ie + w_en) x v, w_in)`` from the Earth terms at a position (Groves 5.41,
+    5.44)."""
+    w_ie = OMEGA_IE * jnp.stack([e.cos, jnp.zeros_like(e.cos), -e.sin])
+    w_en = jnp.stack([vel[1] * e.inv_rn_h, -vel[0] * e.inv_rm_h, -vel[1] * e.tan_rn_h])
+    g = jnp.stack([jnp.zeros_like(e.g), jnp.zeros_like(e.g), e.g])
+    return g - jnp.cross(2.0 * w_ie + w_en, vel), w_ie + w_en
+
+
+def _small_rotvec_to_quat(phi: Vec3) -> Float[Array, "4"]:
+    """``exp`` of a rotation vector below 0.05 rad by its series (the terms to ``|phi|^6``:
+    exact to round-off there, and no sine, cosine or square root): the navigation-frame
+    rotation ``zeta = w_in dt`` of a step, at most about 1e-4 rad per second of ``dt``."""
+    a2 = _dot(phi, phi)
+    c = 1.0 - a2 / 8.0 * (1.0 - a2 / 48.0 * (1.0 - a2 / 120.0))
+    s = 0.5 * (1.0 - a2 / 24.0 * (1.0 - a2 / 80.0 * (1.0 - a2 / 168.0)))
+    return jnp.concatenate([jnp.reshape(c, (1,)), s * phi])
 
 
 def strapdown_step(
@@ -69,32 +83,38 @@ def strapdown_step(
     dtheta: Vec3,
     dvel: Vec3,
     dt: Float[ArrayLike, ""],
+    earth: Callable[[Float[ArrayLike, ""], Float[ArrayLike, ""]], EarthTerms] = earth_terms,
 ) -> NavState:
-    """Advance ``nav`` from ``t_{k-1}`` to ``t_k = t_{k-1} + dt`` with compensated increments."""
+    """Advance ``nav`` from ``t_{k-1}`` to ``t_k = t_{k-1} + dt`` with compensated increments.
+
+    ``earth(lat, h)`` gives the Earth terms (:func:`jaxnav.ins.earth_terms`, exact; or the
+    expansion :func:`jaxnav.ins.local_earth` shared by nearby points)."""
     pos, vel, q = nav.pos, nav.vel, nav.quat
     C_bn = dcm_from_quat(q)
     # Body-frame velocity increment: rotation and sculling compensation.
     dv_b = (dvel + 0.5 * jnp.cross(dtheta, dvel)
             + (jnp.cross(dtheta_prev, dvel) + jnp.cross(dvel_prev, dtheta)) / 12.0)
     # Mid-interval Earth terms from an explicit half step.
-    a0, _ = _gravity_coriolis(pos, vel)
+    e0 = earth(pos[0], pos[2])
+    a0, _ = _gravity_coriolis(e0, vel)
     vel_half = vel + 0.5 * (_matvec(C_bn, dvel) + a0 * dt)
-    pos_half = pos + 0.5 * dt * _pos_rate(pos, 0.5 * (vel + vel_half))
-    a_mid, w_in_mid = _gravity_coriolis(pos_half, vel_half)
+    v_avg = 0.5 * (vel + vel_half)
+    pos_half = pos + 0.5 * dt * jnp.stack([v_avg[0] * e0.inv_rm_h, v_avg[1] * e0.inv_rn_h_cos,
+                                           -v_avg[2]])
+    a_mid, w_in_mid = _gravity_coriolis(earth(pos_half[0], pos_half[2]), vel_half)
     zeta = w_in_mid * dt
     dv_n = _matvec(C_bn, dv_b)
     vel_new = vel + dv_n - 0.5 * jnp.cross(zeta, dv_n) + a_mid * dt  # (I - 1/2 [zeta x]) dv_n
     # Position: trapezoidal velocity, radii at the mid-interval.
     h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
-    rm, _ = radii(pos[0])
-    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) / (rm + 0.5 * (pos[2] + h_new)) * dt
-    lat_mid, h_mid = 0.5 * (pos[0] + lat_new), 0.5 * (pos[2] + h_new)
-    rm, rn = radii(lat_mid)
-    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) / (rm + h_mid) * dt
-    lon_new = pos[1] + 0.5 * (vel[1] + vel_new[1]) / ((rn + h_mid) * jnp.cos(lat_mid)) * dt
+    h_mid = 0.5 * (pos[2] + h_new)
+    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * earth(pos[0], h_mid).inv_rm_h * dt
+    e_mid = earth(0.5 * (pos[0] + lat_new), h_mid)
+    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * e_mid.inv_rm_h * dt
+    lon_new = pos[1] + 0.5 * (vel[1] + vel_new[1]) * e_mid.inv_rn_h_cos * dt
     # Attitude: coning-compensated body rotation, navigation-frame rotation.
     phi = dtheta + jnp.cross(dtheta_prev, dtheta) / 12.0
-    q_new = quat_mul(quat_mul(rotvec_to_quat(-zeta), q), rotvec_to_quat(phi))
+    q_new = quat_mul(quat_mul(_small_rotvec_to_quat(-zeta), q), rotvec_to_quat(phi))
     return NavState(pos=jnp.stack([lat_new, lon_new, h_new]), vel=vel_new,
                     quat=quat_normalize(q_new))
 
