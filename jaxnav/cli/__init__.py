@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on "
                     "spread (default)")
     mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
+    mc.add_argument("--distributed", action="store_true",
+                    help="one of several processes or hosts (jax.distributed.initialize from a SLURM "
+                    "step, Open MPI, or JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID); "
+                    "each runs its share of the seeds, process 0 writes --out and prints")
     mc.set_defaults(command_module="_mc")
 
     sim = sub.add_parser(
@@ -173,7 +177,8 @@ def _cpu_devices_for_mc() -> None:
     ``benchmarks/bench_mc.py``, figures in the README). Left
     alone when the user chose (``JAX_NUM_CPU_DEVICES`` or
     ``XLA_FLAGS=--xla_force_host_platform_device_count``) or when JAX is already running (the
-    setting only acts before the first computation)."""
+    setting only acts before the first computation). With ``mc --distributed`` each process
+    splits the cores it may run on (its affinity: a SLURM task's cores, or ``taskset``)."""
     import jax
 
     if "JAX_NUM_CPU_DEVICES" in os.environ or "device_count" in os.environ.get("XLA_FLAGS", ""):
@@ -216,6 +221,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.command in ("mc", "reproduce"):
         _cpu_devices_for_mc()
+    distributed = getattr(args, "distributed", False)
+    if distributed:  # before any JAX computation
+        from ..nav._distributed import DistributedError, initialize
+
+        try:
+            initialize()
+        except DistributedError as exc:
+            print(f"jaxnav {args.command}: error: --distributed: {exc}", file=sys.stderr)
+            return 2
     compilation_cache()
     import importlib
 
@@ -231,6 +245,11 @@ def main(argv: list[str] | None = None) -> int:
             text = f"{exc.filename}: {exc.strerror}"
         print(f"jaxnav {args.command}: error: {text}", file=sys.stderr)
         return EXIT_INPUT_ERROR
+    finally:
+        if distributed:  # a barrier: process 0 (the coordinator) must not leave first
+            import jax
+
+            jax.distributed.shutdown()
 
 
 if __name__ == "__main__":

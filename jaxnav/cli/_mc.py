@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import jax
+
 from ..nav import SCENARIO_DEFAULTS, StudySetup, run_mc
 from ..pipeline import save_mc
 from ._tables import parse_filters, print_mc_table
@@ -22,10 +24,14 @@ def command(args: argparse.Namespace) -> int:
                          f"StudySetup.burn_in = {setup.burn_in:g} s: there would be no error statistics.")
     runs, seed, out = args.runs, args.seed, Path(args.out)
     res = run_mc(setup, names, runs=runs, seed=seed, chunk=args.chunk)
+    if jax.process_index() != 0:  # --distributed: process 0 writes and prints
+        return 0
     summary = save_mc(res, out)
+    procs = res.info.get("process_count", 1)
+    where = f" in {procs} processes (runs {res.info['process_runs']})" if procs > 1 else ""
     print(f"Monte Carlo (SIMULATED {args.scenario}, {setup.preset}, {setup.duration:g} s, seeds "
           f"{seed}..{seed + runs - 1}), {res.info['wall_s']:.1f} s on {len(res.info['devices'])} "
-          f"device(s), chunk {res.info['chunk']}:")
+          f"device(s){where}, chunk {res.info['chunk']}:")
     print_mc_table(summary, runs)
     print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
     return 0

@@ -31,6 +31,7 @@ from .. import ins
 from .._linalg import cholesky
 from ..filters import AbstractFilter, Save, filter_scan
 from ..ins import STATE, TANGENT, RtkObservation, imu_samples
+from . import _distributed
 from ._metrics import chi2_interval
 from ._problem import limit_attitude_spread, make_filter
 from ._study import StudyProblem, StudySetup, study_problem
@@ -213,7 +214,8 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
         filters: filter names (``ekf``, ``ckf``, ``ackf``, ``ukf``, ``aukf``).
         runs: number of runs; their seeds are ``seed, seed + 1, ...`` unless ``seeds`` is given.
         chunk: runs per batch (default :func:`choose_chunk`); a multiple of the device count.
-        devices: the devices to shard each chunk over (default ``jax.devices()``).
+        devices: the devices to shard each chunk over (default ``jax.devices()``; in a
+            multi-process run, this process's ``jax.local_devices()``).
         record_every: seconds between the recorded errors, sigmas and NEES (a multiple of the
             IMU interval).
         progress: tqdm bar over the chunks (default: when there is more than one).
@@ -221,6 +223,12 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     The chunk's runs are laid out along a one-axis device mesh (``NamedSharding``); XLA runs
     each device's share of the vmapped batch there. One compilation per filter serves every
     chunk (the last chunk is padded with repeated seeds, dropped afterwards).
+
+    After ``jax.distributed.initialize`` (``jax.process_count() > 1``), each process runs a
+    contiguous block of the chunks on its local devices and every process returns the full
+    result, gathered in seed order: the same as one process running every chunk with the same
+    ``chunk`` and as many devices (``jaxnav.nav._distributed``). ``info`` then records the
+    process count and each process's runs, devices and wall time.
     """
     import time
 
@@ -238,38 +246,52 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
         raise ValueError("run_mc: seeds must be in [0, 2**31).")
     for name in filters:
         make_filter(name)  # validates the names early
-    devices = list(devices) if devices is not None else jax.devices()
+    multi = jax.process_count() > 1
+    devices = list(devices) if devices is not None else (jax.local_devices() if multi else jax.devices())
+    if multi and any(d.process_index != jax.process_index() for d in devices):
+        raise ValueError("run_mc: in a multi-process run, devices must be this process's local devices.")
     block = int(round(record_every * setup.imu_rate))
     if block < 1 or abs(block - record_every * setup.imu_rate) > 1e-6:
         raise ValueError(f"run_mc: record_every = {record_every} s must be a multiple of the IMU "
                          f"interval 1/{setup.imu_rate:g} s.")
     prob = _problem(setup)
     n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
-    chunk = chunk or choose_chunk(len(seeds), n_steps, len(devices), platform=devices[0].platform)
+    share = -(-len(seeds) // jax.process_count()) if multi else len(seeds)
+    chunk = chunk or choose_chunk(share, n_steps, len(devices), platform=devices[0].platform)
     if chunk % len(devices):
         raise ValueError(f"run_mc: chunk = {chunk} must be a multiple of the {len(devices)} devices.")
     mesh = Mesh(np.array(devices), ("runs",))
     runs_sharding = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
     n_chunks = -(-len(seeds) // chunk)
-    show = progress if progress is not None else n_chunks > 1
+    lo, hi = _distributed.chunk_share(n_chunks) if multi else (0, n_chunks)
+    show = progress if progress is not None else n_chunks > 1 and jax.process_index() == 0
     per_filter = {}
     t0 = time.perf_counter()
     truth_rep = jax.device_put(prob.truth, replicated)
     for name in filters:
         fn, n_blocks, n_updates = _compiled(name, setup, block, tuple(devices))
         parts = []
-        for c in tqdm(range(n_chunks), disable=not show, desc=f"mc {name}", unit="chunk"):
+        for c in tqdm(range(lo, hi), disable=not show, desc=f"mc {name}", unit="chunk"):
             s = seeds[c * chunk:(c + 1) * chunk]
             s_pad = np.concatenate([s, np.full(chunk - len(s), s[-1])])
             out = fn(jax.device_put(jnp.asarray(s_pad), runs_sharding), truth_rep)
             parts.append(jax.tree_util.tree_map(lambda a, n=len(s): np.asarray(a)[:n], out))
+        if not parts:  # a process without chunks (fewer chunks than processes): shapes only
+            spec = jax.ShapeDtypeStruct((chunk,), jnp.asarray(seeds[:1]).dtype)
+            shapes = jax.eval_shape(fn, spec, truth_rep)
+            parts = [{k: np.zeros((0,) + v.shape[1:], v.dtype) for k, v in shapes.items()}]
         per_filter[name] = McRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
                                   n_updates=n_updates)
+    wall_s, dist_info = time.perf_counter() - t0, {}
+    if multi:
+        max_local = -(-n_chunks // jax.process_count()) * chunk
+        per_filter, dist_info = _distributed.gather_runs(per_filter, max_local, devices, wall_s)
+        wall_s = time.perf_counter() - t0
     t_rec = (np.arange(n_blocks) + 1) * block / setup.imu_rate
     t_rec = np.minimum(t_rec, n_steps / setup.imu_rate)
-    info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=time.perf_counter() - t0,
-                run_steps=int(len(seeds) * n_steps * len(filters)), steps_per_run=int(n_steps))
+    info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=wall_s,
+                run_steps=int(len(seeds) * n_steps * len(filters)), steps_per_run=int(n_steps)) | dist_info
     return McResult(setup=setup, seeds=seeds, filters=tuple(filters), t_record=t_rec,
                     per_filter=per_filter, info=info)
 
