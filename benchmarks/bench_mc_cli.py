@@ -23,7 +23,8 @@ What is measured
       the PNGs. ``--repeats`` processes, median. Microseconds per run-step = wall / (runs x
       steps), steps per run from the output's ``mc.json`` (``info.steps_per_run``). The
       children's CPU seconds (user + system) are recorded too.
-      ``--cache off``: ``JAXNAV_CACHE_DIR=off`` (no persistent compile cache; the CLI's default).
+      ``--cache off``: ``JAXNAV_CACHE_DIR=off`` (no persistent compile cache; the CLI keeps one
+      in ``~/.cache/jaxnav/jax-cache`` by default).
       ``--cache on``: ``JAXNAV_CACHE_DIR`` = a fresh temp folder per repeat, started twice:
       ``first_start`` (empty cache: compiles and writes it) and ``second_start`` (loads the
       compiled programs), reported separately. ``JAX_COMPILATION_CACHE_DIR`` is removed from the

@@ -45,7 +45,11 @@ def problem():
     P0, _ = limit_attitude_spread(filt, prob.P0)
     dt = jnp.diff(prob.truth.t)
     us = imu_samples(prob.truth.dtheta[:4], prob.truth.dvel[:4], dt[:4])
-    predict = jax.jit(lambda m, P, u: filt.predict(prob.model, m, P, u)[:2])
+    # The paper's forms of the means (ECEF position, iterative quaternion mean), which the NumPy
+    # reference implements; the defaults are checked in test_default_means_match_the_reference.
+    paper = eqx.tree_at(lambda mo: mo.space, prob.model,
+                        InsSpace(position_mean="ecef", quat_mean="iterative"))
+    predict = jax.jit(lambda m, P, u: filt.predict(paper, m, P, u)[:2])
     npf = ref.NumpyAckf(np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time))
     return prob, P0, us, predict, npf
 
@@ -96,6 +100,22 @@ def test_predict_matches_jaxnav(problem):
     _check(*npf.predict(m, P, _np_step(u)), *predict(jnp.asarray(m), jnp.asarray(P), u))
 
 
+def test_default_means_match_the_reference(problem):
+    """jaxnav's default means (chart position, one Newton step for the attitude) against the
+    reference's chart position mean with 5 quaternion iterations, from the state off the prior:
+    the same to round-off (the Newton step and the iterations both reach the intrinsic mean
+    here)."""
+    prob, P0, us, _, _ = problem
+    filt = make_filter("ackf")
+    npf = ref.NumpyAckf(np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time),
+                        position_mean="chart", quat_iterations=5)
+    m, P = _off_prior(prob, P0)
+    u = _sample(us, 3)
+    m_jx, P_jx = jax.jit(lambda m, P, u: filt.predict(prob.model, m, P, u)[:2])(
+        jnp.asarray(m), jnp.asarray(P), u)
+    _check(*npf.predict(m, P, _np_step(u)), m_jx, P_jx)
+
+
 def test_process_with_noise_scale_and_mean_iterations(problem):
     """The parts that the predict above runs with their defaults: the process on the 78 points
     of a bridged step (``noise_scale`` 2.5), and the mean with 1 and 5 quaternion iterations."""
@@ -111,7 +131,8 @@ def test_process_with_noise_scale_and_mean_iterations(problem):
     @jax.jit  # one compile for the three
     def jaxnav_parts(chi, W, u, Y, w):
         return (jax.vmap(prob.model.f, in_axes=(0, 0, None))(chi, W, u),
-                {k: InsSpace(quat_iterations=k).mean(Y, w) for k in (1, 5)})
+                {k: InsSpace(position_mean="ecef", quat_mean="iterative", quat_iterations=k).mean(Y, w)
+                 for k in (1, 5)})
 
     Y_jx, means = jaxnav_parts(chi, W, u, Y, w)
     Y_jx = np.asarray(Y_jx)

@@ -13,7 +13,8 @@ from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
 from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS
 
-__all__ = ["main", "build_parser", "compilation_cache", "EXIT_INPUT_ERROR", "EXIT_FILTER_FAILED"]
+__all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "EXIT_INPUT_ERROR",
+           "EXIT_FILTER_FAILED"]
 
 #: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
@@ -190,25 +191,36 @@ def _cpu_devices_for_mc() -> None:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 
 
+def default_cache_dir() -> Path:
+    """Where the commands keep JAX's persistent compilation cache by default:
+    ``$XDG_CACHE_HOME/jaxnav/jax-cache`` (``~/.cache/jaxnav/jax-cache``)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "jaxnav" / "jax-cache"
+
+
 def compilation_cache() -> str | None:
-    """JAX's persistent compilation cache for the commands, opt-in: with ``JAXNAV_CACHE_DIR``
-    set to a folder, a second run of the same shapes in a new process loads its compiled
-    programs instead of compiling them (``off``, ``0`` or empty: no cache). Off by default:
-    with jax/jaxlib 0.10.2 on CPU, writing some of jaxnav's executables to the cache aborted
-    the process in the test suite (``compilation_cache.put_executable_and_time``), so it is not
-    turned on behind the user's back. ``JAX_COMPILATION_CACHE_DIR`` (JAX's own variable) is
-    left to JAX. Returns the folder in use, or None.
+    """Turn on JAX's persistent compilation cache for the commands (on by default): a second
+    ``jaxnav run``/``mc``/``reproduce`` of the same shapes in a new process loads its compiled
+    programs instead of compiling them again. Location: ``JAXNAV_CACHE_DIR``, else
+    :func:`default_cache_dir`; ``JAXNAV_CACHE_DIR=off`` (or ``0``, ``none``, ``false``, empty)
+    switches it off. ``JAX_COMPILATION_CACHE_DIR`` (JAX's own variable), when set, is left to
+    JAX. An unwritable folder only costs the compile time. Returns the folder in use, or None.
     """
     import jax
 
-    where = os.environ.get("JAXNAV_CACHE_DIR", "")
-    if os.environ.get("JAX_COMPILATION_CACHE_DIR") or where.strip().lower() in (
-            "", "off", "0", "none", "false"):
-        return os.environ.get("JAX_COMPILATION_CACHE_DIR") or None
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return os.environ["JAX_COMPILATION_CACHE_DIR"]
+    where = os.environ.get("JAXNAV_CACHE_DIR")
+    if where is None:
+        where = str(default_cache_dir())
+    elif where.strip().lower() in ("", "off", "0", "none", "false"):
+        return None
     try:
         Path(where).mkdir(parents=True, exist_ok=True)
     except OSError:
-        return None  # an unwritable cache folder only costs the compile time
+        return None
+    if not os.access(where, os.W_OK):
+        return None
     jax.config.update("jax_compilation_cache_dir", where)
     return where
 

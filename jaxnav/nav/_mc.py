@@ -143,6 +143,21 @@ def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.
     return min(n, need)
 
 
+def _memory_budget(devices) -> float:
+    """Bytes a chunk may use over ``devices``: half of the smallest device memory an
+    accelerator reports (``Device.memory_stats()['bytes_limit']``) per device, else 1.5 GB
+    (CPU hosts, which report none)."""
+    limits = []
+    for d in devices:
+        try:
+            stats = d.memory_stats() or {}
+        except Exception:  # noqa: BLE001  (backends without memory statistics)
+            stats = {}
+        if stats.get("bytes_limit"):
+            limits.append(float(stats["bytes_limit"]))
+    return 0.5 * min(limits) * len(devices) if limits else 1.5e9
+
+
 def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps: int,
             block: int, fix_idx: np.ndarray, fix_rows: np.ndarray):
     """``(seed, truth) -> metrics`` of one run of one filter (pure; vmapped by the caller).
@@ -257,7 +272,8 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     prob = _problem(setup)
     n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
     share = -(-len(seeds) // jax.process_count()) if multi else len(seeds)
-    chunk = chunk or choose_chunk(share, n_steps, len(devices), platform=devices[0].platform)
+    chunk = chunk or choose_chunk(share, n_steps, len(devices), budget_bytes=_memory_budget(devices),
+                                  platform=devices[0].platform)
     if chunk % len(devices):
         raise ValueError(f"run_mc: chunk = {chunk} must be a multiple of the {len(devices)} devices.")
     mesh = Mesh(np.array(devices), ("runs",))
