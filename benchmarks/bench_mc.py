@@ -32,7 +32,7 @@ What is measured
       and all chunks), on the device count that the scaling part found faster. With ``--study-runs
       N`` < 1000 it also runs the same study again (warm: no compile) and EXTRAPOLATES to 1000 runs
       as fixed + (1000 / N) x warm; such numbers are labelled ``extrapolated``. The target on this
-      2-core CPU: under 10 minutes.
+      2-core CPU: under 4 minutes (issue #15).
 
 How to run
     .venv/bin/python benchmarks/bench_mc.py --quick            # smoke test (~2-3 min, compiles)
@@ -73,7 +73,7 @@ from jaxnav.nav import StudySetup, _mc, run_mc
 FILTERS = ("ekf", "ckf", "ackf", "ukf", "aukf")
 BATCHES = (1, 4, 16, 64, 256, 1024)
 STUDY_RUNS = 1000
-TARGET_S = 600.0
+TARGET_S = 240.0  # issue #15: 4 minutes on this 2-core CPU (it was 10 minutes)
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc.json"
 
 

@@ -185,7 +185,7 @@ def local_earth(lat0: Scalar, h0: Scalar):
     inv_c0 = 1.0 / c0
     t0 = s0 * inv_c0
 
-    def terms(lat: Scalar, h: Scalar) -> EarthTerms:
+    def terms(lat: Float[ArrayLike, "*N"], h: Float[ArrayLike, "*N"]) -> EarthTerms:
         d = lat - lat0
         d2 = d * d
         cos_d = 1.0 - d2 * (0.5 - d2 / 24.0)
