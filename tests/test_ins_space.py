@@ -94,17 +94,18 @@ def test_newton_quaternion_mean_is_the_intrinsic_mean():
     as close to the intrinsic mean as the paper's 3 iterations (the former default; measured
     worst gaps over 5 sets, Newton vs 3 iterations: 5e-6 vs 1e-5 rad at 0.5 rad spread, 2e-9
     vs 3e-9 at 0.2, 3e-14 vs 1e-14 at 0.05)."""
-    it = ins.InsSpace(position_mean="chart", quat_mean="iterative", quat_iterations=60)
-    it3 = ins.InsSpace(position_mean="chart", quat_mean="iterative", quat_iterations=3)
+    it = jax.jit(ins.InsSpace(position_mean="chart", quat_mean="iterative", quat_iterations=60).mean)
+    it3 = jax.jit(ins.InsSpace(position_mean="chart", quat_mean="iterative", quat_iterations=3).mean)
+    mean = jax.jit(SPACE.mean)
 
     def gap(a, b):
         return float(jnp.linalg.norm(ins.quat_to_rotvec(ins.quat_mul(a[6:10], ins.quat_conj(b[6:10])))))
 
     for i, (spread, tol) in enumerate(((0.5, 2e-5), (0.2, 1e-8), (0.05, 1e-13))):
         X, w = _points(jr.key(10 + i), att_spread=spread)
-        m = SPACE.mean(X, w)
-        m_it = it.mean(X, w)
-        assert gap(m, m_it) < max(tol, 2.0 * gap(it3.mean(X, w), m_it)), spread
+        m = mean(X, w)
+        m_it = it(X, w)
+        assert gap(m, m_it) < max(tol, 2.0 * gap(it3(X, w), m_it)), spread
         np.testing.assert_allclose(np.asarray(m[:6]), np.asarray(m_it[:6]), rtol=1e-15, atol=1e-12)
 
 
