@@ -1,6 +1,6 @@
 """Gaussian filters: EKF, CKF, UKF, fifth-degree CKF, plain and augmented; the one filtering
 loop (:func:`filter_scan`) and :func:`run_filter` on it; the RTS smoother
-(:func:`rts_smoother`); the filter registry."""
+(:func:`rts_smoother`); the filter registry; the Monte-Carlo engine of any model (:func:`run_model_mc`)."""
 
 from ._filters import CKF as CKF
 from ._filters import CKF5 as CKF5
@@ -8,6 +8,12 @@ from ._filters import EKF as EKF
 from ._filters import UKF as UKF
 from ._filters import AbstractFilter as AbstractFilter
 from ._filters import SigmaPointFilter as SigmaPointFilter
+from ._mc import ModelMcResult as ModelMcResult
+from ._mc import ModelMcRuns as ModelMcRuns
+from ._mc import ModelSimulation as ModelSimulation
+from ._mc import chi2_interval as chi2_interval
+from ._mc import run_model_mc as run_model_mc
+from ._mc import simulate_model as simulate_model
 from ._registry import FILTER_NAMES as FILTER_NAMES
 from ._registry import REGISTRY as REGISTRY
 from ._registry import FilterEntry as FilterEntry

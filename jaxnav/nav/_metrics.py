@@ -6,8 +6,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy import stats
 
+from ..filters import chi2_interval  # the one definition, in the generic layer
 from ..ins import STATE, TANGENT, InsSpace
 
 __all__ = ["nav_errors", "rmse_after", "nees", "nis", "chi2_interval"]
@@ -34,12 +34,6 @@ def rmse_after(t, err, t_from: float) -> dict:
     return dict(position_m=r(e[:, D.pos]), velocity_mps=r(e[:, D.vel]),
                 attitude_deg=float(np.degrees(r(e[:, D.att]))),
                 yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, D.att.stop - 1] ** 2)))))
-
-
-def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:
-    """Two-sided ``prob`` interval of the average of ``n_samples`` chi-square(``dof``) values."""
-    lo, hi = stats.chi2.ppf([(1 - prob) / 2, (1 + prob) / 2], dof * n_samples)
-    return float(lo / n_samples), float(hi / n_samples)
 
 
 def nees(err, cov) -> np.ndarray:
