@@ -233,10 +233,10 @@ _TRACES = [0]
 
 
 @eqx.filter_jit
-def _mc_chunk(filt, model, m0, P0, seeds, data, us, has_z, burn_in: int, every: int, T: int):
+def _mc_chunk(filt, model, m0, P0, seeds, data, us, has_z, burn_in, every: int, T: int):
     """The metrics of a chunk of runs of one filter: ``seeds (B,)`` drawn by
     :func:`simulate_model`, or ``data = (truth (B, T, n), zs)`` supplied (then ``seeds`` is
-    ``None``)."""
+    ``None``); ``burn_in`` is traced (no compilation per value)."""
     _TRACES[0] += 1
     space = model.space
     J = len(model.observations)
@@ -265,7 +265,7 @@ def _mc_chunk(filt, model, m0, P0, seeds, data, us, has_z, burn_in: int, every: 
         zc, _ = clean_inputs(model, zs, has_z, None)
         d = P0.shape[0]
         acc0 = (jnp.zeros(d), jnp.zeros(()), jnp.zeros(J), jnp.zeros(J, jnp.int32))
-        res = filter_scan(filt, model, m0, P0, zc, us, has_z, aux=(truth, jnp.arange(T)),
+        res = filter_scan(filt, model, m0, P0, zc, us, has_z, aux=(truth, jnp.arange(T, dtype=jnp.int32)),
                           save=Save(fn=record, every=every), accumulate=accumulate, acc0=acc0)
         sq, nees_sum, nis_sum, nis_cnt = res.acc
         finite = jnp.isfinite(jnp.sum(sq) + nees_sum + jnp.sum(nis_sum) + jnp.sum(res.saved))
@@ -416,6 +416,7 @@ def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None,
         return part
 
     per_filter = {}
+    b_in = jnp.asarray(burn_in, dtype=jnp.int32)
     t0 = time.perf_counter()
     for label, filt in flt.items():
         parts = []
@@ -424,10 +425,10 @@ def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None,
             if supplied:
                 zc = tuple(pad(z, lo, hi) for z in zt)
                 data = (pad(truth, lo, hi), zc[0] if J == 1 else zc)
-                out = _mc_chunk(filt, model, m0, P0, None, data, us, hz, burn_in, record_every, T)
+                out = _mc_chunk(filt, model, m0, P0, None, data, us, hz, b_in, record_every, T)
             else:
                 s = pad(jnp.asarray(seeds, dtype=jnp.int64), lo, hi)
-                out = _mc_chunk(filt, model, m0, P0, s, None, us, hz, burn_in, record_every, T)
+                out = _mc_chunk(filt, model, m0, P0, s, None, us, hz, b_in, record_every, T)
             parts.append({k: np.asarray(v)[:hi - lo] for k, v in out.items()})
         per_filter[label] = ModelMcRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
     wall = time.perf_counter() - t0
