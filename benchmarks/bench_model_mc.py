@@ -5,6 +5,8 @@ What is measured
     with a noise gain (``x_k = A x_{k-1} + B w_k``, ``z = H x + v``, m = 2), ``T`` steps and
     ``N`` runs drawn from the model:
 
+    (``A`` scaled to spectral radius 0.98: the state stays bounded over ``T`` steps.)
+
     * ``mc``    ``jaxnav.run_model_mc`` (sampling, filtering and the RMSE/NEES/NIS
       accumulation, vmapped over chunks of runs), after a warm-up call of the same shapes (the
       compilation is reported separately as ``compile_s``).
@@ -41,7 +43,8 @@ import jaxnav  # enables float64
 
 def model4():
     rng = np.random.default_rng(0)
-    A = jnp.asarray(np.eye(4) + 0.1 * rng.standard_normal((4, 4)) / 2)
+    A = np.eye(4) + 0.1 * rng.standard_normal((4, 4))
+    A = jnp.asarray(0.98 * A / np.max(np.abs(np.linalg.eigvals(A))))  # stable over T steps
     B = jnp.asarray(rng.standard_normal((4, 2)))
     H = jnp.asarray(rng.standard_normal((2, 4)))
     model = jaxnav.Model(lambda x, w, u: A @ x + B @ w, lambda x: H @ x, np.diag([0.1, 0.05]),
