@@ -49,7 +49,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import datetime
 import json
 import math
 import os
@@ -65,7 +64,7 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
-from _machine import cpu_model  # benchmarks/_machine.py (scripts run from this folder)
+from _machine import cpu_model, load_average, stamp  # benchmarks/_machine.py (scripts run from this folder)
 
 import jaxnav  # enables float64 (before any array is made)
 from jaxnav.nav import StudySetup, _mc, run_mc
@@ -76,16 +75,6 @@ STUDY_RUNS = 1000
 TARGET_S = 240.0  # issue #15: 4 minutes on this 2-core CPU (it was 10 minutes)
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc.json"
 
-
-def load_average():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
-
-
-def stamp():
-    return dict(date=datetime.datetime.now().isoformat(timespec="seconds"), load_average=load_average())
 
 
 def timed(fn, repeats, min_time_s):

@@ -47,7 +47,6 @@ How to run
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
 import platform
@@ -60,7 +59,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _machine import cpu_model  # benchmarks/_machine.py (scripts run from this folder)
+from _machine import cpu_model, load_average, stamp  # benchmarks/_machine.py (scripts run from this folder)
 from numpy_ackf import ImuStep, NumpyAckf, time_predict
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc_cli.json"
@@ -68,16 +67,6 @@ TARGET_RATIO = 60.0
 SCENARIO = "circle"
 FILTER = "ackf"
 
-
-def load_average():
-    try:
-        return [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        return None
-
-
-def stamp():
-    return dict(date=datetime.datetime.now().isoformat(timespec="seconds"), load_average=load_average())
 
 
 def numpy_blas():

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import time
 from pathlib import Path
@@ -31,7 +30,7 @@ import jax
 jax.config.update("jax_num_cpu_devices", 4)
 
 import numpy as np  # noqa: E402
-from _machine import cpu_model  # noqa: E402
+from _machine import cpu_model, write_results  # noqa: E402
 
 import jaxnav  # noqa: E402, F401
 from jaxnav import ins  # noqa: E402
@@ -86,10 +85,7 @@ def main() -> None:
         out["metrics"][key] = dict(default=s_def[key]["mean"], paper=s_pap[key]["mean"],
                                    diff=s_def[key]["mean"] - s_pap[key]["mean"])
     out["diverged"] = dict(default=s_def["diverged"], paper=s_pap["diverged"])
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1))
-    print(json.dumps(out["metrics"], indent=1))
-    print(f"wrote {args.out}")
+    write_results(args.out, out, out["metrics"])
 
 
 if __name__ == "__main__":

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import statistics
 import time
@@ -35,7 +34,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from _machine import cpu_model
+from _machine import cpu_model, write_results
 
 import jaxnav  # noqa: F401
 from jaxnav.filters import make_filter
@@ -95,10 +94,7 @@ def main() -> None:
         out["us_per_run"][str(B)] = {k: statistics.median(v) / B * 1e6 for k, v in times.items()}
         print(f"B = {B}: " + ", ".join(f"{k} {v:.1f} us" for k, v in out["us_per_run"][str(B)].items()))
     out["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=1))
-    print(json.dumps(out["max_diff_vs_paper"], indent=1))
-    print(f"wrote {args.out}")
+    write_results(args.out, out, out["max_diff_vs_paper"])
 
 
 if __name__ == "__main__":

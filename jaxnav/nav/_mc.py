@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 
 import jax
 import jax.numpy as jnp
@@ -30,6 +29,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .. import ins
 from .._linalg import cholesky
 from ..filters import AbstractFilter, Save, filter_scan
+from ..filters._mc import _mean_ci
 from ..ins import STATE, TANGENT, RtkObservation, imu_samples
 from . import _distributed
 from ._metrics import chi2_interval
@@ -339,16 +339,6 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
 
     fn = jax.jit(batched, in_shardings=(runs_sharding, replicated), out_shardings=runs_sharding)
     return fn, n_blocks, int(sel.sum())
-
-
-def _mean_ci(values) -> tuple[float, float]:
-    """Mean and the half-width of its 95% interval (normal approximation, 1.96 s / sqrt(n))."""
-    v = np.asarray(values, dtype=float)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        return float("nan"), float("nan")
-    half = float(1.96 * np.std(v, ddof=1) / math.sqrt(v.size)) if v.size > 1 else float("nan")
-    return float(np.mean(v)), half
 
 
 def summarise_mc(res: McResult) -> dict:
