@@ -241,25 +241,26 @@ def _mc_chunk(filt, model, m0, P0, seeds, data, us, has_z, burn_in, every: int, 
     space = model.space
     J = len(model.observations)
 
-    def accumulate(acc, out, aux):
-        sq, nees_sum, nis_sum, nis_cnt = acc
-        x_true, k = aux
+    def error_and_nees(out, x_true):
+        """The tangent error and ``e^T P^-1 e`` (by the Cholesky factor, no inverse)."""
         e = space.difference(out.mean, x_true)
         L, _ = cholesky(out.cov)
         r = solve_lower(L, e)
+        return e, r @ r
+
+    def accumulate(acc, out, aux):
+        sq, nees_sum, nis_sum, nis_cnt = acc
+        x_true, k = aux
+        e, nees = error_and_nees(out, x_true)
         after = k >= burn_in
         sq = sq + jnp.where(after, e**2, 0.0)
-        nees_sum = nees_sum + jnp.where(after, r @ r, 0.0)
+        nees_sum = nees_sum + jnp.where(after, nees, 0.0)
         used = out.has_z & ~out.rejected & after
         nis_sum = nis_sum + jnp.where(used, out.nis, 0.0)
         return sq, nees_sum, nis_sum, nis_cnt + used.astype(jnp.int32)
 
     def record(out, aux):
-        x_true, _ = aux
-        e = space.difference(out.mean, x_true)
-        L, _ = cholesky(out.cov)
-        r = solve_lower(L, e)
-        return r @ r
+        return error_and_nees(out, aux[0])[1]
 
     def one(truth, zs):
         zc, _ = clean_inputs(model, zs, has_z, None)

@@ -110,25 +110,22 @@ class InsSpace(AbstractStateSpace):
 
     def _mean(self, X, w):
         S = STATE
-        if self.position_mean == "ecef" or self.quat_mean == "iterative":
-            if self.position_mean == "ecef":  # Eq. (29)
-                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[:, S.pos])))
-            else:
-                pos = _chart_mean(X[:, S.pos], w)
-            if self.quat_mean == "newton":
-                q = _newton_quaternion_mean(X[:, S.quat], w)
-            else:
-                q = quaternion_mean(X[:, S.quat], w, self.quat_iterations)
-            return jnp.concatenate([pos, _wsum(w, X[:, S.vel]), q, _wsum(w, X[:, S.sensor])])
-        # The defaults: every weighted sum of the points in one product (one batched matvec
-        # under vmap instead of a reduction per component).
+        # Every weighted sum of the points in one product (one batched matvec under vmap rather
+        # than a reduction per component), of the points with their quaternions sign-aligned
+        # and their longitudes unwrapped about the first point.
         lon0 = X[0, 1]
         sign = jnp.where(_dot(X[:, S.quat], X[jnp.argmax(w), S.quat]) < 0, -1.0, 1.0)
         Xa = jnp.concatenate([X[:, :1], _wrap_pi(X[:, 1:2] - lon0), X[:, 2:6],
                               X[:, S.quat] * sign[:, None], X[:, S.sensor]], axis=1)
         s = vm(w, Xa)
-        q = _newton_quaternion_mean(Xa[:, S.quat], w, quat_normalize(s[S.quat]))
-        pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
+        if self.position_mean == "ecef":  # Eq. (29)
+            pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[:, S.pos])))
+        else:
+            pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
+        if self.quat_mean == "newton":
+            q = _newton_quaternion_mean(Xa[:, S.quat], w, quat_normalize(s[S.quat]))
+        else:
+            q = quaternion_mean(Xa[:, S.quat], w, self.quat_iterations)
         return jnp.concatenate([pos, s[S.vel], q, s[S.sensor]])
 
 
@@ -144,14 +141,6 @@ def _position_offsets(P, ref):
     return jnp.stack([(P[:, 0] - ref[0]) * (rm + ref[2]),
                       _wrap_pi(P[:, 1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
                       -(P[:, 2] - ref[2])], axis=1)
-
-
-def _chart_mean(P, w):
-    """Weighted mean of geodetic positions in the coordinates (longitudes relative to the
-    first point, so the mean does not break across +-180 deg)."""
-    lon0 = P[0, 1]
-    lon = lon0 + jnp.sum(w * _wrap_pi(P[:, 1] - lon0))
-    return jnp.stack([jnp.sum(w * P[:, 0]), _wrap_pi(lon), jnp.sum(w * P[:, 2])])
 
 
 def _log_and_jacobian_coeff(q):
@@ -173,12 +162,9 @@ def _log_and_jacobian_coeff(q):
     return scale[:, None] * v, c
 
 
-def _newton_quaternion_mean(Q, w, qc=None):
-    """One Newton step from the chordal mean ``qc`` (module docstring; computed from ``Q``
-    when not given, else ``Q`` must be sign-aligned with it)."""
-    if qc is None:
-        Q = Q * jnp.where(_dot(Q, Q[jnp.argmax(w)]) < 0, -1.0, 1.0)[:, None]
-        qc = quat_normalize(_wsum(w, Q))
+def _newton_quaternion_mean(Q, w, qc):
+    """One Newton step (module docstring) from the chordal mean ``qc`` of the sign-aligned
+    quaternions ``Q``."""
     phi, c = _log_and_jacobian_coeff(jax.vmap(quat_mul, in_axes=(0, None))(Q, quat_conj(qc)))
     # A = sum w_i J_i = I + 1/2 [b x] + sum w_i c_i (phi_i phi_i^T - |phi_i|^2 I), b = sum w phi.
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
