@@ -36,6 +36,19 @@ def _positive(kind):
     return parse
 
 
+def _scenario(text):
+    """A built-in scenario name, or a trajectory file that exists (read later, with errors
+    that name its line)."""
+    if text in SCENARIOS or os.path.isfile(text):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) "
+                                     "nor an existing motion-definition .csv or KF-GINS .nav file")
+
+
+_SCENARIO_HELP = ("circle, uav, static, or a trajectory file: a motion-definition .csv (gnss-ins-sim "
+                  "layout, README 'Your own trajectory') or a KF-GINS .nav truth")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
 
@@ -110,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate RUNS seeds of a scenario and run each filter on all of them, "
         "vmapped in chunks and sharded over every JAX device; write mc.npz (per-run metrics, "
         "record series), mc.json (setup, seeds, summary) and PNG plots into --out.")
-    mc.add_argument("scenario", choices=SCENARIOS)
+    mc.add_argument("scenario", type=_scenario, metavar="SCENARIO", help=_SCENARIO_HELP)
     mc.add_argument("--filters", default="ackf", help="comma-separated, e.g. ackf,ekf (default ackf)")
     mc.add_argument("--runs", type=_positive(int), default=100, help="Monte-Carlo runs (default 100)")
     mc.add_argument("--out", required=True, help="output folder")
@@ -133,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
         "simulate", help="simulate a scenario into KF-GINS files",
         description="Simulate a trajectory, IMU errors and RTK fixes; write imu.txt, gnss.txt, "
         "truth.nav, truth_imuerror.txt and config.yaml (KF-GINS formats) into --out.")
-    sim.add_argument("scenario", choices=SCENARIOS)
+    sim.add_argument("scenario", type=_scenario, metavar="SCENARIO", help=_SCENARIO_HELP)
     sim.add_argument("--out", required=True, help="output folder")
     sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     sim.add_argument("--imu-rate", type=_positive(float), default=50.0, help="Hz (default 50)")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import jax
 
+from .. import ins
 from ..nav import SCENARIO_DEFAULTS, StudySetup, run_mc
 from ..pipeline import save_mc
 from ._tables import parse_filters, print_mc_table
@@ -15,7 +16,11 @@ from ._tables import parse_filters, print_mc_table
 
 def command(args: argparse.Namespace) -> int:
     names = parse_filters(args.filters)
-    default_preset, default_duration = SCENARIO_DEFAULTS[args.scenario]
+    # A trajectory file: the calibrated paper sensor (as for uav/static: a trajectory without
+    # continuous turns cannot observe the uncalibrated turn-on biases) and the whole file.
+    default_preset, default_duration = SCENARIO_DEFAULTS.get(args.scenario, ("adis16405-calibrated", None))
+    if default_duration is None:
+        default_duration = ins.scenario(args.scenario).duration
     setup = StudySetup(scenario=args.scenario, preset=args.imu or default_preset,
                        duration=args.duration if args.duration is not None else default_duration,
                        q_includes_turn_on=args.bias_model == "total")

@@ -58,6 +58,11 @@ from ._model import initial_cov as initial_cov
 from ._model import ins_model as ins_model
 from ._model import ins_observation as ins_observation
 from ._model import ins_propagate as ins_propagate
+from ._motion import MotionDef as MotionDef
+from ._motion import NavTrajectory as NavTrajectory
+from ._motion import load_motion_def as load_motion_def
+from ._motion import load_nav_trajectory as load_nav_trajectory
+from ._motion import load_trajectory as load_trajectory
 from ._rotation import dcm_from_euler as dcm_from_euler
 from ._rotation import dcm_from_quat as dcm_from_quat
 from ._rotation import euler_from_dcm as euler_from_dcm

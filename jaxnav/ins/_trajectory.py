@@ -57,6 +57,11 @@ class AbstractTrajectory(eqx.Module):
     def dcm_bn(self, t):
         """``C_b^n`` at time ``t`` [s]."""
 
+    def gnss_visible(self, t) -> np.ndarray:
+        """Whether a GNSS fix is simulated at each time ``t`` [s] (NumPy, not traced): always,
+        unless a trajectory says otherwise (a motion definition's visibility column)."""
+        return np.ones(np.shape(t), dtype=bool)
+
 
 # ---- smooth building blocks (C^2, compact support) -----------------------------------------
 def smoothstep(t, t0, width):
@@ -166,10 +171,20 @@ SCENARIOS = {"circle": InclinedCircle, "uav": UavFlight, "static": Static}
 
 
 def scenario(name: str, **kwargs) -> AbstractTrajectory:
-    """A scenario trajectory by name: ``circle``, ``uav`` or ``static``."""
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; expected one of {sorted(SCENARIOS)}.")
-    return SCENARIOS[name](**kwargs)
+    """A scenario trajectory: a built-in by name (``circle``, ``uav`` or ``static``), or a file:
+    a motion-definition CSV or a KF-GINS ``.nav`` truth (:func:`jaxnav.ins.load_trajectory`)."""
+    if name in SCENARIOS:
+        return SCENARIOS[name](**kwargs)
+    import os
+
+    if os.path.isfile(name):
+        if kwargs:
+            raise ValueError(f"scenario({name!r}): a trajectory file takes no keyword arguments.")
+        from ._motion import load_trajectory
+
+        return load_trajectory(name)
+    raise ValueError(f"unknown scenario {name!r}: expected one of {sorted(SCENARIOS)}, or a "
+                     "motion-definition .csv or KF-GINS .nav file that exists.")
 
 
 class TruthData(eqx.Module):

@@ -327,7 +327,8 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
     # Fix sample indices (deterministic: simulate_rtk puts them on IMU samples).
     step = int(round(setup.imu_rate / setup.gnss_rate))
     all_fix = np.arange(step, n_total + 1, step)
-    sel = all_fix > prob.k0
+    seen = ins.scenario(setup.scenario).gnss_visible(np.asarray(prob.truth.t)[all_fix])
+    sel = (all_fix > prob.k0) & seen  # after the start, and visible (motion definitions)
     one, n_blocks = _run_fn(make_filter(name), prob, setup, n_steps, block, all_fix[sel],
                             np.nonzero(sel)[0])
     mesh = Mesh(np.array(devices), ("runs",))

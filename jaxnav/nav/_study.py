@@ -85,6 +85,9 @@ def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
     spec = ins.imu_preset(setup.preset)
     if truth is None:
         duration = setup.duration if setup.duration is not None else traj.duration
+        if setup.scenario not in ins.SCENARIOS and duration > traj.duration + 1e-9:
+            raise ValueError(f"StudySetup.duration = {duration:g} s is longer than the trajectory "
+                             f"file {setup.scenario} ({traj.duration:g} s).")
         truth = ins.simulate_truth(traj, setup.imu_rate, duration=duration)
     k0 = int(round(setup.start * setup.imu_rate))
     if not 0 <= k0 < truth.t.shape[0] - 1:
@@ -149,7 +152,7 @@ def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
     t = np.asarray(truth.t)
     dt = np.diff(t)
     sl = slice(k0, None)
-    keep_fix = np.asarray(ds.rtk.t) > t[k0] + 1e-9
+    keep_fix = (np.asarray(ds.rtk.t) > t[k0] + 1e-9) & traj.gnss_visible(np.asarray(ds.rtk.t))
     steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
                         np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
                         np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))

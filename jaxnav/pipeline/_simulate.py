@@ -38,16 +38,22 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     little uncertainty.
     """
     traj = ins.scenario(scenario)
+    if duration is not None and duration > traj.duration + 1e-9:
+        raise ValueError(f"duration = {duration:g} s is longer than the trajectory {scenario!r} "
+                         f"({traj.duration:g} s).")
+    if isinstance(traj, ins.NavTrajectory) and start_sow == DEFAULT_SOW and week == DEFAULT_WEEK:
+        start_sow, week = traj.t0_sow, traj.week  # keep the truth file's time tags
     spec = ins.imu_preset(preset)
     ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=gnss_rate,
                               lever_arm=lever_arm, duration=duration)
     truth = ds.truth
     t = np.asarray(truth.t) + start_sow
     imu = nio.ImuData(t=t[1:], dtheta=np.asarray(ds.imu.dtheta), dvel=np.asarray(ds.imu.dvel))
-    rtk_pos = np.asarray(ds.rtk.pos)
-    gnss = nio.GnssData(t=np.asarray(ds.rtk.t) + start_sow, lat_rad=rtk_pos[:, 0].copy(),
+    seen = traj.gnss_visible(np.asarray(ds.rtk.t))  # a motion definition's GNSS-blind segments
+    rtk_pos = np.asarray(ds.rtk.pos)[seen]
+    gnss = nio.GnssData(t=np.asarray(ds.rtk.t)[seen] + start_sow, lat_rad=rtk_pos[:, 0].copy(),
                         lon_rad=rtk_pos[:, 1].copy(), h=rtk_pos[:, 2].copy(),
-                        std_ned=np.asarray(ds.rtk.std))
+                        std_ned=np.asarray(ds.rtk.std)[seen])
     x_truth = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
                               np.asarray(truth.quat)], axis=1)
     nav = nav_data(t, x_truth, week)
@@ -86,12 +92,15 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
         imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
         filter="ackf",
     )
+    summary = ins.trajectory_summary(truth, traj)
+    summary.update(imu_samples=len(imu), fixes=len(gnss), fixes_hidden=int((~seen).sum()), seed=seed,
+                   preset=preset)
+    if isinstance(traj, ins.NavTrajectory):
+        summary["max_position_gap_m"] = traj.max_position_gap(truth)
     out.mkdir(parents=True, exist_ok=True)
     nio.write_imu_text(out / "imu.txt", imu)
     nio.write_gnss_text(out / "gnss.txt", gnss)
     nio.write_nav(out / "truth.nav", nav)
     nio.write_imu_error(out / "truth_imuerror.txt", errors)
     nio.write_config(out / "config.yaml", cfg)
-    summary = ins.trajectory_summary(truth, traj)
-    summary.update(imu_samples=len(imu), fixes=len(gnss), seed=seed, preset=preset)
     return summary
