@@ -38,8 +38,8 @@ def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
     error percentiles over the runs, ``<filter>/percentiles_50_95/<group>``, and the median
     sigmas ``<filter>/median_sigma_<group>``),
     ``mc.json`` (the setup, the seeds, the summary, run information) and, with ``plots``,
-    ``mc_errors.png`` (median and 95th-percentile error norms with the median 3-sigma) and
-    ``mc_nees.png``, each file atomically. Returns the summary."""
+    ``mc_errors.png`` (per filter, a column of median and 95th-percentile error norms with the
+    median 3-sigma) and ``mc_nees.png`` (a panel per filter), each file atomically. Returns the summary."""
     out = Path(out)
     summary = summarise_mc(res)
     arrays = {"seeds": res.seeds, "t_record": res.t_record}

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..filters import REGISTRY
+
 
 def _save(fig, path: Path) -> Path:
     path = Path(path)
@@ -29,6 +31,11 @@ def _plt():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def _label(name: str) -> str:
+    """A registered filter's display name (``ackf`` -> ``ACKF``); any other label unchanged."""
+    return REGISTRY[name].display if name in REGISTRY else name
 
 
 def _spans(t, windows):
@@ -153,61 +160,175 @@ def plot_errors(path, t, err, sigma, title="errors", outages=()):
     return out
 
 
-def plot_comparison(path, t, series: dict, ylabel: str, title: str):
-    """One panel: a curve per filter (e.g. the norm of the position error over time)."""
+def _comparison_figure(t, series: dict, ylabel: str, title: str):
+    """The figure of :func:`plot_comparison`."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = plt.subplots(figsize=(9, 4), layout="constrained")
     for name, y in series.items():
-        ax.plot(t, y, lw=1.0, label=name)
+        ax.plot(t, y, lw=1.0, label=_label(name))
     ax.set(xlabel="time [s]", ylabel=ylabel, title=title)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best")
-    fig.tight_layout()
-    out = _save(fig, path)
-    plt.close(fig)
-    return out
+    fig.legend(loc="outside right upper", fontsize=8)
+    return fig
 
 
-def plot_mc_errors(path, t, pct: dict, title="Monte Carlo"):
-    """Monte-Carlo error envelopes: per filter, the median and 95th percentile over the runs of
-    the position, velocity and attitude error norms, and 3x the median filter sigma (dashed).
-    ``pct[name]`` is :func:`jaxnav.nav.error_percentiles`."""
+def plot_comparison(path, t, series: dict, ylabel: str, title: str):
+    """One panel: a curve per filter (e.g. the norm of the position error over time), with the
+    legend to the right of the axes so that it hides no curve."""
     plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
-    labels = {"position_m": "position error [m]", "velocity_mps": "velocity error [m/s]",
-              "attitude_deg": "attitude error [deg]"}
-    for i, (name, p) in enumerate(pct.items()):
-        color = f"C{i}"
-        for ax, key in zip(axes, labels):
-            ax.fill_between(t, 0, p[key][1], color=color, alpha=0.15, lw=0)
-            ax.plot(t, p[key][0], color=color, lw=1.2, label=f"{name.upper()} median (95% band)")
-            ax.plot(t, 3 * p["sigma_" + key], color=color, lw=0.8, ls="--",
-                    label=f"{name.upper()} 3 sigma")
-    for ax, key in zip(axes, labels):
-        ax.set_ylabel(labels[key])
-        ax.set_yscale("log")
-        ax.grid(alpha=0.3, which="both")
-    axes[0].legend(loc="upper right", fontsize=7, ncol=2)
-    axes[-1].set_xlabel("time [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
+    fig = _comparison_figure(t, series, ylabel, title)
     out = _save(fig, path)
     plt.close(fig)
     return out
+
+
+_MC_ROWS = {"position_m": "position error [m]", "velocity_mps": "velocity error [m/s]",
+            "attitude_deg": "attitude error [deg]"}
+
+
+def _no_data(ax, y) -> bool:
+    """Write "no healthy runs" into ``ax`` when ``y`` has no finite value (nothing to draw)."""
+    if np.isfinite(np.asarray(y, dtype=float)).any():
+        return False
+    ax.text(0.5, 0.5, "no healthy runs", transform=ax.transAxes, ha="center", va="center",
+            color="0.4")
+    return True
+
+
+def _mc_errors_figure(t, pct: dict, title="Monte Carlo", baseline=None):
+    """The figure of :func:`plot_mc_errors`: rows position, velocity, attitude; one column per
+    filter; y shared within a row so that the columns compare at a glance."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    if baseline is not None and baseline not in pct:
+        raise ValueError(f"baseline {baseline!r} is not one of the plotted filters {list(pct)}.")
+    plt = _plt()
+    names = list(pct)
+    fig, axes = plt.subplots(3, len(names), figsize=(1.0 + 3.0 * len(names), 7.5), sharex=True,
+                             sharey="row", squeeze=False, layout="constrained")
+    for col, name in enumerate(names):
+        color, p = f"C{col}", pct[name]
+        axes[0, col].set_title(_label(name) + (" (baseline)" if name == baseline else ""),
+                               color=color, fontweight="bold")
+        for row, key in enumerate(_MC_ROWS):
+            ax = axes[row, col]
+            if baseline is not None and name != baseline:
+                ax.plot(t, pct[baseline][key][0], color="0.55", lw=0.8)
+            if not _no_data(ax, p[key]):
+                ax.fill_between(t, 0, p[key][1], color=color, alpha=0.2, lw=0)
+                ax.plot(t, p[key][1], color=color, lw=0.6)
+                ax.plot(t, p[key][0], color=color, lw=1.4)
+                ax.plot(t, 3 * p["sigma_" + key], color=color, lw=1.0, ls="--")
+            ax.set_yscale("log")
+            ax.grid(alpha=0.3, which="both")
+            if col == 0:
+                ax.set_ylabel(_MC_ROWS[key])
+            if row == len(_MC_ROWS) - 1:
+                ax.set_xlabel("time [s]")
+    handles = [Line2D([], [], color="k", lw=1.4, label="median over the runs"),
+               Patch(color="k", alpha=0.2, label="below the 95th percentile (95% of the runs)"),
+               Line2D([], [], color="k", lw=1.0, ls="--", label="3 x median filter sigma")]
+    if baseline is not None:
+        handles.append(Line2D([], [], color="0.55", lw=0.8,
+                              label=f"{_label(baseline)} median (baseline)"))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
+    fig.suptitle(title)
+    return fig
+
+
+def plot_mc_errors(path, t, pct: dict, title="Monte Carlo", baseline=None):
+    """Monte-Carlo error envelopes, one column per filter (rows: position, velocity, attitude
+    error norms; log y, shared within a row): the median and the 95th percentile over the runs,
+    and 3x the median filter sigma (dashed), so that each filter's error stands beside its own
+    claimed uncertainty. ``baseline`` (a key of ``pct``): its median drawn thin grey in every
+    other column for comparison. ``pct[name]`` is :func:`jaxnav.nav.error_percentiles`."""
+    plt = _plt()
+    fig = _mc_errors_figure(t, pct, title=title, baseline=baseline)
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def _mc_nees_figure(t, nees: dict, bands: dict, title="NEES", dim=9):
+    """The figure of :func:`plot_mc_nees`: a row of panels, one per filter, y shared."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    plt = _plt()
+    names = list(nees)
+    fig, axes = plt.subplots(1, len(names), figsize=(1.0 + 3.0 * len(names), 3.6), sharex=True,
+                             sharey=True, squeeze=False, layout="constrained")
+    for col, name in enumerate(names):
+        ax, color = axes[0, col], f"C{col}"
+        lo, hi = bands[name]
+        ax.axhspan(lo, hi, color="0.5", alpha=0.2, lw=0)
+        ax.axhline(dim, color="0.3", lw=0.8, ls=":")
+        if not _no_data(ax, nees[name]):
+            ax.plot(t, nees[name], color=color, lw=1.0)
+        ax.set_title(_label(name), color=color, fontweight="bold")
+        ax.set(xlabel="time [s]", yscale="log")
+        ax.grid(alpha=0.3, which="both")
+    axes[0, 0].set_ylabel(f"average NEES ({dim} states)")
+    handles = [Line2D([], [], color="k", lw=1.0, label="average NEES over the runs"),
+               Patch(color="0.5", alpha=0.2, label="chi-square 95% band of the average"),
+               Line2D([], [], color="0.3", lw=0.8, ls=":", label=f"expected value ({dim})")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
+    fig.suptitle(title)
+    return fig
 
 
 def plot_mc_nees(path, t, nees: dict, bands: dict, title="NEES"):
-    """Average NEES over the runs against time for each filter, with its chi-square 95% band."""
+    """Average NEES over the runs against time, one panel per filter with its own chi-square
+    95% band (the bands differ with the number of healthy runs), y shared across panels."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 4))
-    for i, (name, y) in enumerate(nees.items()):
-        ax.plot(t, y, color=f"C{i}", lw=1.0, label=name.upper())
-        lo, hi = bands[name]
-        ax.axhspan(lo, hi, color=f"C{i}", alpha=0.1)
-    ax.set(xlabel="time [s]", ylabel="average NEES (9 states)", title=title, yscale="log")
+    fig = _mc_nees_figure(t, nees, bands, title=title)
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def _offsets(x, n: int, log_x: bool):
+    """``n`` copies of the sweep points ``x`` spread a little sideways (within a fifth of the
+    closest spacing; in ratio on a log axis) so that the intervals drawn there do not hide each
+    other."""
+    x = np.asarray(x, dtype=float)
+    u = np.log(x) if log_x else x
+    gaps = np.diff(np.sort(u))
+    gaps = gaps[gaps > 0]
+    step = 0.2 * gaps.min() / max(n - 1, 1) if len(gaps) else 0.0
+    shifted = [u + (k - (n - 1) / 2) * step for k in range(n)]
+    return [np.exp(s) for s in shifted] if log_x else shifted
+
+
+def _sweep_figure(x, series: dict, xlabel, ylabel, title="", log_x=False, log_y=False):
+    """The figure of :func:`plot_sweep`."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    for xs, (name, (mean, lo, hi)) in zip(_offsets(x, len(series), log_x), series.items()):
+        mean, lo, hi = (np.asarray(v, dtype=float) for v in (mean, lo, hi))
+        yerr = np.vstack([mean - lo, hi - mean])
+        ax.errorbar(xs, mean, yerr=np.where(np.isfinite(yerr), yerr, 0.0), marker="o", ms=4,
+                    lw=1.2, capsize=3, label=_label(name))
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    if log_x:  # ticks at the sweep points, written plainly (1, 2, 4 rather than 10^0 ...)
+        ax.set_xscale("log")
+        ax.set_xticks(np.asarray(x, dtype=float), labels=[f"{v:g}" for v in np.asarray(x, dtype=float)])
+        ax.xaxis.set_minor_locator(plt.NullLocator())
+    if log_y:
+        ax.set_yscale("log")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(loc="best")
-    fig.tight_layout()
+    fig.legend(loc="outside right upper", title="mean, 95% interval", fontsize=8, title_fontsize=8)
+    return fig
+
+
+def plot_sweep(path, x, series: dict, xlabel: str, ylabel: str, title="", log_x=False, log_y=False):
+    """A metric against a swept parameter (e.g. RMSE against the IMU noise scale): per filter,
+    ``series[name] = (mean, lo, hi)`` over the sweep points ``x``, a line with markers and its
+    95% interval as error bars, the filters' markers set slightly apart so that their intervals
+    stay visible; legend outside the axes."""
+    plt = _plt()
+    fig = _sweep_figure(x, series, xlabel, ylabel, title=title, log_x=log_x, log_y=log_y)
     out = _save(fig, path)
     plt.close(fig)
     return out
