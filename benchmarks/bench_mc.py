@@ -110,8 +110,9 @@ def compiled_mc(name, setup, batch, devices):
     mesh = Mesh(np.array(devices), ("runs",))
     seeds = jax.device_put(jnp.arange(batch, dtype=jnp.int64), NamedSharding(mesh, PartitionSpec("runs")))
     truth = jax.device_put(prob.truth, NamedSharding(mesh, PartitionSpec()))
+    params = jax.device_put(_mc.params_array(setup), NamedSharding(mesh, PartitionSpec()))
     t0 = time.perf_counter()
-    lowered = fn.lower(seeds, truth)
+    lowered = fn.lower(seeds, truth, params)
     t1 = time.perf_counter()
     comp = lowered.compile()
     t2 = time.perf_counter()
@@ -122,7 +123,7 @@ def compiled_mc(name, setup, batch, devices):
                 xla_flops_whole_fn_raw=float(ca.get("flops", float("nan"))))
 
     def call():
-        jax.block_until_ready(comp(seeds, truth))
+        jax.block_until_ready(comp(seeds, truth, params))
 
     return call, info
 

@@ -58,13 +58,14 @@ def main() -> None:
     runs = NamedSharding(mesh, PartitionSpec("runs"))
     seeds = jax.device_put(jnp.arange(args.chunk, dtype=jnp.int64), runs)
     truth = jax.device_put(prob.truth, NamedSharding(mesh, PartitionSpec()))
-    comp = fn.lower(seeds, truth).compile()
-    jax.block_until_ready(comp(seeds, truth))
+    params = jax.device_put(_mc.params_array(setup), NamedSharding(mesh, PartitionSpec()))
+    comp = fn.lower(seeds, truth, params).compile()
+    jax.block_until_ready(comp(seeds, truth, params))
     n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
     with tempfile.TemporaryDirectory() as tmp:
         with jax.profiler.trace(tmp, create_perfetto_trace=True):
             for _ in range(args.calls):
-                jax.block_until_ready(comp(seeds, truth))
+                jax.block_until_ready(comp(seeds, truth, params))
         trace = json.load(gzip.open(glob.glob(f"{tmp}/**/perfetto_trace.json.gz", recursive=True)[0]))
     events = trace["traceEvents"] if isinstance(trace, dict) else trace
     time_us, count = collections.Counter(), collections.Counter()

@@ -55,3 +55,23 @@ def test_reproduce_flight_prints_rmse_after_30s(tmp_path, capsys):
 def test_reproduce_rejects_unknown_filters(capsys):
     assert main(["reproduce", "table1", "--filters", "ekf,xkf"]) == 1
     assert "--filters" in capsys.readouterr().err
+
+
+def test_reproduce_flight_runs_prints_mean_and_interval(tmp_path, capsys):
+    """``--runs``: the Monte-Carlo table; seed 0's row of it is the single-run study's RMSE."""
+    out = tmp_path / "flmc"
+    assert main(["reproduce", "flight", "--case", "shu", "--filters", "ekf", "--duration", "45",
+                 "--runs", "2", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    rep = nav.reproduce_flight_mc("shu", runs=2, filters=("ekf",), duration=45.0)
+    vals = _row(text, "EKF")  # mean, ci, [paper] per column
+    paper = nav.PAPER_TABLES_FLIGHT["shu"]["ekf"]
+    for i, key in enumerate(nav.FLIGHT_COLUMNS):
+        assert vals[3 * i] == pytest.approx(rep.table["ekf"][key]["mean"], abs=1e-4)
+        assert vals[3 * i + 1] == pytest.approx(rep.table["ekf"][key]["ci95"], abs=1e-4)
+        assert vals[3 * i + 2] == pytest.approx(paper[i], abs=1e-4)
+    one = nav.reproduce_flight("shu", filters=("ekf",), duration=45.0).results["ekf"]
+    after = one.t >= 30.0
+    rms = np.degrees(np.sqrt(np.mean(one.err[after, 6:9] ** 2, axis=0)))
+    np.testing.assert_allclose(rep.result.rmse_components("ekf")[0, 6:9], rms, rtol=1e-6)
+    assert json.loads((out / "mc.json").read_text())["seeds"] == [0, 1]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
-from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS
+from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS, SWEEP_KEYS
 
 __all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "EXIT_INPUT_ERROR",
            "EXIT_FILTER_FAILED"]
@@ -103,14 +103,16 @@ def build_parser() -> argparse.ArgumentParser:
         description="table1: the inclined-circle study of Sec. 4 over seeds; flight: the SHU/LHU "
         "segments of Sec. 5 on a simulated UAV flight. Results are printed beside the paper's.")
     rep.add_argument("what", choices=("table1", "flight"))
-    rep.add_argument("--runs", type=_positive(int), default=10, help="table1: seeds (default 10)")
+    rep.add_argument("--runs", type=_positive(int),
+                     help="seeds: table1 default 10; flight: a Monte-Carlo study of RUNS seeds (mean "
+                     "and 95%% interval; default: one run with its error plots)")
     rep.add_argument("--case", choices=("shu", "lhu"), default="lhu", help="flight: case (default lhu)")
     rep.add_argument("--imu", choices=IMU_CHOICES, default="adis16405",
                      help="table1: IMU error preset (default adis16405, the paper's numbers)")
     rep.add_argument("--bias-model", choices=("inrun", "total"), default="total",
                      help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
                      "the turn-on spread (default: the consistent choice, see README)")
-    rep.add_argument("--seed", type=int, default=0, help="table1: first seed (default 0)")
+    rep.add_argument("--seed", type=int, default=0, help="first seed (table1, flight --runs)")
     rep.add_argument("--filters", default=",".join(PAPER_FILTERS),
                      help="comma-separated subset (default: all five)")
     rep.add_argument("--duration", type=_positive(float),
@@ -136,6 +138,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on "
                     "spread (default)")
     mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
+    mc.add_argument("--sweep", action="append", metavar="KEY=V1,V2,...",
+                    help="run the study at each value of KEY, one compiled program for all "
+                    "(repeat for a grid); KEY: " + ", ".join(SWEEP_KEYS) + ". Writes point_<i>/, "
+                    "sweep.json and sweep_*.png")
     mc.add_argument("--distributed", action="store_true",
                     help="one of several processes or hosts (jax.distributed.initialize from a SLURM "
                     "step, Open MPI, or JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID); "

@@ -11,7 +11,14 @@ import numpy as np
 
 from ..filters import display_name
 from ..ins import TANGENT
-from ..nav import PAPER_FILTERS, StudySetup, reproduce_flight, reproduce_table1
+from ..nav import (
+    FLIGHT_COLUMNS,
+    PAPER_FILTERS,
+    StudySetup,
+    reproduce_flight,
+    reproduce_flight_mc,
+    reproduce_table1,
+)
 from ..pipeline import save_flight, save_mc
 from ._tables import parse_filters, print_mc_table
 
@@ -66,12 +73,38 @@ def flight(case: str, out: Path | None, filters=PAPER_FILTERS,
     return rep
 
 
+def flight_mc(case: str, runs: int, out: Path | None, filters=PAPER_FILTERS, seed: int = 0,
+              duration: float | None = None):
+    rep = reproduce_flight_mc(case, runs=runs, filters=filters, seed=seed, duration=duration)
+    print(f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's flight "
+          f"data are not available), {runs} seeds ({seed}..{seed + runs - 1}): RMSE after "
+          f"{rep.setup.burn_in:.0f} s, Monte-Carlo mean +- 95% interval; the paper's single flight in "
+          "brackets")
+    print(f"{'filter':<6} " + " ".join(f"{h:>26}" for h in ("roll [deg]", "pitch [deg]", "yaw [deg]",
+                                                             "position [m]", "velocity [m/s]"))
+          + f" {'diverged':>8}")
+    for f, row in rep.table.items():
+        p = rep.paper.get(f)
+        cells = []
+        for i, key in enumerate(FLIGHT_COLUMNS):
+            m, h = row[key]["mean"], row[key]["ci95"]
+            cell = f"{m:.4f} +- {h:.4f}" if np.isfinite(h) else f"{m:.4f}"
+            cells.append(f"{cell + (f' [{p[i]:.4f}]' if p else ''):>26}")
+        print(f"{display_name(f):<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
+    if out is not None:
+        save_mc(rep.result, out)
+        print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
+    return rep
+
+
 def command(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     filters = parse_filters(args.filters)
     if args.what == "table1":
-        table1(args.runs, out, bias_model=args.bias_model, seed=args.seed, filters=filters,
+        table1(args.runs or 10, out, bias_model=args.bias_model, seed=args.seed, filters=filters,
                duration=args.duration, preset=args.imu)
+    elif args.runs:
+        flight_mc(args.case, args.runs, out, filters=filters, seed=args.seed, duration=args.duration)
     else:
         flight(args.case, out, filters=filters, duration=args.duration)
     return 0

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..filters import display_name
 
-__all__ = ["print_mc_table", "parse_filters"]
+__all__ = ["print_mc_table", "print_mc_footnote", "parse_filters"]
 
 
 def parse_filters(text: str) -> tuple[str, ...]:
@@ -23,7 +23,7 @@ def parse_filters(text: str) -> tuple[str, ...]:
     return names
 
 
-def print_mc_table(summary: dict, runs: int, paper: dict | None = None) -> None:
+def print_mc_table(summary: dict, runs: int, paper: dict | None = None, footnote: bool = True) -> None:
     """The Monte-Carlo table: mean +- 95% interval (median) of the RMSE, divergences, NEES, NIS."""
     head = (f"{'filter':<6} {'position [m]':>24} {'velocity [m/s]':>24} {'attitude [deg]':>24} "
             f"{'NEES9':>7} {'in band':>7} {'NIS3':>6} {'diverged':>8}")
@@ -41,6 +41,11 @@ def print_mc_table(summary: dict, runs: int, paper: dict | None = None) -> None:
         print(f"{display_name(name):<6} " + " ".join(cells)
               + f" {nees.get('mean', float('nan')):>7.1f} {nees.get('fraction_in_band', float('nan')):>7.2f}"
               f" {nis.get('mean', float('nan')):>6.2f} {row['diverged']:>4}/{runs}")
+    if footnote:
+        print_mc_footnote()
+
+
+def print_mc_footnote() -> None:
     print("RMSE after the burn-in: mean over the healthy runs +- 95% interval; NEES9: average over "
           "the runs of e^T P^-1 e (9 navigation states; 9 when consistent), 'in band': fraction of "
           "record times inside its chi-square 95% band; NIS3: mean innovation NIS (3 when "

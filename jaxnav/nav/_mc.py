@@ -33,10 +33,22 @@ from ..filters._mc import _mean_ci
 from ..ins import STATE, TANGENT, RtkObservation, imu_samples
 from . import _distributed
 from ._metrics import chi2_interval
-from ._problem import limit_attitude_spread, make_filter
-from ._study import StudyProblem, StudySetup, study_problem
+from ._problem import limit_attitude_spread_traced as _limit_attitude_spread
+from ._problem import make_filter
+from ._study import (
+    SWEEP_KEYS,
+    StudyProblem,
+    StudySetup,
+    point_arrays,
+    setup_structure,
+    study_params,
+    study_problem,
+    study_truth,
+    with_params,
+)
 
-__all__ = ["McRuns", "McResult", "run_mc", "summarise_mc", "error_percentiles", "choose_chunk"]
+__all__ = ["McRuns", "McResult", "run_mc", "summarise_mc", "error_percentiles", "choose_chunk",
+           "SweepResult", "run_sweep", "params_array"]
 
 _GROUPS = {"position_m": TANGENT.pos, "velocity_mps": TANGENT.vel, "attitude_deg": TANGENT.att}
 
@@ -108,6 +120,15 @@ class McResult:
         out["yaw_deg"] = np.where(ok, np.degrees(np.sqrt(ms[:, 8])), np.nan)
         return out
 
+    def rmse_components(self, name: str) -> np.ndarray:
+        """Per-run RMSE after the burn-in of each of the 9 navigation error components
+        ``(N, 9)``: N, E, D [m], vN, vE, vD [m/s], phiN, phiE, phiD [deg] (the attitude as
+        the navigation-frame misalignment); NaN rows for runs without accuracy statistics."""
+        d = self.per_filter[name]
+        comp = np.sqrt(d.sq_err_sum / np.maximum(d.n_after, 1)[:, None])
+        comp[:, TANGENT.att] = np.degrees(comp[:, TANGENT.att])
+        return np.where(_scored(d)[:, None], comp, np.nan)
+
     def mean_abs(self, name: str) -> dict:
         """Per-run time-average after the burn-in of the position, velocity and attitude error
         norms (attitude in degrees): "the average of the absolute estimation errors" of the
@@ -158,20 +179,18 @@ def _memory_budget(devices) -> float:
     return 0.5 * min(limits) * len(devices) if limits else 1.5e9
 
 
-def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps: int,
+def _run_fn(filt: AbstractFilter, setup: StudySetup, k0: int, n_steps: int,
             block: int, fix_idx: np.ndarray, fix_rows: np.ndarray):
-    """``(seed, truth) -> metrics`` of one run of one filter (pure; vmapped by the caller).
+    """``(seed, truth, params) -> metrics`` of one run of one filter (pure; vmapped by the
+    caller). ``setup`` gives the structure (scenario, preset, rates); the numbers a sweep varies
+    come in ``params`` (:data:`SWEEP_KEYS`, traced), so one compiled program serves every point.
 
     ``fix_idx``: truth sample of each fix after the start; ``fix_rows``: its row in the
     simulated fixes."""
     traj = ins.scenario(setup.scenario)
-    k0, model, x0 = prob.k0, prob.model, prob.x0
-    P0, _ = limit_attitude_spread(filt, prob.P0)  # sigma points inside the attitude chart
     n_blocks = -(-n_steps // block)
-    ref = prob.truth.pos[k0]
-    obs = RtkObservation(lever_arm=jnp.zeros(3), ref=ref)
     burn_in = setup.burn_in
-    space = model.space
+    space = ins.InsSpace()
     D = TANGENT
 
     def nav_error(m, x_true):
@@ -197,10 +216,14 @@ def _run_fn(filt: AbstractFilter, prob: StudyProblem, setup: StudySetup, n_steps
         r = jax.scipy.linalg.solve_triangular(L, e, lower=True)
         return e, jnp.sqrt(jnp.diagonal(P9)), r @ r
 
-    def one(seed, truth):
-        ds = ins.simulate_dataset(jr.key(seed), traj, prob.spec, imu_rate=setup.imu_rate,
-                                  gnss_rate=setup.gnss_rate, lever_arm=setup.lever_arm,
-                                  rtk_std=setup.rtk_std, truth=truth)
+    def one(seed, truth, params):
+        a = point_arrays(setup, params, truth, k0)
+        model, x0 = a.model, a.x0
+        P0 = _limit_attitude_spread(filt, a.P0)  # sigma points inside the attitude chart
+        obs = RtkObservation(lever_arm=jnp.zeros(3), ref=truth.pos[k0])
+        ds = ins.simulate_dataset(jr.key(seed), traj, a.spec, imu_rate=setup.imu_rate,
+                                  gnss_rate=setup.gnss_rate, lever_arm=a.lever_arm,
+                                  rtk_std=a.rtk_std, truth=truth)
         dt = jnp.diff(truth.t)[k0:]
         us = imu_samples(ds.imu.dtheta[k0:], ds.imu.dvel[k0:], dt)
         # The fix at truth sample j ends step j - 1 - k0.
@@ -237,7 +260,9 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
 
     The chunk's runs are laid out along a one-axis device mesh (``NamedSharding``); XLA runs
     each device's share of the vmapped batch there. One compilation per filter serves every
-    chunk (the last chunk is padded with repeated seeds, dropped afterwards).
+    chunk (the last chunk is padded with repeated seeds, dropped afterwards), and every study
+    whose setup differs only in :data:`SWEEP_KEYS` numbers (they are inputs of the program,
+    not constants in it; :func:`run_sweep` runs a grid of them).
 
     After ``jax.distributed.initialize`` (``jax.process_count() > 1``), each process runs a
     contiguous block of the chunks on its local devices and every process returns the full
@@ -245,11 +270,94 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     ``chunk`` and as many devices (``jaxnav.nav._distributed``). ``info`` then records the
     process count and each process's runs, devices and wall time.
     """
+    setup = setup or StudySetup()
+    return _run_points(setup, [{}], filters, runs, seed, seeds, chunk, devices, record_every,
+                       progress)[0][0]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class SweepResult:
+    """A Monte-Carlo sweep (:func:`run_sweep`): the grid and one :class:`McResult` per point.
+
+    Attributes:
+        keys: the swept :data:`SWEEP_KEYS`, in the grid's order.
+        grid: ``(P, len(keys))`` the values at each point (the last key varies fastest).
+        results: the :class:`McResult` of each point (its ``setup`` holds the point's values).
+        info: run information (wall time, chunk, devices, compiles).
+    """
+
+    keys: tuple
+    grid: np.ndarray
+    results: tuple
+    info: dict
+
+    def summaries(self) -> list[dict]:
+        """:func:`summarise_mc` of each point."""
+        return [summarise_mc(r) for r in self.results]
+
+
+def run_sweep(setup: StudySetup | None = None, sweep: dict | None = None, filters=("ackf",),
+              runs: int = 100, seed: int = 0, *, seeds=None, chunk: int | None = None, devices=None,
+              record_every: float = 1.0, progress: bool | None = None) -> SweepResult:
+    """Monte-Carlo studies over a grid of study numbers, one compiled program per filter.
+
+    Args:
+        setup: the base study; its structure (scenario, preset, rates, duration) is shared.
+        sweep: ``{key: values}`` with keys from :data:`SWEEP_KEYS` (e.g. ``{"yaw_error_deg":
+            [0, 10, 20]}``); several keys make the Cartesian grid (the last varies fastest). Or
+            a list of points, ``[{key: value, ...}, ...]`` with the same keys in each (keys
+            moved together, e.g. a yaw error equal to the attitude sigma).
+        filters, runs, seed, seeds, chunk, devices, record_every, progress: as :func:`run_mc`.
+
+    Every point runs the same seeds (common random numbers: the same draws of the unit IMU
+    errors and fix noise, scaled by the point's sigmas), so differences between points are
+    not blurred by different draws. The parameters are inputs of the compiled program: a grid
+    of any size costs one compilation per filter (``info["compiles"]``).
+    """
+    import itertools
+
+    setup = setup or StudySetup()
+    if not sweep:
+        raise ValueError("run_sweep: give sweep={key: [values, ...]} with keys from "
+                         f"{', '.join(SWEEP_KEYS)}, or a list of points [{{key: value, ...}}, ...].")
+    if isinstance(sweep, (list, tuple)):  # explicit points, e.g. two keys moved together
+        keys = tuple(sweep[0])
+        if any(set(p) != set(keys) for p in sweep):
+            raise ValueError("run_sweep: every point of a list must set the same keys.")
+        grid = np.array([[float(p[k]) for k in keys] for p in sweep], dtype=float)
+        if not np.all(np.isfinite(grid)):
+            raise ValueError("run_sweep: the points' values must be finite numbers.")
+    else:
+        keys = tuple(sweep)
+        values = []
+        for k in keys:
+            v = np.atleast_1d(np.asarray(sweep[k], dtype=float))
+            if v.ndim != 1 or v.size == 0 or not np.all(np.isfinite(v)):
+                raise ValueError(f"run_sweep: sweep[{k!r}] must be a non-empty list of finite numbers.")
+            values.append(v)
+        grid = np.array(list(itertools.product(*values)), dtype=float).reshape(-1, len(keys))
+    points = [dict(zip(keys, row)) for row in grid]
+    for p in points:
+        with_params(setup, **p)  # validates the keys and values before any work
+    results, compiles = _run_points(setup, points, filters, runs, seed, seeds, chunk, devices,
+                                    record_every, progress)
+    info = dict(results[0].info)
+    info["wall_s"] = float(sum(r.info["wall_s"] for r in results))
+    info["points"] = len(points)
+    info["compiles"] = compiles
+    return SweepResult(keys=keys, grid=grid, results=tuple(results), info=info)
+
+
+def params_array(setup: StudySetup) -> dict:
+    """The :data:`SWEEP_KEYS` numbers of ``setup`` as float64 JAX scalars (the program's input)."""
+    return {k: jnp.asarray(np.float64(v)) for k, v in study_params(setup).items()}
+
+
+def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, record_every, progress):
     import time
 
     from tqdm.auto import tqdm
 
-    setup = setup or StudySetup()
     if seeds is None:
         if runs < 1:
             raise ValueError(f"run_mc: runs must be >= 1; got {runs}.")
@@ -269,8 +377,9 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     if block < 1 or abs(block - record_every * setup.imu_rate) > 1e-6:
         raise ValueError(f"run_mc: record_every = {record_every} s must be a multiple of the IMU "
                          f"interval 1/{setup.imu_rate:g} s.")
-    prob = _problem(setup)
-    n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
+    struct = setup_structure(setup)
+    truth, k0 = _truth(struct)
+    n_steps = int(truth.t.shape[0]) - 1 - k0
     share = -(-len(seeds) // jax.process_count()) if multi else len(seeds)
     chunk = chunk or choose_chunk(share, n_steps, len(devices), budget_bytes=_memory_budget(devices),
                                   platform=devices[0].platform)
@@ -281,64 +390,85 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     replicated = NamedSharding(mesh, PartitionSpec())
     n_chunks = -(-len(seeds) // chunk)
     lo, hi = _distributed.chunk_share(n_chunks) if multi else (0, n_chunks)
-    show = progress if progress is not None else n_chunks > 1 and jax.process_index() == 0
-    per_filter = {}
-    t0 = time.perf_counter()
-    truth_rep = jax.device_put(prob.truth, replicated)
-    for name in filters:
-        fn, n_blocks, n_updates = _compiled(name, setup, block, tuple(devices))
-        parts = []
-        for c in tqdm(range(lo, hi), disable=not show, desc=f"mc {name}", unit="chunk"):
-            s = seeds[c * chunk:(c + 1) * chunk]
-            s_pad = np.concatenate([s, np.full(chunk - len(s), s[-1])])
-            out = fn(jax.device_put(jnp.asarray(s_pad), runs_sharding), truth_rep)
-            parts.append(jax.tree_util.tree_map(lambda a, n=len(s): np.asarray(a)[:n], out))
-        if not parts:  # a process without chunks (fewer chunks than processes): shapes only
-            spec = jax.ShapeDtypeStruct((chunk,), jnp.asarray(seeds[:1]).dtype)
-            shapes = jax.eval_shape(fn, spec, truth_rep)
-            parts = [{k: np.zeros((0,) + v.shape[1:], v.dtype) for k, v in shapes.items()}]
-        per_filter[name] = McRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
-                                  n_updates=n_updates)
-    wall_s, dist_info = time.perf_counter() - t0, {}
-    if multi:
-        max_local = -(-n_chunks // jax.process_count()) * chunk
-        per_filter, dist_info = _distributed.gather_runs(per_filter, max_local, devices, wall_s)
-        wall_s = time.perf_counter() - t0
-    t_rec = (np.arange(n_blocks) + 1) * block / setup.imu_rate
-    t_rec = np.minimum(t_rec, n_steps / setup.imu_rate)
-    info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=wall_s,
-                run_steps=int(len(seeds) * n_steps * len(filters)), steps_per_run=int(n_steps)) | dist_info
-    return McResult(setup=setup, seeds=seeds, filters=tuple(filters), t_record=t_rec,
-                    per_filter=per_filter, info=info)
+    show = progress if progress is not None else (n_chunks * len(points) > 1
+                                                  and jax.process_index() == 0)
+    truth_rep = jax.device_put(truth, replicated)
+    point_setups = [with_params(setup, **p) for p in points]
+    out = []
+    for p_setup in point_setups:
+        params = jax.device_put(params_array(p_setup), replicated)
+        per_filter = {}
+        t0 = time.perf_counter()
+        for name in filters:
+            fn, n_blocks, n_updates = _compiled(name, struct, block, tuple(devices))
+            parts = []
+            desc = f"mc {name}" if len(points) == 1 else f"mc {name} point {len(out) + 1}/{len(points)}"
+            for c in tqdm(range(lo, hi), disable=not show, desc=desc, unit="chunk"):
+                s = seeds[c * chunk:(c + 1) * chunk]
+                s_pad = np.concatenate([s, np.full(chunk - len(s), s[-1])])
+                res = fn(jax.device_put(jnp.asarray(s_pad), runs_sharding), truth_rep, params)
+                parts.append(jax.tree_util.tree_map(lambda a, n=len(s): np.asarray(a)[:n], res))
+            if not parts:  # a process without chunks (fewer chunks than processes): shapes only
+                spec = jax.ShapeDtypeStruct((chunk,), jnp.asarray(seeds[:1]).dtype)
+                shapes = jax.eval_shape(fn, spec, truth_rep, params)
+                parts = [{k: np.zeros((0,) + v.shape[1:], v.dtype) for k, v in shapes.items()}]
+            per_filter[name] = McRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
+                                      n_updates=n_updates)
+        wall_s, dist_info = time.perf_counter() - t0, {}
+        if multi:
+            max_local = -(-n_chunks // jax.process_count()) * chunk
+            per_filter, dist_info = _distributed.gather_runs(per_filter, max_local, devices, wall_s)
+            wall_s = time.perf_counter() - t0
+        t_rec = (np.arange(n_blocks) + 1) * block / setup.imu_rate
+        t_rec = np.minimum(t_rec, n_steps / setup.imu_rate)
+        info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=wall_s,
+                    run_steps=int(len(seeds) * n_steps * len(filters)),
+                    steps_per_run=int(n_steps)) | dist_info
+        out.append(McResult(setup=p_setup, seeds=seeds, filters=tuple(filters), t_record=t_rec,
+                            per_filter=per_filter, info=info))
+    # Compiled programs per filter (jit's own cache of the function): 1 unless shapes changed.
+    compiles = {name: _compiled(name, struct, block, tuple(devices))[0]._cache_size() for name in filters}
+    return out, compiles
 
 
 @functools.lru_cache(maxsize=8)
+def _truth(struct: StudySetup):
+    """The simulated truth and start sample of a study structure (shared by its points)."""
+    return study_truth(struct)
+
+
 def _problem(setup: StudySetup) -> StudyProblem:
-    return study_problem(setup)
+    """The study problem of ``setup`` on the cached truth of its structure."""
+    truth, _ = _truth(setup_structure(setup))
+    return study_problem(setup, truth)
 
 
 @functools.lru_cache(maxsize=32)
 def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
-    """The jitted, vmapped run of filter ``name`` with the runs sharded over ``devices``;
-    cached, so a second study with the same setup does not retrace or recompile."""
-    prob = _problem(setup)
-    n_total = int(prob.truth.t.shape[0]) - 1
-    n_steps = n_total - prob.k0
+    """The jitted, vmapped run of filter ``name`` with the runs sharded over ``devices``, as a
+    function of ``(seeds, truth, params)`` (:func:`params_array`); cached on the structure
+    of ``setup`` (:func:`setup_structure`), so a second study or a sweep point with the same
+    structure does not retrace or recompile."""
+    setup = setup_structure(setup)
+    truth, k0 = _truth(setup)
+    n_total = int(truth.t.shape[0]) - 1
+    n_steps = n_total - k0
     # Fix sample indices (deterministic: simulate_rtk puts them on IMU samples).
     step = int(round(setup.imu_rate / setup.gnss_rate))
     all_fix = np.arange(step, n_total + 1, step)
-    seen = ins.scenario(setup.scenario).gnss_visible(np.asarray(prob.truth.t)[all_fix])
-    sel = (all_fix > prob.k0) & seen  # after the start, and visible (motion definitions)
-    one, n_blocks = _run_fn(make_filter(name), prob, setup, n_steps, block, all_fix[sel],
+    seen = ins.scenario(setup.scenario).gnss_visible(np.asarray(truth.t)[all_fix])
+    sel = (all_fix > k0) & seen  # after the start, and visible (motion definitions)
+    one, n_blocks = _run_fn(make_filter(name), setup, k0, n_steps, block, all_fix[sel],
                             np.nonzero(sel)[0])
     mesh = Mesh(np.array(devices), ("runs",))
     runs_sharding = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
 
-    def batched(seeds, truth):
-        return jax.vmap(lambda s: one(s, truth))(seeds)
+    def batched(seeds, truth, params):
+        return jax.vmap(lambda s: one(s, truth, params))(seeds)
 
-    fn = jax.jit(batched, in_shardings=(runs_sharding, replicated), out_shardings=runs_sharding)
+    fn = jax.jit(batched, in_shardings=(runs_sharding, replicated, replicated),
+                 out_shardings=runs_sharding)
     return fn, n_blocks, int(sel.sum())
 
 

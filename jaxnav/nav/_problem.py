@@ -231,6 +231,23 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     return P0 * scale[:, None] * scale[None, :], s
 
 
+def limit_attitude_spread_traced(filt: AbstractFilter, P0, noise_dim: int = 18,
+                                 max_angle: float = MAX_POINT_ANGLE) -> Array:
+    """:func:`limit_attitude_spread`'s ``P0'`` written in JAX operations, for a traced ``P0``
+    (a Monte-Carlo sweep over the initial attitude sigma)."""
+    d = P0.shape[0]
+    dim = filt.sigma_point_dim(d, noise_dim)
+    if dim is None:
+        return P0
+    X, _, _ = filt.rule.unit_points(dim)
+    L = jnp.linalg.cholesky(P0)
+    att = jnp.asarray(X)[:, :d] @ L[TANGENT.att].T
+    worst = jnp.max(jnp.linalg.norm(att, axis=1))
+    s = jnp.where(worst <= max_angle, 1.0, max_angle / worst)
+    scale = jnp.ones(d).at[TANGENT.att].set(s)
+    return P0 * scale[:, None] * scale[None, :]
+
+
 class NavResult(eqx.Module):
     """Filtered states and covariances at every step, innovations, health."""
 

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import dataclasses
 
+from ..filters._mc import _mean_ci
 from ._mc import McResult, run_mc, summarise_mc
 from ._study import StudyRun, StudySetup, run_study
 
 __all__ = ["PAPER_TABLE1", "PAPER_TABLES_FLIGHT", "FLIGHT_CASES", "Table1Result", "reproduce_table1",
            "FlightResult", "reproduce_flight", "DefaultStudy", "default_study", "DEFAULT_PRESETS",
-           "PAPER_FILTERS"]
+           "PAPER_FILTERS", "FlightMcResult", "reproduce_flight_mc", "flight_setup", "FLIGHT_COLUMNS"]
 
 # Wang, Lv & Wu (2016) Table 1 (inclined circle, simulation): RMSE position m, velocity m/s,
 # attitude deg.
@@ -84,14 +85,60 @@ def reproduce_flight(case: str = "lhu", filters=None, seed: int = 0,
     (SHU 374 s, LHU 304 s) with Table 3's initial attitude errors and runs to the end (700 s),
     or for ``duration`` seconds."""
     filters = PAPER_FILTERS if filters is None else tuple(filters)
+    setup = flight_setup(case, duration)
+    res = run_study(setup, filters, seed=seed, progress=progress)
+    return FlightResult(case=case, setup=setup, results=res, paper=PAPER_TABLES_FLIGHT[case])
+
+
+def flight_setup(case: str, duration: float | None = None) -> StudySetup:
+    """The :class:`StudySetup` of a flight case: the simulated UAV flight from the case's start
+    with Table 3's initial attitude errors (the attitude sigma covers the yaw error)."""
     if case not in FLIGHT_CASES:
         raise ValueError(f"unknown flight case {case!r}; expected 'shu' or 'lhu'.")
     start, (yaw, pitch, roll) = FLIGHT_CASES[case]
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start,
-                       duration=None if duration is None else start + duration,
-                       att_error_deg=(roll, pitch, yaw), att_std_deg=max(15.0, abs(yaw)))
-    res = run_study(setup, filters, seed=seed, progress=progress)
-    return FlightResult(case=case, setup=setup, results=res, paper=PAPER_TABLES_FLIGHT[case])
+    return StudySetup(scenario="uav", preset="adis16405-calibrated", start=start,
+                      duration=None if duration is None else start + duration,
+                      att_error_deg=(roll, pitch, yaw), att_std_deg=max(15.0, abs(yaw)))
+
+
+#: The columns of the paper's flight tables (Tables 4-7) and the Monte-Carlo reproduction.
+FLIGHT_COLUMNS = ("roll_deg", "pitch_deg", "yaw_deg", "position_m", "velocity_mps")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FlightMcResult:
+    """:func:`reproduce_flight_mc`: per filter the mean and 95% interval over the runs of each
+    column of :data:`FLIGHT_COLUMNS` (``table[name][column] = {"mean", "ci95"}``, plus
+    ``"diverged"``), the paper's row, and the per-run :class:`McResult`."""
+
+    case: str
+    setup: StudySetup
+    runs: int
+    table: dict
+    paper: dict
+    result: McResult
+
+
+def reproduce_flight_mc(case: str = "lhu", runs: int = 100, filters=None, seed: int = 0,
+                        duration: float | None = None, chunk: int | None = None,
+                        progress=None) -> FlightMcResult:
+    """Sec. 5 / Tables 4-7 as a Monte-Carlo study on the SIMULATED UAV flight: ``runs`` seeds
+    of the case (:func:`flight_setup`), RMSE after the burn-in of roll, pitch and yaw (the
+    navigation-frame misalignment components, as :func:`reproduce_flight`), position and
+    velocity, each as the mean over the healthy runs with its 95% interval."""
+    filters = PAPER_FILTERS if filters is None else tuple(filters)
+    setup = flight_setup(case, duration)
+    res = run_mc(setup, filters, runs=runs, seed=seed, chunk=chunk, progress=progress)
+    table = {}
+    for name in filters:
+        comp = res.rmse_components(name)
+        rm = res.rmse(name)
+        cols = dict(roll_deg=comp[:, 6], pitch_deg=comp[:, 7], yaw_deg=comp[:, 8],
+                    position_m=rm["position_m"], velocity_mps=rm["velocity_mps"])
+        table[name] = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) for k, v in cols.items()}
+        table[name]["diverged"] = int((~res.per_filter[name].healthy).sum())
+    return FlightMcResult(case=case, setup=setup, runs=runs, table=table,
+                          paper=PAPER_TABLES_FLIGHT[case], result=res)
 
 
 #: The default study's IMU presets and their labels.

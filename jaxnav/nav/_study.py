@@ -28,7 +28,7 @@ from ._problem import (
 )
 
 __all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "StudyRun",
-           "SCENARIO_DEFAULTS"]
+           "SCENARIO_DEFAULTS", "SWEEP_KEYS", "study_params", "with_params", "scaled_spec"]
 
 #: Per built-in scenario: the sensor preset and the duration [s] of a Monte-Carlo study.
 SCENARIO_DEFAULTS = {"circle": ("adis16405", 400.0), "uav": ("adis16405-calibrated", 700.0),
@@ -65,11 +65,98 @@ class StudySetup:
     # with T, tight in-run sigma) is mis-specified for large turn-on biases and the filters
     # become overconfident (tests/test_nav.py; the README's Table 1 section).
     q_includes_turn_on: bool = True
+    # Multipliers of the preset (the simulated sensor and the filter's Q and P0 together): the
+    # white noise (ARW, VRW) and every bias and scale-factor sigma (in-run and turn-on); and of
+    # rtk_std (the simulated fix noise and the filter's R). Sweepable (SWEEP_KEYS).
+    imu_noise_scale: float = 1.0
+    imu_bias_scale: float = 1.0
+    rtk_scale: float = 1.0
+
+
+#: The numbers of a :class:`StudySetup` that a sweep varies inside one compiled program
+#: (:func:`jaxnav.nav.run_sweep`): the three initial attitude errors (``att_error_deg``), the
+#: initial sigmas, the IMU-grade and RTK multipliers, and the lever-arm components [m].
+SWEEP_KEYS = ("roll_error_deg", "pitch_error_deg", "yaw_error_deg", "att_std_deg", "pos_std", "vel_std",
+              "imu_noise_scale", "imu_bias_scale", "rtk_scale", "lever_x", "lever_y", "lever_z")
+
+
+def study_params(setup: StudySetup) -> dict[str, float]:
+    """The sweepable numbers of ``setup`` by :data:`SWEEP_KEYS` name."""
+    r, p, y = setup.att_error_deg
+    lx, ly, lz = setup.lever_arm
+    return dict(roll_error_deg=r, pitch_error_deg=p, yaw_error_deg=y, att_std_deg=setup.att_std_deg,
+                pos_std=setup.pos_std, vel_std=setup.vel_std, imu_noise_scale=setup.imu_noise_scale,
+                imu_bias_scale=setup.imu_bias_scale, rtk_scale=setup.rtk_scale, lever_x=lx, lever_y=ly,
+                lever_z=lz)
+
+
+def with_params(setup: StudySetup, **values) -> StudySetup:
+    """``setup`` with some :data:`SWEEP_KEYS` numbers replaced (e.g. ``yaw_error_deg=30``)."""
+    bad = sorted(set(values) - set(SWEEP_KEYS))
+    if bad:
+        raise ValueError(f"unknown sweep parameter {bad[0]!r}: expected one of {', '.join(SWEEP_KEYS)} "
+                         "(the scenario, preset, rates and duration change the program's shapes: "
+                         "run separate studies for those).")
+    p = study_params(setup) | {k: float(v) for k, v in values.items()}
+    for k in ("att_std_deg", "pos_std", "vel_std", "imu_noise_scale", "imu_bias_scale", "rtk_scale"):
+        if not p[k] > 0:
+            raise ValueError(f"study parameter {k} must be > 0; got {p[k]:g}.")
+    return dataclasses.replace(
+        setup, att_error_deg=(p["roll_error_deg"], p["pitch_error_deg"], p["yaw_error_deg"]),
+        att_std_deg=p["att_std_deg"], pos_std=p["pos_std"], vel_std=p["vel_std"],
+        imu_noise_scale=p["imu_noise_scale"], imu_bias_scale=p["imu_bias_scale"],
+        rtk_scale=p["rtk_scale"], lever_arm=(p["lever_x"], p["lever_y"], p["lever_z"]))
+
+
+def setup_structure(setup: StudySetup) -> StudySetup:
+    """``setup`` with its sweepable numbers at the defaults: what a compiled study depends on."""
+    return with_params(setup, **study_params(StudySetup()))
+
+
+def scaled_spec(spec: ins.ImuErrorSpec, noise_scale, bias_scale) -> ins.ImuErrorSpec:
+    """``spec`` with the white noise times ``noise_scale`` and every bias and scale-factor sigma
+    (Gauss-Markov and turn-on) times ``bias_scale`` (traceable)."""
+    spec = eqx.tree_at(lambda s: (s.arw, s.vrw), spec, (spec.arw * noise_scale, spec.vrw * noise_scale))
+    get = lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std, s.gb_turn_on, s.ab_turn_on,  # noqa: E731
+                     s.gs_turn_on, s.as_turn_on)
+    return eqx.tree_at(get, spec, tuple(v * bias_scale for v in get(spec)))
+
+
+class PointArrays(eqx.Module):
+    """A study's numeric inputs at one parameter point (traceable: :func:`point_arrays`)."""
+
+    spec: ins.ImuErrorSpec  # the simulated sensor
+    model: object  # jaxnav.Model of the filter
+    x0: Array
+    P0: Array
+    lever_arm: Array
+    rtk_std: Array
+
+
+def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int) -> PointArrays:
+    """The sensor, filter model, ``x0`` and ``P0`` of ``setup``'s structure at the parameter
+    values ``params`` (:data:`SWEEP_KEYS`; numbers or traced scalars)."""
+    base = ins.imu_preset(setup.preset)
+    spec = scaled_spec(base, params["imu_noise_scale"], params["imu_bias_scale"])
+    spread = spec.total_std()  # (b_g, b_a, s_g, s_a) x 3
+    q_spec = spec
+    if setup.q_includes_turn_on:
+        q_spec = eqx.tree_at(lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std), spec, tuple(spread))
+    lever = jnp.stack([jnp.asarray(params[k], dtype=float) for k in ("lever_x", "lever_y", "lever_z")])
+    rtk_std = jnp.asarray(setup.rtk_std, dtype=float) * params["rtk_scale"]
+    model = ins_model(q_spec, lever, truth.pos[k0], R=rtk_std)
+    err_att = jnp.stack([jnp.asarray(params[k], dtype=float)
+                         for k in ("roll_error_deg", "pitch_error_deg", "yaw_error_deg")]) * DEG
+    q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
+    x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
+    P0 = ins.initial_cov(params["pos_std"], params["vel_std"], params["att_std_deg"] * DEG, *spread)
+    return PointArrays(spec=spec, model=model, x0=x0, P0=P0, lever_arm=lever, rtk_std=rtk_std)
 
 
 class StudyProblem(eqx.Module):
     """What every run of a :class:`StudySetup` shares: the truth, the filter model, the initial
-    state and covariance (the random parts, IMU errors and fix noise, come from the seed)."""
+    state and covariance, the lever arm and fix sigmas (the random parts, IMU errors and fix
+    noise, come from the seed)."""
 
     spec: ins.ImuErrorSpec  # the simulated sensor
     truth: ins.TruthData
@@ -77,12 +164,13 @@ class StudyProblem(eqx.Module):
     model: object  # jaxnav.Model of the filter
     x0: Array
     P0: Array
+    lever_arm: Array
+    rtk_std: Array
 
 
-def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
-    """The shared part of a study (:func:`run_study`, :func:`jaxnav.nav.run_mc`)."""
+def study_truth(setup: StudySetup, truth=None) -> tuple[ins.TruthData, int]:
+    """The simulated truth of ``setup`` and the sample ``k0`` where the filter starts."""
     traj = ins.scenario(setup.scenario)
-    spec = ins.imu_preset(setup.preset)
     if truth is None:
         duration = setup.duration if setup.duration is not None else traj.duration
         if setup.scenario not in ins.SCENARIOS and duration > traj.duration + 1e-9:
@@ -93,16 +181,15 @@ def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
     if not 0 <= k0 < truth.t.shape[0] - 1:
         raise ValueError(f"StudySetup.start = {setup.start} s is outside the simulated "
                          f"{float(truth.t[-1]):g} s.")
-    spread = spec.total_std()  # (b_g, b_a, s_g, s_a) x 3
-    q_spec = spec
-    if setup.q_includes_turn_on:
-        q_spec = eqx.tree_at(lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std), spec, tuple(spread))
-    model = ins_model(q_spec, setup.lever_arm, truth.pos[k0], R=setup.rtk_std)
-    err_att = jnp.asarray(setup.att_error_deg) * DEG
-    q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
-    x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
-    P0 = ins.initial_cov(setup.pos_std, setup.vel_std, setup.att_std_deg * DEG, *spread)
-    return StudyProblem(spec=spec, truth=truth, k0=k0, model=model, x0=x0, P0=P0)
+    return truth, k0
+
+
+def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
+    """The shared part of a study (:func:`run_study`, :func:`jaxnav.nav.run_mc`)."""
+    truth, k0 = study_truth(setup, truth)
+    a = point_arrays(setup, study_params(setup), truth, k0)
+    return StudyProblem(spec=a.spec, truth=truth, k0=k0, model=a.model, x0=a.x0, P0=a.P0,
+                        lever_arm=a.lever_arm, rtk_std=a.rtk_std)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -147,8 +234,8 @@ def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
     truth, k0, model, x0, P0 = prob.truth, prob.k0, prob.model, prob.x0, prob.P0
     traj = ins.scenario(setup.scenario)
     ds = ins.simulate_dataset(jr.key(seed), traj, prob.spec, imu_rate=setup.imu_rate,
-                              gnss_rate=setup.gnss_rate, lever_arm=setup.lever_arm,
-                              rtk_std=setup.rtk_std, truth=truth)
+                              gnss_rate=setup.gnss_rate, lever_arm=prob.lever_arm,
+                              rtk_std=prob.rtk_std, truth=truth)
     t = np.asarray(truth.t)
     dt = np.diff(t)
     sl = slice(k0, None)

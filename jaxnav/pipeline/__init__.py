@@ -32,6 +32,7 @@ from ._evaluate import stats as stats
 from ._evaluate import std_path_for as std_path_for
 from ._mc_files import load_mc as load_mc
 from ._mc_files import save_mc as save_mc
+from ._mc_files import save_sweep as save_sweep
 from ._outputs import OUTPUT_NAMES as OUTPUT_NAMES
 from ._outputs import check_input_file as check_input_file
 from ._outputs import check_output_folder as check_output_folder

@@ -13,10 +13,15 @@ import numpy as np
 
 from .. import __version__
 from ..io import atomic_write
-from ..nav import McResult, McRuns, StudySetup, error_percentiles, summarise_mc
-from ._plots import plot_mc_errors, plot_mc_nees
+from ..nav import McResult, McRuns, StudySetup, SweepResult, error_percentiles, summarise_mc
+from ._plots import plot_mc_errors, plot_mc_nees, plot_sweep
 
-__all__ = ["save_mc", "load_mc"]
+__all__ = ["save_mc", "load_mc", "save_sweep", "SWEEP_METRICS"]
+
+#: The sweep plots: (summary key, axis label, file name).
+SWEEP_METRICS = (("position_m", "position RMSE [m]", "sweep_position.png"),
+                 ("attitude_deg", "attitude RMSE [deg]", "sweep_attitude.png"),
+                 ("yaw_deg", "yaw RMSE [deg]", "sweep_yaw.png"))
 
 
 def _jsonable(v):
@@ -82,3 +87,50 @@ def load_mc(folder: str | Path) -> McResult:
     return McResult(setup=setup, seeds=seeds, filters=tuple(meta["filters"]), t_record=t_rec,
                     per_filter={name: McRuns.from_arrays(d) for name, d in per.items()},
                     info=meta["info"])
+
+
+def save_sweep(res: SweepResult, out: str | Path, plots: bool = True) -> list[dict]:
+    """Write a sweep: ``point_<i>/`` with each point's :func:`save_mc` files (without plots),
+    ``sweep.json`` (keys, grid, per-point setups and summaries) and, with ``plots``, the RMSE of
+    position, attitude and yaw (mean and 95% interval over the runs, one line per filter)
+    against the first swept key, and the average NEES, as PNGs. Every point's files are written
+    before ``sweep.json``, which is written last. Returns the per-point summaries."""
+    out = Path(out)
+    summaries = []
+    for i, r in enumerate(res.results):
+        summaries.append(save_mc(r, out / f"point_{i:03d}", plots=False))
+    meta = dict(jaxnav=__version__, keys=list(res.keys), grid=res.grid.tolist(),
+                filters=list(res.results[0].filters), seeds=res.results[0].seeds.tolist(),
+                setups=[dataclasses.asdict(r.setup) for r in res.results], summaries=summaries,
+                info=res.info)
+    if plots:
+        _sweep_plots(res, summaries, out)
+    atomic_write(out / "sweep.json", json.dumps(_jsonable(meta), indent=2) + "\n")
+    return summaries
+
+
+def _sweep_plots(res: SweepResult, summaries: list[dict], out: Path) -> None:
+    key = res.keys[0]
+    others = res.grid[:, 1:]
+    # One figure per combination of the other keys (the first key on the x axis).
+    combos = sorted({tuple(row) for row in others}) if others.shape[1] else [()]
+    for j, combo in enumerate(combos):
+        sel = [i for i in range(len(res.grid)) if tuple(others[i]) == combo]
+        x = res.grid[sel, 0]
+        tag = "" if not combo else "_" + "_".join(f"{k}{v:g}" for k, v in zip(res.keys[1:], combo))
+        where = "" if not combo else " (" + ", ".join(f"{k}={v:g}" for k, v in zip(res.keys[1:], combo)) + ")"
+        runs = len(res.results[0].seeds)
+        for metric, label, fname in SWEEP_METRICS:
+            series = {}
+            for name in res.results[0].filters:
+                m = np.array([summaries[i][name][metric]["mean"] for i in sel], dtype=float)
+                h = np.array([summaries[i][name][metric]["ci95"] for i in sel], dtype=float)
+                series[name] = (m, m - h, m + h)
+            plot_sweep(out / fname.replace(".png", f"{tag}.png"), x, series, key, label,
+                       title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}")
+        series = {}
+        for name in res.results[0].filters:
+            m = np.array([summaries[i][name].get("nees9", {}).get("mean", np.nan) for i in sel])
+            series[name] = (m, m, m)
+        plot_sweep(out / f"sweep_nees{tag}.png", x, series, key, "average NEES (9 states; 9 if consistent)",
+                   title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}", log_y=True)

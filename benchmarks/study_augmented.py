@@ -1,0 +1,144 @@
+"""When does the augmented filter pay? (issue #14 part 4)
+
+The five filters (EKF, CKF, ACKF, UKF, AUKF) on the same seeds, >= 100 per point, against:
+
+* ``heading_error``: the true initial yaw error (0 to 45 deg) with the attitude sigma fixed at
+  30 deg, about the largest the augmented filters' rotation-vector chart allows
+  (``limit_attitude_spread`` lowers a larger one: 39 dimensions put the cubature points at
+  ``sqrt(39)`` sigma);
+* ``heading_sigma``: the attitude sigma (5 to 30 deg) with a yaw error of one sigma;
+* ``imu_grade``: the sensor's white noise and bias/scale-factor sigmas scaled together (0.5 to 4;
+  the simulated sensor and the filters' Q and P0 alike);
+* ``gnss_rate``: the RTK rate (0.5, 1 and 5 Hz; a new compile per rate, the others are one
+  compiled program per filter through ``run_sweep``).
+
+Scenarios: ``circle`` (the paper's Sec. 4 inclined circle with the gyro turn-on bias calibrated,
+``adis16405-gyro-calibrated``: with the paper's 3 deg/s gyro turn-on the heading is unobservable
+for every filter, README "Reproductions") and ``flight`` (the simulated UAV flight from the LHU
+start, 304 s, calibrated ADIS16405). Each run lasts ``--duration`` seconds, RMSE after the 30 s
+burn-in. Writes ``benchmarks/results/augmented_study.json``: per axis and point, per filter, the
+mean and 95% interval of the position, velocity, attitude and yaw RMSE, the average NEES and the
+paired difference of each filter's yaw RMSE to the EKF's and to its non-augmented twin (same
+seeds: a paired interval is much tighter than the two separate ones).
+
+Run: ``python benchmarks/study_augmented.py`` (defaults: 100 seeds, 120 s, both scenarios, all
+axes); ``--quick`` for a smoke run (4 seeds, 40 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+FILTERS = ("ekf", "ckf", "ackf", "ukf", "aukf")
+TWIN = {"ackf": "ckf", "aukf": "ukf"}
+
+
+def axes():
+    return {
+        "heading_error": [{"yaw_error_deg": e, "att_std_deg": 30.0} for e in (0.0, 15.0, 30.0, 45.0)],
+        "heading_sigma": [{"yaw_error_deg": s, "att_std_deg": s} for s in (5.0, 10.0, 20.0, 30.0)],
+        "imu_grade": [{"imu_noise_scale": g, "imu_bias_scale": g} for g in (0.5, 1.0, 2.0, 4.0)],
+        "gnss_rate": [0.5, 1.0, 5.0],
+    }
+
+
+def scenario_setup(name: str, duration: float):
+    from jaxnav.nav import FLIGHT_CASES, StudySetup
+
+    if name == "circle":
+        return StudySetup(preset="adis16405-gyro-calibrated", duration=duration)
+    start = FLIGHT_CASES["lhu"][0]
+    return StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + duration)
+
+
+def _mean_ci(v):
+    from jaxnav.filters._mc import _mean_ci as f
+
+    m, h = f(np.asarray(v, dtype=float))
+    return [float(m), float(h)]
+
+
+def point_summary(res) -> dict:
+    out = {}
+    yaw = {name: res.rmse(name)["yaw_deg"] for name in res.filters}
+    from jaxnav.nav import summarise_mc
+
+    s = summarise_mc(res)
+    for name in res.filters:
+        rm = res.rmse(name)
+        row = {k: _mean_ci(rm[k]) for k in ("position_m", "velocity_mps", "attitude_deg", "yaw_deg")}
+        row["nees9"] = s[name].get("nees9", {}).get("mean", float("nan"))
+        row["diverged"] = s[name]["diverged"]
+        if name != "ekf":
+            row["yaw_minus_ekf"] = _mean_ci(yaw[name] - yaw["ekf"])  # paired over the seeds
+        if name in TWIN:
+            row["yaw_minus_twin"] = _mean_ci(yaw[name] - yaw[TWIN[name]])
+        out[name] = row
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--duration", type=float, default=120.0)
+    ap.add_argument("--scenarios", default="circle,flight")
+    ap.add_argument("--axes", default="heading_error,heading_sigma,imu_grade,gnss_rate")
+    ap.add_argument("--devices", type=int, default=2 * (os.cpu_count() or 1))
+    ap.add_argument("--quick", action="store_true", help="4 seeds, 40 s: a smoke run")
+    ap.add_argument("--out", type=Path, default=HERE / "results" / "augmented_study.json")
+    args = ap.parse_args()
+    if args.quick:
+        args.runs, args.duration = 4, 40.0
+        if args.out == HERE / "results" / "augmented_study.json":
+            args.out = HERE / "results" / "augmented_study_quick.json"
+    import jax
+
+    jax.config.update("jax_num_cpu_devices", args.devices)
+    import dataclasses
+
+    from _machine import stamp, write_results
+
+    import jaxnav  # noqa: F401
+    from jaxnav.nav import run_mc, run_sweep
+
+    out = dict(stamp(), runs=args.runs, duration_s=args.duration, filters=list(FILTERS), results={})
+    t_all = time.perf_counter()
+    for scen in args.scenarios.split(","):
+        base = scenario_setup(scen, args.duration)
+        out["results"][scen] = {"setup": dataclasses.asdict(base)}
+        for axis in args.axes.split(","):
+            spec = axes()[axis]
+            t0 = time.perf_counter()
+            if axis == "gnss_rate":
+                results = [run_mc(dataclasses.replace(base, gnss_rate=r), FILTERS, runs=args.runs,
+                                  progress=False) for r in spec]
+                points = [{"gnss_rate": r} for r in spec]
+            else:
+                sw = run_sweep(base, spec, FILTERS, runs=args.runs, progress=False)
+                results, points = list(sw.results), spec
+            wall = time.perf_counter() - t0
+            out["results"][scen][axis] = dict(points=points, wall_s=wall,
+                                              summary=[point_summary(r) for r in results])
+            print(f"{scen} {axis}: {len(points)} points x {args.runs} runs x {len(FILTERS)} filters "
+                  f"in {wall:.0f} s", flush=True)
+            for p, s in zip(points, out["results"][scen][axis]["summary"]):
+                cells = "  ".join(f"{n}: yaw {s[n]['yaw_deg'][0]:.3f}+-{s[n]['yaw_deg'][1]:.3f}"
+                                  for n in FILTERS)
+                print(f"   {p}: {cells}", flush=True)
+            write_results(args.out, out)  # partial results survive an interruption
+    out["wall_s"] = time.perf_counter() - t_all
+    write_results(args.out, out)
+    print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
