@@ -58,7 +58,7 @@ def test_vmapped_runs_equal_the_one_run_loop(mc):
 
 def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
     again = nav.run_mc(SETUP, ("ekf", "ackf"), seeds=mc.seeds, chunk=3)
-    one_by_one = nav.run_mc(SETUP, ("ekf",), seeds=mc.seeds, chunk=1)
+    one_by_one = nav.run_mc(SETUP, ("ekf",), seeds=mc.seeds, chunk=2)  # 3 seeds: a padded last chunk
     for name in ("ekf", "ackf"):
         for key, value in mc.per_filter[name].arrays().items():
             np.testing.assert_array_equal(again.per_filter[name].arrays()[key], value)
@@ -69,8 +69,8 @@ def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
 def test_nees_recorded_is_the_quadratic_form():
     """The recorded NEES equals e^T P^-1 e with the full 9x9 block (checked against a run
     whose covariances are all kept)."""
-    setup = dataclasses.replace(SETUP, duration=314.0)
-    res = nav.run_mc(setup, ("ekf",), seeds=[2])
+    setup = SETUP  # the module's study: its EKF programs are compiled already
+    res = nav.run_mc(setup, ("ekf",), seeds=[2], chunk=1)
     no_samples = dataclasses.replace(res, per_filter={"ekf": dataclasses.replace(
         res.per_filter["ekf"], n_after=np.zeros(1, int))})
     assert np.isnan(no_samples.rmse("ekf")["position_m"]).all()  # nothing after the burn-in
@@ -173,26 +173,31 @@ def test_choose_chunk():
     assert nav.choose_chunk(3, 100, 2) == 4  # rounded up to the devices
 
 
-def test_sharded_over_two_devices_equals_one_device():
+def test_sharded_over_two_devices_equals_one_device(tmp_path):
     """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged."""
     code = textwrap.dedent("""
         import jax, numpy as np
         from jaxnav import nav, pipeline
         assert len(jax.devices()) == 2, jax.devices()
-        setup = nav.StudySetup(scenario="static", preset="adis16405-calibrated", duration=8.0,
-                               burn_in=2.0)
-        two = nav.run_mc(setup, ("ekf",), runs=4, chunk=4)
-        one = nav.run_mc(setup, ("ekf",), runs=4, chunk=4, devices=jax.devices()[:1])
+        setup = nav.StudySetup(scenario="uav", preset="adis16405-calibrated", start=304.0,
+                               duration=344.0, burn_in=10.0)
+        two = nav.run_mc(setup, ("ekf",), seeds=[5, 6, 7], chunk=2)
         assert len(two.info["devices"]) == 2
-        for k, v in one.per_filter["ekf"].arrays().items():
-            np.testing.assert_allclose(two.per_filter["ekf"].arrays()[k], v, rtol=1e-9, atol=1e-10)
+        np.savez(OUT, **two.per_filter["ekf"].arrays())
         print("OK")
     """)
+    path = tmp_path / "two.npz"
+    code = f"OUT = {str(path)!r}\n" + code
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
+    one = nav.run_mc(SETUP, ("ekf",), seeds=[5, 6, 7], chunk=2)  # this process: one device
+    assert len(one.info["devices"]) == 1
+    with np.load(path) as two:
+        for k, v in one.per_filter["ekf"].arrays().items():
+            np.testing.assert_allclose(two[k], v, rtol=1e-9, atol=1e-10, err_msg=k)
 
 
 def test_mc_commands_use_two_cpu_devices_per_core_unless_told():

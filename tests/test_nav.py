@@ -76,7 +76,9 @@ def test_limit_attitude_spread():
 
 
 def test_ekf_and_ackf_agree_when_errors_are_tiny():
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=374.0, duration=424.0,
+    # 61 s: the run is cut into the same 60 s chunks as the `shu` fixture's, so it reuses their
+    # compiled EKF and ACKF programs
+    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=374.0, duration=435.0,
                        pos_std=0.05, vel_std=0.02, att_std_deg=0.2)
     res = run_study(setup, ("ekf", "ackf"), seed=3)
     d = res["ekf"].err - res["ackf"].err  # same truth: the difference of the estimates

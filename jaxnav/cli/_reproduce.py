@@ -5,12 +5,15 @@ paper's numbers."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
 
 from ..filters import display_name
 from ..ins import TANGENT
+from ..io import atomic_write
 from ..nav import (
     FLIGHT_COLUMNS,
     PAPER_FILTERS,
@@ -93,7 +96,10 @@ def flight_mc(case: str, runs: int, out: Path | None, filters=PAPER_FILTERS, see
         print(f"{display_name(f):<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
     if out is not None:
         save_mc(rep.result, out)
-        print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
+        table = dict(case=case, runs=runs, seeds=[seed, seed + runs - 1], columns=list(FLIGHT_COLUMNS),
+                     setup=dataclasses.asdict(rep.setup), table=rep.table, paper=rep.paper)
+        atomic_write(out / f"flight_{case}_mc.json", json.dumps(table, indent=1) + "\n")
+        print(f"wrote mc.npz, mc.json, flight_{case}_mc.json, mc_errors.png, mc_nees.png in {out}")
     return rep
 
 
