@@ -11,8 +11,10 @@ ROOT = Path(__file__).resolve().parents[1] / "jaxnav"
 # Layer of each top-level module or package of jaxnav (docs/design.md, "Layers").
 LAYER = {"transforms": 1, "_linalg": 1, "_units": 1, "_model": 2, "_spaces": 2, "filters": 3,
          "learn": 4, "ins": 5, "nav": 6, "io": 7, "pipeline": 8, "cli": 9}
-# io is pure NumPy: of the library above it, it uses only the filter registry's names.
-ALLOWED_EXTRA = {("io", "filters")}
+# io is pure NumPy: of the library above it, it uses only the filter registry's names. A
+# trajectory from a KF-GINS .nav truth (ins/_motion.py) reads the file with io's reader, lazily
+# inside load_nav_trajectory, so that the one .nav parser serves everything (docs/design.md).
+ALLOWED_EXTRA = {("io", "filters"), ("ins", "io")}
 
 
 def _unit(path: Path) -> str:

@@ -58,6 +58,8 @@ from ._model import initial_cov as initial_cov
 from ._model import ins_model as ins_model
 from ._model import ins_observation as ins_observation
 from ._model import ins_propagate as ins_propagate
+from ._motion import MOTION_COLUMNS as MOTION_COLUMNS
+from ._motion import MOTION_INITIAL_COLUMNS as MOTION_INITIAL_COLUMNS
 from ._motion import MotionDef as MotionDef
 from ._motion import NavTrajectory as NavTrajectory
 from ._motion import load_motion_def as load_motion_def

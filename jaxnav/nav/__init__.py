@@ -63,6 +63,7 @@ from ._study import StudyProblem as StudyProblem
 from ._study import StudyRun as StudyRun
 from ._study import StudySetup as StudySetup
 from ._study import run_study as run_study
+from ._study import scaled_spec as scaled_spec
 from ._study import study_params as study_params
 from ._study import study_problem as study_problem
 from ._study import with_params as with_params

@@ -30,6 +30,7 @@ from ._evaluate import outage_windows as outage_windows
 from ._evaluate import plot_evaluation as plot_evaluation
 from ._evaluate import stats as stats
 from ._evaluate import std_path_for as std_path_for
+from ._mc_files import SWEEP_METRICS as SWEEP_METRICS
 from ._mc_files import load_mc as load_mc
 from ._mc_files import save_mc as save_mc
 from ._mc_files import save_sweep as save_sweep
