@@ -38,7 +38,8 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     little uncertainty.
     """
     traj = ins.scenario(scenario)
-    if duration is not None and duration > traj.duration + 1e-9:
+    if scenario not in ins.SCENARIOS and duration is not None and duration > traj.duration + 1e-9:
+        # a file's trajectory ends with the file (the built-ins continue their motion)
         raise ValueError(f"duration = {duration:g} s is longer than the trajectory {scenario!r} "
                          f"({traj.duration:g} s).")
     if isinstance(traj, ins.NavTrajectory) and start_sow == DEFAULT_SOW and week == DEFAULT_WEEK:
