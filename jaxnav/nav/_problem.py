@@ -216,35 +216,37 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     ``max_angle``; ``s = 1`` (``P0`` unchanged) if it already is, and always for the EKF.
     """
     P0 = jnp.asarray(P0, dtype=float)
-    d = P0.shape[0]
-    dim = filt.sigma_point_dim(d, noise_dim)
-    if dim is None:  # no sigma points (the EKF)
+    s = _attitude_scale(filt, P0, noise_dim, max_angle)
+    if s is None or float(s) == 1.0:  # no sigma points (the EKF), or inside the chart already
         return P0, 1.0
-    X, _, _ = filt.rule.unit_points(dim)
-    L = np.linalg.cholesky(np.asarray(P0))
-    att = np.asarray(X)[:, :d] @ L[TANGENT.att].T
-    worst = float(np.max(np.linalg.norm(att, axis=1)))
-    if worst <= max_angle:
-        return P0, 1.0
-    s = max_angle / worst
-    scale = jnp.ones(d).at[TANGENT.att].set(s)
-    return P0 * scale[:, None] * scale[None, :], s
+    return _scale_attitude(P0, s), float(s)
 
 
 def limit_attitude_spread_traced(filt: AbstractFilter, P0, noise_dim: int = 18,
                                  max_angle: float = MAX_POINT_ANGLE) -> Array:
-    """:func:`limit_attitude_spread`'s ``P0'`` written in JAX operations, for a traced ``P0``
-    (a Monte-Carlo sweep over the initial attitude sigma)."""
+    """:func:`limit_attitude_spread`'s ``P0'`` for a traced ``P0`` (a Monte-Carlo sweep over
+    the initial attitude sigma): the same scale, without the Python branch on its value."""
+    s = _attitude_scale(filt, P0, noise_dim, max_angle)
+    return P0 if s is None else _scale_attitude(P0, s)
+
+
+def _attitude_scale(filt, P0, noise_dim, max_angle):
+    """The scale ``s <= 1`` of :func:`limit_attitude_spread` (a JAX scalar), or None for a
+    filter without sigma points."""
     d = P0.shape[0]
     dim = filt.sigma_point_dim(d, noise_dim)
     if dim is None:
-        return P0
+        return None
     X, _, _ = filt.rule.unit_points(dim)
     L = jnp.linalg.cholesky(P0)
     att = jnp.asarray(X)[:, :d] @ L[TANGENT.att].T
     worst = jnp.max(jnp.linalg.norm(att, axis=1))
-    s = jnp.where(worst <= max_angle, 1.0, max_angle / worst)
-    scale = jnp.ones(d).at[TANGENT.att].set(s)
+    return jnp.where(worst <= max_angle, 1.0, max_angle / worst)
+
+
+def _scale_attitude(P0, s):
+    """``S P0 S`` with ``S`` = ``s`` on the attitude rows and columns, 1 elsewhere."""
+    scale = jnp.ones(P0.shape[0]).at[TANGENT.att].set(s)
     return P0 * scale[:, None] * scale[None, :]
 
 
