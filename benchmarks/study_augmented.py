@@ -86,6 +86,46 @@ def point_summary(res) -> dict:
     return out
 
 
+def _label(axis: str, point: dict) -> str:
+    if axis == "gnss_rate":
+        return f"{point['gnss_rate']:g} Hz"
+    if axis == "imu_grade":
+        return f"x{point['imu_noise_scale']:g}"
+    return f"{point['att_std_deg' if axis == 'heading_sigma' else 'yaw_error_deg']:g} deg"
+
+
+AXIS_TITLES = {"heading_error": "true yaw error (attitude sigma 30 deg)",
+               "heading_sigma": "attitude sigma = yaw error", "imu_grade": "IMU noise and bias x",
+               "gnss_rate": "RTK rate"}
+
+
+def report(out: dict) -> str:
+    """Markdown tables of a results file: per scenario and axis, the yaw RMSE [deg] of each
+    filter (mean +- 95% interval), the paired differences ACKF - CKF, AUKF - UKF and ACKF - EKF,
+    the position RMSE of EKF / CKF / ACKF and their average NEES9."""
+    fmt = lambda mc, sign="", d=2: f"{mc[0]:{sign}.{d}f} ± {mc[1]:.{d}f}"  # noqa: E731
+    lines = []
+    for scen, axes_ in out["results"].items():
+        for axis, res in axes_.items():
+            if axis == "setup":
+                continue
+            took = f"{res['wall_s'] / 60:.0f} min, load {res.get('load_average')}"
+            lines += [f"**{scen}, {AXIS_TITLES[axis]}** ({took})",
+                      "", "| " + " | ".join([AXIS_TITLES[axis], *[n.upper() for n in FILTERS],
+                                             "ACKF − CKF", "AUKF − UKF", "ACKF − EKF",
+                                             "pos EKF / CKF / ACKF [m]", "NEES9 EKF / CKF / ACKF"]) + " |",
+                      "|" + "---|" * (len(FILTERS) + 6)]
+            for point, s in zip(res["points"], res["summary"]):
+                cells = [_label(axis, point), *[fmt(s[n]["yaw_deg"]) for n in FILTERS],
+                         fmt(s["ackf"]["yaw_minus_twin"], "+", 3), fmt(s["aukf"]["yaw_minus_twin"], "+", 3),
+                         fmt(s["ackf"]["yaw_minus_ekf"], "+", 3),
+                         " / ".join(f"{s[n]['position_m'][0]:.3f}" for n in ("ekf", "ckf", "ackf")),
+                         " / ".join(f"{s[n]['nees9']:.3g}" for n in ("ekf", "ckf", "ackf"))]
+                lines.append("| " + " | ".join(cells) + " |")
+            lines.append("")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=100)
@@ -95,7 +135,17 @@ def main() -> None:
     ap.add_argument("--devices", type=int, default=2 * (os.cpu_count() or 1))
     ap.add_argument("--quick", action="store_true", help="4 seeds, 40 s: a smoke run")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "augmented_study.json")
+    ap.add_argument("--fresh", action="store_true",
+                    help="start a new results file (default: merge the axes run now into an existing one "
+                         "of the same runs and duration)")
+    ap.add_argument("--report", action="store_true",
+                    help="print the Markdown tables of the results file and stop (nothing is run)")
     args = ap.parse_args()
+    if args.report:
+        import json
+
+        print(report(json.loads(args.out.read_text())))
+        return
     if args.quick:
         args.runs, args.duration = 4, 40.0
         if args.out == HERE / "results" / "augmented_study.json":
@@ -104,17 +154,25 @@ def main() -> None:
 
     jax.config.update("jax_num_cpu_devices", args.devices)
     import dataclasses
+    import json
 
-    from _machine import stamp, write_results
+    from _machine import cpu_model, stamp, write_results
 
     import jaxnav  # noqa: F401
     from jaxnav.nav import run_mc, run_sweep
 
     out = dict(stamp(), runs=args.runs, duration_s=args.duration, filters=list(FILTERS), results={})
+    if args.out.exists() and not args.fresh:
+        old = json.loads(args.out.read_text())
+        if (old.get("runs"), old.get("duration_s"), old.get("filters")) != (args.runs, args.duration,
+                                                                          list(FILTERS)):
+            sys.exit(f"{args.out} holds runs={old.get('runs')}, duration={old.get('duration_s')} s: "
+                     "pass --fresh to replace it, or --out for a new file")
+        out["results"] = old["results"]  # the axes not run now are kept as they were
     t_all = time.perf_counter()
     for scen in args.scenarios.split(","):
         base = scenario_setup(scen, args.duration)
-        out["results"][scen] = {"setup": dataclasses.asdict(base)}
+        out["results"].setdefault(scen, {})["setup"] = dataclasses.asdict(base)
         for axis in args.axes.split(","):
             spec = axes()[axis]
             t0 = time.perf_counter()
@@ -126,7 +184,8 @@ def main() -> None:
                 sw = run_sweep(base, spec, FILTERS, runs=args.runs, progress=False)
                 results, points = list(sw.results), spec
             wall = time.perf_counter() - t0
-            out["results"][scen][axis] = dict(points=points, wall_s=wall,
+            out["results"][scen][axis] = dict(stamp(), machine=cpu_model(), devices=args.devices,
+                                              points=points, wall_s=wall,
                                               summary=[point_summary(r) for r in results])
             print(f"{scen} {axis}: {len(points)} points x {args.runs} runs x {len(FILTERS)} filters "
                   f"in {wall:.0f} s", flush=True)
@@ -135,9 +194,8 @@ def main() -> None:
                                   for n in FILTERS)
                 print(f"   {p}: {cells}", flush=True)
             write_results(args.out, out)  # partial results survive an interruption
-    out["wall_s"] = time.perf_counter() - t_all
     write_results(args.out, out)
-    print(f"wrote {args.out} ({out['wall_s']:.0f} s)")
+    print(f"{time.perf_counter() - t_all:.0f} s in all")
 
 
 if __name__ == "__main__":
