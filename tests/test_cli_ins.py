@@ -41,6 +41,7 @@ def test_pure_ins_from_config_120s(uav_files):
     assert float(np.linalg.norm(err)) < 0.1
 
 
+@pytest.mark.slow
 def test_same_seed_same_files_and_different_seed_differs(tmp_path):
     for name, seed in (("a", 1), ("b", 1), ("c", 2)):
         cli.main(["simulate", "static", "--out", str(tmp_path / name), "--duration", "5",

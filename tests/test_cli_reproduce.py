@@ -15,6 +15,7 @@ def _row(text, name):
     return [float(v) for v in re.findall(r"-?\d+\.\d+", line)]
 
 
+@pytest.mark.slow
 def test_reproduce_table1_prints_the_engine_numbers(tmp_path, capsys):
     out = tmp_path / "t1"
     assert main(["reproduce", "table1", "--runs", "2", "--duration", "40", "--filters", "ekf",
@@ -34,6 +35,7 @@ def test_reproduce_table1_prints_the_engine_numbers(tmp_path, capsys):
     assert (out / "mc_errors.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_reproduce_flight_prints_rmse_after_30s(tmp_path, capsys):
     out = tmp_path / "fl"
     assert main(["reproduce", "flight", "--case", "shu", "--filters", "ekf", "--duration", "45",
@@ -57,6 +59,7 @@ def test_reproduce_rejects_unknown_filters(capsys):
     assert "--filters" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_reproduce_flight_runs_prints_mean_and_interval(tmp_path, capsys):
     """``--runs``: the Monte-Carlo table; seed 0's row of it is the single-run study's RMSE."""
     out = tmp_path / "flmc"

@@ -141,6 +141,7 @@ def test_detector_finds_a_standstill_and_trims_its_ends():
     assert 5.0 + 1.0 <= a <= 5.0 + 1.4 and 11.0 - 1.4 <= b <= 11.0 - 1.0, runs
 
 
+@pytest.mark.slow
 def test_drive_aids_and_smoother(tmp_path, capsys):
     """The drive example (aids on) over its first 180 s with one 20 s outage, through
     ``jaxnav run --smooth``: every aid is applied, the NHC keeps the car on its road during the

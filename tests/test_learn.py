@@ -168,6 +168,7 @@ def _ins_run(duration, imu_rate, gnss_rate, seed=0):
     return spec, steps, x0, P0_ins
 
 
+@pytest.mark.slow
 def test_ins_gradient_matches_central_differences():
     spec, steps, x0, P0_ins = _ins_run(10.0, 20.0, 5.0)
     # Away from the truth (gnssstd 2x, vrw and arw 4x) the gradients are O(1-100), well above the
@@ -199,6 +200,7 @@ def _scale_gnss_std(path, factor):
                                            h=gnss.h, std_ned=gnss.std_ned * factor))
 
 
+@pytest.mark.slow
 def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     """Simulated KF-GINS files whose GNSS std columns claim 4x the real noise: `jaxnav tune`
     (defaults: EKF likelihood, L-BFGS) brings gnssstd within 20% of the truth with the truth

@@ -25,6 +25,7 @@ def mc():
     return nav.run_mc(SETUP, ("ekf", "ackf"), runs=3, seed=5, chunk=3)
 
 
+@pytest.mark.slow
 def test_vmapped_runs_equal_the_one_run_loop(mc):
     """Run i of the engine is run_study(seed=seeds[i]): same data, same filter output.
 
@@ -56,6 +57,7 @@ def test_vmapped_runs_equal_the_one_run_loop(mc):
     assert mc.t_record[0] == pytest.approx(1.0) and mc.t_record[-1] == pytest.approx(40.0)
 
 
+@pytest.mark.slow
 def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
     again = nav.run_mc(SETUP, ("ekf", "ackf"), seeds=mc.seeds, chunk=3)
     one_by_one = nav.run_mc(SETUP, ("ekf",), seeds=mc.seeds, chunk=2)  # 3 seeds: a padded last chunk
@@ -66,6 +68,7 @@ def test_same_seeds_reproduce_exactly_and_chunks_do_not_matter(mc):
         np.testing.assert_allclose(one_by_one.per_filter["ekf"].arrays()[key], value, rtol=1e-9, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_nees_recorded_is_the_quadratic_form():
     """The recorded NEES equals e^T P^-1 e with the full 9x9 block (checked against a run
     whose covariances are all kept)."""
@@ -130,6 +133,7 @@ def test_summary_statistics_against_numpy():
     assert row["nis3"]["mean"] == pytest.approx(per.nis_sum[healthy].sum() / (6 * 20))
 
 
+@pytest.mark.slow
 def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):
     summary = pipeline.save_mc(mc, tmp_path / "a", plots=False)
     back = pipeline.load_mc(tmp_path / "a")
@@ -173,6 +177,7 @@ def test_choose_chunk():
     assert nav.choose_chunk(3, 100, 2) == 4  # rounded up to the devices
 
 
+@pytest.mark.slow
 def test_sharded_over_two_devices_equals_one_device(tmp_path):
     """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged."""
     code = textwrap.dedent("""

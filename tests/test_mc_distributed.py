@@ -61,6 +61,7 @@ def _env(**extra):
     return env | {"JAXNAV_CACHE_DIR": "off"} | extra
 
 
+@pytest.mark.slow
 def test_two_processes_equal_one_process(tmp_path):
     """Both processes return the same full result, bit for bit that of one process running the
     same chunks (chunk 3 on one device): the shares are whole chunks, so every run is computed

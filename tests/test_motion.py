@@ -170,6 +170,7 @@ def test_increments_drive_the_mechanization_along_the_truth(motion_truth):
     assert np.linalg.norm(np.asarray(out.vel[-1] - truth.vel[-1])) < 1e-3
 
 
+@pytest.mark.slow
 def test_gnss_visibility_hides_fixes(motion_file, tmp_path):
     out = tmp_path / "sim"
     assert main(["simulate", str(motion_file), "--out", str(out)]) == 0
@@ -182,6 +183,7 @@ def test_gnss_visibility_hides_fixes(motion_file, tmp_path):
     assert len(nav) == 50 * 50 + 1
 
 
+@pytest.mark.slow
 def test_mc_on_a_motion_definition_uses_only_visible_fixes(motion_file):
     res = run_mc(StudySetup(scenario=str(motion_file), preset="adis16405-calibrated", burn_in=10.0),
                  ("ekf",), runs=2)
@@ -191,6 +193,7 @@ def test_mc_on_a_motion_definition_uses_only_visible_fixes(motion_file):
     assert np.all(rm < 1.0), rm
 
 
+@pytest.mark.slow
 def test_nav_truth_round_trip(tmp_path):
     """A KF-GINS truth of the circle, interpolated back: the same increments and positions."""
     assert main(["simulate", "circle", "--out", str(tmp_path), "--duration", "20"]) == 0

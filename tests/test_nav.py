@@ -26,6 +26,7 @@ def shu():
 
 
 @pytest.mark.parametrize("name", ["ekf", "ckf", "ackf", "ukf", "aukf"])
+@pytest.mark.slow
 def test_each_filter_converges(shu, name):
     res = shu[name]
     assert res.healthy
@@ -35,6 +36,7 @@ def test_each_filter_converges(shu, name):
 
 
 @pytest.mark.parametrize("name", ["ckf", "ackf", "ukf", "aukf"])
+@pytest.mark.slow
 def test_sigma_point_filters_are_consistent(shu, name):
     """Time-averaged NEES of the 9 navigation states within a factor 2 of its expectation 9 (a
     single run's time average is strongly correlated, so a chi-square band would be too tight)."""
@@ -42,6 +44,7 @@ def test_sigma_point_filters_are_consistent(shu, name):
 
 
 @pytest.mark.parametrize("att_std", [50.0])
+@pytest.mark.slow
 def test_large_heading_error_ackf_recovers_within_60s(att_std):
     """From the LHU 33 deg heading error, with an initial attitude sigma wide enough that the
     ACKF's points would wrap past 180 deg without limit_attitude_spread: attitude RMSE after
@@ -75,6 +78,7 @@ def test_limit_attitude_spread():
     assert s4 == 1.0
 
 
+@pytest.mark.slow
 def test_ekf_and_ackf_agree_when_errors_are_tiny():
     # 61 s: the run is cut into the same 60 s chunks as the `shu` fixture's, so it reuses their
     # compiled EKF and ACKF programs
@@ -97,6 +101,7 @@ def test_fix_between_samples_is_applied_at_its_own_time():
     assert int(np.asarray(steps.is_imu).sum()) == 10 and len(ts) == 11
 
 
+@pytest.mark.slow
 def test_large_turn_on_bias_needs_it_in_the_bias_model():
     """Full ADIS16405 turn-on biases (3 deg/s, 50 mg) on the circle: with the in-run-only
     Gauss-Markov sigma the EKF is overconfident; with the turn-on constant in the bias model's

@@ -220,6 +220,7 @@ def _gap_config(tmp_path, **changes):
                          antlever=(0.0, 0.0, 0.0), **changes)
 
 
+@pytest.mark.slow
 def test_heading_stays_consistent_at_a_long_standstill(tmp_path):
     """The simulated UAV lands at 700 s and stands still (heading unobservable with position
     fixes): over 300 s of standing the yaw error stays within 3 sigma in >= 95% of the epochs,

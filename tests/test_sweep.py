@@ -18,6 +18,7 @@ def sweep():
                      progress=False)
 
 
+@pytest.mark.slow
 def test_grid_order_and_one_compile(sweep):
     np.testing.assert_array_equal(sweep.grid, [[0, 1], [0, 3], [10, 1], [10, 3]])
     assert sweep.keys == ("yaw_error_deg", "rtk_scale")
@@ -26,6 +27,7 @@ def test_grid_order_and_one_compile(sweep):
     assert [r.setup.rtk_scale for r in sweep.results] == [1, 3, 1, 3]
 
 
+@pytest.mark.slow
 def test_a_point_is_the_study_of_its_setup(sweep):
     """Point 3 (yaw error 10 deg, RTK sigma x3) equals run_mc of that setup, which reuses the
     compiled program, and the single-run path run_study for each seed."""
@@ -39,6 +41,7 @@ def test_a_point_is_the_study_of_its_setup(sweep):
     np.testing.assert_allclose(point.rmse("ekf")["position_m"][1], one.rmse["position_m"], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_parameters_reach_the_simulation_and_the_filter(sweep):
     """Tripling the RTK sigma (simulated noise and the filter's R together) keeps the NIS near 3
     and raises the position error; the initial yaw error shows in the first record."""

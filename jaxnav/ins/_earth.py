@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import ArrayLike, Float
 
@@ -37,6 +38,7 @@ Vec3 = Float[ArrayLike, "3"]
 Scalar = Float[ArrayLike, ""]
 
 
+@jax.jit
 def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
     """``(R_M, R_N)``: meridian and prime-vertical radii of curvature [m] (Groves 2.105-2.106)."""
     s2 = jnp.sin(lat) ** 2
@@ -45,6 +47,7 @@ def radii(lat: Scalar) -> tuple[Scalar, Scalar]:
     return WGS84_A * (1.0 - WGS84_E2) / (w * sw), WGS84_A / sw
 
 
+@jax.jit
 def gravity(lat: Scalar, h: Scalar) -> Scalar:
     """Magnitude of WGS-84 normal gravity [m/s^2] at geodetic latitude ``lat`` and height ``h``.
 
@@ -58,16 +61,19 @@ def gravity(lat: Scalar, h: Scalar) -> Scalar:
                  + 3.0 / WGS84_A**2 * h * h)
 
 
+@jax.jit
 def gravity_ned(lat: Scalar, h: Scalar) -> Vec3:
     """Normal gravity vector in NED ``[0, 0, g]``."""
     return jnp.stack([jnp.zeros_like(h), jnp.zeros_like(h), gravity(lat, h)])
 
 
+@jax.jit
 def omega_ie_n(lat: Scalar) -> Vec3:
     """Earth rate in NED ``[w cos lat, 0, -w sin lat]`` (Groves 5.41)."""
     return OMEGA_IE * jnp.stack([jnp.cos(lat), jnp.zeros_like(lat), -jnp.sin(lat)])
 
 
+@jax.jit
 def omega_en_n(lat: Scalar, h: Scalar, v_n: Vec3) -> Vec3:
     """Transport rate ``[vE/(RN+h), -vN/(RM+h), -vE tan(lat)/(RN+h)]`` (Groves 5.44)."""
     rm, rn = radii(lat)
@@ -75,6 +81,7 @@ def omega_en_n(lat: Scalar, h: Scalar, v_n: Vec3) -> Vec3:
     return jnp.stack([v_n[1] / (rn + h), -v_n[0] / (rm + h), -v_n[1] * tan_lat / (rn + h)])
 
 
+@jax.jit
 def geodetic_to_ecef(pos: Vec3) -> Vec3:
     """``[lat, lon, h]`` -> ECEF ``[x, y, z]`` [m] (Groves 2.112)."""
     lat, lon, h = pos[0], pos[1], pos[2]
@@ -84,6 +91,7 @@ def geodetic_to_ecef(pos: Vec3) -> Vec3:
                       (rn * (1.0 - WGS84_E2) + h) * jnp.sin(lat)])
 
 
+@jax.jit
 def ecef_to_geodetic(r: Vec3) -> Vec3:
     """ECEF -> ``[lat, lon, h]``: Bowring's parametric-latitude start, then three Newton-like
     refinements of ``lat = atan2(z + e^2 R_N sin(lat), p)`` with the height from the normal.
@@ -105,12 +113,14 @@ def ecef_to_geodetic(r: Vec3) -> Vec3:
     return jnp.stack([lat, lon, h])
 
 
+@jax.jit
 def dcm_ecef_from_ned(lat: Scalar, lon: Scalar) -> Float[ArrayLike, "3 3"]:
     """``C_n^e``: NED axes at ``(lat, lon)`` expressed in ECEF (Groves 2.150 transposed)."""
     sl, cl, so, co = jnp.sin(lat), jnp.cos(lat), jnp.sin(lon), jnp.cos(lon)
     return jnp.array([[-sl * co, -so, -cl * co], [-sl * so, co, -cl * so], [cl, jnp.zeros_like(cl), -sl]])
 
 
+@jax.jit
 def ned_offset(pos: Vec3, ref: Vec3) -> Vec3:
     """Curvilinear NED offset of ``pos`` from ``ref`` [m]: ``[dlat (RM+h), dlon (RN+h) cos lat,
     -dh]`` with the radii at ``ref`` (the error metric of KF-GINS; exact to first order)."""
@@ -120,6 +130,7 @@ def ned_offset(pos: Vec3, ref: Vec3) -> Vec3:
                       -(pos[2] - ref[2])])
 
 
+@jax.jit
 def ned_to_geodetic_offset(dn: Vec3, ref: Vec3) -> Vec3:
     """Inverse of :func:`ned_offset`: ``ref`` moved by the NED step ``dn`` [m]."""
     rm, rn = radii(ref[0])
@@ -140,6 +151,7 @@ class EarthTerms(NamedTuple):
     g: Scalar
 
 
+@jax.jit
 def earth_terms(lat: Scalar, h: Scalar) -> EarthTerms:
     """:class:`EarthTerms` at ``(lat, h)``, exactly (Groves 2.105-2.106, 5.41, 5.44;
     TR8350.2 Eqs. 4-1, 4-3)."""

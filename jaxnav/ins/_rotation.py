@@ -9,6 +9,7 @@ References: Groves (2013) Sec. 2.2; Savage (1998) Vol. 1 Ch. 3; Shin (2005) App.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jaxtyping import ArrayLike, Float
 
@@ -41,12 +42,14 @@ def _matvec(C, v):
     return _dot(C, v[..., None, :])
 
 
+@jax.jit
 def skew(v: Vec3) -> Mat3:
     """The cross-product matrix ``[v x]`` with ``skew(a) @ b == cross(a, b)``."""
     z = jnp.zeros((), v.dtype)
     return jnp.array([[z, -v[2], v[1]], [v[2], z, -v[0]], [-v[1], v[0], z]])
 
 
+@jax.jit
 def quat_mul(p: Quat, q: Quat) -> Quat:
     """Hamilton product ``p (x) q``."""
     p0, pv = p[0], p[1:]
@@ -55,22 +58,26 @@ def quat_mul(p: Quat, q: Quat) -> Quat:
                             p0 * qv + q0 * pv + jnp.cross(pv, qv)])
 
 
+@jax.jit
 def quat_conj(q: Quat) -> Quat:
     """Conjugate (the inverse of a unit quaternion)."""
     return q * jnp.array([1.0, -1.0, -1.0, -1.0])
 
 
+@jax.jit
 def quat_normalize(q: Quat) -> Quat:
     """Unit quaternion with a non-negative scalar part (the two signs are the same rotation)."""
     q = q / jnp.sqrt(_dot(q, q))  # unrolled (see _dot): a reduce per point under vmap is slow
     return jnp.where(q[0] < 0, -q, q)
 
 
+@jax.jit
 def quat_rotate(q: Quat, v: Vec3) -> Vec3:
     """``q (x) v (x) q*`` for a unit ``q``: the body vector ``v`` in the navigation frame."""
     return _matvec(dcm_from_quat(q), v)
 
 
+@jax.jit
 def dcm_from_quat(q: Quat) -> Mat3:
     """``C_b^n`` from ``q_b^n`` (Groves Eq. 2.34)."""
     a, b, c, d = q[0], q[1], q[2], q[3]
@@ -81,6 +88,7 @@ def dcm_from_quat(q: Quat) -> Mat3:
     ])
 
 
+@jax.jit
 def quat_from_dcm(C: Mat3) -> Quat:
     """``q_b^n`` from ``C_b^n`` by Shepperd's method: the largest of the four candidate
     denominators is used, so it is accurate for every rotation; every branch's square root is
@@ -108,6 +116,7 @@ def quat_from_dcm(C: Mat3) -> Quat:
     return quat_normalize(q)
 
 
+@jax.jit
 def dcm_from_euler(euler: Vec3) -> Mat3:
     """``C_b^n = R_z(yaw) R_y(pitch) R_x(roll)`` from ``[roll, pitch, yaw]`` (Groves Eq. 2.22)."""
     r, p, y = euler[0], euler[1], euler[2]
@@ -119,6 +128,7 @@ def dcm_from_euler(euler: Vec3) -> Mat3:
     ])
 
 
+@jax.jit
 def euler_from_dcm(C: Mat3) -> Vec3:
     """``[roll, pitch, yaw]`` from ``C_b^n`` (Groves Eq. 2.23). Pitch uses ``atan2`` rather than
     ``asin``, so it keeps full precision near +-90 deg; there roll and yaw are not separable
@@ -129,6 +139,7 @@ def euler_from_dcm(C: Mat3) -> Vec3:
     return jnp.stack([roll, pitch, yaw])
 
 
+@jax.jit
 def quat_from_euler(euler: Vec3) -> Quat:
     """``q_b^n`` from ``[roll, pitch, yaw]`` (product of the three axis quaternions)."""
     hr, hp, hy = 0.5 * euler[0], 0.5 * euler[1], 0.5 * euler[2]
@@ -142,11 +153,13 @@ def quat_from_euler(euler: Vec3) -> Quat:
     return quat_normalize(q)
 
 
+@jax.jit
 def euler_from_quat(q: Quat) -> Vec3:
     """``[roll, pitch, yaw]`` from ``q_b^n``."""
     return euler_from_dcm(dcm_from_quat(q))
 
 
+@jax.jit
 def rotvec_to_quat(phi: Vec3) -> Quat:
     """``exp``: the quaternion of a rotation by ``|phi|`` about ``phi / |phi|``.
 
@@ -161,6 +174,7 @@ def rotvec_to_quat(phi: Vec3) -> Quat:
     return jnp.concatenate([jnp.reshape(c, (1,)), s * phi])
 
 
+@jax.jit
 def quat_to_rotvec(q: Quat) -> Vec3:
     """``log``: the rotation vector of a unit quaternion, angle in [0, pi] (sign of q chosen so
     that the scalar part is non-negative). Safe (value and gradient) near the identity."""
