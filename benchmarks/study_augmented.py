@@ -28,6 +28,7 @@ axes); ``--quick`` for a smoke run (4 seeds, 40 s).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -142,8 +143,6 @@ def main() -> None:
                     help="print the Markdown tables of the results file and stop (nothing is run)")
     args = ap.parse_args()
     if args.report:
-        import json
-
         print(report(json.loads(args.out.read_text())))
         return
     if args.quick:
@@ -154,7 +153,6 @@ def main() -> None:
 
     jax.config.update("jax_num_cpu_devices", args.devices)
     import dataclasses
-    import json
 
     from _machine import cpu_model, stamp, write_results
 

@@ -9,9 +9,11 @@ from pathlib import Path
 # a second run of the suite loads what the first compiled. Eviction (a size cap) makes JAX lock
 # the folder, so that one process never reads an entry another is still writing.
 os.environ["JAXNAV_CACHE_DIR"] = "off"
+from jaxnav.cli import switched_off  # noqa: E402  (imports jax: its settings are applied below)
+
 _TEST_CACHE = os.environ.get("JAXNAV_TEST_CACHE_DIR",
                              str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-cache"))
-if _TEST_CACHE.strip().lower() not in ("", "off", "0", "none", "false"):
+if not switched_off(_TEST_CACHE):
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _TEST_CACHE)
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")

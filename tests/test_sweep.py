@@ -46,6 +46,7 @@ def test_parameters_reach_the_simulation_and_the_filter(sweep):
     """Tripling the RTK sigma (simulated noise and the filter's R together) keeps the NIS near 3
     and raises the position error; the initial yaw error shows in the first record."""
     s = sweep.summaries()
+    assert len(s) == 4  # the loop below checks every point of the 2 x 2 grid
     for row in s:
         assert 1.5 < row["ekf"]["nis3"]["mean"] < 5.0
     assert s[1]["ekf"]["position_m"]["mean"] > 1.5 * s[0]["ekf"]["position_m"]["mean"]

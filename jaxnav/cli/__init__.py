@@ -13,8 +13,8 @@ from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
 from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS, SWEEP_KEYS
 
-__all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "EXIT_INPUT_ERROR",
-           "EXIT_FILTER_FAILED"]
+__all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "switched_off",
+           "EXIT_INPUT_ERROR", "EXIT_FILTER_FAILED"]
 
 #: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
@@ -217,6 +217,12 @@ def default_cache_dir() -> Path:
     return Path(base) / "jaxnav" / "jax-cache"
 
 
+def switched_off(value: str) -> bool:
+    """Whether a cache-folder variable's value means "no cache": ``off``, ``0``, ``none``,
+    ``false`` (any case) or empty."""
+    return value.strip().lower() in ("", "off", "0", "none", "false")
+
+
 def compilation_cache() -> str | None:
     """Turn on JAX's persistent compilation cache for the commands (on by default): a second
     ``jaxnav run``/``mc``/``reproduce`` of the same shapes in a new process loads its compiled
@@ -232,7 +238,7 @@ def compilation_cache() -> str | None:
     where = os.environ.get("JAXNAV_CACHE_DIR")
     if where is None:
         where = str(default_cache_dir())
-    elif where.strip().lower() in ("", "off", "0", "none", "false"):
+    elif switched_off(where):
         return None
     try:
         Path(where).mkdir(parents=True, exist_ok=True)
