@@ -11,6 +11,7 @@ from __future__ import annotations
 import abc
 
 import equinox as eqx
+import jax
 from jaxtyping import Array, Float
 
 from ._linalg import vm
@@ -36,6 +37,16 @@ class AbstractStateSpace(eqx.Module):
     @abc.abstractmethod
     def mean(self, X: Float[Array, "N n"], w: Float[Array, " N"]) -> Float[Array, " n"]:
         """Weighted mean of the states ``X`` with weights ``w`` summing to one (some may be < 0)."""
+
+    def retract_points(self, x: Float[Array, " n"], dX: Float[Array, "N d"]) -> Float[Array, "N n"]:
+        """``retract(x, dX_i)`` for every row of ``dX`` (the sigma points); a space may
+        override it with a form written for the batch."""
+        return jax.vmap(self.retract, in_axes=(None, 0))(x, dX)
+
+    def difference_points(self, Y: Float[Array, "N n"], x: Float[Array, " n"]) -> Float[Array, "N d"]:
+        """``difference(Y_i, x)`` for every row of ``Y``; a space may override it with a form
+        written for the batch."""
+        return jax.vmap(self.difference, in_axes=(0, None))(Y, x)
 
 
 class Euclidean(AbstractStateSpace):

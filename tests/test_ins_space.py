@@ -136,3 +136,22 @@ def test_space_options_are_validated():
         ins.InsSpace(position_mean="ECEF!")
     with pytest.raises(ValueError, match="quat_mean"):
         ins.InsSpace(quat_mean="slerp")
+
+
+def test_batched_retract_and_difference_equal_the_per_point_forms():
+    """``retract_points``/``difference_points`` (written on rows for the sigma points) equal
+    ``vmap`` of ``retract``/``difference`` to round-off, at metre and radian spreads."""
+    x = _state(jr.key(7))
+    scale = jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.5), jnp.full(12, 1e-3)])
+    dX = jr.normal(jr.key(8), (40, 21)) * scale[None, :]
+    got = SPACE.retract_points(x, dX)
+    ref = jax.vmap(SPACE.retract, in_axes=(None, 0))(x, dX)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(ref), rtol=1e-15, atol=1e-15)
+    Y = ref
+    got = SPACE.difference_points(Y, x)
+    ref = jax.vmap(SPACE.difference, in_axes=(0, None))(Y, x)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(ref), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(np.asarray(got), np.asarray(dX), atol=1e-9)  # the round trip
+    # the default (generic) forms are the vmapped ones
+    eu = jaxnav.Euclidean()
+    np.testing.assert_array_equal(np.asarray(eu.retract_points(x, Y)), np.asarray(x[None, :] + Y))

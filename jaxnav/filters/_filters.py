@@ -218,7 +218,7 @@ class SigmaPointFilter(AbstractFilter):
         X = jnp.asarray(lay.X)
         with jax.named_scope("points"):
             dX = mm(X[:lay.n_moved, :d], L.T)
-            pts = jax.vmap(model.space.retract, in_axes=(None, 0))(m, dX)
+            pts = model.space.retract_points(m, dX)
             rest = X.shape[0] - lay.n_moved
             if rest:
                 pts = jnp.concatenate([pts, jnp.broadcast_to(m, (rest,) + m.shape)])
@@ -240,7 +240,7 @@ class SigmaPointFilter(AbstractFilter):
         with jax.named_scope("mean"):
             m_pred = model.space.mean(Y, wm)
         with jax.named_scope("difference"):
-            dY = jax.vmap(model.space.difference, in_axes=(0, None))(Y, m_pred)
+            dY = model.space.difference_points(Y, m_pred)
         with jax.named_scope("covariance"):
             P_pred = mm((dY * wc[:, None]).T, dY)
         return Y, dY, m_pred, P_pred

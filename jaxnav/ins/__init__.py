@@ -88,6 +88,7 @@ from ._space import quaternion_mean as quaternion_mean
 from ._strapdown import NavState as NavState
 from ._strapdown import mechanize as mechanize
 from ._strapdown import rates_to_increments as rates_to_increments
+from ._strapdown import strapdown_rows as strapdown_rows
 from ._strapdown import strapdown_step as strapdown_step
 from ._trajectory import SCENARIOS as SCENARIOS
 from ._trajectory import AbstractTrajectory as AbstractTrajectory

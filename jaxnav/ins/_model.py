@@ -19,7 +19,7 @@ from ._imu import ImuErrorSpec, gm_phi
 from ._layout import NOISE, NOISE_DIM, STATE, STATE_DIM, TANGENT_DIM
 from ._rotation import _matvec, dcm_from_quat
 from ._space import InsSpace
-from ._strapdown import NavState, strapdown_step
+from ._strapdown import strapdown_rows
 
 __all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "TANGENT_DIM",
            "imu_samples", "ins_propagate", "compensate_increments", "ins_model",
@@ -72,24 +72,40 @@ class InsProcess(eqx.Module):
         """``f`` at a batch of nearby points (the sigma points): the Earth terms come from one
         expansion about the points' mean latitude and height (:func:`jaxnav.ins.local_earth`),
         which is exact to round-off for points within a few kilometres of each other, and the
-        points then need no sines, square roots or divisions for them."""
+        points then need no sines, square roots or divisions for them. The step runs on the
+        points' components as rows (``X.T``; :func:`jaxnav.ins.strapdown_rows`), the same
+        arithmetic as one point's, vectorised over the points."""
         ref = jax.lax.stop_gradient(jnp.mean(X[:, :3], axis=0))
         earth = local_earth(ref[0], ref[2])
-        return jax.vmap(lambda x, w: self._step(x, w, u, earth))(X, W)
+        return self._step(X.T, W.T, u, earth).T
 
     def _step(self, x, w, u: ImuSample, earth):
+        """Eq. (5) for a state ``x (22, *N)`` and noise ``w (18, *N)`` (components on the first
+        axis; ``*N`` empty for one state, the points for a batch)."""
         S = STATE
+        extra = (1,) * (x.ndim - 1)
+
+        def col(v):  # a per-step input (k,) against the points' trailing axes
+            return jnp.reshape(v, jnp.shape(v) + extra)
+
         bg, ba, sg, sa = x[S.gyro_bias], x[S.accel_bias], x[S.gyro_scale], x[S.accel_scale]
         w_v, w_phi = w[NOISE.vel], w[NOISE.att]
         if u.noise_scale is not None:  # bridged steps: interpolated motion, more noise
             w_v, w_phi = w_v * u.noise_scale, w_phi * u.noise_scale
-        dth, dv = compensate_increments(u.dtheta, u.dvel, u.dt, bg, ba, sg, sa, w_phi, w_v)
-        dth_p, dv_p = compensate_increments(u.dtheta_prev, u.dvel_prev, u.dt, bg, ba, sg, sa)
-        nav = strapdown_step(NavState.from_vector(x), dth_p, dv_p, dth, dv, u.dt, earth)
-        phi = gm_phi(u.dt, self.corr_time)
+        dt = u.dt
+        dth, dv = compensate_increments(col(u.dtheta), col(u.dvel), dt, bg, ba, sg, sa, w_phi, w_v)
+        dth_p, dv_p = compensate_increments(col(u.dtheta_prev), col(u.dvel_prev), dt, bg, ba, sg, sa)
+
+        def rows(a):
+            return tuple(a[i] for i in range(a.shape[0]))
+
+        pos, vel, q = strapdown_rows(rows(x[S.pos]), rows(x[S.vel]), rows(x[S.quat]), rows(dth_p),
+                                     rows(dv_p), rows(dth), rows(dv), dt, earth)
+        phi = gm_phi(dt, self.corr_time)
         gain = jnp.sqrt(1.0 - phi**2)
-        errs = x[S.sensor].reshape(4, 3) * phi[:, None] + w[NOISE.gm].reshape(4, 3) * gain[:, None]
-        return jnp.concatenate([nav.to_vector(), errs.reshape(12)])
+        errs = (x[S.sensor].reshape((4, 3) + x.shape[1:]) * col(phi)[:, None]
+                + w[NOISE.gm].reshape((4, 3) + w.shape[1:]) * col(gain)[:, None])
+        return jnp.concatenate([jnp.stack(pos + vel + q), errs.reshape((12,) + x.shape[1:])])
 
 
 class RtkObservation(eqx.Module):

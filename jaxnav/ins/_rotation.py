@@ -42,6 +42,85 @@ def _matvec(C, v):
     return _dot(C, v[..., None, :])
 
 
+# "Rows": a vector as a tuple of its components, each an array of one broadcastable shape
+# (scalars for one vector, one array over the points for a batch of sigma points). On rows
+# every operation is elementwise on contiguous arrays, which XLA vectorises across the points;
+# the public functions below are these on one vector.
+def rows(a) -> tuple:
+    """The components of ``a`` along its first axis."""
+    return tuple(a[i] for i in range(a.shape[0]))
+
+
+def _cross(a, b):
+    """``a x b`` on rows."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _rdot(a, b):
+    """``a . b`` on rows."""
+    out = a[0] * b[0]
+    for i in range(1, len(a)):
+        out = out + a[i] * b[i]
+    return out
+
+
+def _rmatvec(C, v):
+    """``C v`` for ``C`` given as its rows."""
+    return tuple(_rdot(row, v) for row in C)
+
+
+def _rquat_mul(p, q):
+    """Hamilton product ``p (x) q`` on rows."""
+    pv, qv = p[1:], q[1:]
+    c = _cross(pv, qv)
+    return (p[0] * q[0] - _rdot(pv, qv),) + tuple(p[0] * qv[i] + q[0] * pv[i] + c[i] for i in range(3))
+
+
+def _rquat_conj(q):
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def _rquat_normalize(q):
+    """:func:`quat_normalize` on rows (``q / sqrt(|q|^2)``: on CPU a division is faster than a
+    multiplication by ``rsqrt``)."""
+    n = jnp.sqrt(_rdot(q, q))
+    q = tuple(c / n for c in q)
+    return tuple(jnp.where(q[0] < 0, -c, c) for c in q)
+
+
+def _rdcm(q):
+    """:func:`dcm_from_quat` on rows: the three rows of ``C_b^n``."""
+    a, b, c, d = q
+    return ((a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)),
+            (2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)),
+            (2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d))
+
+
+def _rrotvec_to_quat(phi):
+    """:func:`rotvec_to_quat` on rows."""
+    a2 = _rdot(phi, phi)
+    small = a2 < 1e-8
+    a = jnp.sqrt(jnp.where(small, 1.0, a2))
+    half = 0.5 * a
+    c = jnp.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, jnp.cos(half))
+    s = jnp.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, jnp.sin(half) / a)
+    return (c,) + tuple(s * p for p in phi)
+
+
+def _rquat_to_rotvec(q):
+    """:func:`quat_to_rotvec` on rows."""
+    neg = q[0] < 0
+    q = tuple(jnp.where(neg, -c, c) for c in q)
+    v = q[1:]
+    s2 = _rdot(v, v)
+    small = s2 < 1e-12
+    s = jnp.sqrt(jnp.where(small, 1.0, s2))
+    angle = 2.0 * jnp.arctan2(s, q[0])
+    # angle / s = 2 atan(s / q0) / s = 2 / q0 - 2 s^2 / (3 q0^3) + O(s^4) for small s
+    scale = jnp.where(small, 2.0 / q[0] - 2.0 * s2 / (3.0 * q[0] ** 3), angle / s)
+    return tuple(scale * c for c in v)
+
+
 @jax.jit
 def skew(v: Vec3) -> Mat3:
     """The cross-product matrix ``[v x]`` with ``skew(a) @ b == cross(a, b)``."""
@@ -52,10 +131,7 @@ def skew(v: Vec3) -> Mat3:
 @jax.jit
 def quat_mul(p: Quat, q: Quat) -> Quat:
     """Hamilton product ``p (x) q``."""
-    p0, pv = p[0], p[1:]
-    q0, qv = q[0], q[1:]
-    return jnp.concatenate([jnp.reshape(p0 * q0 - _dot(pv, qv), (1,)),
-                            p0 * qv + q0 * pv + jnp.cross(pv, qv)])
+    return jnp.stack(_rquat_mul(rows(p), rows(q)))
 
 
 @jax.jit
@@ -67,8 +143,7 @@ def quat_conj(q: Quat) -> Quat:
 @jax.jit
 def quat_normalize(q: Quat) -> Quat:
     """Unit quaternion with a non-negative scalar part (the two signs are the same rotation)."""
-    q = q / jnp.sqrt(_dot(q, q))  # unrolled (see _dot): a reduce per point under vmap is slow
-    return jnp.where(q[0] < 0, -q, q)
+    return jnp.stack(_rquat_normalize(rows(q)))
 
 
 @jax.jit
@@ -80,12 +155,7 @@ def quat_rotate(q: Quat, v: Vec3) -> Vec3:
 @jax.jit
 def dcm_from_quat(q: Quat) -> Mat3:
     """``C_b^n`` from ``q_b^n`` (Groves Eq. 2.34)."""
-    a, b, c, d = q[0], q[1], q[2], q[3]
-    return jnp.array([
-        [a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)],
-        [2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
-        [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d],
-    ])
+    return jnp.stack([jnp.stack(r) for r in _rdcm(rows(q))])
 
 
 @jax.jit
@@ -165,25 +235,11 @@ def rotvec_to_quat(phi: Vec3) -> Quat:
 
     Uses the Taylor series below 1e-4 rad so that value and gradient are exact at zero.
     """
-    a2 = _dot(phi, phi)
-    small = a2 < 1e-8
-    a = jnp.sqrt(jnp.where(small, 1.0, a2))
-    half = 0.5 * a
-    c = jnp.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, jnp.cos(half))
-    s = jnp.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, jnp.sin(half) / a)
-    return jnp.concatenate([jnp.reshape(c, (1,)), s * phi])
+    return jnp.stack(_rrotvec_to_quat(rows(phi)))
 
 
 @jax.jit
 def quat_to_rotvec(q: Quat) -> Vec3:
     """``log``: the rotation vector of a unit quaternion, angle in [0, pi] (sign of q chosen so
     that the scalar part is non-negative). Safe (value and gradient) near the identity."""
-    q = jnp.where(q[0] < 0, -q, q)
-    v = q[1:]
-    s2 = _dot(v, v)
-    small = s2 < 1e-12
-    s = jnp.sqrt(jnp.where(small, 1.0, s2))
-    angle = 2.0 * jnp.arctan2(s, q[0])
-    # angle / s = 2 atan(s / q0) / s = 2 / q0 - 2 s^2 / (3 q0^3) + O(s^4) for small s
-    scale = jnp.where(small, 2.0 / q[0] - 2.0 * s2 / (3.0 * q[0] ** 3), angle / s)
-    return scale * v
+    return jnp.stack(_rquat_to_rotvec(rows(q)))

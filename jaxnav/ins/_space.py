@@ -36,11 +36,25 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from .._linalg import vm
+from .._linalg import mv, vm
 from .._spaces import AbstractStateSpace
+from .._staging import stage
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
 from ._layout import STATE, TANGENT
-from ._rotation import _dot, quat_conj, quat_mul, quat_normalize, quat_to_rotvec, rotvec_to_quat
+from ._rotation import (
+    _dot,
+    _rquat_conj,
+    _rquat_mul,
+    _rquat_normalize,
+    _rquat_to_rotvec,
+    _rrotvec_to_quat,
+    quat_conj,
+    quat_mul,
+    quat_normalize,
+    quat_to_rotvec,
+    rotvec_to_quat,
+    rows,
+)
 
 __all__ = ["InsSpace", "quaternion_mean"]
 
@@ -105,6 +119,32 @@ class InsSpace(AbstractStateSpace):
         return jnp.concatenate([_position_offsets(y[None, S.pos], x[S.pos])[0], y[S.vel] - x[S.vel],
                                 phi, y[S.sensor] - x[S.sensor]])
 
+    def retract_points(self, x, dX):
+        # retract for every row of dX, on the points' components as rows (one array per
+        # component over the points; jaxnav.ins._rotation): the same arithmetic as retract.
+        S, D = STATE, TANGENT
+        d = dX.T
+        pos = x[S.pos]
+        rm, rn = radii(pos[0])
+        new_pos = jnp.stack([pos[0] + d[0] / (rm + pos[2]),
+                             pos[1] + d[1] / ((rn + pos[2]) * jnp.cos(pos[0])), pos[2] - d[2]])
+        xq = rows(x[S.quat])
+        qa = stage(_rrotvec_to_quat, rows(d[D.att]))
+        q = stage(lambda a: _rquat_normalize(_rquat_mul(a, xq)), qa)
+        return jnp.concatenate([new_pos, x[S.vel][:, None] + d[D.vel], jnp.stack(q),
+                                x[S.sensor][:, None] + d[D.sensor]]).T
+
+    def difference_points(self, Y, x):
+        # difference for every row of Y, on rows (as retract_points).
+        S = STATE
+        y = Y.T
+        xq = _rquat_conj(rows(x[S.quat]))
+        rel = stage(lambda q: _rquat_mul(q, xq), rows(y[S.quat]))
+        phi = stage(_rquat_to_rotvec, rel)
+        return jnp.concatenate([_position_offsets(Y[:, S.pos], x[S.pos]).T,
+                                y[S.vel] - x[S.vel][:, None], jnp.stack(phi),
+                                y[S.sensor] - x[S.sensor][:, None]]).T
+
     def mean(self, X, w):
         return self._mean(X, w)
 
@@ -144,14 +184,15 @@ def _position_offsets(P, ref):
 
 
 def _log_and_jacobian_coeff(q):
-    """``(phi, c)`` for unit quaternions ``q (N, 4)``: the rotation vectors (as
-    :func:`quat_to_rotvec`) and ``c = 1/theta^2 - (1 + cos theta)/(2 theta sin theta)``, the
-    coefficient of ``[phi x]^2`` in the inverse right Jacobian
-    ``J_r^-1(phi) = I + 1/2 [phi x] + c [phi x]^2`` (Barfoot 2017, Eq. 7.76), from the same
-    half-angle: ``(1 + cos theta)/(2 sin theta) = q0 / (2 |v|)``."""
-    q = jnp.where(q[:, :1] < 0, -q, q)
-    v, q0 = q[:, 1:], q[:, 0]
-    s2 = _dot(v, v)
+    """``(phi, c)`` for unit quaternions given as rows ``q`` (four arrays over the points): the
+    rotation vectors (rows, as :func:`quat_to_rotvec`) and
+    ``c = 1/theta^2 - (1 + cos theta)/(2 theta sin theta)``, the coefficient of ``[phi x]^2`` in
+    the inverse right Jacobian ``J_r^-1(phi) = I + 1/2 [phi x] + c [phi x]^2`` (Barfoot 2017,
+    Eq. 7.76), from the same half-angle: ``(1 + cos theta)/(2 sin theta) = q0 / (2 |v|)``."""
+    neg = q[0] < 0
+    q = tuple(jnp.where(neg, -c, c) for c in q)
+    v, q0 = q[1:], q[0]
+    s2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     small = s2 < 1e-12
     s = jnp.sqrt(jnp.where(small, 1.0, s2))
     theta = 2.0 * jnp.arctan2(s, q0)
@@ -159,17 +200,18 @@ def _log_and_jacobian_coeff(q):
     t2 = jnp.where(small, 1.0, theta * theta)
     c = jnp.where(small | (t2 < 1e-8), 1.0 / 12.0 + t2 / 720.0,
                   1.0 / t2 - q0 / (2.0 * jnp.where(small, 1.0, theta) * s))
-    return scale[:, None] * v, c
+    return tuple(scale * a for a in v), c
 
 
 def _newton_quaternion_mean(Q, w, qc):
     """One Newton step (module docstring) from the chordal mean ``qc`` of the sign-aligned
-    quaternions ``Q``."""
-    phi, c = _log_and_jacobian_coeff(jax.vmap(quat_mul, in_axes=(0, None))(Q, quat_conj(qc)))
+    quaternions ``Q (N, 4)``, on the points' components as rows."""
+    qcc = _rquat_conj(rows(qc))
+    rel = stage(lambda q: _rquat_mul(q, qcc), rows(Q.T))
+    phi, c = stage(_log_and_jacobian_coeff, rel)
     # A = sum w_i J_i = I + 1/2 [b x] + sum w_i c_i (phi_i phi_i^T - |phi_i|^2 I), b = sum w phi.
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-    sums = vm(w, jnp.concatenate([phi, c[:, None] * jnp.stack([phi[:, i] * phi[:, j] for i, j in pairs],
-                                                              axis=1)], axis=1))
+    sums = mv(jnp.stack(list(phi) + [c * (phi[i] * phi[j]) for i, j in pairs]), w)
     b = sums[:3]
     Mp = dict(zip(pairs, sums[3:]))
     M = [[Mp[(min(i, j), max(i, j))] for j in range(3)] for i in range(3)]

@@ -26,11 +26,12 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
+from .._staging import stage
 from ._earth import OMEGA_IE, EarthTerms, earth_terms, radii
 from ._layout import STATE
-from ._rotation import _dot, _matvec, dcm_from_quat, quat_mul, quat_normalize, rotvec_to_quat
+from ._rotation import _cross, _rdcm, _rdot, _rmatvec, _rquat_mul, _rquat_normalize, _rrotvec_to_quat, rows
 
-__all__ = ["NavState", "strapdown_step", "mechanize", "rates_to_increments"]
+__all__ = ["NavState", "strapdown_step", "strapdown_rows", "mechanize", "rates_to_increments"]
 
 Vec3 = Float[ArrayLike, "3"]
 
@@ -57,23 +58,29 @@ def _pos_rate(pos: Vec3, vel: Vec3) -> Vec3:
     return jnp.stack([vel[0] / (rm + pos[2]), vel[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -vel[2]])
 
 
-def _gravity_coriolis(e: EarthTerms, vel: Vec3) -> tuple[Vec3, Vec3]:
-    """``(g - (2 w_ie + w_en) x v, w_in)`` from the Earth terms at a position (Groves 5.41,
-    5.44)."""
-    w_ie = OMEGA_IE * jnp.stack([e.cos, jnp.zeros_like(e.cos), -e.sin])
-    w_en = jnp.stack([vel[1] * e.inv_rn_h, -vel[0] * e.inv_rm_h, -vel[1] * e.tan_rn_h])
-    g = jnp.stack([jnp.zeros_like(e.g), jnp.zeros_like(e.g), e.g])
-    return g - jnp.cross(2.0 * w_ie + w_en, vel), w_ie + w_en
-
-
-def _small_rotvec_to_quat(phi: Vec3) -> Float[Array, "4"]:
+# The step is written on rows (:mod:`jaxnav.ins._rotation`): a vector is a tuple of its
+# components, each an array of one broadcastable shape. One state gives scalars; a batch of
+# points (InsProcess.points) gives one array per component over the points, so every operation
+# is elementwise on contiguous arrays. Its stages are separate computations
+# (:func:`jaxnav._staging.stage`): XLA would otherwise evaluate the shared rotation and Earth
+# terms once for every output component.
+def _small_rotvec_to_quat(phi):
     """``exp`` of a rotation vector below 0.05 rad by its series (the terms to ``|phi|^6``:
     exact to round-off there, and no sine, cosine or square root): the navigation-frame
     rotation ``zeta = w_in dt`` of a step, at most about 1e-4 rad per second of ``dt``."""
-    a2 = _dot(phi, phi)
+    a2 = _rdot(phi, phi)
     c = 1.0 - a2 / 8.0 * (1.0 - a2 / 48.0 * (1.0 - a2 / 120.0))
     s = 0.5 * (1.0 - a2 / 24.0 * (1.0 - a2 / 80.0 * (1.0 - a2 / 168.0)))
-    return jnp.concatenate([jnp.reshape(c, (1,)), s * phi])
+    return (c,) + tuple(s * p for p in phi)
+
+
+def _gravity_coriolis(e: EarthTerms, vel):
+    """``(g - (2 w_ie + w_en) x v, w_in)`` (rows) from the Earth terms at a position (Groves
+    5.41, 5.44)."""
+    w_ie = (OMEGA_IE * e.cos, 0.0 * e.cos, OMEGA_IE * -e.sin)
+    w_en = (vel[1] * e.inv_rn_h, -vel[0] * e.inv_rm_h, -vel[1] * e.tan_rn_h)
+    c = _cross(tuple(2.0 * a + b for a, b in zip(w_ie, w_en)), vel)
+    return (0.0 - c[0], 0.0 - c[1], e.g - c[2]), tuple(a + b for a, b in zip(w_ie, w_en))
 
 
 def strapdown_step(
@@ -89,34 +96,82 @@ def strapdown_step(
 
     ``earth(lat, h)`` gives the Earth terms (:func:`jaxnav.ins.earth_terms`, exact; or the
     expansion :func:`jaxnav.ins.local_earth` shared by nearby points)."""
-    pos, vel, q = nav.pos, nav.vel, nav.quat
-    C_bn = dcm_from_quat(q)
-    # Body-frame velocity increment: rotation and sculling compensation.
-    dv_b = (dvel + 0.5 * jnp.cross(dtheta, dvel)
-            + (jnp.cross(dtheta_prev, dvel) + jnp.cross(dvel_prev, dtheta)) / 12.0)
-    # Mid-interval Earth terms from an explicit half step.
-    e0 = earth(pos[0], pos[2])
-    a0, _ = _gravity_coriolis(e0, vel)
-    vel_half = vel + 0.5 * (_matvec(C_bn, dvel) + a0 * dt)
-    v_avg = 0.5 * (vel + vel_half)
-    pos_half = pos + 0.5 * dt * jnp.stack([v_avg[0] * e0.inv_rm_h, v_avg[1] * e0.inv_rn_h_cos,
-                                           -v_avg[2]])
-    a_mid, w_in_mid = _gravity_coriolis(earth(pos_half[0], pos_half[2]), vel_half)
-    zeta = w_in_mid * dt
-    dv_n = _matvec(C_bn, dv_b)
-    vel_new = vel + dv_n - 0.5 * jnp.cross(zeta, dv_n) + a_mid * dt  # (I - 1/2 [zeta x]) dv_n
-    # Position: trapezoidal velocity, radii at the mid-interval.
-    h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
-    h_mid = 0.5 * (pos[2] + h_new)
-    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * earth(pos[0], h_mid).inv_rm_h * dt
-    e_mid = earth(0.5 * (pos[0] + lat_new), h_mid)
-    lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * e_mid.inv_rm_h * dt
-    lon_new = pos[1] + 0.5 * (vel[1] + vel_new[1]) * e_mid.inv_rn_h_cos * dt
-    # Attitude: coning-compensated body rotation, navigation-frame rotation.
-    phi = dtheta + jnp.cross(dtheta_prev, dtheta) / 12.0
-    q_new = quat_mul(quat_mul(_small_rotvec_to_quat(-zeta), q), rotvec_to_quat(phi))
-    return NavState(pos=jnp.stack([lat_new, lon_new, h_new]), vel=vel_new,
-                    quat=quat_normalize(q_new))
+    pos, vel, q = strapdown_rows(*(rows(a) for a in (nav.pos, nav.vel, nav.quat, dtheta_prev,
+                                                      dvel_prev, dtheta, dvel)), dt, earth)
+    return NavState(pos=jnp.stack(pos), vel=jnp.stack(vel), quat=jnp.stack(q))
+
+
+def strapdown_rows(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, dt, earth=earth_terms):
+    """:func:`strapdown_step` on rows: every vector a tuple of its components (arrays of one
+    broadcastable shape, e.g. one per sigma point); returns the rows ``(pos, vel, quat)``.
+
+    The step (module docstring) runs as stages, each a computation of its own
+    (:func:`jaxnav._staging.stage`), so that the Earth terms, the rotation and the velocity are
+    computed once and not again in every output component."""
+    E = lambda lat, h: tuple(earth(lat, h))  # noqa: E731
+
+    def half_step(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, e0, dt):
+        e0 = EarthTerms(*e0)
+        C_bn = _rdcm(q)
+        # Body-frame velocity increment: rotation and sculling compensation.
+        c1, c2, c3 = _cross(dtheta, dvel), _cross(dtheta_prev, dvel), _cross(dvel_prev, dtheta)
+        dv_b = tuple(dvel[i] + 0.5 * c1[i] + (c2[i] + c3[i]) / 12.0 for i in range(3))
+        # Mid-interval Earth terms from an explicit half step.
+        a0, _ = _gravity_coriolis(e0, vel)
+        Cdv = _rmatvec(C_bn, dvel)
+        vel_half = tuple(vel[i] + 0.5 * (Cdv[i] + a0[i] * dt) for i in range(3))
+        v_avg = tuple(0.5 * (vel[i] + vel_half[i]) for i in range(3))
+        pos_half = (pos[0] + 0.5 * dt * (v_avg[0] * e0.inv_rm_h), pos[2] + 0.5 * dt * -v_avg[2])
+        dv_n = _rmatvec(C_bn, dv_b)
+        return vel_half, pos_half, dv_n
+
+    def mid_rates(vel_half, e_half, dt):
+        a_mid, w_in_mid = _gravity_coriolis(EarthTerms(*e_half), vel_half)
+        zeta = tuple(w * dt for w in w_in_mid)
+        return zeta, a_mid
+
+    def velocity(pos, vel, zeta, dv_n, a_mid, dt):  # Shin Eq. 2.48-2.53
+        zx = _cross(zeta, dv_n)
+        vel_new = tuple(vel[i] + dv_n[i] - 0.5 * zx[i] + a_mid[i] * dt  # (I - 1/2 [zeta x]) dv_n
+                        for i in range(3))
+        # Position: trapezoidal velocity, radii at the mid-interval.
+        h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
+        h_mid = 0.5 * (pos[2] + h_new)
+        return vel_new, h_new, h_mid
+
+    def lat_predictor(pos, vel, vel_new, h_mid, dt):
+        lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * earth(pos[0], h_mid).inv_rm_h * dt
+        return 0.5 * (pos[0] + lat_new)
+
+    def lat_lon(pos, vel, vel_new, e_mid, dt):
+        e_mid = EarthTerms(*e_mid)
+        lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * e_mid.inv_rm_h * dt
+        lon_new = pos[1] + 0.5 * (vel[1] + vel_new[1]) * e_mid.inv_rn_h_cos * dt
+        return lat_new, lon_new
+
+    def rotations(zeta, dtheta_prev, dtheta):  # Shin Eq. 2.37-2.43: coning; q(phi), q(-zeta)
+        cn = _cross(dtheta_prev, dtheta)
+        phi = tuple(dtheta[i] + cn[i] / 12.0 for i in range(3))
+        return _rrotvec_to_quat(phi), _small_rotvec_to_quat(tuple(-z for z in zeta))
+
+    def nav_rotation(q, qz):
+        return _rquat_mul(qz, q)
+
+    def body_rotation(qzq, qphi):
+        return _rquat_normalize(_rquat_mul(qzq, qphi))
+
+    e0 = stage(E, pos[0], pos[2])
+    vel_half, pos_half, dv_n = stage(half_step, pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, e0, dt)
+    e_half = stage(E, pos_half[0], pos_half[1])
+    zeta, a_mid = stage(mid_rates, vel_half, e_half, dt)
+    vel_new, h_new, h_mid = stage(velocity, pos, vel, zeta, dv_n, a_mid, dt)
+    lat_mid = stage(lat_predictor, pos, vel, vel_new, h_mid, dt)
+    e_mid = stage(E, lat_mid, h_mid)
+    lat_new, lon_new = stage(lat_lon, pos, vel, vel_new, e_mid, dt)
+    qphi, qz = stage(rotations, zeta, dtheta_prev, dtheta)
+    qzq = stage(nav_rotation, q, qz)
+    q_new = stage(body_rotation, qzq, qphi)
+    return (lat_new, lon_new, h_new), vel_new, q_new
 
 
 @eqx.filter_jit

@@ -467,7 +467,13 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
     def batched(seeds, truth, params):
         return jax.vmap(lambda s: one(s, truth, params))(seeds)
 
-    fn = jax.jit(batched, in_shardings=(runs_sharding, replicated, replicated),
+    # shard_map: every device runs the vmapped runs of its shard as a program of its own (the
+    # runs are independent, so nothing crosses devices, and no value computed from the batch,
+    # such as jaxnav._staging's predicates, needs a collective).
+    local = jax.shard_map(batched, mesh=mesh, in_specs=(PartitionSpec("runs"), PartitionSpec(),
+                                                        PartitionSpec()),
+                          out_specs=PartitionSpec("runs"), check_vma=False)
+    fn = jax.jit(local, in_shardings=(runs_sharding, replicated, replicated),
                  out_shardings=runs_sharding)
     return fn, n_blocks, int(sel.sum())
 
