@@ -8,7 +8,7 @@ A conditional is a boundary that XLA keeps: its operands and results are materia
 :func:`stage` runs ``fn`` as the taken branch of a ``lax.cond`` on a predicate that is always
 true but that XLA cannot fold, and that stays unbatched under ``vmap`` (a batched predicate
 would turn the conditional into a select of both branches).
-``benchmarks/bench_predict_forms.py`` measures the effect on the INS process and the filters.
+``benchmarks/bench_staging.py`` measures the Monte-Carlo engine with and without the stages.
 """
 
 from __future__ import annotations
