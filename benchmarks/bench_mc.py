@@ -14,9 +14,10 @@ What is measured
       of the whole scan: XLA counts a while-loop body once, whatever its trip count, so the whole
       function's count is useless here; it is recorded as ``xla_flops_whole_fn_raw`` to show
       this). Two corrections, both computed, not assumed: the LAPACK Cholesky and triangular
-      solves (custom calls, counted as 0 by XLA) are added as n^3/3 and n^2 k flops; the
-      quaternion mean's 3-iteration loop is counted 3 times (from the costs with 0 and 1
-      iterations, which XLA compiles without a loop). Per run-step = predict + (RTK rate / IMU
+      solves (custom calls, counted as 0 by XLA) are added as n^3/3 and n^2 k flops; with the
+      paper's iterative quaternion mean (``InsSpace(quat_mean="iterative")``), its loop is
+      counted ``quat_iterations`` times (from the costs with 0 and 1 iterations, which XLA
+      compiles without a loop); the default Newton mean has no loop. Per run-step = predict + (RTK rate / IMU
       rate) x update. Transcendentals (sin, cos, sqrt, atan2, ...) are not in XLA's 'flops';
       they are reported separately. The IMU/RTK
       simulation and the metrics are not counted, so the rate is a lower bound of the arithmetic
@@ -160,29 +161,38 @@ def step_flops(name, batch=8):
     setup = StudySetup(duration=4.0, burn_in=0.0)
     prob = _mc._problem(setup)
     filt = make_filter(name)
-    iters = prob.model.space.quat_iterations
+    space = prob.model.space
+    # The paper's iterative quaternion mean is a loop (XLA counts its body once); the default
+    # Newton mean has none, and there is nothing to correct.
+    iterative = space.quat_mean == "iterative"
+    iters = space.quat_iterations if iterative else 1
     u1 = imu_samples(jnp.full((1, 3), 1e-4), jnp.array([[0.0, 0.0, -0.196]]), jnp.full(1, 0.02))
     us = jax.tree_util.tree_map(lambda a: jnp.repeat(a, batch, axis=0), u1)
     ms = jnp.repeat(prob.x0[None], batch, axis=0)
     Ps = jnp.repeat(prob.P0[None], batch, axis=0)
     zs = jnp.zeros((batch, 3))
     parts = {}
-    for k in (0, 1, iters):
-        model = eqx.tree_at(lambda mo: mo.space, prob.model, InsSpace(quat_iterations=k))
+    for k in (0, 1, iters) if iterative else (1,):
+        model = eqx.tree_at(lambda mo: mo.space, prob.model,
+                            InsSpace(position_mean=space.position_mean, quat_mean=space.quat_mean,
+                                     quat_iterations=k))
 
         def pred(m, P, u, model=model):
             return filt.predict(model, m, P, u)[:2]
 
         def full(m, P, u, z, model=model):
             mp, Pp, cache, _ = filt.predict(model, m, P, u)
-            return filt.update(model, mp, Pp, cache, z)[:2]
+            obs = model.observations[0]  # the RTK position fix (Eqs. 7-8)
+            return filt.update(model, obs, mp, Pp, cache, z, obs.R)[:2]
 
         parts[k] = dict(predict=_cost(jax.vmap(pred), ms, Ps, us),
                         predict_update=_cost(jax.vmap(full), ms, Ps, us, zs))
-    out = dict(batch=batch, quat_iterations=iters, loops_removed=all(
-        parts[k][w]["while_loops"] == 0 for k in (0, 1) for w in ("predict", "predict_update")))
+    out = dict(batch=batch, quat_mean=space.quat_mean, quat_iterations=iters if iterative else None,
+               loops_removed=all(parts[k][w]["while_loops"] == 0 for k in ((0, 1) if iterative else (1,))
+                                 for w in ("predict", "predict_update")))
     for what in ("predict", "predict_update"):
-        c0, c1, cn = parts[0][what], parts[1][what], parts[iters][what]
+        cn = parts[iters][what]
+        c0, c1 = (parts[0][what], parts[1][what]) if iterative else (cn, cn)  # no loop: body 0
         body = c1["flops"] - c0["flops"]
         out[what] = dict(
             xla_flops_raw=cn["flops"] / batch,

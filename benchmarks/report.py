@@ -32,13 +32,14 @@ def generic_table(d):
                 print("| " + " | ".join(cells) + " |")
 
 
-def mc_table(d):
-    """bench_mc.json: us per run-step against the batch size, the FLOP fraction, the device
-    scaling and the 1000-run study (each section with its own date and load average)."""
+def mc_table(d, name="bench_mc.json"):
+    """bench_mc.json (or the file ``name``): us per run-step against the batch size, the FLOP
+    fraction, the device scaling and the 1000-run study (each section with its own date and load
+    average)."""
     m = d["machine"]
     mm = d.get("matmul", {})
     print(f"Measured on {m['cpu_model']}, {m['cpu_count']} cores, CPU only, JAX {m['jax']}, float64 "
-          f"(`python benchmarks/bench_mc.py`; JSON in `benchmarks/results/bench_mc.json`). The CPU may be "
+          f"(`python benchmarks/bench_mc.py`; JSON in `benchmarks/results/{name}`). The CPU may be "
           "shared: the load average (1, 5, 15 min) is given with each measurement.\n")
     sw = d.get("sweep")
     if sw:
@@ -68,9 +69,13 @@ def mc_table(d):
             comp = [r["compile_s"] for r in rows if r["filter"] == f]
             cells.append(f"{min(comp):.0f}-{max(comp):.0f}")
             print("| " + " | ".join(cells) + " |")
+        # the quaternion mean's iterations per filter (None: the Newton mean, no loop)
+        its = {r.get("quat_iterations", 3) for r in fl.values() if isinstance(r, dict)} - {None}
+        qmean = (f"the {max(its)}-iteration quaternion mean counted {max(its)} times" if its
+                 else "the quaternion mean by one Newton step (no loop)")
         print("\nkflop / run-step: XLA's cost analysis of one vmapped predict (+ 1/50 of an update), with "
-              "the LAPACK Cholesky/triangular solves (custom calls, not counted by XLA) added and the "
-              "3-iteration quaternion mean counted 3 times; transcendentals excluded; the simulation and "
+              "the LAPACK Cholesky/triangular solves (custom calls, not counted by XLA) added and "
+              f"{qmean}; transcendentals excluded; the simulation and "
               "the metrics are not counted, so the percentages are lower bounds.\n")
     sc = d.get("scaling")
     if sc:
@@ -107,4 +112,7 @@ if __name__ == "__main__":
     default = Path(__file__).parent / "results" / "bench_generic.json"
     path = Path(sys.argv[1]) if len(sys.argv) > 1 else default
     data = json.loads(path.read_text())
-    (mc_table if data.get("benchmark") == "bench_mc" else generic_table)(data)
+    if data.get("benchmark") == "bench_mc":
+        mc_table(data, path.name)
+    else:
+        generic_table(data)
