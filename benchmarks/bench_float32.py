@@ -99,8 +99,9 @@ def main() -> None:
         t0 = time.perf_counter()
         comp[name] = sharded.lower(*inp).compile()
         print(f"  {name}: compiled in {time.perf_counter() - t0:.1f} s", flush=True)
-    outs = {k: np.asarray(jax.block_until_ready(c(*inputs[k])), np.float64) for k, c in comp.items()}
-    assert outs["float32"].dtype == np.float64 and comp["float32"](*inputs["float32"]).dtype == jnp.float32
+    raw = {k: jax.block_until_ready(c(*inputs[k])) for k, c in comp.items()}
+    assert raw["float32"].dtype == jnp.float32  # nothing promoted the float32 path to float64
+    outs = {k: np.asarray(v, np.float64) for k, v in raw.items()}
 
     # the engine's whole ACKF chunk function, for the strapdown's share of a run-step
     seeds = jax.device_put(jnp.arange(args.chunk, dtype=jnp.int64), NamedSharding(mesh, runs))
