@@ -48,6 +48,18 @@ class AbstractStateSpace(eqx.Module):
         written for the batch."""
         return jax.vmap(self.difference, in_axes=(0, None))(Y, x)
 
+    def euclidean_slice(self, c: int, e: int) -> tuple[int, int] | None:
+        """The tangent slice ``(tc, te)`` of the state components ``x[c:e]`` if they are a flat
+        factor of the space: ``retract`` and ``difference`` act on them as ``x[c:e] +
+        dx[tc:te]`` and ``y[c:e] - x[c:e]``, ``mean`` gives their weighted sum, and no other
+        component of the three depends on them. ``None`` (the default) promises nothing.
+
+        The augmented filters use it with ``Model.noise_scope``: the points that differ from
+        ``f(m, 0, u)`` only in such a factor then enter the mean and the deviations as one
+        point (the same result; fewer manifold operations)."""
+        del c, e
+        return None
+
 
 class Euclidean(AbstractStateSpace):
     """Flat ``R^n``: ``x + dx``, ``y - x`` and the weighted sum."""
@@ -63,3 +75,6 @@ class Euclidean(AbstractStateSpace):
 
     def mean(self, X, w):
         return vm(w, X)
+
+    def euclidean_slice(self, c, e):
+        return (c, e)

@@ -1,9 +1,11 @@
 """The INS manifold: retract/difference round trip, weighted means (paper Eqs. 29-30)."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.random as jr
 import numpy as np
+import pytest
 
 import jaxnav
 from jaxnav import ins
@@ -155,3 +157,70 @@ def test_batched_retract_and_difference_equal_the_per_point_forms():
     # the default (generic) forms are the vmapped ones
     eu = jaxnav.Euclidean()
     np.testing.assert_array_equal(np.asarray(eu.retract_points(x, Y)), np.asarray(x[None, :] + Y))
+
+
+def test_sensor_errors_are_a_flat_factor():
+    """``InsSpace.euclidean_slice`` promises that the sensor-error states are flat (retract:
+    +, difference: -, mean: the weighted sum) and that nothing else depends on them; checked
+    here by changing only those states of the points."""
+    assert SPACE.euclidean_slice(10, 22) == (9, 21) and SPACE.euclidean_slice(13, 16) == (12, 15)
+    assert SPACE.euclidean_slice(6, 10) is None and SPACE.euclidean_slice(9, 12) is None
+    x = _state(jr.key(7))
+    X = jnp.stack([_state(jr.key(20 + i)) for i in range(6)])
+    w = jnp.asarray(np.random.default_rng(0).dirichlet(np.ones(6)))
+    s = 1e-2 * jr.normal(jr.key(40), (6, 12))
+    X2 = X.at[:, 10:].add(s)
+    m, m2 = SPACE.mean(X, w), SPACE.mean(X2, w)
+    np.testing.assert_array_equal(np.asarray(m2[:10]), np.asarray(m[:10]))
+    np.testing.assert_allclose(np.asarray(m2[10:]), np.asarray(w @ X2[:, 10:]), rtol=1e-13, atol=1e-17)
+    d, d2 = SPACE.difference_points(X, x), SPACE.difference_points(X2, x)
+    np.testing.assert_array_equal(np.asarray(d2[:, :9]), np.asarray(d[:, :9]))
+    np.testing.assert_allclose(np.asarray(d2[:, 9:]), np.asarray(X2[:, 10:] - x[None, 10:]), rtol=1e-13, atol=1e-17)
+    dx = jnp.zeros(21).at[9:].set(s[0])
+    r = SPACE.retract(x, dx)
+    np.testing.assert_array_equal(np.asarray(r[:10]), np.asarray(x[:10]))
+    np.testing.assert_allclose(np.asarray(r[10:]), np.asarray(x[10:] + s[0]), rtol=1e-15)
+
+
+class _Opaque(ins.InsSpace):
+    """The INS space without the flat-factor promise: the filters' general path."""
+
+    def euclidean_slice(self, c, e):
+        return None
+
+
+@pytest.mark.parametrize("filt", [jaxnav.CKF(augmented=True), jaxnav.UKF(augmented=True)],
+                         ids=["ackf", "aukf"])
+def test_merged_noise_block_points_give_the_general_moments(filt):
+    """The augmented filters' 24 Gauss-Markov noise points enter the mean and the deviations as
+    one point (``euclidean_slice``): the predicted mean and covariance, and the update that
+    reuses the points, are those of the general path over all 78 points to round-off (a
+    latitude ulp is 7e-10 m; a covariance entry is compared with its own scale)."""
+    from jaxnav import nav
+
+    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=20.0)
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
+                                                                jnp.diff(truth.t)))
+    model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
+    general = eqx.tree_at(lambda m: m.space, model, _Opaque())
+    rng = np.random.default_rng(3)
+    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
+                         jnp.asarray(rng.normal(size=12)) * 1e-3])
+    A = rng.normal(size=(21, 21)) * 0.05
+    P = jnp.asarray(A @ A.T + np.diag(np.r_[np.full(9, 1.0), np.full(12, 1e-6)]))
+
+    def close_cov(Pa, Pb, tol):
+        s = np.sqrt(np.outer(np.diag(Pb), np.diag(Pb)))
+        assert float(np.max(np.abs(np.asarray(Pa) - np.asarray(Pb)) / s)) < tol
+
+    a, b = filt.predict(model, x, P, u), filt.predict(general, x, P, u)
+    np.testing.assert_allclose(np.asarray(a[0]), np.asarray(b[0]), rtol=1e-14, atol=1e-15)
+    close_cov(a[1], b[1], 1e-9)
+    obs = model.observations[0]
+    z = obs.h(b[0]) + jnp.array([0.1, -0.2, 0.05])
+    ua, ub = (filt.update(mod, mod.observations[0], p[0], p[1], p[2], z, obs.R)
+              for mod, p in ((model, a), (general, b)))
+    np.testing.assert_allclose(np.asarray(ua[0]), np.asarray(ub[0]), rtol=1e-14, atol=1e-15)
+    close_cov(ua[1], ub[1], 1e-9)
+    # and the merged path is taken: the general one differs at round-off, not bit for bit
+    assert model.space.euclidean_slice(10, 22) is not None and general.space.euclidean_slice(10, 22) is None

@@ -225,25 +225,57 @@ class SigmaPointFilter(AbstractFilter):
         return X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
 
     def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
+        slices = [model.space.euclidean_slice(c, e) for (_, _, c, e), _, _ in lay.blocks]
         with jax.named_scope("process"):
             Y = model.propagate_points(pts[:lay.n_full], W[:lay.n_full], u)
             if lay.blocks:  # Model.noise_scope: only the components the noise block changes
                 f0 = model.f(m, jnp.zeros(model.noise_dim), u)
-                parts = [Y]
+                parts, Ycs = [Y], []
                 for (_, _, c, e), i, j in lay.blocks:
                     Yc = jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e])(W[i:j])
+                    Ycs.append(Yc)
                     k = j - i
                     parts.append(jnp.concatenate([jnp.broadcast_to(f0[:c], (k, c)), Yc,
                                                   jnp.broadcast_to(f0[e:], (k, f0.shape[0] - e))],
                                                  axis=1))
+                Y_full = Y
                 Y = jnp.concatenate(parts)
-        with jax.named_scope("mean"):
-            m_pred = model.space.mean(Y, wm)
-        with jax.named_scope("difference"):
-            dY = model.space.difference_points(Y, m_pred)
+        if lay.blocks and all(t is not None for t in slices):
+            m_pred, dY = self._block_moments(model, Y_full, f0, Ycs, slices, wm, lay)
+        else:
+            with jax.named_scope("mean"):
+                m_pred = model.space.mean(Y, wm)
+            with jax.named_scope("difference"):
+                dY = model.space.difference_points(Y, m_pred)
         with jax.named_scope("covariance"):
             P_pred = mm((dY * wc[:, None]).T, dY)
         return Y, dY, m_pred, P_pred
+
+    @staticmethod
+    def _block_moments(model, Y_full, f0, Ycs, slices, wm, lay):
+        """Mean and deviations when every noise block changes only a flat factor of the space
+        (``space.euclidean_slice``): the block points equal ``f0 = f(m, 0, u)`` outside their
+        block, so they enter the manifold mean and differences as ``f0`` with their summed
+        weight, and their block components as the weighted sums and differences that the flat
+        factor's mean and difference are. The same quantities as the general path to
+        round-off."""
+        n = lay.n_full
+        wm = jnp.asarray(wm)
+        with jax.named_scope("mean"):
+            Yr = jnp.concatenate([Y_full, f0[None, :]])
+            m_pred = model.space.mean(Yr, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None]]))
+            for ((_, _, c, e), i, j), Yc in zip(lay.blocks, Ycs):
+                m_pred = m_pred.at[c:e].add(vm(wm[i:j], Yc - f0[None, c:e]))
+        with jax.named_scope("difference"):
+            dYr = model.space.difference_points(Yr, m_pred)
+            d0 = dYr[n]
+            parts = [dYr[:n]]
+            for ((_, _, c, e), i, j), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
+                k = j - i
+                parts.append(jnp.concatenate([jnp.broadcast_to(d0[:tc], (k, tc)), Yc - m_pred[None, c:e],
+                                              jnp.broadcast_to(d0[te:], (k, d0.shape[0] - te))], axis=1))
+            dY = jnp.concatenate(parts)
+        return m_pred, dY
 
     def _sigma_predict(self, model, m, P, u):
         """``(m-, P-, cache, ok, X, L, wc, dY)``: :meth:`predict`'s outputs and what the

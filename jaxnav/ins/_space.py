@@ -148,6 +148,14 @@ class InsSpace(AbstractStateSpace):
     def mean(self, X, w):
         return self._mean(X, w)
 
+    def euclidean_slice(self, c, e):
+        # The sensor-error states are flat (retract: +, difference: -, mean: weighted sum) and
+        # nothing else depends on them; their tangent is the state's shifted by the quaternion.
+        S, D = STATE.sensor, TANGENT.sensor
+        if S.start <= c <= e <= S.stop:
+            return (c - S.start + D.start, e - S.start + D.start)
+        return None
+
     def _mean(self, X, w):
         S = STATE
         # Every weighted sum of the points in one product (one batched matvec under vmap rather
