@@ -63,3 +63,45 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
              f"{row[v]['min_us_per_run_step']:.2f}; lower {info[v]['lower_s']:.1f} s, compile "
              f"{info[v]['compile_s']:.1f} s)" for v in comp]
     return row, f"  {name:5s} " + "  ".join(parts)
+
+
+def cli(description: str, default_filters: str, results, extra=None):
+    """The A/B scripts' common options (``--filters --chunk --devices --duration --repeats
+    --out``), parsed; the CPU device count is set before JAX starts."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--filters", default=default_filters)
+    ap.add_argument("--chunk", type=int, default=32, help="runs per call (run_mc: 8 per CPU device)")
+    ap.add_argument("--devices", type=int, default=4, help="forced CPU devices")
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per run")
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--out", type=type(results), default=results)
+    args = ap.parse_args()
+    jax.config.update("jax_num_cpu_devices", args.devices)
+    return args
+
+
+def run(args, benchmark: str, variants) -> None:
+    """Every filter of ``args.filters`` through :func:`compare` with ``variants`` (the first is
+    what jaxnav runs), the ratio of the second's median to the first's, and the JSON."""
+    from _machine import cpu_model, load_average, stamp, write_results
+
+    import jaxnav  # noqa: F401  (float64)
+
+    setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
+    run_steps = args.chunk * n_steps
+    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
+          f"load average {load_average()}", flush=True)
+    first, second = list(variants)[:2]
+    key = f"ratio_{second}_over_{first}"
+    rows = []
+    for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
+        row, line = compare(name, variants, setup, devs, (seeds, truth, params), args.repeats, run_steps)
+        row[key] = row[second]["median_us_per_run_step"] / row[first]["median_us_per_run_step"]
+        rows.append(row)
+        print(line + f"  ratio {row[key]:.2f}; max metric difference "
+              f"{row['max_abs_metric_difference']:.1e}", flush=True)
+    settings = vars(args) | {"out": str(args.out)}
+    write_results(args.out, dict(benchmark=benchmark, **stamp(), machine=cpu_model(), settings=settings,
+                                 devices=[str(d) for d in devs], steps_per_run=n_steps, rows=rows))

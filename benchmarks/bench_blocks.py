@@ -20,49 +20,22 @@ How to run
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 from pathlib import Path
 from unittest import mock
 
-import jax
+from _ab import cli, run
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_blocks.json"
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--filters", default="ackf,aukf")
-    ap.add_argument("--chunk", type=int, default=32, help="runs per call (run_mc: 8 per CPU device)")
-    ap.add_argument("--devices", type=int, default=4, help="forced CPU devices")
-    ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per run")
-    ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--out", type=Path, default=RESULTS)
-    args = ap.parse_args()
-    jax.config.update("jax_num_cpu_devices", args.devices)
-    from _ab import compare, mc_inputs
-    from _machine import cpu_model, load_average, stamp, write_results
-
-    import jaxnav  # noqa: F401  (float64)
+    args = cli(__doc__.split("\n")[0], "ackf,aukf", RESULTS)
     from jaxnav.ins import InsSpace
 
-    setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
-    run_steps = args.chunk * n_steps
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
-          f"load average {load_average()}", flush=True)
-    variants = {"blocks": contextlib.nullcontext,
-                "general": lambda: mock.patch.object(InsSpace, "euclidean_slice", lambda self, c, e: None)}
-    rows = []
-    for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        row, line = compare(name, variants, setup, devs, (seeds, truth, params), args.repeats, run_steps)
-        row["ratio_general_over_blocks"] = (row["general"]["median_us_per_run_step"]
-                                            / row["blocks"]["median_us_per_run_step"])
-        rows.append(row)
-        print(line + f"  ratio {row['ratio_general_over_blocks']:.2f}; "
-              f"max metric difference {row['max_abs_metric_difference']:.1e}", flush=True)
-    settings = vars(args) | {"out": str(args.out)}
-    write_results(args.out, dict(benchmark="bench_blocks", **stamp(), machine=cpu_model(), settings=settings,
-                                 devices=[str(d) for d in devs], steps_per_run=n_steps, rows=rows))
+    run(args, "bench_blocks", {"blocks": contextlib.nullcontext,
+                               "general": lambda: mock.patch.object(InsSpace, "euclidean_slice",
+                                                                    lambda self, c, e: None)})
 
 
 if __name__ == "__main__":
