@@ -69,6 +69,7 @@ def cli(description: str, default_filters: str, results, extra=None):
     """The A/B scripts' common options (``--filters --chunk --devices --duration --repeats
     --out``), parsed; the CPU device count is set before JAX starts."""
     import argparse
+    from pathlib import Path
 
     ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--filters", default=default_filters)
@@ -76,7 +77,7 @@ def cli(description: str, default_filters: str, results, extra=None):
     ap.add_argument("--devices", type=int, default=4, help="forced CPU devices")
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per run")
     ap.add_argument("--repeats", type=int, default=7)
-    ap.add_argument("--out", type=type(results), default=results)
+    ap.add_argument("--out", type=Path, default=results)
     args = ap.parse_args()
     jax.config.update("jax_num_cpu_devices", args.devices)
     return args

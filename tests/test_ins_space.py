@@ -222,5 +222,5 @@ def test_merged_noise_block_points_give_the_general_moments(filt):
               for mod, p in ((model, a), (general, b)))
     np.testing.assert_allclose(np.asarray(ua[0]), np.asarray(ub[0]), rtol=1e-14, atol=1e-15)
     close_cov(ua[1], ub[1], 1e-9)
-    # and the merged path is taken: the general one differs at round-off, not bit for bit
+    # the two models take the two paths (merged with the promise, general without)
     assert model.space.euclidean_slice(10, 22) is not None and general.space.euclidean_slice(10, 22) is None

@@ -167,6 +167,13 @@ class _Layout(NamedTuple):
     blocks: tuple  # ((a, b, c, e), start, stop) per noise_scope block with rows
 
 
+def _splice(row, block, c, e):
+    """Rows ``(k, len(row))``: ``row`` with ``[c:e]`` replaced by each row of ``block (k, e - c)``."""
+    k = block.shape[0]
+    return jnp.concatenate([jnp.broadcast_to(row[:c], (k, c)), block,
+                            jnp.broadcast_to(row[e:], (k, row.shape[0] - e))], axis=1)
+
+
 class SigmaPointFilter(AbstractFilter):
     """A sigma-point Kalman filter defined by a point rule.
 
@@ -234,10 +241,7 @@ class SigmaPointFilter(AbstractFilter):
                 for (_, _, c, e), i, j in lay.blocks:
                     Yc = jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e])(W[i:j])
                     Ycs.append(Yc)
-                    k = j - i
-                    parts.append(jnp.concatenate([jnp.broadcast_to(f0[:c], (k, c)), Yc,
-                                                  jnp.broadcast_to(f0[e:], (k, f0.shape[0] - e))],
-                                                 axis=1))
+                    parts.append(_splice(f0, Yc, c, e))
                 Y_full = Y
                 Y = jnp.concatenate(parts)
         if lay.blocks and all(t is not None for t in slices):
@@ -260,7 +264,6 @@ class SigmaPointFilter(AbstractFilter):
         factor's mean and difference are. The same quantities as the general path to
         round-off."""
         n = lay.n_full
-        wm = jnp.asarray(wm)
         with jax.named_scope("mean"):
             Yr = jnp.concatenate([Y_full, f0[None, :]])
             m_pred = model.space.mean(Yr, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None]]))
@@ -270,10 +273,8 @@ class SigmaPointFilter(AbstractFilter):
             dYr = model.space.difference_points(Yr, m_pred)
             d0 = dYr[n]
             parts = [dYr[:n]]
-            for ((_, _, c, e), i, j), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
-                k = j - i
-                parts.append(jnp.concatenate([jnp.broadcast_to(d0[:tc], (k, tc)), Yc - m_pred[None, c:e],
-                                              jnp.broadcast_to(d0[te:], (k, d0.shape[0] - te))], axis=1))
+            for ((_, _, c, e), _, _), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
+                parts.append(_splice(d0, Yc - m_pred[None, c:e], tc, te))
             dY = jnp.concatenate(parts)
         return m_pred, dY
 
