@@ -29,7 +29,7 @@ def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, "
     records that so that the caller can report it (the filters' health flag) instead of
     propagating NaNs silently.
     """
-    L = _unrolled_cholesky(P) if P.shape[-1] <= _UNROLL_MAX else jnp.linalg.cholesky(P)
+    L = _unrolled_cholesky(P) if P.shape[-1] <= _UNROLL_MAX else _lapack_cholesky(P)
     return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation gives NaN
 
 
@@ -39,7 +39,7 @@ def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array
     :func:`cholesky`), ``jax.scipy.linalg.solve_triangular`` above."""
     n = L.shape[-1]
     if n > _UNROLL_MAX:
-        return jax.scipy.linalg.solve_triangular(L, B, lower=True)
+        return _lapack_solve_lower(L, B)
     rows = []
     for i in range(n):
         acc = B[i]
@@ -47,6 +47,52 @@ def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array
             acc = acc - L[i, j] * rows[j]
         rows.append(acc / L[i, i])
     return jnp.stack(rows)
+
+
+# Whether the LAPACK kernels below run one matrix per call under vmap on CPU (read when a
+# function is traced; benchmarks/bench_lapack.py measures both).
+_PER_MATRIX_ON_CPU = True
+
+
+def _per_matrix_on_cpu(kernel):
+    """``kernel`` (a LAPACK call on CPU), batched under ``vmap`` as one call per matrix on CPU
+    (``lax.map``) and as one batched call elsewhere.
+
+    Why: jaxlib 0.10's batched LAPACK kernels (``lapack_dpotrf_ffi``, ``lapack_dtrsm_ffi``)
+    split a large batch over XLA:CPU's intra-op thread pool and block the pool thread that runs
+    them until the pieces are done. Two device programs doing that at once (``run_mc``'s
+    ``shard_map`` over several CPU devices) can each hold a pool thread while their pieces wait
+    behind the other's: the process deadlocks (docs/design.md). A single matrix runs inline. The
+    numbers are the same (the same LAPACK routine on each matrix). Derivatives go through JAX's
+    own rule for ``kernel`` (``custom_jvp``), so ``jvp``, ``grad`` and their ``vmap`` work as before.
+    """
+
+    @custom_batching.custom_vmap
+    def per_matrix(*args):
+        return kernel(*args)
+
+    @per_matrix.def_vmap
+    def _batched(axis_size, in_batched, *args):
+        args = tuple(a if b else jnp.broadcast_to(a, (axis_size, *a.shape))
+                     for a, b in zip(args, in_batched))
+        batched = jax.vmap(kernel)
+        if not _PER_MATRIX_ON_CPU:
+            return batched(*args), True
+        # per_matrix itself inside the map: an enclosing vmap gets this rule again.
+        serial = lambda *a: jax.lax.map(lambda xs: per_matrix(*xs), a)  # noqa: E731
+        return jax.lax.platform_dependent(*args, cpu=serial, default=batched), True
+
+    @jax.custom_jvp
+    def f(*args):
+        return per_matrix(*args)
+
+    f.defjvp(lambda primals, tangents: jax.jvp(kernel, primals, tangents))
+    return f
+
+
+_lapack_cholesky = _per_matrix_on_cpu(jnp.linalg.cholesky)
+_lapack_solve_lower = _per_matrix_on_cpu(
+    lambda L, B: jax.scipy.linalg.solve_triangular(L, B, lower=True))
 
 
 # Up to this size the factorisation is written out (Cholesky-Crout by columns): elementwise

@@ -214,3 +214,99 @@ def test_affine_and_quadratic_moments_exact_for_any_gaussian(seed, n, rule):
     np.testing.assert_allclose(np.asarray(cross), P @ A.T, rtol=1e-10, atol=1e-10)
     second, _, _ = jaxnav.moments(r, lambda x: jnp.outer(x, x), m, P)
     np.testing.assert_allclose(np.asarray(second), P + np.outer(m, m), rtol=1e-10, atol=1e-10)
+
+
+def _lapack_lines(fn, *args):
+    """The compiled program's LAPACK custom calls (one line of HLO each)."""
+    import jax
+
+    text = jax.jit(fn).lower(*args).compile().as_text()
+    return [line for line in text.splitlines() if 'custom_call_target="lapack_' in line]
+
+
+def test_lapack_kernels_under_vmap_call_one_matrix_at_a_time_with_the_same_numbers():
+    """Above the unrolled sizes, ``cholesky`` and ``solve_lower`` call LAPACK; under ``vmap`` on
+    CPU once per matrix (jaxlib's batched kernels can deadlock two CPU device programs, see
+    ``test_batched_factorisations_on_two_cpu_devices_do_not_deadlock``), with the values of
+    NumPy's, also under nested ``vmap``, and JAX's derivatives."""
+    import re
+
+    import jax
+    from jax.scipy.linalg import solve_triangular
+
+    from jaxnav import _linalg as LA
+
+    rng = np.random.default_rng(7)
+    n, B = 12, 5
+    A = rng.standard_normal((2, B, n, n))
+    P = A @ np.swapaxes(A, -1, -2) + n * np.eye(n)
+    b = rng.standard_normal((2, B, n))
+    chol = jax.vmap(lambda M: LA.cholesky(M)[0])
+    L = np.asarray(chol(jnp.asarray(P[0])))
+    np.testing.assert_allclose(L, np.linalg.cholesky(P[0]), rtol=1e-12, atol=1e-12)
+    # the same LAPACK routine on each matrix as JAX's batched call: the same bits
+    np.testing.assert_array_equal(L, np.asarray(jax.vmap(jnp.linalg.cholesky)(jnp.asarray(P[0]))))
+    L2 = np.asarray(jax.vmap(chol)(jnp.asarray(P)))
+    np.testing.assert_allclose(L2, np.linalg.cholesky(P), rtol=1e-12, atol=1e-12)
+    x = np.asarray(jax.vmap(jax.vmap(LA.solve_lower))(jnp.asarray(L2), jnp.asarray(b)))
+    np.testing.assert_allclose(x, np.linalg.solve(L2, b[..., None])[..., 0], rtol=1e-10, atol=1e-12)
+    X = np.asarray(jax.vmap(LA.solve_lower)(jnp.asarray(L), jnp.asarray(P[0])))  # matrix right-hand side
+    np.testing.assert_allclose(X, np.linalg.solve(L, P[0]), rtol=1e-10, atol=1e-12)
+    # one matrix per LAPACK call, where JAX's own batched call takes the batch (the check can fail)
+    for fn, args in ((chol, (P[0],)), (jax.vmap(LA.solve_lower), (L, b[0]))):
+        lines = _lapack_lines(fn, *args)
+        assert lines and not any(re.search(rf"f64\[{B},", ln) for ln in lines), lines
+    assert any(re.search(rf"f64\[{B},{n},{n}\]", ln) for ln in _lapack_lines(jax.vmap(jnp.linalg.cholesky), P[0]))
+    # derivatives: JAX's rules for jnp.linalg.cholesky and solve_triangular, under vmap too
+    f = lambda M, v: jnp.sum(jnp.sin(LA.solve_lower(LA.cholesky(M)[0], v)))  # noqa: E731
+    f_ref = lambda M, v: jnp.sum(jnp.sin(solve_triangular(jnp.linalg.cholesky(M), v, lower=True)))  # noqa: E731
+    Pj, bj = jnp.asarray(P[0]), jnp.asarray(b[0])
+    for get in (lambda g: jax.vmap(jax.grad(g, argnums=(0, 1))),
+                lambda g: jax.vmap(jax.jacfwd(g, argnums=(0, 1))),
+                lambda g: jax.grad(lambda M, v: jnp.sum(jax.vmap(g)(M, v)), argnums=(0, 1))):
+        for got, want in zip(get(f)(Pj, bj), get(f_ref)(Pj, bj)):
+            np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-10, atol=1e-12)
+
+
+_DEADLOCK_CODE = """
+import sys
+import jax, jax.numpy as jnp, numpy as np
+from jax.sharding import Mesh, PartitionSpec as PS
+jax.config.update("jax_enable_x64", True)
+from jaxnav import _linalg as LA
+LA._PER_MATRIX_ON_CPU = sys.argv[1] == "1"
+B, n = 512, 21  # per device: jaxlib 0.10.2 splits batches of this size over its thread pool
+def body(P):
+    def step(c, _):
+        L = jax.vmap(lambda M: LA.cholesky(M)[0])(P)
+        x = jax.vmap(LA.solve_lower)(L, P[:, :, 0])
+        return c + 1e-9 * (L.sum() + x.sum()), None
+    c, _ = jax.lax.scan(step, 0.0, None, length=100)
+    return jnp.full((P.shape[0],), c)
+mesh = Mesh(np.array(jax.devices()), ("r",))
+f = jax.jit(jax.shard_map(body, mesh=mesh, in_specs=PS("r"), out_specs=PS("r"), check_vma=False))
+A = np.random.default_rng(0).standard_normal((2 * B, n, n))
+P = jnp.asarray(A @ np.swapaxes(A, 1, 2) + n * np.eye(n))
+for _ in range(3):
+    jax.block_until_ready(f(P))
+print("finished")
+"""
+
+
+def test_batched_factorisations_on_two_cpu_devices_do_not_deadlock():
+    """Two CPU device programs factorising large vmapped batches at once (what ``run_mc`` does
+    with ``--chunk 256`` on two devices) finish: with jaxlib 0.10.2's batched LAPACK kernels they
+    never did (every pool thread waits in ``ParallelBatchMap``; measured with
+    ``_PER_MATRIX_ON_CPU = False``, see docs/design.md)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["JAX_NUM_CPU_DEVICES"] = "2"
+    try:
+        out = subprocess.run([sys.executable, "-c", _DEADLOCK_CODE, "1"], env=env, capture_output=True,
+                             text=True, timeout=240)
+    except subprocess.TimeoutExpired:
+        pytest.fail("two CPU devices factorising vmapped batches did not finish in 240 s (deadlock)")
+    assert out.returncode == 0 and "finished" in out.stdout, out.stderr[-2000:]

@@ -27,7 +27,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .. import ins
-from .._linalg import cholesky
+from .._linalg import cholesky, solve_lower
 from ..filters import AbstractFilter, Save, filter_scan
 from ..filters._mc import _mean_ci
 from ..ins import STATE, TANGENT, RtkObservation, imu_samples
@@ -213,7 +213,7 @@ def _run_fn(filt: AbstractFilter, setup: StudySetup, k0: int, n_steps: int,
         e = nav_error(out.mean, x_true)
         P9 = out.cov[D.nav, D.nav]
         L, _ = cholesky(P9)
-        r = jax.scipy.linalg.solve_triangular(L, e, lower=True)
+        r = solve_lower(L, e)
         return e, jnp.sqrt(jnp.diagonal(P9)), r @ r
 
     def one(seed, truth, params):

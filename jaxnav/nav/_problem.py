@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from .._linalg import cholesky
 from .._model import Model
 from ..filters import (
     FILTER_NAMES,
@@ -238,7 +239,7 @@ def _attitude_scale(filt, P0, noise_dim, max_angle):
     if dim is None:
         return None
     X, _, _ = filt.rule.unit_points(dim)
-    L = jnp.linalg.cholesky(P0)
+    L, _ = cholesky(P0)
     att = jnp.asarray(X)[:, :d] @ L[TANGENT.att].T
     worst = jnp.max(jnp.linalg.norm(att, axis=1))
     return jnp.where(worst <= max_angle, 1.0, max_angle / worst)
