@@ -27,7 +27,8 @@ def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, "
 
     ``jnp.linalg.cholesky`` returns NaNs for a matrix that is not positive definite; the flag
     records that so that the caller can report it (the filters' health flag) instead of
-    propagating NaNs silently.
+    propagating NaNs silently. Written out up to ``_UNROLL_MAX``, LAPACK's ``potrf`` above (one
+    matrix per call under ``vmap`` on CPU: :func:`_per_matrix_on_cpu`).
     """
     L = _unrolled_cholesky(P) if P.shape[-1] <= _UNROLL_MAX else _lapack_cholesky(P)
     return L, jnp.all(jnp.isfinite(jnp.diagonal(L)))  # a failed factorisation gives NaN
@@ -36,7 +37,8 @@ def cholesky(P: Float[Array, "n n"]) -> tuple[Float[Array, "n n"], Bool[Array, "
 def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array, "n ..."]:
     """``L^-1 B`` for a lower-triangular ``L`` and a vector or matrix ``B``: forward
     substitution written out up to ``_UNROLL_MAX`` (elementwise under ``vmap``, like
-    :func:`cholesky`), ``jax.scipy.linalg.solve_triangular`` above."""
+    :func:`cholesky`), LAPACK's ``trsm`` above (one matrix per call under ``vmap`` on CPU:
+    :func:`_per_matrix_on_cpu`)."""
     n = L.shape[-1]
     if n > _UNROLL_MAX:
         return _lapack_solve_lower(L, B)
@@ -58,7 +60,7 @@ def _per_matrix_on_cpu(kernel):
     """``kernel`` (a LAPACK call on CPU), batched under ``vmap`` as one call per matrix on CPU
     (``lax.map``) and as one batched call elsewhere.
 
-    Why: jaxlib 0.10's batched LAPACK kernels (``lapack_dpotrf_ffi``, ``lapack_dtrsm_ffi``)
+    Why: jaxlib 0.10.2's batched LAPACK kernels (``lapack_dpotrf_ffi``, ``lapack_dtrsm_ffi``)
     split a large batch over XLA:CPU's intra-op thread pool and block the pool thread that runs
     them until the pieces are done. Two device programs doing that at once (``run_mc``'s
     ``shard_map`` over several CPU devices) can each hold a pool thread while their pieces wait
