@@ -65,7 +65,7 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
     return row, f"  {name:5s} " + "  ".join(parts)
 
 
-def cli(description: str, default_filters: str, results, extra=None):
+def cli(description: str, default_filters: str, results):
     """The A/B scripts' common options (``--filters --chunk --devices --duration --repeats
     --out``), parsed; the CPU device count is set before JAX starts."""
     import argparse
