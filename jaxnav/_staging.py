@@ -66,6 +66,7 @@ def stage(fn, *args):
     if not _ENABLED:
         return fn(*args)
     leaf = jnp.asarray(jax.tree_util.tree_leaves(args)[0])
-    out = jax.eval_shape(fn, *args)
-    return jax.lax.cond(_true(jax.lax.stop_gradient(leaf)), fn,
+    jfn = jax.jit(fn)  # traced once: the shapes below and the branch share jit's trace cache
+    out = jax.eval_shape(jfn, *args)
+    return jax.lax.cond(_true(jax.lax.stop_gradient(leaf)), jfn,
                         lambda *_: jax.tree_util.tree_map(_poison, out), *args)

@@ -159,6 +159,31 @@ def test_save_every_and_accumulate_match_the_full_run():
     assert int(res.health) == 0
 
 
+def test_save_every_traces_the_step_once():
+    """Keeping every k-th step (a scan over blocks of k steps) traces the filter step as often as
+    keeping every step: the kept output's shape comes from the same trace as the step itself
+    (a second trace per block doubled the tracing of the Monte-Carlo engine)."""
+    zs, has_z = nonadditive_data(T=45)
+    zc = jnp.where(jnp.asarray(has_z)[:, None], jnp.asarray(zs), 0.0)
+    filt = jaxnav.UKF(augmented=True)
+
+    def traces(every):
+        calls = []
+
+        def f(x, w, u):
+            calls.append(1)  # Python runs only while JAX traces
+            return nonadditive_f(x, w, u)
+
+        model = jaxnav.Model(f, range_bearing, NONADD_Q, NONADD_R)
+        jax.jit(lambda z: filter_scan(filt, model, jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0), z,
+                                      None, jnp.asarray(has_z), save=Save(fn=lambda out, a: out.mean,
+                                                                          every=every))).lower(zc)
+        return len(calls)
+
+    assert traces(1) >= 1
+    assert traces(5) == traces(1)  # 45 steps: 9 blocks of 5, no shorter final block
+
+
 @pytest.mark.parametrize("checkpoint", [None, 8, 47])
 def test_checkpointed_scan_same_value_and_gradient(checkpoint):
     """Checkpointing changes the memory, not the value or the gradient of the likelihood."""

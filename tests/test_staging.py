@@ -49,6 +49,21 @@ def test_value_and_derivatives_equal_the_function():
     assert np.isnan(np.asarray(_f(jnp.array([np.nan, 1.0]))[0])[0])
 
 
+def test_the_staged_function_is_traced_once():
+    """The stage's output shapes and its branch come from one trace of ``fn``: tracing a
+    strapdown step of eleven stages twice each was a third of the Monte-Carlo engine's tracing."""
+    for batched in (False, True):
+        calls = []
+
+        def fn(a, calls=calls):  # a new function per case: jit's cache would serve the second
+            calls.append(1)  # Python runs only while JAX traces
+            return _shared(a)
+
+        f = lambda x, fn=fn: stage(fn, x)  # noqa: E731
+        jax.jit(jax.vmap(f) if batched else f).lower(jnp.ones((3, 5) if batched else 5))
+        assert len(calls) == 1
+
+
 def test_shared_work_is_compiled_once_and_the_boundary_survives_vmap():
     """Inlined, XLA:CPU evaluates the shared sine once per output (four times); with the shared
     part as a stage, once;

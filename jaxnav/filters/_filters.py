@@ -231,12 +231,25 @@ class SigmaPointFilter(AbstractFilter):
                 pts = jnp.concatenate([pts, jnp.broadcast_to(m, (rest,) + m.shape)])
         return X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
 
+    @staticmethod
+    def _propagate_full(model: Model, m, pts, W, u, n: int, with_mean: bool):
+        """``f`` at the first ``n`` points and, if ``with_mean``, ``f0 = f(m, 0, u)`` (else
+        ``None``). ``f0`` is one more row of the same batch: one program for ``n + 1`` points
+        rather than a second, single-point copy of ``f``, which under ``vmap`` is a long chain of
+        tiny kernels (``benchmarks/bench_f0_row.py``). ``Model.propagate_points`` may evaluate
+        the batch differently from ``f`` to round-off (``InsProcess.points``: Earth terms
+        expanded about the points' mean)."""
+        if not with_mean:
+            return model.propagate_points(pts[:n], W[:n], u), None
+        Yx = model.propagate_points(jnp.concatenate([pts[:n], m[None]]),
+                                    jnp.concatenate([W[:n], jnp.zeros((1, W.shape[1]), W.dtype)]), u)
+        return Yx[:n], Yx[n]
+
     def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
         slices = [model.space.euclidean_slice(c, e) for (_, _, c, e), _, _ in lay.blocks]
         with jax.named_scope("process"):
-            Y = model.propagate_points(pts[:lay.n_full], W[:lay.n_full], u)
+            Y, f0 = self._propagate_full(model, m, pts, W, u, lay.n_full, bool(lay.blocks))
             if lay.blocks:  # Model.noise_scope: only the components the noise block changes
-                f0 = model.f(m, jnp.zeros(model.noise_dim), u)
                 parts, Ycs = [Y], []
                 for (_, _, c, e), i, j in lay.blocks:
                     Yc = jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e])(W[i:j])

@@ -311,13 +311,17 @@ def filter_scan(
         def over_units(carry, part):  # a chunk of single steps
             return jax.lax.scan(unit, carry, part)
     else:
+        # jit's trace cache: the kept output's shape (eval_shape) and the inner scan's body
+        # share one trace of the step (docs/design.md, "Trace once"); XLA inlines the call.
+        jstep = jax.jit(step)
+
         def block(carry, blk):  # every steps; keep only the last one's output
             x0 = jax.tree_util.tree_map(lambda a: a[0], blk)
-            out0, a0 = jax.eval_shape(lambda c, x: step(c, x)[1], carry, x0)
+            out0, a0 = jax.eval_shape(lambda c, x: jstep(c, x)[1], carry, x0)
             last0 = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), (out0, a0))
 
             def inner(c, x):
-                c2, last = step(c[0], x)
+                c2, last = jstep(c[0], x)
                 return (c2, last), None
 
             (carry, (out, a)), _ = jax.lax.scan(inner, (carry, last0), blk)

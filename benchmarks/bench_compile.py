@@ -1,0 +1,102 @@
+"""Start-up cost of the Monte-Carlo engine: tracing and XLA compilation of ``run_mc``'s chunk
+function per filter, and what XLA's LLVM optimisation level trades between compile and run time.
+
+What is measured
+    For each filter of ``--filters``: ``run_mc``'s chunk function (``jaxnav.nav._mc._compiled``,
+    a fresh jit, the persistent compilation cache off) for ``--chunk`` runs on ``--devices`` CPU
+    devices: the seconds of ``lower`` (tracing, vmap, lowering to StableHLO) and of ``compile``
+    (XLA) at each of ``--opt-levels`` (``xla_backend_optimization_level``: 2 is XLA's default,
+    which jaxnav uses). Then each compiled program's microseconds per run-step over
+    ``--repeats`` calls, interleaved call by call (a changing load hits all alike): median and
+    minimum, and the largest difference of the metrics between the levels. Compile time hardly
+    depends on the duration of the runs; ``--duration`` only sets the length of the timed calls.
+
+    The script uses only what every version of the engine has, so the same file measures an
+    older checkout: ``PYTHONPATH=/path/to/old/checkout python benchmarks/bench_compile.py``.
+
+How to run
+    python benchmarks/bench_compile.py                       # five filters, levels 2 and 1
+    python benchmarks/bench_compile.py --filters ackf --opt-levels 2 --repeats 0
+    JSON goes to benchmarks/results/bench_compile.json unless --out is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results" / "bench_compile.json"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--filters", default="ekf,ckf,ackf,ukf,aukf")
+    ap.add_argument("--chunk", type=int, default=32, help="runs per call (run_mc: 8 per CPU device)")
+    ap.add_argument("--devices", type=int, default=4, help="forced CPU devices")
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per timed run")
+    ap.add_argument("--opt-levels", default="2,1", help="xla_backend_optimization_level values")
+    ap.add_argument("--repeats", type=int, default=7, help="timed calls per level (0: compile only)")
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    args = ap.parse_args()
+    jax.config.update("jax_num_cpu_devices", args.devices)
+    jax.config.update("jax_enable_compilation_cache", False)
+    from _ab import mc_inputs
+    from _machine import cpu_model, load_average, stamp, write_results
+
+    import jaxnav
+    from jaxnav.nav import _mc
+
+    levels = [int(v) for v in args.opt_levels.split(",") if v.strip()]
+    setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
+    run_steps = args.chunk * n_steps
+    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; jaxnav from "
+          f"{Path(jaxnav.__file__).parent}; load average {load_average()}", flush=True)
+    rows = []
+    for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
+        fn, _, _ = _mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
+        t0 = time.perf_counter()
+        low = fn.lower(seeds, truth, params)
+        row = dict(filter=name, lower_s=time.perf_counter() - t0, levels={})
+        comp = {}
+        for lev in levels:
+            t0 = time.perf_counter()
+            comp[lev] = low.compile(compiler_options={"xla_backend_optimization_level": lev})
+            row["levels"][lev] = dict(compile_s=time.perf_counter() - t0)
+        outs = {lev: jax.block_until_ready(c(seeds, truth, params)) for lev, c in comp.items()}
+        times = {lev: [] for lev in comp}
+        for _ in range(args.repeats):
+            for lev, c in comp.items():
+                t0 = time.perf_counter()
+                jax.block_until_ready(c(seeds, truth, params))
+                times[lev].append(time.perf_counter() - t0)
+        first = levels[0]
+        for lev in levels:
+            r = row["levels"][lev]
+            if times[lev]:
+                r["median_us_per_run_step"] = 1e6 * statistics.median(times[lev]) / run_steps
+                r["min_us_per_run_step"] = 1e6 * min(times[lev]) / run_steps
+            r["max_abs_metric_difference"] = max(
+                float(np.max(np.abs(np.asarray(outs[first][k], float) - np.asarray(outs[lev][k], float))))
+                for k in outs[first])
+        rows.append(row)
+        parts = []
+        for lev in levels:
+            r = row["levels"][lev]
+            run = (f", {r['median_us_per_run_step']:.2f} us/run-step (min {r['min_us_per_run_step']:.2f})"
+                   if "median_us_per_run_step" in r else "")
+            parts.append(f"O{lev}: compile {r['compile_s']:.1f} s{run}, metric diff "
+                         f"{r['max_abs_metric_difference']:.1e}")
+        print(f"  {name:5s} lower {row['lower_s']:.1f} s; " + "; ".join(parts), flush=True)
+    settings = vars(args) | {"out": str(args.out), "jaxnav": str(Path(jaxnav.__file__).parent)}
+    write_results(args.out, dict(benchmark="bench_compile", **stamp(), machine=cpu_model(),
+                                 settings=settings, devices=[str(d) for d in devs],
+                                 steps_per_run=n_steps, load_average_end=load_average(), rows=rows))
+
+
+if __name__ == "__main__":
+    main()
