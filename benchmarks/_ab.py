@@ -29,6 +29,18 @@ def mc_inputs(chunk: int, duration: float):
     return setup, devs, seeds, truth, params, int(prob.truth.t.shape[0]) - 1 - prob.k0
 
 
+def interleaved(fns: dict, args, repeats: int) -> dict:
+    """Seconds of ``repeats`` calls ``fn(*args)`` of each of ``fns``, interleaved call by call
+    (a changing machine load hits every variant alike): ``{key: [s, ...]}``."""
+    times = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(*args))
+            times[k].append(time.perf_counter() - t0)
+    return times
+
+
 def compare(name, variants, setup, devs, args, repeats, run_steps):
     """One filter's A/B: ``variants`` maps a variant's name to a context-manager factory inside
     which the chunk function is traced. Returns the row (per variant: lower and compile seconds,
@@ -46,12 +58,7 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
         comp[variant] = low.compile()
         info[variant] = dict(lower_s=t1 - t0, compile_s=time.perf_counter() - t1)
     outs = {v: jax.block_until_ready(c(*args)) for v, c in comp.items()}
-    times = {v: [] for v in comp}
-    for _ in range(repeats):
-        for v, c in comp.items():
-            t0 = time.perf_counter()
-            jax.block_until_ready(c(*args))
-            times[v].append(time.perf_counter() - t0)
+    times = interleaved(comp, args, repeats)
     first, *rest = comp
     diff = max(float(np.max(np.abs(np.asarray(outs[first][k], float) - np.asarray(outs[v][k], float))))
                for v in rest for k in outs[first])

@@ -45,7 +45,7 @@ def main() -> None:
     args = ap.parse_args()
     jax.config.update("jax_num_cpu_devices", args.devices)
     jax.config.update("jax_enable_compilation_cache", False)
-    from _ab import mc_inputs
+    from _ab import interleaved, mc_inputs
     from _machine import cpu_model, load_average, stamp, write_results
 
     import jaxnav
@@ -68,12 +68,7 @@ def main() -> None:
             comp[lev] = low.compile(compiler_options={"xla_backend_optimization_level": lev})
             row["levels"][lev] = dict(compile_s=time.perf_counter() - t0)
         outs = {lev: jax.block_until_ready(c(seeds, truth, params)) for lev, c in comp.items()}
-        times = {lev: [] for lev in comp}
-        for _ in range(args.repeats):
-            for lev, c in comp.items():
-                t0 = time.perf_counter()
-                jax.block_until_ready(c(seeds, truth, params))
-                times[lev].append(time.perf_counter() - t0)
+        times = interleaved(comp, (seeds, truth, params), args.repeats)
         first = levels[0]
         for lev in levels:
             r = row["levels"][lev]
