@@ -54,8 +54,9 @@ def main() -> None:
     levels = [int(v) for v in args.opt_levels.split(",") if v.strip()]
     setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
     run_steps = args.chunk * n_steps
+    load_start = load_average()
     print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; jaxnav from "
-          f"{Path(jaxnav.__file__).parent}; load average {load_average()}", flush=True)
+          f"{Path(jaxnav.__file__).parent}; load average {load_start}", flush=True)
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
         fn, _, _ = _mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
@@ -90,7 +91,7 @@ def main() -> None:
     settings = vars(args) | {"out": str(args.out), "jaxnav": str(Path(jaxnav.__file__).parent)}
     write_results(args.out, dict(benchmark="bench_compile", **stamp(), machine=cpu_model(),
                                  settings=settings, devices=[str(d) for d in devs],
-                                 steps_per_run=n_steps, load_average_end=load_average(), rows=rows))
+                                 steps_per_run=n_steps, load_average_start=load_start, rows=rows))
 
 
 if __name__ == "__main__":
