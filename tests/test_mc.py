@@ -179,7 +179,8 @@ def test_choose_chunk():
 
 @pytest.mark.slow
 def test_sharded_over_two_devices_equals_one_device(tmp_path):
-    """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged."""
+    """Two (forced) CPU devices: the chunk is split over the mesh; the answer is unchanged. One
+    run with the default devices and chunk uses one device (the other would run only padding)."""
     code = textwrap.dedent("""
         import jax, numpy as np
         from jaxnav import nav, pipeline
@@ -188,6 +189,11 @@ def test_sharded_over_two_devices_equals_one_device(tmp_path):
                                duration=344.0, burn_in=10.0)
         two = nav.run_mc(setup, ("ekf",), seeds=[5, 6, 7], chunk=2)
         assert len(two.info["devices"]) == 2
+        # the default devices and chunk: no device that would run only padding
+        lone = nav.run_mc(setup, ("ekf",), seeds=[5])
+        assert (len(lone.info["devices"]), lone.info["chunk"]) == (1, 1), lone.info
+        np.testing.assert_allclose(lone.per_filter["ekf"].sq_err_sum, two.per_filter["ekf"].sq_err_sum[:1],
+                                   rtol=1e-9)
         np.savez(OUT, **two.per_filter["ekf"].arrays())
         print("OK")
     """)
@@ -205,16 +211,19 @@ def test_sharded_over_two_devices_equals_one_device(tmp_path):
             np.testing.assert_allclose(two[k], v, rtol=1e-9, atol=1e-10, err_msg=k)
 
 
-def test_mc_commands_use_two_cpu_devices_per_core_unless_told():
-    """``jaxnav mc``/``reproduce`` split the CPU into two devices per core before JAX starts,
-    and leave an explicit ``JAX_NUM_CPU_DEVICES`` alone."""
+def test_mc_commands_split_the_cpu_into_devices_unless_told():
+    """``jaxnav mc``/``reproduce`` split the CPU into devices before JAX starts (16 per core up
+    to 32, at least 2 per core), and leave an explicit ``JAX_NUM_CPU_DEVICES`` alone."""
+    from jaxnav.cli import _cpu_devices_for
+
+    assert [_cpu_devices_for(c) for c in (1, 2, 3, 4, 16, 17, 64)] == [16, 32, 32, 32, 32, 34, 128]
     code = ("import os, jax; from jaxnav.cli import _cpu_devices_for_mc; "
             "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))")
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     n_dev, n_cores = map(int, out.stdout.split())
-    assert n_dev == 2 * n_cores
+    assert n_dev == _cpu_devices_for(n_cores)
     out = subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_NUM_CPU_DEVICES="1"),
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]

@@ -191,10 +191,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _cpu_devices_for(cores: int) -> int:
+    """JAX CPU devices for the Monte-Carlo commands on ``cores`` cores: 16 per core up to 32
+    devices, and at least 2 per core. On a 2-core host, 32 devices of 8 runs each ran the
+    ACKF's chunk function faster per run-step than 4 or 16 devices in every in-process A/B
+    (``benchmarks/bench_devices.py``; figures in the README), with both cores busy in all
+    three, so the cause is not idle cores and is not known. Measured on 2 cores only; from
+    16 cores up this is the earlier rule, 2 per core."""
+    cores = max(1, cores)
+    return max(2 * cores, min(16 * cores, 32))
+
+
 def _cpu_devices_for_mc() -> None:
-    """Split the host CPU into two JAX devices per core for the Monte-Carlo commands, so that
-    ``run_mc`` shards its runs over all cores (faster than one device per core on this CPU:
-    ``benchmarks/bench_mc.py``, figures in the README). Left
+    """Split the host CPU into :func:`_cpu_devices_for` JAX devices for the Monte-Carlo
+    commands, so that ``run_mc`` shards its runs over all cores. Left
     alone when the user chose (``JAX_NUM_CPU_DEVICES`` or
     ``XLA_FLAGS=--xla_force_host_platform_device_count``) or when JAX is already running (the
     setting only acts before the first computation). With ``mc --distributed`` each process
@@ -205,7 +215,7 @@ def _cpu_devices_for_mc() -> None:
         return
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     try:
-        jax.config.update("jax_num_cpu_devices", 2 * max(1, cores or 1))
+        jax.config.update("jax_num_cpu_devices", _cpu_devices_for(cores or 1))
     except RuntimeError:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 

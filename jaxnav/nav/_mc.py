@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 
 import jax
 import jax.numpy as jnp
@@ -166,8 +167,8 @@ def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.
 
 def _memory_budget(devices) -> float:
     """Bytes a chunk may use over ``devices``: half of the smallest device memory an
-    accelerator reports (``Device.memory_stats()['bytes_limit']``) per device, else 1.5 GB
-    (CPU hosts, which report none)."""
+    accelerator reports (``Device.memory_stats()['bytes_limit']``) per device, else (CPU
+    hosts, which report none) an eighth of the host's physical memory, at least 1.5 GB."""
     limits = []
     for d in devices:
         try:
@@ -176,7 +177,13 @@ def _memory_budget(devices) -> float:
             stats = {}
         if stats.get("bytes_limit"):
             limits.append(float(stats["bytes_limit"]))
-    return 0.5 * min(limits) * len(devices) if limits else 1.5e9
+    if limits:
+        return 0.5 * min(limits) * len(devices)
+    try:
+        host = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, OSError, ValueError):  # no sysconf (Windows) or no such name
+        host = 0
+    return max(1.5e9, host / 8)
 
 
 def _run_fn(filt: AbstractFilter, setup: StudySetup, k0: int, n_steps: int,
@@ -253,7 +260,8 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
         runs: number of runs; their seeds are ``seed, seed + 1, ...`` unless ``seeds`` is given.
         chunk: runs per batch (default :func:`choose_chunk`); a multiple of the device count.
         devices: the devices to shard each chunk over (default ``jax.devices()``; in a
-            multi-process run, this process's ``jax.local_devices()``).
+            multi-process run, this process's ``jax.local_devices()``; with ``chunk`` also left
+            to its default, no more devices than runs, so that no device runs only padding).
         record_every: seconds between the recorded errors, sigmas and NEES (a multiple of the
             IMU interval).
         progress: tqdm bar over the chunks (default: when there is more than one).
@@ -370,7 +378,12 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
     for name in filters:
         make_filter(name)  # validates the names early
     multi = jax.process_count() > 1
-    devices = list(devices) if devices is not None else (jax.local_devices() if multi else jax.devices())
+    share = -(-len(seeds) // jax.process_count()) if multi else len(seeds)
+    if devices is None:
+        devices = jax.local_devices() if multi else jax.devices()
+        if chunk is None:  # no device that would run only padding (fewer runs than devices)
+            devices = devices[:min(len(devices), share)]
+    devices = list(devices)
     if multi and any(d.process_index != jax.process_index() for d in devices):
         raise ValueError("run_mc: in a multi-process run, devices must be this process's local devices.")
     block = int(round(record_every * setup.imu_rate))
@@ -380,7 +393,6 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
     struct = setup_structure(setup)
     truth, k0 = _truth(struct)
     n_steps = int(truth.t.shape[0]) - 1 - k0
-    share = -(-len(seeds) // jax.process_count()) if multi else len(seeds)
     chunk = chunk or choose_chunk(share, n_steps, len(devices), budget_bytes=_memory_budget(devices),
                                   platform=devices[0].platform)
     if chunk % len(devices):
