@@ -11,16 +11,17 @@ import jax
 import numpy as np
 
 
-def mc_inputs(chunk: int, duration: float):
+def mc_inputs(chunk: int, duration: float, devices=None):
     """``(setup, devs, seeds, truth, params, n_steps)`` for ``run_mc``'s chunk function: the
-    circle study of ``duration`` s (no burn-in), ``chunk`` runs sharded over every device."""
+    circle study of ``duration`` s (no burn-in), ``chunk`` runs sharded over ``devices``
+    (default every device)."""
     import jax.numpy as jnp
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     from jaxnav.nav import StudySetup, _mc
 
     setup = StudySetup(duration=duration, burn_in=0.0)
-    devs = tuple(jax.devices())
+    devs = tuple(jax.devices() if devices is None else devices)
     prob = _mc._problem(setup)
     mesh = Mesh(np.array(devs), ("runs",))
     seeds = jax.device_put(jnp.arange(chunk, dtype=jnp.int64), NamedSharding(mesh, PartitionSpec("runs")))

@@ -50,32 +50,22 @@ def main() -> None:
     counts = [int(s) for s in args.devices.split(",") if s.strip()]
     jax.config.update("jax_num_cpu_devices", max(counts))
 
-    import jax.numpy as jnp
     import numpy as np
-    from _ab import interleaved
+    from _ab import mc_inputs
     from _machine import cpu_model, load_average, stamp, write_results
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     import jaxnav  # noqa: F401  (float64)
-    from jaxnav.nav import StudySetup, _mc
+    from jaxnav.nav import _mc
 
-    setup = StudySetup(duration=args.duration, burn_in=0.0)
-    prob = _mc._problem(setup)
-    n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
     load0 = load_average()
-    print(f"{cpu_model()}; {args.per_device} runs per device x {n_steps} steps; device counts "
-          f"{counts}; load average {load0}", flush=True)
+    print(f"{cpu_model()}; {args.per_device} runs per device, {args.duration:g} s runs; device "
+          f"counts {counts}; load average {load0}", flush=True)
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
         comp, inputs, info = {}, {}, {}
         for n in counts:
-            devs = tuple(jax.devices()[:n])
-            mesh = Mesh(np.array(devs), ("runs",))
             chunk = n * args.per_device
-            seeds = jax.device_put(jnp.arange(chunk, dtype=jnp.int64),
-                                   NamedSharding(mesh, PartitionSpec("runs")))
-            rep = NamedSharding(mesh, PartitionSpec())
-            ins = (seeds, jax.device_put(prob.truth, rep), jax.device_put(_mc.params_array(setup), rep))
+            setup, devs, *ins, n_steps = mc_inputs(chunk, args.duration, jax.devices()[:n])
             fn, _, _ = _mc._compiled(name, setup, int(setup.imu_rate), devs)
             t0 = time.perf_counter()
             comp[n] = fn.lower(*ins).compile()
@@ -85,8 +75,9 @@ def main() -> None:
         times, busy = {n: [] for n in comp}, {n: [] for n in comp}
         for _ in range(args.repeats):  # one call of each count per round, interleaved
             for n, c in comp.items():
-                cpu0 = time.process_time()
-                times[n] += interleaved({n: c}, inputs[n], 1)[n]
+                cpu0, t0 = time.process_time(), time.perf_counter()
+                jax.block_until_ready(c(*inputs[n]))
+                times[n].append(time.perf_counter() - t0)
                 busy[n].append((time.process_time() - cpu0) / times[n][-1])
         ref = counts[0]
         k = args.per_device * min(counts)  # the first runs, present in every variant
