@@ -32,6 +32,9 @@ import jax
 
 SCOPES = ("points", "process", "mean", "difference", "covariance", "observe", "correct")
 
+# Control-flow thunks (``cond.3``, ``cond.3.clone.2``, ``while.12``): their time is their bodies'.
+_CONTROL = re.compile(r"(while|cond|call)(\.\d+)*(\.clone(\.\d+)*)?$")
+
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -73,8 +76,9 @@ def main() -> None:
         name = e.get("name", "")
         if e.get("ph") == "X" and not name.startswith(("$", "end: ")) and "Execute" not in name \
                 and "PjitFunction" not in name and "ThreadPool" not in name and "Threadpool" not in name \
-                and name != "ParseArguments" and not re.match(r"(while|cond|call)(\.\d+)?$", name):
-            # (while/cond/call thunks contain the kernels of their bodies: not counted twice)
+                and name != "ParseArguments" and not _CONTROL.match(name):
+            # (while/cond/call thunks, and their clones, contain the kernels of their bodies:
+            # not counted twice)
             time_us[name] += e.get("dur", 0)
             count[name] += 1
     # Kernel (fusion) name -> the scopes of the operations it contains.

@@ -191,6 +191,34 @@ def test_small_linear_algebra_helpers_match_numpy_under_transforms():
                                    np.asarray(jax.vmap(jax.grad(f_ref))(As)), rtol=1e-12)
 
 
+@pytest.mark.parametrize("rule", [jaxnav.Cubature(), jaxnav.Unscented(alpha=0.3, kappa=1.0),
+                                  jaxnav.Cubature5()], ids=["cubature", "unscented", "cubature5"])
+def test_unit_points_times_factor_is_the_dense_product(rule):
+    """The filters take ``X L^T`` of axis-aligned unit points as scaled slices of ``L^T``: the
+    same numbers as NumPy's dense product (exactly: the product only adds zeros), under vmap and
+    in the gradient; rows reordered and split as the augmented filters' layout does; a rule with
+    off-axis points (``Cubature5``) goes through the product."""
+    import jax
+
+    from jaxnav.filters._filters import _unit_times_factor
+
+    rng = np.random.default_rng(4)
+    n, d = 7, 4
+    X = rule.unit_points(n)[0]
+    X = X[rng.permutation(X.shape[0])]
+    A = rng.standard_normal((n, n))
+    L = np.linalg.cholesky(A @ A.T + n * np.eye(n))
+    for Xs, Ls in ((X, L), (X[:, :d], L[:d, :d]), (X[:, d:], L[d:, d:]), (X[:0], L)):
+        got = jax.jit(lambda M, Xs=Xs: _unit_times_factor(Xs, M))(jnp.asarray(Ls))
+        np.testing.assert_array_equal(np.asarray(got), Xs @ Ls.T)
+        Lb = jnp.stack([jnp.asarray(Ls), 3.0 * jnp.asarray(Ls)])
+        got_b = jax.vmap(lambda M, Xs=Xs: _unit_times_factor(Xs, M))(Lb)
+        np.testing.assert_array_equal(np.asarray(got_b), Xs @ np.swapaxes(np.asarray(Lb), 1, 2))
+        g = jax.grad(lambda M, Xs=Xs: jnp.sum(jnp.sin(_unit_times_factor(Xs, M))))(jnp.asarray(Ls))
+        g_ref = np.cos(Xs @ Ls.T).T @ Xs
+        np.testing.assert_allclose(np.asarray(g), g_ref, rtol=1e-12, atol=1e-14)
+
+
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 

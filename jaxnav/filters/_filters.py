@@ -156,6 +156,47 @@ class EKF(AbstractFilter):
         return _gain_step(model, m, P, S, PHt, z_hat, z)
 
 
+def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
+    """``X @ L.T`` for unit points ``X (N, k)`` known at trace time and a factor ``L (k, k)``.
+
+    The common rules' points are signed, scaled unit vectors or zero (cubature
+    ``sqrt(n) (+-e_i)``, the unscented ``+-sqrt(n + lambda) e_i`` and centre): when every row of
+    ``X`` has at most one non-zero entry, a row of the product is that entry times one column of
+    ``L``, so it is taken as slices of ``L^T`` and scaled. The dense product adds only exact
+    zeros to that term, so the result is the same bit for bit
+    (``tests/test_transforms.py::test_unit_points_times_factor_is_the_dense_product``); XLA then
+    fuses the scaling into the retraction, which changes the filters' round-off downstream
+    (``benchmarks/bench_unit_points.py`` measures both). Other rules (``Cubature5``'s
+    off-axis points) keep the product.
+    """
+    X = np.asarray(X)
+    nz = X != 0
+    if X.shape[0] == 0 or not _SLICE_UNIT_POINTS or np.any(nz.sum(axis=1) > 1):
+        return mm(jnp.asarray(X), L.T)
+    idx = np.argmax(nz, axis=1)
+    val = X[np.arange(X.shape[0]), idx]
+    Lt = L.T
+    parts, r = [], 0
+    while r < X.shape[0]:  # runs of consecutive columns (or of zero rows) as one slice each
+        e = r + 1
+        if val[r] == 0:
+            while e < X.shape[0] and val[e] == 0:
+                e += 1
+            parts.append(jnp.zeros((e - r, Lt.shape[1]), Lt.dtype))
+        else:
+            while e < X.shape[0] and val[e] != 0 and idx[e] == idx[e - 1] + 1:
+                e += 1
+            parts.append(Lt[idx[r]:idx[r] + e - r])
+        r = e
+    rows = parts[0] if len(parts) == 1 else jnp.concatenate(parts)
+    return jnp.asarray(val, Lt.dtype)[:, None] * rows
+
+
+# Whether _unit_times_factor slices L instead of multiplying (benchmarks/bench_unit_points.py
+# switches it off for its A/B; read when a function is traced).
+_SLICE_UNIT_POINTS = True
+
+
 class _Layout(NamedTuple):
     """Reordered unit points (see :meth:`SigmaPointFilter._layout`)."""
 
@@ -222,14 +263,13 @@ class SigmaPointFilter(AbstractFilter):
         """The state part of the points: ``m [+] L xi`` for the rows that move it, ``m`` for the
         others."""
         d = L.shape[0]
-        X = jnp.asarray(lay.X)
         with jax.named_scope("points"):
-            dX = mm(X[:lay.n_moved, :d], L.T)
+            dX = _unit_times_factor(lay.X[:lay.n_moved, :d], L)
             pts = model.space.retract_points(m, dX)
-            rest = X.shape[0] - lay.n_moved
+            rest = lay.X.shape[0] - lay.n_moved
             if rest:
                 pts = jnp.concatenate([pts, jnp.broadcast_to(m, (rest,) + m.shape)])
-        return X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
+        return lay.X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
 
     @staticmethod
     def _propagate_full(model: Model, m, pts, W, u, n: int, with_mean: bool):
@@ -303,7 +343,7 @@ class SigmaPointFilter(AbstractFilter):
             L_Q, ok_q = cholesky(model.Q)
             lay = self._layout(model, d, d + q)
             X, pts, wm, wc = self._points(model, m, L, lay)
-            W = mm(X[:, d:], L_Q.T)
+            W = _unit_times_factor(X[:, d:], L_Q)
             Y, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q, X, L, wc, dY
         lay = self._layout(model, d, d)
@@ -327,7 +367,7 @@ class SigmaPointFilter(AbstractFilter):
         # noise part of the points and the linearised G Q G^T of the plain filters add nothing.
         d = P.shape[0]
         m_pred, P_pred, _, ok, X, L, wc, dY = self._sigma_predict(model, m, P, u)
-        dX = mm(X[:, :d], L.T)
+        dX = _unit_times_factor(X[:, :d], L)
         C = mm((dX * wc[:, None]).T, dY)
         return m_pred, P_pred, C, ok
 
@@ -342,7 +382,7 @@ class SigmaPointFilter(AbstractFilter):
         else:
             L, ok = cholesky(P)
             X, Y, wm, wc = self._points(model, m, L, self._layout(model, d, d))
-            dX = mm(X, L.T)
+            dX = _unit_times_factor(X, L)
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
         with jax.named_scope("observe"):
             Z = jax.vmap(obs.h)(Y)
