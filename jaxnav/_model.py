@@ -128,7 +128,10 @@ class Model(eqx.Module):
             augmented filters then evaluate, at the sigma points that differ from the mean only
             in ``w[a:b]``, just ``f(m, w_i, u)[c:e]`` and take the other components from
             ``f(m, 0, u)``: the same result (the same arithmetic) with fewer full calls of
-            ``f``. A false declaration gives wrong results, which the filters cannot detect.
+            ``f``; the EKF and the plain filters take those noise columns of ``G = df/dw`` from
+            ``f(m, w, u)[c:e]`` alone when ``x[c:e]`` is a flat factor of ``space``
+            (``space.euclidean_slice``). A false declaration gives wrong results, which the
+            filters cannot detect.
         observations: further :class:`Observation` s, applied after ``h`` in this order.
 
     ``f`` and ``h`` may be ``eqx.Module`` instances carrying arrays; those arrays, like ``Q`` and

@@ -78,12 +78,13 @@ SCOPED = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R,
                       noise_scope=((0, 1, 2, 3), (1, 2, 3, 4)))
 
 
-@pytest.mark.parametrize("filt", [jaxnav.CKF(augmented=True), FILTERS["aukf"][0],
-                                  jaxnav.CKF5(augmented=True)], ids=["ackf", "aukf", "ackf5"])
-def test_noise_scope_gives_the_same_filter(filt):
+@pytest.mark.parametrize("name", ["ackf", "aukf", "ackf5", "ekf", "ckf", "ukf"])
+def test_noise_scope_gives_the_same_filter(name):
     """With ``Model.noise_scope`` the augmented filters evaluate only the declared components at
-    the noise-only points (CKF5's mixed-noise points stay full): the same filter as without it;
-    a false scope changes the result, so the declaration is really used."""
+    the noise-only points (CKF5's mixed-noise points stay full), and the EKF and the plain
+    filters take those noise columns of ``G`` from the declared components alone: the same
+    filter as without it; a false scope changes the result, so the declaration is really used."""
+    filt = FILTERS[name][0]
     zs, has_z = nonadditive_data()
     full = jaxnav.run_filter(filt, MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
     scoped = jaxnav.run_filter(filt, SCOPED, NONADD_M0, NONADD_P0, zs, has_z=has_z)
@@ -93,3 +94,28 @@ def test_noise_scope_gives_the_same_filter(filt):
     wrong = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R, noise_scope=((1, 2, 2, 3),))
     bad = jaxnav.run_filter(filt, wrong, NONADD_M0, NONADD_P0, zs, has_z=has_z)
     assert float(jnp.max(jnp.abs(bad.mean - full.mean))) > 1e-4
+
+
+@pytest.mark.parametrize("state", [True, False])
+@pytest.mark.parametrize("model", [MODEL, SCOPED], ids=["unscoped", "scoped"])
+def test_process_jacobians_match_jacfwd(model, state):
+    """The EKF's and the plain filters' ``F`` and ``G`` (one shared forward-mode pass; a
+    scoped block's columns from its declared components) against ``jax.jacfwd`` of
+    ``f(m + e, w, u) - f(m, 0, u)`` and the closed-form Jacobians of the test model."""
+    import jax
+
+    from jaxnav.filters._filters import _process_jacobians
+
+    m = jnp.asarray(NONADD_M0) + jnp.array([0.3, -0.2, 0.4, 0.1])
+    f0, F, G = jax.jit(lambda m: _process_jacobians(model, m, None, state=state, noise=True))(m)
+    J = jax.jacfwd(lambda v: nonadditive_f(m + v[:4], v[4:], None))(jnp.zeros(6))
+    np.testing.assert_allclose(np.asarray(f0), np.asarray(nonadditive_f(m, jnp.zeros(2), None)),
+                               rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(G), np.asarray(J[:, 4:]), rtol=1e-13, atol=1e-15)
+    F_cf, G_cf, _ = nonadditive_jacobians()
+    np.testing.assert_allclose(np.asarray(G), G_cf(np.asarray(m), None), rtol=1e-12, atol=1e-15)
+    if state:
+        np.testing.assert_allclose(np.asarray(F), np.asarray(J[:, :4]), rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(F), F_cf(np.asarray(m), None), rtol=1e-12, atol=1e-15)
+    else:
+        assert F is None

@@ -72,6 +72,34 @@ def test_declared_noise_scope_holds():
     assert float(jnp.min(jnp.abs(y[10:] - y0[10:]))) > 0.0
 
 
+def test_process_jacobians_on_the_manifold_match_jacfwd():
+    """The EKF's ``F`` and the EKF's and plain filters' ``G`` for the 22-state process (one
+    shared forward-mode pass, the Gauss-Markov drivers' columns from the error states alone,
+    as ``noise_scope`` declares) against ``jax.jacfwd`` of
+    ``f(m [+] e, w, u) [-] f(m, 0, u)``; the declared-zero block is zero in the reference."""
+    from jaxnav.filters._filters import _process_jacobians
+
+    truth = _truth()
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
+                                                                jnp.diff(truth.t)))
+    model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
+    m = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
+                         jnp.asarray(np.random.default_rng(3).normal(size=12)) * 1e-3])
+    sp = model.space
+    f0_ref = model.f(m, jnp.zeros(18), u)
+    J = jax.jacfwd(lambda v: sp.difference(model.f(sp.retract(m, v[:21]), v[21:], u), f0_ref))(
+        jnp.zeros(39))
+    assert float(jnp.max(jnp.abs(J[:9, 27:]))) == 0.0  # what the scope declares
+    for state in (True, False):
+        f0, F, G = jax.jit(lambda m, u, s=state: _process_jacobians(model, m, u, s, True))(m, u)
+        np.testing.assert_allclose(np.asarray(f0), np.asarray(f0_ref), rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(np.asarray(G), np.asarray(J[:, 21:]), rtol=1e-10,
+                                   atol=1e-12 * float(jnp.max(jnp.abs(J[:, 21:]))))
+        if state:
+            np.testing.assert_allclose(np.asarray(F), np.asarray(J[:, :21]), rtol=1e-10,
+                                       atol=1e-12 * float(jnp.max(jnp.abs(J[:, :21]))))
+
+
 def test_rtk_observation_lever_arm_against_ecef():
     lever = jnp.array([0.5, -0.3, -1.2])
     pos = jnp.array([np.radians(28.2), np.radians(112.9), 80.0])

@@ -109,6 +109,76 @@ def _gain_step(model: Model, m, P, S, Pxz, z_hat, z):
     return m_new, P_new, nu, S, ll, nis, ok
 
 
+def _process_jacobians(model: Model, m, u, state: bool, noise: bool):
+    """``(f0, F, G)``: ``f0 = f(m, 0, u)`` and the tangent Jacobians of
+    ``g(e, w) = f(m [+] e, w, u) [-] f0`` at ``e = 0, w = 0``, ``F = dg/de`` (``None`` unless
+    ``state``) and ``G = dg/dw`` (``None`` unless ``noise``), each ``(d, .)``.
+
+    One forward-mode pass of ``f`` carries a tangent per state direction and per noise
+    component outside ``model.noise_scope``'s blocks, and gives ``f0`` as its primal (no
+    separate evaluation, and ``f0`` is ``f`` at ``m`` itself, not at ``m [+] 0``); the tangents
+    are pushed through ``[-]`` at ``f0``. A block's noise
+    components ``w[a:b]`` change only ``x[c:e]``; where that is a flat factor of the space
+    (``space.euclidean_slice``), their columns of ``G`` are ``d f(m, w, u)[c:e] / d w[a:b]`` in
+    those rows and zero elsewhere (what the declaration states), so ``f`` is differentiated
+    there only in the components they change. The same Jacobians as ``jax.jacfwd`` of ``g`` to
+    round-off (``tests/test_filters.py::test_process_jacobians_match_jacfwd``); with
+    ``_SHARED_LINEARISATION`` off, exactly that (the A/B of ``benchmarks/bench_linearisation.py``).
+    """
+    space = model.space
+    q = model.noise_dim
+    d = space.tangent_dim(m.shape[0])
+    zq = jnp.zeros(q, m.dtype)
+    if not _SHARED_LINEARISATION:
+        f0 = model.f(m, zq, u)
+        k = d if state else 0
+
+        def g(v):
+            x = space.retract(m, v[:k]) if state else m
+            return space.difference(model.f(x, v[k:] if noise else zq, u), f0)
+
+        J = jax.jacfwd(g)(jnp.zeros(k + (q if noise else 0), m.dtype))
+        return f0, (J[:, :k] if state else None), (J[:, k:] if noise else None)
+    blocks = []
+    if noise:
+        for a, b, c, e in model.noise_scope:
+            ts = space.euclidean_slice(c, e)
+            if ts is not None:
+                blocks.append((a, b, c, e, ts))
+    scoped = np.zeros(q, bool)
+    for a, b, *_ in blocks:
+        scoped[a:b] = True
+    free = np.nonzero(~scoped)[0] if noise else np.zeros(0, int)
+    k = d if state else 0
+    n_t = k + free.size
+
+    def pushed(t):  # (f0, df): f at (m, 0) and its derivative along one tangent direction t
+        dw = zq.at[free].set(t[k:]) if free.size else zq
+        if not state:
+            return jax.jvp(lambda w: model.f(m, w, u), (zq,), (dw,))
+        dx = jax.jvp(lambda e: space.retract(m, e), (jnp.zeros(k, m.dtype),), (t[:k],))[1]
+        return jax.jvp(lambda x, w: model.f(x, w, u), (m, zq), (dx, dw))
+
+    if n_t:
+        f0, dF = jax.vmap(pushed, out_axes=(None, 0))(jnp.eye(n_t, dtype=m.dtype))
+        D = jax.vmap(lambda t: jax.jvp(lambda y: space.difference(y, f0), (f0,), (t,))[1])(dF).T
+    else:
+        f0, D = model.f(m, zq, u), jnp.zeros((d, 0), m.dtype)
+    G = None
+    if noise:
+        G = jnp.zeros((d, q), D.dtype).at[:, free].set(D[:, k:])
+        for a, b, c, e, (tc, te) in blocks:
+            Gb = jax.jacfwd(lambda wb, a=a, b=b, c=c, e=e: model.f(m, zq.at[a:b].set(wb), u)[c:e])(
+                zq[a:b])
+            G = G.at[tc:te, a:b].set(Gb)
+    return f0, (D[:, :k] if state else None), G
+
+
+# Whether _process_jacobians shares one linearisation (benchmarks/bench_linearisation.py switches
+# it off for its A/B; read when a function is traced).
+_SHARED_LINEARISATION = True
+
+
 class EKF(AbstractFilter):
     """Extended Kalman filter with autodiff Jacobians.
 
@@ -119,20 +189,10 @@ class EKF(AbstractFilter):
 
     def _linearised_predict(self, model, m, P, u):
         """``(m-, P-, F)`` with ``F`` the tangent Jacobian of ``f`` in ``x``."""
-        space = model.space
-        d = P.shape[0]
-        q = model.noise_dim
-        m_pred = model.f(m, jnp.zeros(q), u)
         if model.additive_noise:  # G = I: only the state Jacobian
-            F = jax.jacfwd(lambda e: space.difference(
-                model.f(space.retract(m, e), jnp.zeros(q), u), m_pred))(jnp.zeros(d))
+            m_pred, F, _ = _process_jacobians(model, m, u, state=True, noise=False)
             return m_pred, symmetrize(mm(mm(F, P), F.T) + model.Q), F
-
-        def g(e):
-            return space.difference(model.f(space.retract(m, e[:d]), e[d:], u), m_pred)
-
-        J = jax.jacfwd(g)(jnp.zeros(d + q))
-        F, G = J[:, :d], J[:, d:]
+        m_pred, F, G = _process_jacobians(model, m, u, state=True, noise=True)
         P_pred = symmetrize(mm(mm(F, P), F.T) + mm(mm(G, model.Q), G.T))
         return m_pred, P_pred, F
 
@@ -353,8 +413,7 @@ class SigmaPointFilter(AbstractFilter):
         if model.additive_noise:
             return m_pred, symmetrize(P_pred + model.Q), None, ok, X, L, wc, dY
         # Non-additive noise linearised about the previous mean (docs/design.md): + G Q G^T.
-        f0 = model.f(m, jnp.zeros(q), u)
-        G = jax.jacfwd(lambda w: model.space.difference(model.f(m, w, u), f0))(jnp.zeros(q))
+        _, _, G = _process_jacobians(model, m, u, state=False, noise=True)
         return (m_pred, symmetrize(P_pred + mm(mm(G, model.Q), G.T)), None, ok, X, L, wc, dY)
 
     def predict(self, model, m, P, u):
