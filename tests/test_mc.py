@@ -228,3 +228,26 @@ def test_mc_commands_split_the_cpu_into_devices_unless_told():
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split()[0] == "1"
+
+
+def test_cpu_compile_options_fall_back_to_xla_defaults(monkeypatch):
+    """``run_mc``'s chunk function compiles with ``CPU_COMPILE_OPTIONS`` on CPU when this
+    jaxlib's XLA accepts them (it does here); an XLA that does not know an option, or
+    ``JAXNAV_XLA_DEFAULTS=1``, gives XLA's defaults instead of an error."""
+    from jaxnav.nav import _mc
+
+    probe = _mc.cpu_compile_options
+    try:
+        probe.cache_clear()
+        assert probe() == _mc.CPU_COMPILE_OPTIONS
+        probe.cache_clear()
+        monkeypatch.setitem(_mc.CPU_COMPILE_OPTIONS, "xla_cpu_no_such_option", True)
+        assert probe() == {}
+        monkeypatch.delitem(_mc.CPU_COMPILE_OPTIONS, "xla_cpu_no_such_option")
+        probe.cache_clear()
+        monkeypatch.setenv("JAXNAV_XLA_DEFAULTS", "1")
+        assert probe() == {}
+    finally:
+        monkeypatch.undo()
+        probe.cache_clear()
+    assert probe() == _mc.CPU_COMPILE_OPTIONS

@@ -485,9 +485,31 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
     local = jax.shard_map(batched, mesh=mesh, in_specs=(PartitionSpec("runs"), PartitionSpec(),
                                                         PartitionSpec()),
                           out_specs=PartitionSpec("runs"), check_vma=False)
+    opts = cpu_compile_options() if all(d.platform == "cpu" for d in devices) else {}
     fn = jax.jit(local, in_shardings=(runs_sharding, replicated, replicated),
-                 out_shardings=runs_sharding)
+                 out_shardings=runs_sharding, compiler_options=opts or None)
     return fn, n_blocks, int(sel.sum())
+
+
+#: XLA:CPU options for the chunk function: the elemental (pre-MLIR) emitters compile it 20-35%
+#: faster than XLA's default fusion emitters at about the same run time
+#: (``benchmarks/bench_compile.py``; README, "Benchmarks").
+CPU_COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+
+
+@functools.cache
+def cpu_compile_options() -> dict:
+    """:data:`CPU_COMPILE_OPTIONS` if this jaxlib's XLA accepts them (one trivial CPU compile,
+    once per process), else ``{}`` (XLA's defaults): an XLA without the option must not stop a
+    study. ``JAXNAV_XLA_DEFAULTS=1`` in the environment also gives ``{}``."""
+    if os.environ.get("JAXNAV_XLA_DEFAULTS", "") not in ("", "0"):
+        return {}
+    try:
+        x = jax.device_put(np.float64(0.0), jax.devices("cpu")[0])
+        jax.jit(lambda v: v + 1.0, compiler_options=CPU_COMPILE_OPTIONS).lower(x).compile()
+    except Exception:  # noqa: BLE001 (an unknown option: INVALID_ARGUMENT from XLA)
+        return {}
+    return dict(CPU_COMPILE_OPTIONS)
 
 
 def summarise_mc(res: McResult) -> dict:
