@@ -117,12 +117,12 @@ def _process_jacobians(model: Model, m, u, state: bool, noise: bool):
     One forward-mode pass of ``f`` carries a tangent per state direction and per noise
     component outside ``model.noise_scope``'s blocks, and gives ``f0`` as its primal (no
     separate evaluation, and ``f0`` is ``f`` at ``m`` itself, not at ``m [+] 0``); the tangents
-    are pushed through ``[-]`` at ``f0``. A block's noise
-    components ``w[a:b]`` change only ``x[c:e]``; where that is a flat factor of the space
+    are pushed through ``[-]`` at ``f0``. A block's noise components ``w[a:b]`` change only
+    ``x[c:e]``; where that is a flat factor of the space
     (``space.euclidean_slice``), their columns of ``G`` are ``d f(m, w, u)[c:e] / d w[a:b]`` in
     those rows and zero elsewhere (what the declaration states), so ``f`` is differentiated
     there only in the components they change. The same Jacobians as ``jax.jacfwd`` of ``g`` to
-    round-off (``tests/test_filters.py::test_process_jacobians_match_jacfwd``); with
+    round-off (``tests/test_filters_nonadditive.py``, ``tests/test_ins_model.py``); with
     ``_SHARED_LINEARISATION`` off, exactly that (the A/B of ``benchmarks/bench_linearisation.py``).
     """
     space = model.space

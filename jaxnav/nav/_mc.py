@@ -487,13 +487,13 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
                           out_specs=PartitionSpec("runs"), check_vma=False)
     opts = cpu_compile_options() if all(d.platform == "cpu" for d in devices) else {}
     fn = jax.jit(local, in_shardings=(runs_sharding, replicated, replicated),
-                 out_shardings=runs_sharding, compiler_options=opts or None)
+                 out_shardings=runs_sharding, **({"compiler_options": opts} if opts else {}))
     return fn, n_blocks, int(sel.sum())
 
 
-#: XLA:CPU options for the chunk function: the elemental (pre-MLIR) emitters compile it 20-35%
-#: faster than XLA's default fusion emitters at about the same run time
-#: (``benchmarks/bench_compile.py``; README, "Benchmarks").
+#: XLA:CPU options for the chunk function: the elemental (pre-MLIR) emitters compile it in
+#: markedly less time than XLA's default fusion emitters, at about the same run time for the
+#: sigma-point filters (measured: ``benchmarks/bench_compile.py``; README, "Benchmarks").
 CPU_COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
@@ -507,7 +507,7 @@ def cpu_compile_options() -> dict:
     try:
         x = jax.device_put(np.float64(0.0), jax.devices("cpu")[0])
         jax.jit(lambda v: v + 1.0, compiler_options=CPU_COMPILE_OPTIONS).lower(x).compile()
-    except Exception:  # noqa: BLE001 (an unknown option: INVALID_ARGUMENT from XLA)
+    except Exception:  # noqa: BLE001 (an unknown option: XLA's INVALID_ARGUMENT; an old jit: TypeError)
         return {}
     return dict(CPU_COMPILE_OPTIONS)
 
