@@ -32,8 +32,9 @@ import jax
 
 SCOPES = ("points", "process", "mean", "difference", "covariance", "observe", "correct")
 
-# Control-flow thunks (``cond.3``, ``cond.3.clone.2``, ``while.12``): their time is their bodies'.
-_CONTROL = re.compile(r"(while|cond|call)(\.\d+)*(\.clone(\.\d+)*)?$")
+# Control-flow thunks (``cond.3``, ``cond.3.clone.2``, ``conditional.146`` (the stages of
+# jaxnav._staging), ``while.12``): their time is their bodies'.
+_CONTROL = re.compile(r"(while|cond|conditional|call)(\.\d+)*(\.clone(\.\d+)*)?$")
 
 
 def main() -> None:
