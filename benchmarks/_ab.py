@@ -51,8 +51,9 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
     comp, info = {}, {}
     for variant, context in variants.items():
         # a fresh (uncached) jit per variant: what the context changes is read when it is traced
-        fn, _, _ = _mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
+        # (or, for the compiler options, when the jit is made)
         with context():
+            fn, _, _ = _mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
             t0 = time.perf_counter()
             low = fn.lower(*args)
             t1 = time.perf_counter()

@@ -13,6 +13,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import ArrayLike, Float
 
+from .._fastmath import atan2, sincos
+
 __all__ = [
     "quat_mul", "quat_conj", "quat_normalize", "quat_rotate", "dcm_from_quat", "quat_from_dcm",
     "euler_from_dcm", "dcm_from_euler", "quat_from_euler", "euler_from_quat", "rotvec_to_quat",
@@ -101,9 +103,9 @@ def _rrotvec_to_quat(phi):
     a2 = _rdot(phi, phi)
     small = a2 < 1e-8
     a = jnp.sqrt(jnp.where(small, 1.0, a2))
-    half = 0.5 * a
-    c = jnp.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, jnp.cos(half))
-    s = jnp.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, jnp.sin(half) / a)
+    sin_half, cos_half = sincos(0.5 * a)  # polynomials on CPU (jaxnav._fastmath)
+    c = jnp.where(small, 1.0 - a2 / 8.0 + a2 * a2 / 384.0, cos_half)
+    s = jnp.where(small, 0.5 - a2 / 48.0 + a2 * a2 / 3840.0, sin_half / a)
     return (c,) + tuple(s * p for p in phi)
 
 
@@ -115,7 +117,7 @@ def _rquat_to_rotvec(q):
     s2 = _rdot(v, v)
     small = s2 < 1e-12
     s = jnp.sqrt(jnp.where(small, 1.0, s2))
-    angle = 2.0 * jnp.arctan2(s, q[0])
+    angle = 2.0 * atan2(s, q[0])  # a polynomial on CPU (jaxnav._fastmath)
     # angle / s = 2 atan(s / q0) / s = 2 / q0 - 2 s^2 / (3 q0^3) + O(s^4) for small s
     scale = jnp.where(small, 2.0 / q[0] - 2.0 * s2 / (3.0 * q[0] ** 3), angle / s)
     return tuple(scale * c for c in v)

@@ -36,6 +36,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._fastmath import atan2
 from .._linalg import mv, vm
 from .._spaces import AbstractStateSpace
 from .._staging import stage
@@ -203,7 +204,7 @@ def _log_and_jacobian_coeff(q):
     s2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     small = s2 < 1e-12
     s = jnp.sqrt(jnp.where(small, 1.0, s2))
-    theta = 2.0 * jnp.arctan2(s, q0)
+    theta = 2.0 * atan2(s, q0)  # a polynomial on CPU (jaxnav._fastmath)
     scale = jnp.where(small, 2.0 / q0 - 2.0 * s2 / (3.0 * q0**3), theta / s)
     t2 = jnp.where(small, 1.0, theta * theta)
     c = jnp.where(small | (t2 < 1e-8), 1.0 / 12.0 + t2 / 720.0,
