@@ -219,6 +219,28 @@ def test_unit_points_times_factor_is_the_dense_product(rule):
         np.testing.assert_allclose(np.asarray(g), g_ref, rtol=1e-12, atol=1e-14)
 
 
+def test_weighted_gram_is_the_weighted_sum_of_outer_products():
+    """The predicted covariance's ``sum_i w_i dY_i dY_i^T`` (the transposed-product form the
+    filters use) against NumPy's sum of outer products, with negative weights (the unscented
+    centre), under jit and vmap and in the gradient."""
+    import jax
+
+    from jaxnav.filters._filters import _weighted_gram
+
+    rng = np.random.default_rng(5)
+    dY = rng.standard_normal((3, 13, 5))
+    w = np.concatenate([[-0.7], np.full(12, 1.7 / 12)])
+    ref = np.einsum("k,bki,bkj->bij", w, dY, dY)
+    got = jax.jit(jax.vmap(lambda Y: _weighted_gram(Y, jnp.asarray(w))))(jnp.asarray(dY))
+    np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(np.asarray(_weighted_gram(jnp.asarray(dY[0]), jnp.asarray(w))), ref[0],
+                               rtol=1e-13, atol=1e-14)
+    C = rng.standard_normal((5, 5))
+    g = jax.grad(lambda Y: jnp.sum(C * _weighted_gram(Y, jnp.asarray(w))))(jnp.asarray(dY[0]))
+    # d/dY sum_ij C_ij sum_k w_k Y_ki Y_kj = w_k (Y (C + C^T))_k
+    np.testing.assert_allclose(np.asarray(g), w[:, None] * (dY[0] @ (C + C.T)), rtol=1e-13, atol=1e-14)
+
+
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 

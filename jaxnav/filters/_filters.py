@@ -257,6 +257,23 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
 _SLICE_UNIT_POINTS = True
 
 
+def _weighted_gram(dY: Array, wc: Array) -> Array:
+    """``sum_i wc_i dY_i dY_i^T`` (Eq. 28's sum) for deviations ``dY (N, d)``: as the product of
+    the transposed deviations with themselves, contracting the points' axis as the minor axis of
+    both operands (``dY^T`` materialised, ``(d, N)``). XLA:CPU runs that form of the batched
+    product faster than ``(dY * wc)^T @ dY``, which contracts the major axis
+    (``benchmarks/bench_gram.py``); the same sums in another order (round-off)."""
+    if not _GRAM_TRANSPOSED:
+        return mm((dY * wc[:, None]).T, dY)
+    dYt = dY.T
+    return jax.lax.dot_general(dYt * wc[None, :], dYt, (((1,), (1,)), ((), ())))
+
+
+# Whether _weighted_gram contracts the transposed deviations (benchmarks/bench_gram.py switches it
+# off for its A/B; read when a function is traced).
+_GRAM_TRANSPOSED = True
+
+
 class _Layout(NamedTuple):
     """Reordered unit points (see :meth:`SigmaPointFilter._layout`)."""
 
@@ -365,7 +382,7 @@ class SigmaPointFilter(AbstractFilter):
             with jax.named_scope("difference"):
                 dY = model.space.difference_points(Y, m_pred)
         with jax.named_scope("covariance"):
-            P_pred = mm((dY * wc[:, None]).T, dY)
+            P_pred = _weighted_gram(dY, wc)
         return Y, dY, m_pred, P_pred
 
     @staticmethod
