@@ -74,9 +74,10 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
     return row, f"  {name:5s} " + "  ".join(parts)
 
 
-def cli(description: str, default_filters: str, results):
+def cli(description: str, default_filters: str, results, extra=None):
     """The A/B scripts' common options (``--filters --chunk --devices --duration --repeats
-    --out``), parsed; the CPU device count is set before JAX starts."""
+    --out``) and those ``extra(parser)`` adds, parsed; the CPU device count is set before JAX
+    starts."""
     import argparse
     from pathlib import Path
 
@@ -87,6 +88,8 @@ def cli(description: str, default_filters: str, results):
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per run")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--out", type=Path, default=results)
+    if extra is not None:
+        extra(ap)
     args = ap.parse_args()
     jax.config.update("jax_num_cpu_devices", args.devices)
     return args

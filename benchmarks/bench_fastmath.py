@@ -23,8 +23,8 @@ How to run
 
 from __future__ import annotations
 
+import argparse
 import contextlib
-import sys
 from pathlib import Path
 from unittest import mock
 
@@ -52,16 +52,17 @@ def _variant(name: str):
     return context
 
 
+def _variants(text: str) -> tuple:
+    chosen = tuple(v.strip() for v in text.split(",") if v.strip())
+    if not chosen or any(v not in VARIANTS for v in chosen):
+        raise argparse.ArgumentTypeError(f"a comma-separated subset of {', '.join(VARIANTS)}")
+    return chosen
+
+
 def main() -> None:
-    chosen = VARIANTS
-    if "--variants" in sys.argv:  # taken out before the common options are parsed
-        i = sys.argv.index("--variants")
-        chosen = tuple(v.strip() for v in sys.argv[i + 1].split(",") if v.strip())
-        del sys.argv[i:i + 2]
-        if not chosen or any(v not in VARIANTS for v in chosen):
-            sys.exit(f"--variants: a comma-separated subset of {', '.join(VARIANTS)}")
-    args = cli(__doc__.split("\n")[0], "ackf", RESULTS)
-    run(args, "bench_fastmath", {v: _variant(v) for v in chosen})
+    args = cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=lambda ap: ap.add_argument(
+        "--variants", type=_variants, default=VARIANTS, help=f"subset of {','.join(VARIANTS)}"))
+    run(args, "bench_fastmath", {v: _variant(v) for v in args.variants})
 
 
 if __name__ == "__main__":

@@ -87,8 +87,9 @@ def test_derivatives_are_the_closed_forms_under_jit_vmap_grad():
 def test_switch_off_gives_the_library_functions_bit_for_bit():
     x = jnp.linspace(-4.0, 4.0, 101)
     with mock.patch.object(fm, "_USE_POLYNOMIALS", False):
-        s, c = jax.jit(fm.sincos)(x)
-        a = jax.jit(fm.atan2)(x, 1.0 - x)
+        # new functions, so that no earlier trace of the polynomials is reused from jit's cache
+        s, c = jax.jit(lambda v: fm.sincos(v))(x)
+        a = jax.jit(lambda v: fm.atan2(v, 1.0 - v))(x)
     np.testing.assert_array_equal(np.asarray(s), np.asarray(jax.jit(jnp.sin)(x)))
     np.testing.assert_array_equal(np.asarray(c), np.asarray(jax.jit(jnp.cos)(x)))
     np.testing.assert_array_equal(np.asarray(a), np.asarray(jax.jit(jnp.arctan2)(x, 1.0 - x)))
