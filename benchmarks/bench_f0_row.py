@@ -6,12 +6,12 @@ What is measured
     from the seed, the 22-state filter at 50 Hz with 1 Hz RTK updates, the on-the-fly metrics)
     for each filter of ``--filters``, traced twice in the same process: as jaxnav runs it
     ("one_batch": the process model's value at the mean, which the noise-block points of
-    ``Model.noise_scope`` are spliced into, is the last row of the one ``propagate_points`` call
-    of the points) and as before ("separate": ``model.f(m, 0, u)`` on its own, a second copy of
+    ``Model.noise_scope`` are spliced into, is the last column of the one ``propagate_columns``
+    call of the points) and as before ("separate": ``model.f(m, 0, u)`` on its own, a second copy of
     the staged strapdown for one point per run). Per variant: trace and compile seconds, then
     microseconds per run-step over ``--repeats`` calls per variant, interleaved call by call;
     median and minimum, the ratio of the medians, and the largest difference of the metrics
-    (round-off, amplified over the run: ``InsProcess.points`` expands the Earth terms about the
+    (round-off, amplified over the run: ``InsProcess.columns`` expands the Earth terms about the
     points' mean, ``f`` evaluates them exactly). Only the augmented filters have noise blocks.
 
 How to run
@@ -32,11 +32,15 @@ RESULTS = Path(__file__).resolve().parent / "results" / "bench_f0_row.json"
 
 
 def _separate(model, m, pts, W, u, n, with_mean):
-    """The previous form: the points' batch, then ``f(m, 0, u)`` as a call of its own."""
+    """The previous form: the points' batch, then ``f(m, 0, u)`` as a call of its own (appended
+    as the last column, where ``SigmaPointFilter._propagate_full`` returns it)."""
     import jax.numpy as jnp
 
-    Y = model.propagate_points(pts[:n], W[:n], u)
-    return Y, (model.f(m, jnp.zeros(model.noise_dim), u) if with_mean else None)
+    Y = model.propagate_columns(pts[:, :n], W[:, :n], u)
+    if not with_mean:
+        return Y, None
+    f0 = model.f(m, jnp.zeros(model.noise_dim), u)
+    return jnp.concatenate([Y, f0[:, None]], axis=1), f0
 
 
 def main() -> None:

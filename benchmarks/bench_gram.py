@@ -1,16 +1,16 @@
 """The sigma-point filters' predicted covariance ``sum_i wc_i dY_i dY_i^T`` as a product of the
-transposed deviations (contracting their minor axis) or as ``(dY * wc)^T @ dY`` (A/B).
+deviations as columns (contracting their minor axis) or of their transposes (A/B).
 
 What is measured
     ``run_mc``'s compiled chunk function (``jaxnav.nav._mc._compiled``: IMU and RTK simulation
     from the seed, the 22-state filter at 50 Hz with 1 Hz RTK updates, the on-the-fly metrics)
     for each filter of ``--filters``, traced twice in the same process: as jaxnav runs it
-    ("transposed": ``jaxnav.filters._filters._weighted_gram`` materialises ``dY^T (d, N)`` and
-    contracts the points' axis as the minor axis of both operands) and as before ("direct":
-    ``(dY * wc)^T @ dY``, the points' axis the major axis of ``dY``). Per variant: trace and
-    compile seconds, then microseconds per run-step over ``--repeats`` calls per variant,
-    interleaved call by call; median and minimum, the ratio of the medians, and the largest
-    difference of the metrics (the same sums in another order: round-off). The EKF has no
+    ("transposed": ``jaxnav.filters._filters._weighted_gram`` contracts the points' axis of the
+    deviations as columns, ``dY (d, N)``, the minor axis of both operands) and as before
+    ("direct": ``(dY^T * wc)^T @ dY^T``, the points' axis the major axis of ``dY^T (N, d)``).
+    Per variant: trace and compile seconds, then microseconds per run-step over ``--repeats``
+    calls per variant, interleaved call by call; median and minimum, the ratio of the medians,
+    and the largest difference of the metrics (the same sums in another order: round-off). The EKF has no
     points and is not measured.
 
 How to run

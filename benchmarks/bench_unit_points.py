@@ -6,8 +6,8 @@ What is measured
     from the seed, the 22-state filter at 50 Hz with 1 Hz RTK updates, the on-the-fly metrics)
     for each filter of ``--filters``, traced twice in the same process: as jaxnav runs it
     ("slices": the cubature and unscented unit points are signed, scaled unit vectors, so each
-    row of ``X L^T`` is a scaled column of ``L``, taken as slices;
-    ``jaxnav.filters._filters._unit_times_factor``) and as before ("product": ``X @ L^T``, a
+    column of ``L X^T`` is a scaled column of ``L``, taken as slices;
+    ``jaxnav.filters._filters._unit_times_factor``) and as before ("product": ``L @ X^T``, a
     batched dot per use). Per variant: trace and compile seconds, then microseconds per
     run-step over ``--repeats`` calls per variant, interleaved call by call; median and minimum,
     the ratio of the medians, and the largest difference of the metrics (the two products are

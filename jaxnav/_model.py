@@ -138,7 +138,8 @@ class Model(eqx.Module):
     ``R``, are differentiable inputs of ``run_filter``. ``f`` may also have a method
     ``f.points(X (N, n), W (N, q), u) -> (N, n)``: ``f`` at a batch of points, equal to
     ``vmap(f)`` to round-off but cheaper (work shared by nearby points, e.g. the INS process's
-    Earth terms); the sigma-point filters call it through :meth:`propagate_points`.
+    Earth terms), and ``f.columns(X (n, N), W (q, N), u) -> (n, N)``, the same with the points
+    as columns; the sigma-point filters call them through :meth:`propagate_columns`.
     """
 
     f: Callable
@@ -208,6 +209,17 @@ class Model(eqx.Module):
         if points is not None:
             return points(X, W, u)
         return jax.vmap(self.f, in_axes=(0, 0, None))(X, W, u)
+
+    def propagate_columns(self, X, W, u):
+        """:meth:`propagate_points` with the points as columns, ``X (n, N)``, ``W (q, N)`` ->
+        ``(n, N)`` (the layout the sigma-point filters keep their points in): ``f.columns``
+        when the process provides it, else ``f.points`` or ``vmap(f)`` on the transposes."""
+        columns = getattr(self.f, "columns", None)
+        if columns is not None:
+            return columns(X, W, u)
+        if getattr(self.f, "points", None) is not None:
+            return self.f.points(X.T, W.T, u).T
+        return jax.vmap(self.f, in_axes=(1, 1, None), out_axes=1)(X, W, u)
 
     @property
     def noise_dim(self) -> int:

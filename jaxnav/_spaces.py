@@ -14,7 +14,7 @@ import equinox as eqx
 import jax
 from jaxtyping import Array, Float
 
-from ._linalg import vm
+from ._linalg import mv, vm
 
 __all__ = ["AbstractStateSpace", "Euclidean"]
 
@@ -48,6 +48,20 @@ class AbstractStateSpace(eqx.Module):
         written for the batch."""
         return jax.vmap(self.difference, in_axes=(0, None))(Y, x)
 
+    def retract_columns(self, x: Float[Array, " n"], dX: Float[Array, "d N"]) -> Float[Array, "n N"]:
+        """:meth:`retract_points` with the points as columns (components on the first axis, the
+        layout the sigma-point filters keep their points in); a space may override it to avoid
+        the transposes."""
+        return self.retract_points(x, dX.T).T
+
+    def difference_columns(self, Y: Float[Array, "n N"], x: Float[Array, " n"]) -> Float[Array, "d N"]:
+        """:meth:`difference_points` with the points as columns."""
+        return self.difference_points(Y.T, x).T
+
+    def mean_columns(self, X: Float[Array, "n N"], w: Float[Array, " N"]) -> Float[Array, " n"]:
+        """:meth:`mean` of the points given as columns."""
+        return self.mean(X.T, w)
+
     def euclidean_slice(self, c: int, e: int) -> tuple[int, int] | None:
         """The tangent slice ``(tc, te)`` of the state components ``x[c:e]`` if they are a flat
         factor of the space: ``retract`` and ``difference`` act on them as ``x[c:e] +
@@ -75,6 +89,15 @@ class Euclidean(AbstractStateSpace):
 
     def mean(self, X, w):
         return vm(w, X)
+
+    def retract_columns(self, x, dX):
+        return x[:, None] + dX
+
+    def difference_columns(self, Y, x):
+        return Y - x[:, None]
+
+    def mean_columns(self, X, w):
+        return mv(X, w)
 
     def euclidean_slice(self, c, e):
         return (c, e)

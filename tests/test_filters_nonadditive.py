@@ -1,6 +1,8 @@
 """Non-additive process noise: plain and augmented filters differ, each matches the NumPy
 reference written from the equations (tests/reference/np_filters.py)."""
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -119,3 +121,39 @@ def test_process_jacobians_match_jacfwd(model, state):
         np.testing.assert_allclose(np.asarray(F), F_cf(np.asarray(m), None), rtol=1e-12, atol=1e-15)
     else:
         assert F is None
+
+
+class _WithPoints(eqx.Module):
+    """``nonadditive_f`` with a batch form ``points`` (as ``InsProcess`` has)."""
+
+    def __call__(self, x, w, u):
+        return nonadditive_f(x, w, u)
+
+    def points(self, X, W, u):
+        return jax.vmap(nonadditive_f, in_axes=(0, 0, None))(X, W, u)
+
+
+class _WithColumns(_WithPoints):
+    """... and a columns form ``columns`` (which then takes precedence)."""
+
+    def columns(self, X, W, u):
+        return jax.vmap(nonadditive_f, in_axes=(1, 1, None), out_axes=1)(X, W, u)
+
+
+@pytest.mark.parametrize("f", [nonadditive_f, _WithPoints(), _WithColumns()], ids=["plain", "points", "columns"])
+def test_propagate_columns_is_f_at_each_column(f):
+    """``Model.propagate_columns`` (the sigma-point filters' call) is ``f`` at each column of the
+    points, whichever form the process provides (``columns``, ``points`` or none); and the
+    filters give the same result for each."""
+    model = jaxnav.Model(f, range_bearing, NONADD_Q, NONADD_R)
+    rng = np.random.default_rng(3)
+    X = jnp.asarray(NONADD_M0)[:, None] + 0.1 * jnp.asarray(rng.standard_normal((NONADD_M0.shape[0], 9)))
+    W = 0.1 * jnp.asarray(rng.standard_normal((NONADD_Q.shape[0], 9)))
+    got = model.propagate_columns(X, W, None)
+    ref_cols = np.stack([np.asarray(nonadditive_f(X[:, i], W[:, i], None)) for i in range(9)], axis=1)
+    np.testing.assert_allclose(np.asarray(got), ref_cols, rtol=1e-14, atol=1e-15)
+    zs, has_z = nonadditive_data()
+    filt = jaxnav.CKF(augmented=True)
+    base = jaxnav.run_filter(filt, MODEL, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    out = jaxnav.run_filter(filt, model, NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    tree_allclose(out.mean, base.mean, rtol=1e-12, atol=1e-12)

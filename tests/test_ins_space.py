@@ -159,6 +159,49 @@ def test_batched_retract_and_difference_equal_the_per_point_forms():
     np.testing.assert_array_equal(np.asarray(eu.retract_points(x, Y)), np.asarray(x[None, :] + Y))
 
 
+def test_column_forms_equal_the_point_forms():
+    """The forms with the points as columns (``retract_columns``, ``difference_columns``,
+    ``mean_columns``: what the sigma-point filters call) are the point forms transposed, for
+    the INS space (bit for bit: the same arithmetic), for ``Euclidean`` and for the generic
+    defaults of a space that defines only the per-point operations."""
+    x = _state(jr.key(7))
+    scale = jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.5), jnp.full(12, 1e-3)])
+    dX = jr.normal(jr.key(8), (40, 21)) * scale[None, :]
+    Y = SPACE.retract_points(x, dX)
+    w = jnp.asarray(np.random.default_rng(1).dirichlet(np.ones(40)))
+    np.testing.assert_array_equal(np.asarray(jax.jit(SPACE.retract_columns)(x, dX.T)),
+                                  np.asarray(jax.jit(SPACE.retract_points)(x, dX)).T)
+    np.testing.assert_array_equal(np.asarray(jax.jit(SPACE.difference_columns)(Y.T, x)),
+                                  np.asarray(jax.jit(SPACE.difference_points)(Y, x)).T)
+    np.testing.assert_allclose(np.asarray(SPACE.mean_columns(Y.T, w)), np.asarray(SPACE.mean(Y, w)),
+                               rtol=1e-15, atol=1e-15)
+    for space in (jaxnav.Euclidean(), _PerPoint()):
+        Z = jr.normal(jr.key(9), (7, 5))
+        z = jr.normal(jr.key(10), (5,))
+        v = jnp.asarray(np.random.default_rng(2).dirichlet(np.ones(7)))
+        np.testing.assert_allclose(np.asarray(space.retract_columns(z, Z.T)), np.asarray(z[:, None] + Z.T),
+                                   rtol=1e-15)
+        np.testing.assert_allclose(np.asarray(space.difference_columns(Z.T, z)),
+                                   np.asarray(Z.T - z[:, None]), rtol=1e-15)
+        np.testing.assert_allclose(np.asarray(space.mean_columns(Z.T, v)), np.asarray(v @ Z), rtol=1e-14)
+
+
+class _PerPoint(jaxnav.AbstractStateSpace):
+    """Flat space defined by its per-point operations only (the generic batch forms apply)."""
+
+    def tangent_dim(self, n):
+        return n
+
+    def retract(self, x, dx):
+        return x + dx
+
+    def difference(self, y, x):
+        return y - x
+
+    def mean(self, X, w):
+        return w @ X
+
+
 def test_sensor_errors_are_a_flat_factor():
     """``InsSpace.euclidean_slice`` promises that the sensor-error states are flat (retract:
     +, difference: -, mean: the weighted sum) and that nothing else depends on them; checked

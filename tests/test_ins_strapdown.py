@@ -124,8 +124,8 @@ def test_local_earth_equals_the_exact_terms_near_its_centre():
 
 
 def test_process_at_points_equals_the_process_per_point():
-    """``InsProcess.points`` (Earth terms shared through ``local_earth``) equals ``vmap`` of
-    the process at sigma-point-like spreads (metres, and 2 km): the navigation states to
+    """``InsProcess.points`` (Earth terms shared through ``local_earth``; ``InsProcess.columns``
+    the same with the points as columns) equals ``vmap`` of the process at sigma-point-like spreads (metres, and 2 km): the navigation states to
     1e-14 relative and the sensor states exactly."""
     spec = ins.imu_preset("adis16405")
     proc = ins.InsProcess(corr_time=jnp.asarray(spec.corr_time))
@@ -143,6 +143,8 @@ def test_process_at_points_equals_the_process_per_point():
                           dtheta=jnp.array([0.012, -0.018, 0.031]), dvel=jnp.array([0.12, 0.01, -0.19]),
                           dt=jnp.asarray(0.02))
         got = np.asarray(proc.points(X, W, u))
+        # the columns form, which the sigma-point filters call, is the same arithmetic
+        np.testing.assert_array_equal(np.asarray(proc.columns(X.T, W.T, u)).T, got)
         ref = np.asarray(jax.vmap(proc, in_axes=(0, 0, None))(X, W, u))
         np.testing.assert_allclose(got[:, :2], ref[:, :2], rtol=1e-15)
         np.testing.assert_allclose(got[:, 2:10], ref[:, 2:10], rtol=1e-14, atol=1e-14)

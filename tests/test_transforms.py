@@ -194,10 +194,10 @@ def test_small_linear_algebra_helpers_match_numpy_under_transforms():
 @pytest.mark.parametrize("rule", [jaxnav.Cubature(), jaxnav.Unscented(alpha=0.3, kappa=1.0),
                                   jaxnav.Cubature5()], ids=["cubature", "unscented", "cubature5"])
 def test_unit_points_times_factor_is_the_dense_product(rule):
-    """The filters take ``X L^T`` of axis-aligned unit points as scaled slices of ``L^T``: the
-    same numbers as NumPy's dense product (exactly: the product only adds zeros), under vmap and
-    in the gradient; rows reordered and split as the augmented filters' layout does; a rule with
-    off-axis points (``Cubature5``) goes through the product."""
+    """The filters take ``L X^T`` (the points as columns) of axis-aligned unit points as scaled
+    slices of ``L``: the same numbers as NumPy's dense product (exactly: the product only adds
+    zeros), under vmap and in the gradient; rows reordered and split as the augmented filters'
+    layout does; a rule with off-axis points (``Cubature5``) goes through the product."""
     import jax
 
     from jaxnav.filters._filters import _unit_times_factor
@@ -210,19 +210,20 @@ def test_unit_points_times_factor_is_the_dense_product(rule):
     L = np.linalg.cholesky(A @ A.T + n * np.eye(n))
     for Xs, Ls in ((X, L), (X[:, :d], L[:d, :d]), (X[:, d:], L[d:, d:]), (X[:0], L)):
         got = jax.jit(lambda M, Xs=Xs: _unit_times_factor(Xs, M))(jnp.asarray(Ls))
-        np.testing.assert_array_equal(np.asarray(got), Xs @ Ls.T)
+        np.testing.assert_array_equal(np.asarray(got), Ls @ Xs.T)
         Lb = jnp.stack([jnp.asarray(Ls), 3.0 * jnp.asarray(Ls)])
         got_b = jax.vmap(lambda M, Xs=Xs: _unit_times_factor(Xs, M))(Lb)
-        np.testing.assert_array_equal(np.asarray(got_b), Xs @ np.swapaxes(np.asarray(Lb), 1, 2))
+        np.testing.assert_array_equal(np.asarray(got_b), np.asarray(Lb) @ Xs.T)
         g = jax.grad(lambda M, Xs=Xs: jnp.sum(jnp.sin(_unit_times_factor(Xs, M))))(jnp.asarray(Ls))
-        g_ref = np.cos(Xs @ Ls.T).T @ Xs
+        g_ref = np.cos(Ls @ Xs.T) @ Xs
         np.testing.assert_allclose(np.asarray(g), g_ref, rtol=1e-12, atol=1e-14)
 
 
 def test_weighted_gram_is_the_weighted_sum_of_outer_products():
-    """The predicted covariance's ``sum_i w_i dY_i dY_i^T`` (the transposed-product form the
-    filters use) against NumPy's sum of outer products, with negative weights (the unscented
-    centre), under jit and vmap and in the gradient."""
+    """The predicted covariance's ``sum_i w_i dY_i dY_i^T`` (of the deviations as columns, the
+    form the filters use) against NumPy's sum of outer products, with negative weights (the
+    unscented centre), under jit and vmap and in the gradient, with the major-axis form
+    (``_GRAM_TRANSPOSED`` off) as well."""
     import jax
 
     from jaxnav.filters._filters import _weighted_gram
@@ -231,14 +232,22 @@ def test_weighted_gram_is_the_weighted_sum_of_outer_products():
     dY = rng.standard_normal((3, 13, 5))
     w = np.concatenate([[-0.7], np.full(12, 1.7 / 12)])
     ref = np.einsum("k,bki,bkj->bij", w, dY, dY)
-    got = jax.jit(jax.vmap(lambda Y: _weighted_gram(Y, jnp.asarray(w))))(jnp.asarray(dY))
-    np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-13, atol=1e-14)
-    np.testing.assert_allclose(np.asarray(_weighted_gram(jnp.asarray(dY[0]), jnp.asarray(w))), ref[0],
-                               rtol=1e-13, atol=1e-14)
-    C = rng.standard_normal((5, 5))
-    g = jax.grad(lambda Y: jnp.sum(C * _weighted_gram(Y, jnp.asarray(w))))(jnp.asarray(dY[0]))
-    # d/dY sum_ij C_ij sum_k w_k Y_ki Y_kj = w_k (Y (C + C^T))_k
-    np.testing.assert_allclose(np.asarray(g), w[:, None] * (dY[0] @ (C + C.T)), rtol=1e-13, atol=1e-14)
+    from unittest import mock
+
+    from jaxnav.filters import _filters
+
+    dYc = jnp.asarray(np.swapaxes(dY, 1, 2))  # (3, 5, 13): the points as columns
+    for transposed in (True, False):
+        with mock.patch.object(_filters, "_GRAM_TRANSPOSED", transposed):
+            got = jax.jit(jax.vmap(lambda Y: _weighted_gram(Y, jnp.asarray(w))))(dYc)
+            np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-13, atol=1e-14)
+            np.testing.assert_allclose(np.asarray(_weighted_gram(dYc[0], jnp.asarray(w))), ref[0],
+                                       rtol=1e-13, atol=1e-14)
+            C = rng.standard_normal((5, 5))
+            g = jax.grad(lambda Y: jnp.sum(C * _weighted_gram(Y, jnp.asarray(w))))(dYc[0])
+            # d/dY sum_ij C_ij sum_k w_k Y_ik Y_jk = ((C + C^T) Y)_ik w_k
+            np.testing.assert_allclose(np.asarray(g), ((C + C.T) @ dYc[0]) * w[None, :], rtol=1e-13,
+                                       atol=1e-14)
 
 
 from hypothesis import given, settings  # noqa: E402

@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Bool
 
-from .._linalg import _LOG_2PI, cholesky, mm, solve_lower, symmetrize, vm
+from .._linalg import _LOG_2PI, cholesky, mm, mv, solve_lower, symmetrize, vm
 from .._model import Model, Observation
 from ..transforms import AbstractGaussianRule, Cubature, Cubature5, Unscented
 
@@ -86,10 +86,11 @@ class AbstractFilter(eqx.Module):
 def _kalman_correct(model: Model, m, P, dX, dZ, wc, z_hat, z, R):
     """Eqs. (32)-(35): ``S``, ``P_xz``, gain ``K = P_xz S^-1`` (by Cholesky), ``m+``, ``P+``.
 
-    ``dX`` (N, d) and ``dZ`` (N, m) are the weighted-point deviations from ``m`` and ``z_hat``.
+    ``dX`` (d, N) (the points as columns) and ``dZ`` (N, m) are the weighted-point deviations
+    from ``m`` and ``z_hat``.
     """
     S = symmetrize(mm((dZ * wc[:, None]).T, dZ) + R)
-    Pxz = mm((dX * wc[:, None]).T, dZ)
+    Pxz = mm(dX * wc[None, :], dZ)
     return _gain_step(model, m, P, S, Pxz, z_hat, z)
 
 
@@ -217,12 +218,13 @@ class EKF(AbstractFilter):
 
 
 def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
-    """``X @ L.T`` for unit points ``X (N, k)`` known at trace time and a factor ``L (k, k)``.
+    """``L @ X.T`` ``(k, N)`` (the points as columns) for unit points ``X (N, k)`` known at
+    trace time and a factor ``L (k, k)``.
 
     The common rules' points are signed, scaled unit vectors or zero (cubature
     ``sqrt(n) (+-e_i)``, the unscented ``+-sqrt(n + lambda) e_i`` and centre): when every row of
-    ``X`` has at most one non-zero entry, a row of the product is that entry times one column of
-    ``L``, so it is taken as slices of ``L^T`` and scaled. The dense product adds only exact
+    ``X`` has at most one non-zero entry, a column of the product is that entry times one column
+    of ``L``, so it is taken as slices of ``L`` and scaled. The dense product adds only exact
     zeros to that term, so the result is the same bit for bit
     (``tests/test_transforms.py::test_unit_points_times_factor_is_the_dense_product``); XLA then
     fuses the scaling into the retraction, which changes the filters' round-off downstream
@@ -232,24 +234,23 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
     X = np.asarray(X)
     nz = X != 0
     if X.shape[0] == 0 or not _SLICE_UNIT_POINTS or np.any(nz.sum(axis=1) > 1):
-        return mm(jnp.asarray(X), L.T)
+        return mm(L, jnp.asarray(X).T)
     idx = np.argmax(nz, axis=1)
     val = X[np.arange(X.shape[0]), idx]
-    Lt = L.T
     parts, r = [], 0
     while r < X.shape[0]:  # runs of consecutive columns (or of zero rows) as one slice each
         e = r + 1
         if val[r] == 0:
             while e < X.shape[0] and val[e] == 0:
                 e += 1
-            parts.append(jnp.zeros((e - r, Lt.shape[1]), Lt.dtype))
+            parts.append(jnp.zeros((L.shape[0], e - r), L.dtype))
         else:
             while e < X.shape[0] and val[e] != 0 and idx[e] == idx[e - 1] + 1:
                 e += 1
-            parts.append(Lt[idx[r]:idx[r] + e - r])
+            parts.append(L[:, idx[r]:idx[r] + e - r])
         r = e
-    rows = parts[0] if len(parts) == 1 else jnp.concatenate(parts)
-    return jnp.asarray(val, Lt.dtype)[:, None] * rows
+    cols = parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=1)
+    return jnp.asarray(val, L.dtype)[None, :] * cols
 
 
 # Whether _unit_times_factor slices L instead of multiplying (benchmarks/bench_unit_points.py
@@ -258,15 +259,15 @@ _SLICE_UNIT_POINTS = True
 
 
 def _weighted_gram(dY: Array, wc: Array) -> Array:
-    """``sum_i wc_i dY_i dY_i^T`` (Eq. 28's sum) for deviations ``dY (N, d)``: as the product of
-    the transposed deviations with themselves, contracting the points' axis as the minor axis of
-    both operands (``dY^T`` materialised, ``(d, N)``). XLA:CPU runs that form of the batched
-    product faster than ``(dY * wc)^T @ dY``, which contracts the major axis
-    (``benchmarks/bench_gram.py``); the same sums in another order (round-off)."""
+    """``sum_i wc_i dY_i dY_i^T`` (Eq. 28's sum) for deviations given as columns ``dY (d, N)``:
+    the product of the deviations with themselves contracting the points' axis as the minor
+    axis of both operands. XLA:CPU runs that form of the batched product faster than the one
+    that contracts the major axis, ``(dY^T * wc)^T @ dY^T`` (``benchmarks/bench_gram.py``); the
+    same sums in another order (round-off)."""
     if not _GRAM_TRANSPOSED:
-        return mm((dY * wc[:, None]).T, dY)
-    dYt = dY.T
-    return jax.lax.dot_general(dYt * wc[None, :], dYt, (((1,), (1,)), ((), ())))
+        dYt = dY.T
+        return jax.lax.dot_general(dYt * wc[:, None], dYt, (((0,), (0,)), ((), ())))
+    return jax.lax.dot_general(dY * wc[None, :], dY, (((1,), (1,)), ((), ())))
 
 
 # Whether _weighted_gram contracts the transposed deviations (benchmarks/bench_gram.py switches it
@@ -285,11 +286,12 @@ class _Layout(NamedTuple):
     blocks: tuple  # ((a, b, c, e), start, stop) per noise_scope block with rows
 
 
-def _splice(row, block, c, e):
-    """Rows ``(k, len(row))``: ``row`` with ``[c:e]`` replaced by each row of ``block (k, e - c)``."""
-    k = block.shape[0]
-    return jnp.concatenate([jnp.broadcast_to(row[:c], (k, c)), block,
-                            jnp.broadcast_to(row[e:], (k, row.shape[0] - e))], axis=1)
+def _splice(col, block, c, e):
+    """Columns ``(len(col), k)``: ``col`` with ``[c:e]`` replaced by each column of
+    ``block (e - c, k)``."""
+    k = block.shape[1]
+    return jnp.concatenate([jnp.broadcast_to(col[:c, None], (c, k)), block,
+                            jnp.broadcast_to(col[e:, None], (col.shape[0] - e, k))])
 
 
 class SigmaPointFilter(AbstractFilter):
@@ -336,82 +338,88 @@ class SigmaPointFilter(AbstractFilter):
         return _Layout(X=X[order], wm=wm[order], wc=wc[order], n_moved=int(sizes[0]),
                        n_full=int(sizes[1]), blocks=blocks)
 
+    # The points are kept as columns (``(n, N)``, components on the first axis) from the
+    # retraction to the covariance: the layout the INS process and space compute in, so that no
+    # transposes are materialised between them (docs/design.md, "Points as columns").
+
     def _points(self, model: Model, m, L, lay: _Layout):
-        """The state part of the points: ``m [+] L xi`` for the rows that move it, ``m`` for the
-        others."""
+        """The state part of the points as columns ``(n, N)``: ``m [+] L xi`` for the rows of
+        the layout that move it, ``m`` for the others."""
         d = L.shape[0]
         with jax.named_scope("points"):
             dX = _unit_times_factor(lay.X[:lay.n_moved, :d], L)
-            pts = model.space.retract_points(m, dX)
+            pts = model.space.retract_columns(m, dX)
             rest = lay.X.shape[0] - lay.n_moved
             if rest:
-                pts = jnp.concatenate([pts, jnp.broadcast_to(m, (rest,) + m.shape)])
+                pts = jnp.concatenate([pts, jnp.broadcast_to(m[:, None], m.shape + (rest,))], axis=1)
         return lay.X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
 
     @staticmethod
     def _propagate_full(model: Model, m, pts, W, u, n: int, with_mean: bool):
-        """``f`` at the first ``n`` points and, if ``with_mean``, ``f0 = f(m, 0, u)`` (else
-        ``None``). ``f0`` is one more row of the same batch: one program for ``n + 1`` points
-        rather than a second, single-point copy of ``f``, which under ``vmap`` is a long chain of
-        tiny kernels (``benchmarks/bench_f0_row.py``). ``Model.propagate_points`` may evaluate
-        the batch differently from ``f`` to round-off (``InsProcess.points``: Earth terms
-        expanded about the points' mean)."""
+        """``f`` at the first ``n`` points (columns of ``pts``, ``W``) and, if ``with_mean``,
+        ``f0 = f(m, 0, u)`` (else ``None``): ``(Y (n, n) or (n, n + 1), f0)``, with ``f0`` the
+        last column of ``Y``. ``f0`` is one more point of the same batch: one program for
+        ``n + 1`` points rather than a second, single-point copy of ``f``, which under ``vmap``
+        is a long chain of tiny kernels (``benchmarks/bench_f0_row.py``).
+        ``Model.propagate_columns`` may evaluate the batch differently from ``f`` to round-off
+        (``InsProcess.columns``: Earth terms expanded about the points' mean)."""
         if not with_mean:
-            return model.propagate_points(pts[:n], W[:n], u), None
-        Yx = model.propagate_points(jnp.concatenate([pts[:n], m[None]]),
-                                    jnp.concatenate([W[:n], jnp.zeros((1, W.shape[1]), W.dtype)]), u)
-        return Yx[:n], Yx[n]
+            return model.propagate_columns(pts[:, :n], W[:, :n], u), None
+        Yx = model.propagate_columns(jnp.concatenate([pts[:, :n], m[:, None]], axis=1),
+                                     jnp.concatenate([W[:, :n], jnp.zeros((W.shape[0], 1), W.dtype)],
+                                                     axis=1), u)
+        return Yx, Yx[:, n]
 
     def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
+        """``(Y, dY, m-, P-)``: the propagated points ``Y (n, N)`` and their deviations
+        ``dY (d, N)`` from the predicted mean, as columns in the layout's order."""
         slices = [model.space.euclidean_slice(c, e) for (_, _, c, e), _, _ in lay.blocks]
+        n = lay.n_full
         with jax.named_scope("process"):
-            Y, f0 = self._propagate_full(model, m, pts, W, u, lay.n_full, bool(lay.blocks))
-            if lay.blocks:  # Model.noise_scope: only the components the noise block changes
-                parts, Ycs = [Y], []
-                for (_, _, c, e), i, j in lay.blocks:
-                    Yc = jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e])(W[i:j])
-                    Ycs.append(Yc)
-                    parts.append(_splice(f0, Yc, c, e))
-                Y_full = Y
-                Y = jnp.concatenate(parts)
+            Yx, f0 = self._propagate_full(model, m, pts, W, u, n, bool(lay.blocks))
+            Ycs = []
+            for (_, _, c, e), i, j in lay.blocks:  # Model.noise_scope: only what the block changes
+                Ycs.append(jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e], in_axes=1,
+                                    out_axes=1)(W[:, i:j]))
+            Y = jnp.concatenate([Yx[:, :n]] + [_splice(f0, Yc, c, e) for ((_, _, c, e), _, _), Yc
+                                               in zip(lay.blocks, Ycs)], axis=1) if lay.blocks else Yx
         if lay.blocks and all(t is not None for t in slices):
-            m_pred, dY = self._block_moments(model, Y_full, f0, Ycs, slices, wm, lay)
+            m_pred, dY = self._block_moments(model, Yx, f0, Ycs, slices, wm, lay)
         else:
             with jax.named_scope("mean"):
-                m_pred = model.space.mean(Y, wm)
+                m_pred = model.space.mean_columns(Y, wm)
             with jax.named_scope("difference"):
-                dY = model.space.difference_points(Y, m_pred)
+                dY = model.space.difference_columns(Y, m_pred)
         with jax.named_scope("covariance"):
             P_pred = _weighted_gram(dY, wc)
         return Y, dY, m_pred, P_pred
 
     @staticmethod
-    def _block_moments(model, Y_full, f0, Ycs, slices, wm, lay):
+    def _block_moments(model, Yx, f0, Ycs, slices, wm, lay):
         """Mean and deviations when every noise block changes only a flat factor of the space
         (``space.euclidean_slice``): the block points equal ``f0 = f(m, 0, u)`` outside their
-        block, so they enter the manifold mean and differences as ``f0`` with their summed
-        weight, and their block components as the weighted sums and differences that the flat
-        factor's mean and difference are. The same quantities as the general path to
-        round-off."""
+        block, so they enter the manifold mean and differences as ``f0`` (the last column of
+        ``Yx``) with their summed weight, and their block components as the weighted sums and
+        differences that the flat factor's mean and difference are. The same quantities as the
+        general path to round-off."""
         n = lay.n_full
         with jax.named_scope("mean"):
-            Yr = jnp.concatenate([Y_full, f0[None, :]])
-            m_pred = model.space.mean(Yr, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None]]))
+            m_pred = model.space.mean_columns(Yx, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None]]))
             for ((_, _, c, e), i, j), Yc in zip(lay.blocks, Ycs):
-                m_pred = m_pred.at[c:e].add(vm(wm[i:j], Yc - f0[None, c:e]))
+                m_pred = m_pred.at[c:e].add(mv(Yc - f0[c:e, None], wm[i:j]))
         with jax.named_scope("difference"):
-            dYr = model.space.difference_points(Yr, m_pred)
-            d0 = dYr[n]
-            parts = [dYr[:n]]
+            dYr = model.space.difference_columns(Yx, m_pred)
+            d0 = dYr[:, n]
+            parts = [dYr[:, :n]]
             for ((_, _, c, e), _, _), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
-                parts.append(_splice(d0, Yc - m_pred[None, c:e], tc, te))
-            dY = jnp.concatenate(parts)
+                parts.append(_splice(d0, Yc - m_pred[c:e, None], tc, te))
+            dY = jnp.concatenate(parts, axis=1)
         return m_pred, dY
 
     def _sigma_predict(self, model, m, P, u):
         """``(m-, P-, cache, ok, X, L, wc, dY)``: :meth:`predict`'s outputs and what the
         cross-covariance needs (the unit points ``X`` in the layout's row order, the factor
-        ``L`` of ``P``, the covariance weights, the propagated deviations ``dY``)."""
+        ``L`` of ``P``, the covariance weights, the propagated deviations ``dY (d, N)``)."""
         d = P.shape[0]
         q = model.noise_dim
         L, ok = cholesky(P)
@@ -425,7 +433,7 @@ class SigmaPointFilter(AbstractFilter):
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q, X, L, wc, dY
         lay = self._layout(model, d, d)
         X, pts, wm, wc = self._points(model, m, L, lay)
-        W = jnp.zeros((X.shape[0], q))
+        W = jnp.zeros((q, X.shape[0]))
         _, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
         if model.additive_noise:
             return m_pred, symmetrize(P_pred + model.Q), None, ok, X, L, wc, dY
@@ -444,7 +452,7 @@ class SigmaPointFilter(AbstractFilter):
         d = P.shape[0]
         m_pred, P_pred, _, ok, X, L, wc, dY = self._sigma_predict(model, m, P, u)
         dX = _unit_times_factor(X[:, :d], L)
-        C = mm((dX * wc[:, None]).T, dY)
+        C = mm(dX * wc[None, :], dY.T)
         return m_pred, P_pred, C, ok
 
     def update(self, model, obs, m, P, cache, z, R):
@@ -461,7 +469,7 @@ class SigmaPointFilter(AbstractFilter):
             dX = _unit_times_factor(X, L)
         wm, wc = jnp.asarray(wm), jnp.asarray(wc)
         with jax.named_scope("observe"):
-            Z = jax.vmap(obs.h)(Y)
+            Z = jax.vmap(obs.h, in_axes=1)(Y)
             z_hat = vm(wm, Z)
         with jax.named_scope("correct"):
             out = _kalman_correct(model, m, P, dX, Z - z_hat[None, :], wc, z_hat, z, R)

@@ -75,9 +75,14 @@ class InsProcess(eqx.Module):
         points then need no sines, square roots or divisions for them. The step runs on the
         points' components as rows (``X.T``; :func:`jaxnav.ins.strapdown_rows`), the same
         arithmetic as one point's, vectorised over the points."""
-        ref = jax.lax.stop_gradient(jnp.mean(X[:, :3], axis=0))
+        return self.columns(X.T, W.T, u).T
+
+    def columns(self, X: Float[ArrayLike, "22 N"], W: Float[ArrayLike, "18 N"], u: ImuSample):
+        """:meth:`points` with the points as columns (``X (22, N)``, ``W (18, N)`` -> ``(22, N)``;
+        ``jaxnav.Model.propagate_columns``): the layout the step computes in, no transposes."""
+        ref = jax.lax.stop_gradient(jnp.mean(X[:3], axis=1))
         earth = local_earth(ref[0], ref[2])
-        return self._step(X.T, W.T, u, earth).T
+        return self._step(X, W, u, earth)
 
     def _step(self, x, w, u: ImuSample, earth):
         """Eq. (5) for a state ``x (22, *N)`` and noise ``w (18, *N)`` (components on the first

@@ -37,13 +37,14 @@ import jax
 import jax.numpy as jnp
 
 from .._fastmath import atan2
-from .._linalg import mv, vm
+from .._linalg import mv
 from .._spaces import AbstractStateSpace
 from .._staging import stage
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
 from ._layout import STATE, TANGENT
 from ._rotation import (
     _dot,
+    _rdot,
     _rquat_conj,
     _rquat_mul,
     _rquat_normalize,
@@ -121,10 +122,12 @@ class InsSpace(AbstractStateSpace):
                                 phi, y[S.sensor] - x[S.sensor]])
 
     def retract_points(self, x, dX):
-        # retract for every row of dX, on the points' components as rows (one array per
+        return self.retract_columns(x, dX.T).T
+
+    def retract_columns(self, x, d):
+        # retract for every column of d (d, N), on the points' components as rows (one array per
         # component over the points; jaxnav.ins._rotation): the same arithmetic as retract.
         S, D = STATE, TANGENT
-        d = dX.T
         pos = x[S.pos]
         rm, rn = radii(pos[0])
         new_pos = jnp.stack([pos[0] + d[0] / (rm + pos[2]),
@@ -133,20 +136,25 @@ class InsSpace(AbstractStateSpace):
         qa = stage(_rrotvec_to_quat, rows(d[D.att]))
         q = stage(lambda a: _rquat_normalize(_rquat_mul(a, xq)), qa)
         return jnp.concatenate([new_pos, x[S.vel][:, None] + d[D.vel], jnp.stack(q),
-                                x[S.sensor][:, None] + d[D.sensor]]).T
+                                x[S.sensor][:, None] + d[D.sensor]])
 
     def difference_points(self, Y, x):
-        # difference for every row of Y, on rows (as retract_points).
+        return self.difference_columns(Y.T, x).T
+
+    def difference_columns(self, y, x):
+        # difference for every column of y (22, N), on rows (as retract_columns).
         S = STATE
-        y = Y.T
         xq = _rquat_conj(rows(x[S.quat]))
         rel = stage(lambda q: _rquat_mul(q, xq), rows(y[S.quat]))
         phi = stage(_rquat_to_rotvec, rel)
-        return jnp.concatenate([_position_offsets(Y[:, S.pos], x[S.pos]).T,
+        return jnp.concatenate([_position_offsets_columns(y[S.pos], x[S.pos]),
                                 y[S.vel] - x[S.vel][:, None], jnp.stack(phi),
-                                y[S.sensor] - x[S.sensor][:, None]]).T
+                                y[S.sensor] - x[S.sensor][:, None]])
 
     def mean(self, X, w):
+        return self._mean(X.T, w)
+
+    def mean_columns(self, X, w):
         return self._mean(X, w)
 
     def euclidean_slice(self, c, e):
@@ -158,23 +166,25 @@ class InsSpace(AbstractStateSpace):
         return None
 
     def _mean(self, X, w):
+        """The mean of the points given as columns ``X (22, N)``."""
         S = STATE
         # Every weighted sum of the points in one product (one batched matvec under vmap rather
         # than a reduction per component), of the points with their quaternions sign-aligned
         # and their longitudes unwrapped about the first point.
-        lon0 = X[0, 1]
-        sign = jnp.where(_dot(X[:, S.quat], X[jnp.argmax(w), S.quat]) < 0, -1.0, 1.0)
-        Xa = jnp.concatenate([X[:, :1], _wrap_pi(X[:, 1:2] - lon0), X[:, 2:6],
-                              X[:, S.quat] * sign[:, None], X[:, S.sensor]], axis=1)
-        s = vm(w, Xa)
+        lon0 = X[1, 0]
+        ref = X[S.quat, jnp.argmax(w)]
+        sign = jnp.where(_rdot(rows(X[S.quat]), rows(ref)) < 0, -1.0, 1.0)
+        Xa = jnp.concatenate([X[:1], _wrap_pi(X[1:2] - lon0), X[2:6], X[S.quat] * sign[None, :],
+                              X[S.sensor]])
+        s = mv(Xa, w)
         if self.position_mean == "ecef":  # Eq. (29)
-            pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[:, S.pos])))
+            pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[S.pos].T)))
         else:
             pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
         if self.quat_mean == "newton":
-            q = _newton_quaternion_mean(Xa[:, S.quat], w, quat_normalize(s[S.quat]))
+            q = _newton_quaternion_mean(Xa[S.quat], w, quat_normalize(s[S.quat]))
         else:
-            q = quaternion_mean(Xa[:, S.quat], w, self.quat_iterations)
+            q = quaternion_mean(Xa[S.quat].T, w, self.quat_iterations)
         return jnp.concatenate([pos, s[S.vel], q, s[S.sensor]])
 
 
@@ -186,10 +196,15 @@ def _wrap_pi(a):
 def _position_offsets(P, ref):
     """NED offsets ``(N, 3)`` [m] of the geodetic positions ``P (N, 3)`` from ``ref`` in the
     chart at ``ref`` (radii at ``ref``; longitude differences wrapped)."""
+    return _position_offsets_columns(P.T, ref).T
+
+
+def _position_offsets_columns(P, ref):
+    """:func:`_position_offsets` of the positions as columns, ``P (3, N)`` -> ``(3, N)``."""
     rm, rn = radii(ref[0])
-    return jnp.stack([(P[:, 0] - ref[0]) * (rm + ref[2]),
-                      _wrap_pi(P[:, 1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
-                      -(P[:, 2] - ref[2])], axis=1)
+    return jnp.stack([(P[0] - ref[0]) * (rm + ref[2]),
+                      _wrap_pi(P[1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
+                      -(P[2] - ref[2])])
 
 
 def _log_and_jacobian_coeff(q):
@@ -214,9 +229,9 @@ def _log_and_jacobian_coeff(q):
 
 def _newton_quaternion_mean(Q, w, qc):
     """One Newton step (module docstring) from the chordal mean ``qc`` of the sign-aligned
-    quaternions ``Q (N, 4)``, on the points' components as rows."""
+    quaternions given as columns ``Q (4, N)``, on the points' components as rows."""
     qcc = _rquat_conj(rows(qc))
-    rel = stage(lambda q: _rquat_mul(q, qcc), rows(Q.T))
+    rel = stage(lambda q: _rquat_mul(q, qcc), rows(Q))
     phi, c = stage(_log_and_jacobian_coeff, rel)
     # A = sum w_i J_i = I + 1/2 [b x] + sum w_i c_i (phi_i phi_i^T - |phi_i|^2 I), b = sum w phi.
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
