@@ -223,7 +223,7 @@ def test_weighted_gram_is_the_weighted_sum_of_outer_products():
     """The predicted covariance's ``sum_i w_i dY_i dY_i^T`` (of the deviations as columns, the
     form the filters use) against NumPy's sum of outer products, with negative weights (the
     unscented centre), under jit and vmap and in the gradient, with the major-axis form
-    (``_GRAM_TRANSPOSED`` off) as well."""
+    (``_GRAM_TRANSPOSED`` off) as well, and with equal weights known at trace time."""
     import jax
 
     from jaxnav.filters._filters import _weighted_gram
@@ -248,6 +248,13 @@ def test_weighted_gram_is_the_weighted_sum_of_outer_products():
             # d/dY sum_ij C_ij sum_k w_k Y_ik Y_jk = ((C + C^T) Y)_ik w_k
             np.testing.assert_allclose(np.asarray(g), ((C + C.T) @ dYc[0]) * w[None, :], rtol=1e-13,
                                        atol=1e-14)
+    # equal weights given as a NumPy array (the cubature rules): the product, then one scale
+    we = np.full(13, 1.0 / 13)
+    ref_e = np.einsum("k,bki,bkj->bij", we, dY, dY)
+    got = jax.jit(jax.vmap(lambda Y: _weighted_gram(Y, we)))(dYc)
+    np.testing.assert_allclose(np.asarray(got), ref_e, rtol=1e-13, atol=1e-14)
+    g = jax.grad(lambda Y: jnp.sum(C * _weighted_gram(Y, we)))(dYc[0])
+    np.testing.assert_allclose(np.asarray(g), ((C + C.T) @ dYc[0]) * we[None, :], rtol=1e-13, atol=1e-14)
 
 
 from hypothesis import given, settings  # noqa: E402

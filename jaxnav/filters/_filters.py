@@ -258,16 +258,20 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
 _SLICE_UNIT_POINTS = True
 
 
-def _weighted_gram(dY: Array, wc: Array) -> Array:
+def _weighted_gram(dY: Array, wc: Array | np.ndarray) -> Array:
     """``sum_i wc_i dY_i dY_i^T`` (Eq. 28's sum) for deviations given as columns ``dY (d, N)``:
     the product of the deviations with themselves contracting the points' axis as the minor
-    axis of both operands. XLA:CPU runs that form of the batched product faster than the one
-    that contracts the major axis, ``(dY^T * wc)^T @ dY^T`` (``benchmarks/bench_gram.py``); the
-    same sums in another order (round-off)."""
+    axis of both operands; with equal weights given as a NumPy array (the cubature rules'),
+    ``wc_0 (dY dY^T)``, which needs no weighted copy of ``dY``. XLA:CPU runs that form of the
+    batched product faster than the one that contracts the major axis, ``(dY^T * wc)^T @ dY^T``
+    (``benchmarks/bench_gram.py``); the same sums in another order (round-off)."""
     if not _GRAM_TRANSPOSED:
         dYt = dY.T
-        return jax.lax.dot_general(dYt * wc[:, None], dYt, (((0,), (0,)), ((), ())))
-    return jax.lax.dot_general(dY * wc[None, :], dY, (((1,), (1,)), ((), ())))
+        return jax.lax.dot_general(dYt * jnp.asarray(wc)[:, None], dYt, (((0,), (0,)), ((), ())))
+    if isinstance(wc, np.ndarray) and wc.size and np.all(wc == wc.flat[0]):
+        # equal weights known at trace time (the cubature rules): the product, then one scale
+        return wc.flat[0] * jax.lax.dot_general(dY, dY, (((1,), (1,)), ((), ())))
+    return jax.lax.dot_general(dY * jnp.asarray(wc)[None, :], dY, (((1,), (1,)), ((), ())))
 
 
 # Whether _weighted_gram contracts the transposed deviations (benchmarks/bench_gram.py switches it
@@ -342,14 +346,15 @@ class SigmaPointFilter(AbstractFilter):
     # retraction to the covariance: the layout the INS process and space compute in, so that no
     # transposes are materialised between them (docs/design.md, "Points as columns").
 
-    def _points(self, model: Model, m, L, lay: _Layout):
-        """The state part of the points as columns ``(n, N)``: ``m [+] L xi`` for the rows of
-        the layout that move it, ``m`` for the others."""
+    def _points(self, model: Model, m, L, lay: _Layout, n_cols: int | None = None):
+        """The state part of the first ``n_cols`` points (default all) as columns: ``m [+] L xi``
+        for the rows of the layout that move it, ``m`` for the others (and for columns past the
+        layout's rows: ``f(m, 0, u)``'s column of :meth:`_propagate_full`)."""
         d = L.shape[0]
         with jax.named_scope("points"):
             dX = _unit_times_factor(lay.X[:lay.n_moved, :d], L)
             pts = model.space.retract_columns(m, dX)
-            rest = lay.X.shape[0] - lay.n_moved
+            rest = (lay.X.shape[0] if n_cols is None else n_cols) - lay.n_moved
             if rest:
                 pts = jnp.concatenate([pts, jnp.broadcast_to(m[:, None], m.shape + (rest,))], axis=1)
         return lay.X, pts, jnp.asarray(lay.wm), jnp.asarray(lay.wc)
@@ -358,16 +363,16 @@ class SigmaPointFilter(AbstractFilter):
     def _propagate_full(model: Model, m, pts, W, u, n: int, with_mean: bool):
         """``f`` at the first ``n`` points (columns of ``pts``, ``W``) and, if ``with_mean``,
         ``f0 = f(m, 0, u)`` (else ``None``): ``(Y (n, n) or (n, n + 1), f0)``, with ``f0`` the
-        last column of ``Y``. ``f0`` is one more point of the same batch: one program for
-        ``n + 1`` points rather than a second, single-point copy of ``f``, which under ``vmap``
-        is a long chain of tiny kernels (``benchmarks/bench_f0_row.py``).
+        last column of ``Y``; ``pts`` then has ``n + 1`` columns, the last ``m``
+        (:meth:`_points` with ``n_cols = n + 1``). ``f0`` is one more point of the same batch: one
+        program for ``n + 1`` points rather than a second, single-point copy of ``f``, which under
+        ``vmap`` is a long chain of tiny kernels (``benchmarks/bench_f0_row.py``).
         ``Model.propagate_columns`` may evaluate the batch differently from ``f`` to round-off
         (``InsProcess.columns``: Earth terms expanded about the points' mean)."""
         if not with_mean:
             return model.propagate_columns(pts[:, :n], W[:, :n], u), None
-        Yx = model.propagate_columns(jnp.concatenate([pts[:, :n], m[:, None]], axis=1),
-                                     jnp.concatenate([W[:, :n], jnp.zeros((W.shape[0], 1), W.dtype)],
-                                                     axis=1), u)
+        Wx = jnp.concatenate([W[:, :n], jnp.zeros((W.shape[0], 1), W.dtype)], axis=1)
+        Yx = model.propagate_columns(pts[:, :n + 1], Wx, u)
         return Yx, Yx[:, n]
 
     def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
@@ -391,7 +396,7 @@ class SigmaPointFilter(AbstractFilter):
             with jax.named_scope("difference"):
                 dY = model.space.difference_columns(Y, m_pred)
         with jax.named_scope("covariance"):
-            P_pred = _weighted_gram(dY, wc)
+            P_pred = _weighted_gram(dY, lay.wc)
         return Y, dY, m_pred, P_pred
 
     @staticmethod
@@ -427,7 +432,8 @@ class SigmaPointFilter(AbstractFilter):
             # Eqs. (25)-(28): points of N([m; 0], blkdiag(P, Q)); chol = blkdiag(L, L_Q).
             L_Q, ok_q = cholesky(model.Q)
             lay = self._layout(model, d, d + q)
-            X, pts, wm, wc = self._points(model, m, L, lay)
+            # only the points that need a full call of f, and m for f(m, 0, u) if blocks need it
+            X, pts, wm, wc = self._points(model, m, L, lay, lay.n_full + bool(lay.blocks))
             W = _unit_times_factor(X[:, d:], L_Q)
             Y, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q, X, L, wc, dY
