@@ -187,19 +187,12 @@ def test_column_forms_equal_the_point_forms():
 
 
 class _PerPoint(jaxnav.AbstractStateSpace):
-    """Flat space defined by its per-point operations only (the generic batch forms apply)."""
+    """``Euclidean``'s per-point operations only, so that the generic batch forms apply."""
 
-    def tangent_dim(self, n):
-        return n
-
-    def retract(self, x, dx):
-        return x + dx
-
-    def difference(self, y, x):
-        return y - x
-
-    def mean(self, X, w):
-        return w @ X
+    tangent_dim = jaxnav.Euclidean.tangent_dim
+    retract = jaxnav.Euclidean.retract
+    difference = jaxnav.Euclidean.difference
+    mean = jaxnav.Euclidean.mean
 
 
 def test_sensor_errors_are_a_flat_factor():
