@@ -375,7 +375,7 @@ class SigmaPointFilter(AbstractFilter):
         Yx = model.propagate_columns(pts[:, :n + 1], Wx, u)
         return Yx, Yx[:, n]
 
-    def _propagate(self, model: Model, m, pts, W, wm, wc, u, lay: _Layout):
+    def _propagate(self, model: Model, m, pts, W, wm, u, lay: _Layout):
         """``(Y, dY, m-, P-)``: the propagated points ``Y (n, N)`` and their deviations
         ``dY (d, N)`` from the predicted mean, as columns in the layout's order."""
         slices = [model.space.euclidean_slice(c, e) for (_, _, c, e), _, _ in lay.blocks]
@@ -386,8 +386,10 @@ class SigmaPointFilter(AbstractFilter):
             for (_, _, c, e), i, j in lay.blocks:  # Model.noise_scope: only what the block changes
                 Ycs.append(jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e], in_axes=1,
                                     out_axes=1)(W[:, i:j]))
-            Y = jnp.concatenate([Yx[:, :n]] + [_splice(f0, Yc, c, e) for ((_, _, c, e), _, _), Yc
-                                               in zip(lay.blocks, Ycs)], axis=1) if lay.blocks else Yx
+            Y = Yx
+            if lay.blocks:  # the block points: f0 with the block's components spliced in
+                Y = jnp.concatenate([Yx[:, :n]] + [_splice(f0, Yc, c, e) for ((_, _, c, e), _, _), Yc
+                                                   in zip(lay.blocks, Ycs)], axis=1)
         if lay.blocks and all(t is not None for t in slices):
             m_pred, dY = self._block_moments(model, Yx, f0, Ycs, slices, wm, lay)
         else:
@@ -435,12 +437,12 @@ class SigmaPointFilter(AbstractFilter):
             # only the points that need a full call of f, and m for f(m, 0, u) if blocks need it
             X, pts, wm, wc = self._points(model, m, L, lay, lay.n_full + bool(lay.blocks))
             W = _unit_times_factor(X[:, d:], L_Q)
-            Y, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
+            Y, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, u, lay)
             return m_pred, symmetrize(P_pred), (Y, dY), ok & ok_q, X, L, wc, dY
         lay = self._layout(model, d, d)
         X, pts, wm, wc = self._points(model, m, L, lay)
         W = jnp.zeros((q, X.shape[0]))
-        _, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, wc, u, lay)
+        _, dY, m_pred, P_pred = self._propagate(model, m, pts, W, wm, u, lay)
         if model.additive_noise:
             return m_pred, symmetrize(P_pred + model.Q), None, ok, X, L, wc, dY
         # Non-additive noise linearised about the previous mean (docs/design.md): + G Q G^T.

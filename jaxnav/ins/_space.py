@@ -152,10 +152,7 @@ class InsSpace(AbstractStateSpace):
                                 y[S.sensor] - x[S.sensor][:, None]])
 
     def mean(self, X, w):
-        return self._mean(X.T, w)
-
-    def mean_columns(self, X, w):
-        return self._mean(X, w)
+        return self.mean_columns(X.T, w)
 
     def euclidean_slice(self, c, e):
         # The sensor-error states are flat (retract: +, difference: -, mean: weighted sum) and
@@ -165,7 +162,7 @@ class InsSpace(AbstractStateSpace):
             return (c - S.start + D.start, e - S.start + D.start)
         return None
 
-    def _mean(self, X, w):
+    def mean_columns(self, X, w):
         """The mean of the points given as columns ``X (22, N)``."""
         S = STATE
         # Every weighted sum of the points in one product (one batched matvec under vmap rather
