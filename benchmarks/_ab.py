@@ -11,16 +11,19 @@ import jax
 import numpy as np
 
 
-def mc_inputs(chunk: int, duration: float, devices=None):
+def mc_inputs(chunk: int, duration: float, devices=None, package: str = "jaxnav"):
     """``(setup, devs, seeds, truth, params, n_steps)`` for ``run_mc``'s chunk function: the
     circle study of ``duration`` s (no burn-in), ``chunk`` runs sharded over ``devices``
-    (default every device)."""
+    (default every device), from the ``package`` of that name (``bench_vs_commit.py`` also
+    loads an earlier commit's as ``jaxnav_base``)."""
+    import importlib
+
     import jax.numpy as jnp
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-    from jaxnav.nav import StudySetup, _mc
-
-    setup = StudySetup(duration=duration, burn_in=0.0)
+    nav = importlib.import_module(package + ".nav")
+    _mc = importlib.import_module(package + ".nav._mc")
+    setup = nav.StudySetup(duration=duration, burn_in=0.0)
     devs = tuple(jax.devices() if devices is None else devices)
     prob = _mc._problem(setup)
     mesh = Mesh(np.array(devs), ("runs",))

@@ -58,26 +58,13 @@ def _extract_base(commit: str, into: Path) -> str:
 
 def _build(pkgname: str, name: str, chunk: int, duration: float, devs):
     """``(compiled, args, run_steps, lower + compile s)`` of ``pkgname``'s chunk function."""
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-    from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
-    nav = importlib.import_module(pkgname + ".nav")
     mc = importlib.import_module(pkgname + ".nav._mc")
-    setup = nav.StudySetup(duration=duration, burn_in=0.0)
-    prob = mc._problem(setup)
-    mesh = Mesh(np.array(devs), ("runs",))
-    seeds = jax.device_put(jnp.arange(chunk, dtype=jnp.int64), NamedSharding(mesh, PartitionSpec("runs")))
-    truth = jax.device_put(prob.truth, NamedSharding(mesh, PartitionSpec()))
-    params = jax.device_put(mc.params_array(setup), NamedSharding(mesh, PartitionSpec()))
+    setup, devs, seeds, truth, params, n_steps = _ab.mc_inputs(chunk, duration, devs, package=pkgname)
     args = (seeds, truth, params)
     t0 = time.perf_counter()
-    fn, _, _ = mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), tuple(devs))
+    fn, _, _ = mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
     comp = fn.lower(*args).compile()
-    build_s = time.perf_counter() - t0
-    n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
-    return comp, args, chunk * n_steps, build_s
+    return comp, args, chunk * n_steps, time.perf_counter() - t0
 
 
 def main() -> None:
