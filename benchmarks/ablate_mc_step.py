@@ -10,9 +10,10 @@ What is measured
     * ``points``: ``InsSpace.retract_columns`` (the points ``m [+] L xi``) -> ``x + dX``;
     * ``strapdown``: ``InsProcess._step`` (compensation, mechanization, Gauss-Markov states at
       the points) -> a scaled copy of the state;
-    * ``mean``: ``InsSpace.mean_columns`` (chart position, Newton quaternion mean) -> the first
-      point;
-    * ``difference``: ``InsSpace.difference_columns`` -> ``Y - m`` in the first 21 components;
+    * ``mean``: the mean of ``InsSpace.mean_difference_columns`` (chart position, Newton
+      quaternion mean) -> the first point (the deviations then from ``difference_columns``);
+    * ``difference``: its deviations (the attitude from the mean's logarithms) -> ``Y - m`` in
+      the first 21 components;
     * ``covariance``: ``jaxnav.filters._filters._weighted_gram`` -> its diagonal only;
     * ``cholesky``: the filters' Cholesky factorisations -> a scaled copy of the matrix;
     * ``update``: the sigma-point update (1 Hz) -> the prior unchanged.
@@ -45,11 +46,11 @@ RESULTS = Path(__file__).resolve().parent / "results" / "ablate_mc_step.json"
 PARTS = ("points", "strapdown", "mean", "difference", "covariance", "cholesky", "update")
 # The stages of the step by (a part of) their functions' qualified names: the strapdown's (two of
 # its three Earth-term stages share one name, the first is e_start), the retraction's two, the
-# difference's two, the mean's two.
+# mean's two (the predict's deviations call no stage of their own).
 STAGES = ("strapdown_rows.<locals>.<lambda>", "e_start", "half_step", "mid_rates", "velocity",
           "lat_predictor", "lat_lon", "rotations", "nav_rotation", "body_rotation",
-          "_rrotvec_to_quat", "retract_columns", "difference_columns.<locals>", "_rquat_to_rotvec",
-          "_newton_quaternion_mean.<locals>", "_log_and_jacobian_coeff")
+          "_rrotvec_to_quat", "retract_columns", "_newton_quaternion_mean.<locals>",
+          "_log_and_jacobian_coeff")
 
 
 @contextlib.contextmanager
@@ -82,7 +83,7 @@ def _without(parts=()):
     from jaxnav.ins import _model, _space
 
     saved = [(_space.InsSpace, "retract_columns"), (_model.InsProcess, "_step"),
-             (_space.InsSpace, "mean_columns"), (_space.InsSpace, "difference_columns"),
+             (_space.InsSpace, "mean_difference_columns"),
              (_filters, "_weighted_gram"), (_filters, "cholesky"), (_filters.SigmaPointFilter, "update")]
     saved = [(obj, name, getattr(obj, name)) for obj, name in saved]
 
@@ -93,18 +94,37 @@ def _without(parts=()):
     def update(self, model, obs, m, P, cache, z, R):
         return m, P, z * 0.0, R, jnp.sum(z) * 0.0, jnp.sum(z) * 0.0, jnp.array(True)
 
+    # The predict takes the mean and the deviations from one call (mean_difference_columns);
+    # the stand-ins replace one of the two, or both.
+    def cheap_mean(X, w):
+        return X[:, 0] + 1e-12 * w[0]
+
+    def cheap_difference(X, m):
+        return X[:21] - m[:21, None]
+
+    def mean_only(self, X, w):  # the mean replaced, the deviations exact from it
+        m = cheap_mean(X, w)
+        return m, self.difference_columns(X, m)
+
+    def difference_only(self, X, w):  # the deviations replaced, the mean exact
+        if "mean" in parts:
+            m = cheap_mean(X, w)
+        else:
+            m = self.mean_columns(X, w)
+        return m, cheap_difference(X, m)
+
     stand_ins = dict(
         points=(_space.InsSpace, "retract_columns",
                 lambda self, x, dX: x[:, None] + jnp.pad(dX, ((0, x.shape[0] - dX.shape[0]), (0, 0)))),
         strapdown=(_model.InsProcess, "_step", step),
-        mean=(_space.InsSpace, "mean_columns", lambda self, X, w: X[:, 0] + 1e-12 * w[0]),
-        difference=(_space.InsSpace, "difference_columns", lambda self, Y, x: Y[:21] - x[:21, None]),
+        mean=(_space.InsSpace, "mean_difference_columns", mean_only),
+        difference=(_space.InsSpace, "mean_difference_columns", difference_only),
         covariance=(_filters, "_weighted_gram", lambda dY, wc: jnp.diag((dY * dY) @ wc)),
         cholesky=(_filters, "cholesky", lambda P: (P * 0.1, jnp.array(True))),
         update=(_filters.SigmaPointFilter, "update", update),
     )
     try:
-        for p in parts:
+        for p in sorted(parts, key=lambda p: p == "difference"):  # difference last: it reads "mean"
             obj, name, fn = stand_ins[p]
             setattr(obj, name, fn)
         yield

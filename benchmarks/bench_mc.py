@@ -30,7 +30,9 @@ What is measured
       mesh, as ``run_mc`` does); ratio = time on 1 device / time on 2 devices.
     * ``study`` (``--study``): ``run_mc(StudySetup(), ("ackf",), runs=N)``, the 1000-run x 400 s
       inclined-circle ACKF study, end to end in a fresh process (truth simulation, trace, compile
-      and all chunks), on the device count that the scaling part found faster. With ``--study-runs
+      and all chunks), on the device count that ``jaxnav mc --runs N`` takes
+      (``--study-devices cli``, the default: ``jaxnav.cli._cpu_devices_for``), a given count, or
+      (``auto``) the one that the scaling part found faster. With ``--study-runs
       N`` < 1000 it also runs the same study again (warm: no compile) and EXTRAPOLATES to 1000 runs
       as fixed + (1000 / N) x warm; such numbers are labelled ``extrapolated``. The target on this
       2-core CPU: under 4 minutes (issue #15).
@@ -76,6 +78,15 @@ STUDY_RUNS = 1000
 TARGET_S = 240.0  # issue #15: 4 minutes on this 2-core CPU (it was 10 minutes)
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc.json"
 
+
+
+def _study_devices(text):
+    """``--study-devices``: ``auto``, ``cli`` or a positive device count."""
+    if text in ("auto", "cli"):
+        return text
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected auto, cli or a positive integer; got {text!r}")
+    return int(text)
 
 
 def timed(fn, repeats, min_time_s):
@@ -331,9 +342,10 @@ def main():
     ap.add_argument("--study", action="store_true", help="time the 400 s circle ACKF study")
     ap.add_argument("--study-runs", type=int, default=STUDY_RUNS)
     ap.add_argument("--study-chunk", type=int, default=None, help="runs per chunk (run_mc's default)")
-    ap.add_argument("--study-devices", default="auto",
-                    choices=("auto", "1", "2", "4", "8", "16", "32", "64", "128"),
-                    help="forced CPU devices for the study (auto: 2 if the scaling run says so)")
+    ap.add_argument("--study-devices", default="cli", type=_study_devices,
+                    help="forced CPU devices for the study: a count, 'cli' (default: what `jaxnav "
+                    "mc --runs STUDY_RUNS` takes, jaxnav.cli._cpu_devices_for) or 'auto' (2 if "
+                    "the scaling run says so, else 1)")
     ap.add_argument("--out", type=Path, default=None,
                     help=f"JSON path (default {RESULTS.name} in results/; with --quick, in the temp dir)")
     ap.add_argument("--worker", choices=("scaling", "study"), help=argparse.SUPPRESS)
@@ -393,8 +405,12 @@ def main():
                       f"ratio {r['ratio_1_over_2']:.2f}", flush=True)
 
     if args.study:
-        nd = int(args.study_devices) if args.study_devices != "auto" else None
-        if nd is None:
+        nd = args.study_devices if isinstance(args.study_devices, int) else None
+        if args.study_devices == "cli":
+            from jaxnav.cli import _cpu_devices_for
+
+            nd = _cpu_devices_for(len(os.sched_getaffinity(0)), args.study_runs)
+        elif nd is None:
             r = out.get("scaling", {}).get("filters", {}).get("ackf")
             nd = 2 if r and r["ratio_1_over_2"] > 1.0 else 1
         argv = ["--worker", "study", "--study-runs", str(args.study_runs)]

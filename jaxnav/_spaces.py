@@ -62,6 +62,15 @@ class AbstractStateSpace(eqx.Module):
         """:meth:`mean` of the points given as columns."""
         return self.mean(X.T, w)
 
+    def mean_difference_columns(self, X: Float[Array, "n N"],
+                                w: Float[Array, " N"]) -> tuple[Float[Array, " n"], Float[Array, "d N"]]:
+        """``(m, dX)``: :meth:`mean_columns` and the points' :meth:`difference_columns` from it,
+        as the sigma-point filters' predict needs them. A space may override it to share work
+        between the two (the INS space takes its attitude deviations from the mean's own
+        per-point logarithms)."""
+        m = self.mean_columns(X, w)
+        return m, self.difference_columns(X, m)
+
     def euclidean_slice(self, c: int, e: int) -> tuple[int, int] | None:
         """The tangent slice ``(tc, te)`` of the state components ``x[c:e]`` if they are a flat
         factor of the space: ``retract`` and ``difference`` act on them as ``x[c:e] +

@@ -111,6 +111,38 @@ def test_newton_quaternion_mean_is_the_intrinsic_mean():
         np.testing.assert_allclose(np.asarray(m[:6]), np.asarray(m_it[:6]), rtol=1e-15, atol=1e-12)
 
 
+def test_mean_difference_columns_takes_the_attitude_from_the_mean_logs():
+    """``InsSpace.mean_difference_columns`` (what the sigma-point predict calls) against the
+    mean followed by ``difference_columns``: the same mean and, but for the attitude, the same
+    deviations bit for bit; the attitude deviations from the Newton step's logarithms,
+    ``phi_i - J_r^-1(phi_i) d``, differ by the remainder of that expansion, second order in the
+    step ``d`` from the chordal mean (measured: about 0.1 |d|^2 max|phi| on these skewed sets),
+    and their weighted sum is zero to round-off (the Newton equation), which the exact
+    logarithms only approach. The iterative mean and the generic default give the two calls."""
+    fused = jax.jit(SPACE.mean_difference_columns)
+    for i, spread in enumerate((0.5, 0.2, 0.05)):
+        X, w = _points(jr.key(10 + i), att_spread=spread)
+        m, dX = fused(X.T, w)
+        m0 = jax.jit(SPACE.mean_columns)(X.T, w)
+        dX0 = jax.jit(SPACE.difference_columns)(X.T, m0)
+        np.testing.assert_array_equal(np.asarray(m), np.asarray(m0))
+        other = np.r_[0:6, 9:21]
+        np.testing.assert_array_equal(np.asarray(dX)[other], np.asarray(dX0)[other])
+        d = float(jnp.linalg.norm(SPACE._mean_columns(X.T, w)[1][2]))
+        phi_max = float(jnp.max(jnp.linalg.norm(dX0[6:9], axis=0)))
+        err = float(jnp.max(jnp.abs(dX[6:9] - dX0[6:9])))
+        assert 0.0 < d < 0.05 and err <= 0.3 * d**2 * phi_max + 1e-15, (spread, err, d)
+        assert float(jnp.max(jnp.abs(dX[6:9] @ w))) < 1e-15
+    X, w = _points(jr.key(20), att_spread=0.2)
+    it = ins.InsSpace(quat_mean="iterative")
+    m, dX = it.mean_difference_columns(X.T, w)
+    np.testing.assert_array_equal(np.asarray(dX), np.asarray(it.difference_columns(X.T, it.mean_columns(X.T, w))))
+    Z = jr.normal(jr.key(21), (5, 30))
+    m, dZ = jaxnav.Euclidean().mean_difference_columns(Z, w)
+    np.testing.assert_allclose(np.asarray(m), np.asarray(Z @ w), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(dZ), np.asarray(Z - (Z @ w)[:, None]), rtol=1e-13, atol=1e-15)
+
+
 def test_chart_position_mean_is_the_tangent_mean():
     """The default position mean zeroes the weighted position differences of the space's own
     chart (sum w_i (x_i [-] m) = 0 exactly, unlike the ECEF mean), across +-180 deg longitude

@@ -217,6 +217,23 @@ def test_mc_commands_split_the_cpu_into_devices_unless_told():
     from jaxnav.cli import _cpu_devices_for
 
     assert [_cpu_devices_for(c) for c in (1, 2, 3, 4, 16, 17, 64)] == [16, 32, 32, 32, 32, 34, 128]
+    # With a run count: the count (2 per core up to that maximum) whose default chunks (8 runs
+    # per device, no more than needed) pad the fewest runs, the largest on a tie; against a
+    # brute-force count of the slots run_mc fills.
+    from jaxnav.nav import choose_chunk
+
+    def padded(runs, d):
+        chunk = choose_chunk(runs, 400 * 50, d, budget_bytes=1e12)
+        return -(-runs // chunk) * chunk - runs
+
+    for cores, runs in ((2, 1000), (2, 256), (2, 100), (2, 64), (2, 3), (2, 1001), (4, 777)):
+        d = _cpu_devices_for(cores, runs)
+        span = range(2 * cores, _cpu_devices_for(cores) + 1)
+        assert d in span
+        assert padded(runs, d) == min(padded(runs, k) for k in span), (cores, runs)
+        assert d == max(k for k in span if padded(runs, k) == padded(runs, d))
+    assert (_cpu_devices_for(2, 1000), padded(1000, 25), padded(1000, 32)) == (25, 0, 24)
+    assert _cpu_devices_for(2, 256) == 32
     code = ("import os, jax; from jaxnav.cli import _cpu_devices_for_mc; "
             "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))")
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}

@@ -191,20 +191,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _cpu_devices_for(cores: int) -> int:
+def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     """JAX CPU devices for the Monte-Carlo commands on ``cores`` cores: 16 per core up to 32
     devices, and at least 2 per core. On a 2-core host, 32 devices of 8 runs each ran the
     ACKF's chunk function as fast per run-step as 16 or 4 devices of 8, or faster, and 128 of 4
     slower, each configuration in a process of its own size (``benchmarks/bench_devices.py
     --processes``; figures in the README). Measured on 2 cores only; from 16 cores up this is
-    the earlier rule, 2 per core."""
+    the earlier rule, 2 per core.
+
+    With ``runs`` (a study's run count), the count between 2 per core and that maximum whose
+    chunks (``run_mc``'s default, :func:`jaxnav.nav.choose_chunk`: 8 runs per device, no more
+    than the runs need) pad the fewest runs, the largest such count on a tie: 1000 runs on 2
+    cores take 25 devices (5 chunks of 200) rather than 32 (4 chunks of 256, 24 of them padding
+    that is computed and dropped). The process must have exactly that many devices: a chunk
+    spread over fewer devices than the process has runs slower (README, "CPU devices, in
+    processes of their own")."""
     cores = max(1, cores)
-    return max(2 * cores, min(16 * cores, 32))
+    most = max(2 * cores, min(16 * cores, 32))
+    if runs is None or runs < 1:
+        return most
+
+    def slots(d):  # runs computed, padding included, on d devices
+        chunk = min(8 * d, -(-runs // d) * d)
+        return -(-runs // chunk) * chunk
+
+    return min(range(2 * cores, most + 1), key=lambda d: (slots(d), -d))
 
 
-def _cpu_devices_for_mc() -> None:
+def _cpu_devices_for_mc(runs: int | None = None) -> None:
     """Split the host CPU into :func:`_cpu_devices_for` JAX devices for the Monte-Carlo
-    commands, so that ``run_mc`` shards its runs over all cores. Left
+    commands (for ``runs`` runs, if given), so that ``run_mc`` shards its runs over all cores. Left
     alone when the user chose (``JAX_NUM_CPU_DEVICES`` or
     ``XLA_FLAGS=--xla_force_host_platform_device_count``) or when JAX is already running (the
     setting only acts before the first computation). With ``mc --distributed`` each process
@@ -215,7 +231,7 @@ def _cpu_devices_for_mc() -> None:
         return
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     try:
-        jax.config.update("jax_num_cpu_devices", _cpu_devices_for(cores or 1))
+        jax.config.update("jax_num_cpu_devices", _cpu_devices_for(cores or 1, runs))
     except RuntimeError:
         pass  # backends already initialised (e.g. main() called after other JAX work)
 
@@ -267,7 +283,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     if args.command in ("mc", "reproduce"):
-        _cpu_devices_for_mc()
+        # mc with run_mc's default chunks on one host: as many devices as pad the fewest runs
+        fit = args.command == "mc" and not args.chunk and not getattr(args, "distributed", False)
+        _cpu_devices_for_mc(args.runs if fit else None)
     distributed = getattr(args, "distributed", False)
     if distributed:  # before any JAX computation
         from ..nav._distributed import DistributedError, initialize

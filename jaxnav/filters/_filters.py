@@ -413,9 +413,7 @@ class SigmaPointFilter(AbstractFilter):
         else:
             Y = self._assemble(lay, Yp)
             with jax.named_scope("mean"):
-                m_pred = model.space.mean_columns(Y, wm)
-            with jax.named_scope("difference"):
-                dY = model.space.difference_columns(Y, m_pred)
+                m_pred, dY = model.space.mean_difference_columns(Y, wm)
         with jax.named_scope("covariance"):
             P_pred = _weighted_gram(dY, lay.wc)
         return Yp, dY, m_pred, P_pred
@@ -447,11 +445,15 @@ class SigmaPointFilter(AbstractFilter):
         n = lay.n_full
         with jax.named_scope("mean"):
             pad = jnp.zeros(Yx.shape[1] - n - 1, wm.dtype)
-            m_pred = model.space.mean_columns(Yx, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None], pad]))
-            for ((_, _, c, e), i, j), Yc in zip(lay.blocks, Ycs):
-                m_pred = m_pred.at[c:e].add(mv(Yc - f0[c:e, None], wm[i:j]))
+            m_pred, dYr = model.space.mean_difference_columns(
+                Yx, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None], pad]))
+            for ((_, _, c, e), i, j), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
+                # the flat factor's mean moves by the block's weighted sum, and (a flat factor)
+                # every point's difference in it by minus that
+                shift = mv(Yc - f0[c:e, None], wm[i:j])
+                m_pred = m_pred.at[c:e].add(shift)
+                dYr = dYr.at[tc:te].add(-shift[:, None])
         with jax.named_scope("difference"):
-            dYr = model.space.difference_columns(Yx, m_pred)
             d0 = dYr[:, n]
             parts = [dYr[:, :n]]
             for ((_, _, c, e), _, _), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):

@@ -43,6 +43,7 @@ from .._staging import stage
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
 from ._layout import STATE, TANGENT
 from ._rotation import (
+    _cross,
     _dot,
     _rdot,
     _rquat_conj,
@@ -164,6 +165,30 @@ class InsSpace(AbstractStateSpace):
 
     def mean_columns(self, X, w):
         """The mean of the points given as columns ``X (22, N)``."""
+        return self._mean_columns(X, w)[0]
+
+    def mean_difference_columns(self, X, w):
+        """The mean and the points' differences from it (columns), with the attitude
+        deviations from the Newton mean's own logarithms ``phi_i = log(q_i (x) q_c*)``:
+        ``log(q_i (x) q*) = log(exp(phi_i) exp(-d)) = phi_i - J_r^-1(phi_i) d + O(|d|^2)``
+        (Barfoot 2017, Eq. 7.76; the step ``d`` from the chordal mean ``q_c`` is small: the
+        chordal mean is the intrinsic one to third order in the points' spread), which saves
+        a quaternion product and logarithm per point. Their weighted sum is zero exactly (the
+        Newton equation). ``difference_columns`` from the mean otherwise
+        (``quat_mean="iterative"``). docs/design.md, "Attitude deviations from the mean's
+        logarithms"."""
+        if self.quat_mean != "newton" or not _DEVIATIONS_FROM_MEAN_LOGS:
+            return super().mean_difference_columns(X, w)
+        S = STATE
+        m, (phi, c, d) = self._mean_columns(X, w)
+        dphi = _shift_logs(phi, c, rows(d))
+        return m, jnp.concatenate([_position_offsets_columns(X[S.pos], m[S.pos]),
+                                   X[S.vel] - m[S.vel][:, None], jnp.stack(dphi),
+                                   X[S.sensor] - m[S.sensor][:, None]])
+
+    def _mean_columns(self, X, w):
+        """``(mean, parts)``: the mean of the columns ``X (22, N)`` and, for the Newton
+        quaternion mean, its ``(phi, c, d)`` (:func:`_newton_quaternion_mean`), else ``None``."""
         S = STATE
         # Every weighted sum of the points in one product (one batched matvec under vmap rather
         # than a reduction per component), of the points with their quaternions sign-aligned
@@ -178,11 +203,25 @@ class InsSpace(AbstractStateSpace):
             pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[S.pos].T)))
         else:
             pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
+        parts = None
         if self.quat_mean == "newton":
-            q = _newton_quaternion_mean(Xa[S.quat], w, quat_normalize(s[S.quat]))
+            q, parts = _newton_quaternion_mean(Xa[S.quat], w, quat_normalize(s[S.quat]))
         else:
             q = quaternion_mean(Xa[S.quat].T, w, self.quat_iterations)
-        return jnp.concatenate([pos, s[S.vel], q, s[S.sensor]])
+        return jnp.concatenate([pos, s[S.vel], q, s[S.sensor]]), parts
+
+
+# Whether InsSpace.mean_difference_columns takes the attitude deviations from the mean's
+# logarithms (benchmarks/bench_mean_logs.py switches it off for its A/B; read when traced).
+_DEVIATIONS_FROM_MEAN_LOGS = True
+
+
+def _shift_logs(phi, c, d):
+    """``phi_i - J_r^-1(phi_i) d`` on rows, ``J_r^-1(phi) = I + 1/2 [phi x] + c [phi x]^2`` and
+    ``[phi x]^2 d = phi (phi . d) - |phi|^2 d`` (:func:`_log_and_jacobian_coeff`'s ``c``)."""
+    px = _cross(phi, d)
+    pd, pp = _rdot(phi, d), _rdot(phi, phi)
+    return tuple(phi[k] - d[k] - 0.5 * px[k] - c * (phi[k] * pd - pp * d[k]) for k in range(3))
 
 
 def _wrap_pi(a):
@@ -226,7 +265,9 @@ def _log_and_jacobian_coeff(q):
 
 def _newton_quaternion_mean(Q, w, qc):
     """One Newton step (module docstring) from the chordal mean ``qc`` of the sign-aligned
-    quaternions given as columns ``Q (4, N)``, on the points' components as rows."""
+    quaternions given as columns ``Q (4, N)``, on the points' components as rows: ``(q,
+    (phi, c, d))``, the mean, the points' logarithms about ``qc`` and their Jacobian
+    coefficients (rows) and the step ``d (3,)``."""
     qcc = _rquat_conj(rows(qc))
     rel = stage(lambda q: _rquat_mul(q, qcc), rows(Q))
     phi, c = stage(_log_and_jacobian_coeff, rel)
@@ -241,7 +282,7 @@ def _newton_quaternion_mean(Q, w, qc):
     A[0][1], A[0][2], A[1][2] = A[0][1] - 0.5 * b[2], A[0][2] + 0.5 * b[1], A[1][2] - 0.5 * b[0]
     A[1][0], A[2][0], A[2][1] = A[1][0] + 0.5 * b[2], A[2][0] - 0.5 * b[1], A[2][1] + 0.5 * b[0]
     d = _solve3(A, b)
-    return quat_normalize(quat_mul(rotvec_to_quat(d), qc))
+    return quat_normalize(quat_mul(rotvec_to_quat(d), qc)), (phi, c, d)
 
 
 def _solve3(A, b):
