@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 from jax import custom_batching
 
-__all__ = ["stage", "staging"]
+__all__ = ["stage", "staging", "all_of"]
 
 _ENABLED = True
 
@@ -49,6 +49,20 @@ def _true(x):
 def _true_vmap(axis_size, in_batched, x):
     del axis_size, in_batched
     return _true(jnp.ravel(x)[0]), False  # unbatched: the conditional survives vmap
+
+
+@custom_batching.custom_vmap
+def all_of(pred):
+    """``pred`` (a boolean scalar) for one run; under ``vmap``, whether it holds for every
+    member of the batch, unbatched, so that a ``lax.cond`` on it stays a conditional (one
+    branch computed for the whole batch) instead of becoming a select of both branches."""
+    return pred
+
+
+@all_of.def_vmap
+def _all_of_vmap(axis_size, in_batched, pred):
+    del axis_size, in_batched
+    return all_of(jnp.all(pred)), False
 
 
 def _poison(shape):

@@ -111,18 +111,20 @@ def test_newton_quaternion_mean_is_the_intrinsic_mean():
         np.testing.assert_allclose(np.asarray(m[:6]), np.asarray(m_it[:6]), rtol=1e-15, atol=1e-12)
 
 
-def test_mean_difference_columns_takes_the_attitude_from_the_mean_logs():
+def test_mean_difference_columns_takes_the_attitude_from_the_mean_logs(monkeypatch):
     """``InsSpace.mean_difference_columns`` (what the sigma-point predict calls) against the
     mean followed by ``difference_columns``: the same mean and, but for the attitude, the same
-    deviations bit for bit; the attitude deviations from the Newton step's logarithms,
+    deviations bit for bit. The attitude deviations from the Newton step's logarithms,
     ``phi_i - J_r^-1(phi_i) d``, differ by the remainder of that expansion, second order in the
-    step ``d`` from the chordal mean (measured: about 0.1 |d|^2 max|phi| on these skewed sets),
-    and their weighted sum is zero to round-off (the Newton equation), which the exact
-    logarithms only approach. The iterative mean and the generic default give the two calls."""
-    fused = jax.jit(SPACE.mean_difference_columns)
-    for i, spread in enumerate((0.5, 0.2, 0.05)):
-        X, w = _points(jr.key(10 + i), att_spread=spread)
-        m, dX = fused(X.T, w)
+    step ``d`` from the chordal mean (measured: about 0.1 |d|^2 max|phi| on skewed sets), and
+    their weighted sum is zero to round-off (the Newton equation), which the exact logarithms
+    only approach. They are used only when |d| < ``_MEAN_LOG_STEP`` (the remainder is then
+    round-off); above it the exact logarithms, bit for bit. The iterative mean and the generic
+    default give the two calls."""
+    from jaxnav.ins import _space
+
+    def compare(X, w):
+        m, dX = jax.jit(SPACE.mean_difference_columns)(X.T, w)
         m0 = jax.jit(SPACE.mean_columns)(X.T, w)
         dX0 = jax.jit(SPACE.difference_columns)(X.T, m0)
         np.testing.assert_array_equal(np.asarray(m), np.asarray(m0))
@@ -130,10 +132,30 @@ def test_mean_difference_columns_takes_the_attitude_from_the_mean_logs():
         np.testing.assert_array_equal(np.asarray(dX)[other], np.asarray(dX0)[other])
         d = float(jnp.linalg.norm(SPACE._mean_columns(X.T, w)[1][2]))
         phi_max = float(jnp.max(jnp.linalg.norm(dX0[6:9], axis=0)))
+        return dX, dX0, d, phi_max
+
+    sets = [_points(jr.key(10 + i), att_spread=spread) for i, spread in enumerate((0.5, 0.2, 0.05))]
+    for X, w in sets:  # steps above the threshold: the exact logarithms
+        dX, dX0, d, _ = compare(X, w)
+        assert d > _space._MEAN_LOG_STEP
+        np.testing.assert_array_equal(np.asarray(dX), np.asarray(dX0))
+    # a nearly symmetric set (the filters' case): below the threshold, round-off from the exact
+    X, w = _points(jr.key(13), n=30, att_spread=0.3, skew=0.0)
+    x = SPACE.mean(X, w)
+    dx = jax.vmap(SPACE.difference, in_axes=(0, None))(X, x)
+    wobble = 1.0 + 1e-8 * jnp.asarray(np.arange(60) % 3, dtype=float)[:, None]  # slight asymmetry
+    Xs = jax.vmap(SPACE.retract, in_axes=(None, 0))(x, jnp.concatenate([dx, -dx]) * wobble)
+    ws = jnp.full(60, 1 / 60)
+    dX, dX0, d, phi_max = compare(Xs, ws)
+    assert 0.0 < d < _space._MEAN_LOG_STEP
+    assert float(jnp.max(jnp.abs(dX[6:9] - dX0[6:9]))) < 2e-15
+    monkeypatch.setattr(_space, "_MEAN_LOG_STEP", 1.0)  # the expansion's remainder on skewed sets
+    for X, w in sets:
+        dX, dX0, d, phi_max = compare(X, w)
         err = float(jnp.max(jnp.abs(dX[6:9] - dX0[6:9])))
-        assert 0.0 < d < 0.05 and err <= 0.3 * d**2 * phi_max + 1e-15, (spread, err, d)
+        assert 0.0 < d < 0.05 and 0.0 < err <= 0.3 * d**2 * phi_max + 1e-15, (err, d)
         assert float(jnp.max(jnp.abs(dX[6:9] @ w))) < 1e-15
-    X, w = _points(jr.key(20), att_spread=0.2)
+    X, w = sets[1]
     it = ins.InsSpace(quat_mean="iterative")
     m, dX = it.mean_difference_columns(X.T, w)
     np.testing.assert_array_equal(np.asarray(dX), np.asarray(it.difference_columns(X.T, it.mean_columns(X.T, w))))

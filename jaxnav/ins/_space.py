@@ -39,7 +39,7 @@ import jax.numpy as jnp
 from .._fastmath import atan2
 from .._linalg import mv
 from .._spaces import AbstractStateSpace
-from .._staging import stage
+from .._staging import all_of, stage
 from ._earth import ecef_to_geodetic, geodetic_to_ecef, radii
 from ._layout import STATE, TANGENT
 from ._rotation import (
@@ -145,11 +145,8 @@ class InsSpace(AbstractStateSpace):
     def difference_columns(self, y, x):
         # difference for every column of y (22, N), on rows (as retract_columns).
         S = STATE
-        xq = _rquat_conj(rows(x[S.quat]))
-        rel = stage(lambda q: _rquat_mul(q, xq), rows(y[S.quat]))
-        phi = stage(_rquat_to_rotvec, rel)
         return jnp.concatenate([_position_offsets_columns(y[S.pos], x[S.pos]),
-                                y[S.vel] - x[S.vel][:, None], jnp.stack(phi),
+                                y[S.vel] - x[S.vel][:, None], _attitude_differences(y[S.quat], x[S.quat]),
                                 y[S.sensor] - x[S.sensor][:, None]])
 
     def mean(self, X, w):
@@ -171,19 +168,24 @@ class InsSpace(AbstractStateSpace):
         """The mean and the points' differences from it (columns), with the attitude
         deviations from the Newton mean's own logarithms ``phi_i = log(q_i (x) q_c*)``:
         ``log(q_i (x) q*) = log(exp(phi_i) exp(-d)) = phi_i - J_r^-1(phi_i) d + O(|d|^2)``
-        (Barfoot 2017, Eq. 7.76; the step ``d`` from the chordal mean ``q_c`` is small: the
-        chordal mean is the intrinsic one to third order in the points' spread), which saves
-        a quaternion product and logarithm per point. Their weighted sum is zero exactly (the
-        Newton equation). ``difference_columns`` from the mean otherwise
-        (``quat_mean="iterative"``). docs/design.md, "Attitude deviations from the mean's
-        logarithms"."""
+        (Barfoot 2017, Eq. 7.76), which saves a quaternion product and logarithm per point,
+        taken only while the step ``d`` from the chordal mean ``q_c`` is below
+        ``_MEAN_LOG_STEP`` for the whole batch (the remainder is then round-off; the nearly
+        symmetric sigma points of a converged filter), else the exact logarithms;
+        ``difference_columns`` from the mean with ``quat_mean="iterative"``. docs/design.md,
+        "Attitude deviations from the mean's logarithms"."""
         if self.quat_mean != "newton" or not _DEVIATIONS_FROM_MEAN_LOGS:
             return super().mean_difference_columns(X, w)
         S = STATE
         m, (phi, c, d) = self._mean_columns(X, w)
-        dphi = _shift_logs(phi, c, rows(d))
+        # Only where the remainder is round-off: |d| below _MEAN_LOG_STEP for every run of the
+        # batch (an unbatched predicate, so one branch runs), else the exact logarithms.
+        small = all_of(jax.lax.stop_gradient(d @ d) < _MEAN_LOG_STEP**2)
+        att = jax.lax.cond(small, lambda phi, c, d, Xq, mq: jnp.stack(_shift_logs(phi, c, rows(d))),
+                           lambda phi, c, d, Xq, mq: _attitude_differences(Xq, mq),
+                           phi, c, d, X[S.quat], m[S.quat])
         return m, jnp.concatenate([_position_offsets_columns(X[S.pos], m[S.pos]),
-                                   X[S.vel] - m[S.vel][:, None], jnp.stack(dphi),
+                                   X[S.vel] - m[S.vel][:, None], att,
                                    X[S.sensor] - m[S.sensor][:, None]])
 
     def _mean_columns(self, X, w):
@@ -214,6 +216,19 @@ class InsSpace(AbstractStateSpace):
 # Whether InsSpace.mean_difference_columns takes the attitude deviations from the mean's
 # logarithms (benchmarks/bench_mean_logs.py switches it off for its A/B; read when traced).
 _DEVIATIONS_FROM_MEAN_LOGS = True
+#: The largest Newton step |d| [rad] with which the attitude deviations come from the mean's
+#: logarithms: their remainder, about 0.1 |d|^2 max|phi_i| (tests/test_ins_space.py), is then
+#: below 1e-15 rad. The step is ~1e-8 once a filter has converged and up to ~0.1 rad while the
+#: attitude spread is tens of degrees (measured on the circle study's first seconds).
+_MEAN_LOG_STEP = 1e-7
+
+
+def _attitude_differences(Yq, xq):
+    """``log(q_i (x) x*)`` for the quaternions given as columns ``Yq (4, N)`` against ``xq``:
+    ``(3, N)``."""
+    xc = _rquat_conj(rows(xq))
+    rel = stage(lambda q: _rquat_mul(q, xc), rows(Yq))
+    return jnp.stack(stage(_rquat_to_rotvec, rel))
 
 
 def _shift_logs(phi, c, d):
