@@ -210,9 +210,10 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     most = max(2 * cores, min(16 * cores, 32))
     if runs is None or runs < 1:
         return most
+    from ..nav import choose_chunk  # imported with jaxnav already (no backend starts)
 
     def slots(d):  # runs computed, padding included, on d devices
-        chunk = min(8 * d, -(-runs // d) * d)
+        chunk = choose_chunk(runs, 1, d)  # one step per run: the memory budget does not bind
         return -(-runs // chunk) * chunk
 
     return min(range(2 * cores, most + 1), key=lambda d: (slots(d), -d))

@@ -144,10 +144,7 @@ class InsSpace(AbstractStateSpace):
 
     def difference_columns(self, y, x):
         # difference for every column of y (22, N), on rows (as retract_columns).
-        S = STATE
-        return jnp.concatenate([_position_offsets_columns(y[S.pos], x[S.pos]),
-                                y[S.vel] - x[S.vel][:, None], _attitude_differences(y[S.quat], x[S.quat]),
-                                y[S.sensor] - x[S.sensor][:, None]])
+        return _differences_with(y, x, _attitude_differences(y[STATE.quat], x[STATE.quat]))
 
     def mean(self, X, w):
         return self.mean_columns(X.T, w)
@@ -184,9 +181,7 @@ class InsSpace(AbstractStateSpace):
         att = jax.lax.cond(small, lambda phi, c, d, Xq, mq: jnp.stack(_shift_logs(phi, c, rows(d))),
                            lambda phi, c, d, Xq, mq: _attitude_differences(Xq, mq),
                            phi, c, d, X[S.quat], m[S.quat])
-        return m, jnp.concatenate([_position_offsets_columns(X[S.pos], m[S.pos]),
-                                   X[S.vel] - m[S.vel][:, None], att,
-                                   X[S.sensor] - m[S.sensor][:, None]])
+        return m, _differences_with(X, m, att)
 
     def _mean_columns(self, X, w):
         """``(mean, parts)``: the mean of the columns ``X (22, N)`` and, for the Newton
@@ -221,6 +216,13 @@ _DEVIATIONS_FROM_MEAN_LOGS = True
 #: below 1e-15 rad. The step is ~1e-8 once a filter has converged and up to ~0.1 rad while the
 #: attitude spread is tens of degrees (measured on the circle study's first seconds).
 _MEAN_LOG_STEP = 1e-7
+
+
+def _differences_with(y, x, att):
+    """``difference_columns(y, x)`` with its attitude rows ``att (3, N)`` given."""
+    S = STATE
+    return jnp.concatenate([_position_offsets_columns(y[S.pos], x[S.pos]), y[S.vel] - x[S.vel][:, None],
+                            att, y[S.sensor] - x[S.sensor][:, None]])
 
 
 def _attitude_differences(Yq, xq):
