@@ -10,8 +10,9 @@ What is measured
     seeds on the same devices; their calls are interleaved call by call (a changing machine load
     hits both alike). Per filter and version: lower + compile seconds, then microseconds per
     run-step over ``--repeats`` calls, median and minimum, the speed-up (base median over this
-    checkout's), and the largest difference of the per-run metrics (round-off where the change
-    reorders arithmetic, zero where it does not change the program). This checkout's program is
+    checkout's), and the largest difference of the per-run metrics, absolute and, per metric,
+    relative to that metric's largest magnitude (round-off where the change reorders arithmetic,
+    zero where it does not change the program). This checkout's program is
     built first, so its lower + compile time includes the process's first tracing of the shared
     code (JAX's own caches): compare compile times with ``bench_compile.py``, one version per run.
 
@@ -97,7 +98,13 @@ def main() -> None:
                 times[v].append(time.perf_counter() - t0)
         diff = max(float(np.max(np.abs(np.asarray(outs["this"][k], float)
                                        - np.asarray(outs["base"][k], float)))) for k in outs["this"])
-        row = dict(filter=name, max_abs_metric_difference=diff)
+        # per metric, the largest difference relative to the metric's largest magnitude
+        rel = {k: float(np.max(np.abs(np.asarray(outs["this"][k], float)
+                                      - np.asarray(outs["base"][k], float)))
+                        / max(float(np.max(np.abs(np.asarray(outs["base"][k], float)))), 1e-300))
+               for k in outs["this"]}
+        row = dict(filter=name, max_abs_metric_difference=diff,
+                   max_rel_metric_difference=max(rel.values()), rel_metric_difference=rel)
         for v, (_, _, run_steps, build_s) in built.items():
             row[v] = dict(lower_compile_s=build_s, n=len(times[v]),
                           median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,
@@ -108,7 +115,8 @@ def main() -> None:
             f"{v} {row[v]['median_us_per_run_step']:6.2f} us/run-step "
             f"(min {row[v]['min_us_per_run_step']:.2f}; "
             f"lower + compile {row[v]['lower_compile_s']:.1f} s)" for v in built)
-            + f"  speed-up x{row['speed_up']:.3f}; max metric difference {diff:.1e}", flush=True)
+            + f"  speed-up x{row['speed_up']:.3f}; max metric difference {diff:.1e} (relative "
+            f"{row['max_rel_metric_difference']:.1e})", flush=True)
     settings = vars(args) | {"out": str(args.out), "base_commit": base}
     write_results(args.out, dict(benchmark="bench_vs_commit", **stamp(), machine=cpu_model(),
                                  settings=settings, devices=[str(d) for d in devs], rows=rows))

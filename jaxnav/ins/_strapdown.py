@@ -8,13 +8,17 @@ previous ones (two-sample coning and sculling, which are exact for linearly vary
   (dtheta_prev x dvel + dvel_prev x dtheta)`` (sculling);
   ``v_k = v_{k-1} + (I - 1/2 [zeta x]) C_b^n(k-1) dv_b + (g - (2 w_ie + w_en) x v)_{mid} dt``,
   ``zeta = (w_ie + w_en)_{mid} dt``;
-* position (Shin Eqs. 2.56-2.58): trapezoidal in velocity with the radii at mid-height/latitude;
+* position (Shin Eqs. 2.56-2.58): trapezoidal in velocity with the radii at the mid-interval;
 * attitude (Shin Eqs. 2.37-2.43): ``phi = dtheta + 1/12 dtheta_prev x dtheta`` (coning),
   ``q_k = q(-zeta) (x) q_{k-1} (x) q(phi)``, normalised.
 
 The Earth terms at the mid-interval are taken at an explicit half step (position and velocity
 advanced by ``dt/2`` with the start-of-interval rates), which keeps the step a pure function of
-the state and this and the previous IMU sample.
+the state and this and the previous IMU sample. The same terms serve the velocity (gravity,
+Coriolis, ``zeta``) and the position update (its radii, as KF-GINS's ``posUpdate`` takes them at
+its half-step position): a second evaluation at the trapezoidal mid-point differs from them by
+``O(dt^2)`` in latitude and height, i.e. by about 1e-13 relative in the radii
+(docs/design.md, "One set of mid-interval Earth terms").
 """
 
 from __future__ import annotations
@@ -161,15 +165,9 @@ def strapdown_rows(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, dt, earth=
         zx = _cross(zeta, dv_n)
         vel_new = tuple(vel[i] + dv_n[i] - 0.5 * zx[i] + a_mid[i] * dt  # (I - 1/2 [zeta x]) dv_n
                         for i in range(3))
-        # Position: trapezoidal velocity, radii at the mid-interval.
+        # Position: trapezoidal velocity (the radii at the mid-interval: lat_lon).
         h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
-        h_mid = 0.5 * (pos[2] + h_new)
-        return vel_new, h_new, h_mid
-
-    def lat_predictor(pos, vel, vel_new, h_mid, dt):
-        pos, vel = _rows(pos), _rows(vel)
-        lat_new = pos[0] + 0.5 * (vel[0] + vel_new[0]) * earth(pos[0], h_mid).inv_rm_h * dt
-        return 0.5 * (pos[0] + lat_new)
+        return vel_new, h_new
 
     def lat_lon(pos, vel, vel_new, e_mid, dt):
         pos, vel = _rows(pos), _rows(vel)
@@ -194,10 +192,8 @@ def strapdown_rows(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, dt, earth=
     vel_half, pos_half, dv_n = stage(half_step, pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, e0, dt)
     e_half = stage(E, pos_half[0], pos_half[1])
     zeta, a_mid = stage(mid_rates, vel_half, e_half, dt)
-    vel_new, h_new, h_mid = stage(velocity, pos, vel, zeta, dv_n, a_mid, dt)
-    lat_mid = stage(lat_predictor, pos, vel, vel_new, h_mid, dt)
-    e_mid = stage(E, lat_mid, h_mid)
-    lat_new, lon_new = stage(lat_lon, pos, vel, vel_new, e_mid, dt)
+    vel_new, h_new = stage(velocity, pos, vel, zeta, dv_n, a_mid, dt)
+    lat_new, lon_new = stage(lat_lon, pos, vel, vel_new, e_half, dt)
     qphi, qz = stage(rotations, zeta, dtheta_prev, dtheta)
     qzq = stage(nav_rotation, q, qz)
     q_new = stage(body_rotation, qzq, qphi)

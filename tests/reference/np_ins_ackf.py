@@ -201,9 +201,8 @@ def strapdown(pos, vel, q, dth_p, dv_p, dth, dv, dt):
     vel_new = vel + dv_n - 0.5 * _cross(zeta, dv_n) + a_mid * dt
     lat, lon, h = pos[..., 0], pos[..., 1], pos[..., 2]
     h_new = h - 0.5 * (vel[..., 2] + vel_new[..., 2]) * dt
-    rm, _ = radii(lat)
-    lat_new = lat + 0.5 * (vel[..., 0] + vel_new[..., 0]) / (rm + 0.5 * (h + h_new)) * dt
-    lat_mid, h_mid = 0.5 * (lat + lat_new), 0.5 * (h + h_new)
+    # the radii at the half-step position (as KF-GINS's posUpdate)
+    lat_mid, h_mid = pos_half[..., 0], pos_half[..., 2]
     rm, rn = radii(lat_mid)
     lat_new = lat + 0.5 * (vel[..., 0] + vel_new[..., 0]) / (rm + h_mid) * dt
     lon_new = lon + 0.5 * (vel[..., 1] + vel_new[..., 1]) / ((rn + h_mid) * np.cos(lat_mid)) * dt
