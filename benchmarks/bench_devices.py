@@ -24,7 +24,7 @@ What is measured
       interleaved. This is biased: a configuration that uses fewer devices than the process
       has runs slower than in a process of its own size (32 x 8 runs: 17.3 us per run-step in
       a 128-device process, 10.7 in 32-device ones, minutes apart; ``bench_devices_*.json``),
-      so it favours the largest count. Kept to show the bias (README, "CPU devices").
+      so it favours the largest count. Kept to show the bias (benchmarks/HISTORY.md, "CPU devices").
 
 Why
     ``jaxnav mc`` and ``reproduce`` split the host into :func:`jaxnav.cli._cpu_devices_for`

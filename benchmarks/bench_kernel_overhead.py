@@ -15,7 +15,7 @@ What is measured
       warm-up, and their ratio (the cores in use; 2 is all of this machine's). The kernels per
       step of the scan's step body (fusions, conditionals with their taken branch, copies, dots,
       custom calls) are counted in the compiled HLO of D = 1, B = 8. Every cell runs in this one
-      process of 32 devices, which slows the cells with fewer devices (README, "CPU devices, in
+      process of 32 devices, which slows the cells with fewer devices (benchmarks/HISTORY.md, "CPU devices, in
       processes of their own"); compare device counts with ``bench_devices.py --processes``.
 
 Why

@@ -204,7 +204,7 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     than the runs need) pad the fewest runs, the largest such count on a tie: 1000 runs on 2
     cores take 25 devices (5 chunks of 200) rather than 32 (4 chunks of 256, 24 of them padding
     that is computed and dropped). The process must have exactly that many devices: a chunk
-    spread over fewer devices than the process has runs slower (README, "CPU devices, in
+    spread over fewer devices than the process has runs slower (benchmarks/HISTORY.md, "CPU devices, in
     processes of their own")."""
     cores = max(1, cores)
     most = max(2 * cores, min(16 * cores, 32))
