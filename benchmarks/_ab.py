@@ -45,6 +45,16 @@ def interleaved(fns: dict, args, repeats: int) -> dict:
     return times
 
 
+def metric_differences(a, b):
+    """``(max_abs, rel)``: the largest absolute difference of the per-run metrics ``a`` and ``b``
+    (dicts of arrays with the same keys) and, per metric, its largest difference relative to
+    that metric's largest magnitude in ``b``."""
+    diffs = {k: np.abs(np.asarray(a[k], float) - np.asarray(b[k], float)) for k in a}
+    rel = {k: float(np.max(d)) / max(float(np.max(np.abs(np.asarray(b[k], float)))), 1e-300)
+           for k, d in diffs.items()}
+    return max(float(np.max(d)) for d in diffs.values()), rel
+
+
 def compare(name, variants, setup, devs, args, repeats, run_steps):
     """One filter's A/B: ``variants`` maps a variant's name to a context-manager factory inside
     which the chunk function is traced. Returns the row (per variant: lower and compile seconds,
@@ -65,8 +75,7 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
     outs = {v: jax.block_until_ready(c(*args)) for v, c in comp.items()}
     times = interleaved(comp, args, repeats)
     first, *rest = comp
-    diff = max(float(np.max(np.abs(np.asarray(outs[first][k], float) - np.asarray(outs[v][k], float))))
-               for v in rest for k in outs[first])
+    diff = max(metric_differences(outs[first], outs[v])[0] for v in rest)
     row = dict(filter=name, max_abs_metric_difference=diff)
     for v in comp:
         row[v] = dict(info[v], median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,

@@ -72,7 +72,6 @@ def main() -> None:
     args = _ab.cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=lambda ap: ap.add_argument(
         "--base", required=True, help="the commit to compare with"))
     import jax
-    import numpy as np
     from _machine import cpu_model, load_average, stamp, write_results
 
     tmp = tempfile.TemporaryDirectory()
@@ -96,13 +95,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 jax.block_until_ready(comp(*a))
                 times[v].append(time.perf_counter() - t0)
-        diff = max(float(np.max(np.abs(np.asarray(outs["this"][k], float)
-                                       - np.asarray(outs["base"][k], float)))) for k in outs["this"])
-        # per metric, the largest difference relative to the metric's largest magnitude
-        rel = {k: float(np.max(np.abs(np.asarray(outs["this"][k], float)
-                                      - np.asarray(outs["base"][k], float)))
-                        / max(float(np.max(np.abs(np.asarray(outs["base"][k], float)))), 1e-300))
-               for k in outs["this"]}
+        diff, rel = _ab.metric_differences(outs["this"], outs["base"])
         row = dict(filter=name, max_abs_metric_difference=diff,
                    max_rel_metric_difference=max(rel.values()), rel_metric_difference=rel)
         for v, (_, _, run_steps, build_s) in built.items():
