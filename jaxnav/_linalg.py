@@ -56,18 +56,20 @@ def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array
 _PER_MATRIX_ON_CPU = True
 
 
-def _per_matrix_on_cpu(kernel):
+def _per_matrix_on_cpu(kernel, tangent_kernel=None):
     """``kernel`` (a LAPACK call on CPU), batched under ``vmap`` as one call per matrix on CPU
-    (``lax.map``) and as one batched call elsewhere.
+    and as one batched call elsewhere; derivatives by JAX's rule for ``tangent_kernel`` (default
+    ``kernel``), which must compute the same function on the inputs the filters pass.
 
-    Why: jaxlib 0.10.2's batched LAPACK kernels (``lapack_dpotrf_ffi``, ``lapack_dtrsm_ffi``)
-    split a large batch over XLA:CPU's intra-op thread pool and block the pool thread that runs
-    them until the pieces are done. Two device programs doing that at once (``run_mc``'s
-    ``shard_map`` over several CPU devices) can each hold a pool thread while their pieces wait
-    behind the other's: the process deadlocks (docs/design.md). A single matrix runs inline. The
-    numbers are the same (the same LAPACK routine on each matrix). Derivatives go through JAX's
-    own rule for ``kernel`` (``custom_jvp``), so ``jvp``, ``grad`` and their ``vmap`` work as before.
+    Why one call per matrix: jaxlib 0.10.2's batched LAPACK kernels (``lapack_dpotrf_ffi``,
+    ``lapack_dtrsm_ffi``) split a large batch over XLA:CPU's intra-op thread pool and block the
+    pool thread that runs them until the pieces are done. Two device programs doing that at once
+    (``run_mc``'s ``shard_map`` over several CPU devices) can each hold a pool thread while their
+    pieces wait behind the other's: the process deadlocks (docs/design.md). A single matrix runs
+    inline. The numbers are the same (the same LAPACK routine on each matrix). Derivatives go
+    through ``custom_jvp``, so ``jvp``, ``grad`` and their ``vmap`` work as before.
     """
+    tangent_kernel = kernel if tangent_kernel is None else tangent_kernel
 
     @custom_batching.custom_vmap
     def per_matrix(*args):
@@ -88,11 +90,19 @@ def _per_matrix_on_cpu(kernel):
     def f(*args):
         return per_matrix(*args)
 
-    f.defjvp(lambda primals, tangents: jax.jvp(kernel, primals, tangents))
+    f.defjvp(lambda primals, tangents: jax.jvp(tangent_kernel, primals, tangents))
     return f
 
 
-_lapack_cholesky = _per_matrix_on_cpu(jnp.linalg.cholesky)
+def _potrf_lower(P):
+    """LAPACK's ``potrf`` on the lower triangle of ``P`` (the upper is not read), the upper
+    triangle zeroed: ``jnp.linalg.cholesky`` without its symmetrisation ``(P + P^T) / 2``, which
+    changes nothing for the symmetric matrices the filters pass (``potrf`` reads only the lower
+    triangle, and ``(a + a) / 2 = a`` exactly) but costs a copy of the matrix."""
+    return jax.lax.linalg.cholesky(P, symmetrize_input=False)
+
+
+_lapack_cholesky = _per_matrix_on_cpu(_potrf_lower, jnp.linalg.cholesky)
 _lapack_solve_lower = _per_matrix_on_cpu(
     lambda L, B: jax.scipy.linalg.solve_triangular(L, B, lower=True))
 

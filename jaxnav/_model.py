@@ -88,9 +88,9 @@ class Observation(eqx.Module):
         """The NIS above which a measurement is rejected (``None``: no gating)."""
         if self.gate is None:
             return None
-        from scipy import stats
+        from scipy.special import gammaincinv  # chi2.ppf(p, k) = 2 gammaincinv(k / 2, p)
 
-        return float(stats.chi2.ppf(self.gate, self.dim))
+        return float(2.0 * gammaincinv(self.dim / 2.0, self.gate))
 
     @property
     def dim(self) -> int:

@@ -105,3 +105,17 @@ def test_gate_arguments_checked():
         jaxnav.Observation(lambda x: x, jnp.eye(1), gate=1.5)
     with pytest.raises(ValueError, match=r"gate_reset=...\)` must be an integer >= 1"):
         jaxnav.Observation(lambda x: x, jnp.eye(1), gate=0.99, gate_reset=0)
+
+
+@pytest.mark.parametrize("dim,gate", [(1, 0.99), (2, 0.999), (3, 0.95), (6, 0.9999)])
+def test_gate_threshold_and_chi2_interval_are_scipy_chi2_quantiles(dim, gate):
+    """The gate's NIS threshold and the NEES/NIS bands of an N-run average are chi-square
+    quantiles, taken through ``scipy.special`` (cheaper to import): the values of
+    ``scipy.stats.chi2.ppf``, to the last bit or two (the same ``gammaincinv``)."""
+    obs = jaxnav.Observation(lambda x: x[:dim], jnp.eye(dim), gate=gate)
+    assert obs.gate_threshold() == pytest.approx(float(stats.chi2.ppf(gate, dim)), rel=1e-14)
+    n = 137
+    lo, hi = jaxnav.chi2_interval(dim, n)
+    assert lo == pytest.approx(float(stats.chi2.ppf(0.025, dim * n) / n), rel=1e-14)
+    assert hi == pytest.approx(float(stats.chi2.ppf(0.975, dim * n) / n), rel=1e-14)
+    assert lo < dim < hi

@@ -33,10 +33,13 @@ __all__ = ["ModelSimulation", "simulate_model", "ModelMcRuns", "ModelMcResult", 
 
 def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:
     """Two-sided ``prob`` interval of the average of ``n_samples`` independent chi-square(``dof``)
-    values: ``chi2.ppf((1 -+ prob) / 2, dof n) / n`` (Bar-Shalom et al. 2001, Sec. 5.4.2)."""
-    from scipy import stats
+    values: ``chi2.ppf((1 -+ prob) / 2, dof n) / n`` (Bar-Shalom et al. 2001, Sec. 5.4.2), with
+    ``chi2.ppf(p, k) = 2 gammaincinv(k / 2, p)`` (what ``scipy.stats.chi2`` computes, without
+    the second of import time of ``scipy.stats``)."""
+    from scipy.special import gammaincinv
 
-    lo, hi = stats.chi2.ppf([(1 - prob) / 2, (1 + prob) / 2], dof * n_samples)
+    k = dof * n_samples
+    lo, hi = (2.0 * gammaincinv(k / 2.0, p) for p in ((1 - prob) / 2, (1 + prob) / 2))
     return float(lo / n_samples), float(hi / n_samples)
 
 
