@@ -107,26 +107,45 @@ def cli(description: str, default_filters: str, results, extra=None):
     return args
 
 
-def run(args, benchmark: str, variants) -> None:
-    """Every filter of ``args.filters`` through :func:`compare` with ``variants`` (the first is
-    what jaxnav runs), the ratio of the second's median to the first's, and the JSON."""
-    from _machine import cpu_model, load_average, stamp, write_results
+def rows_for_filters(args, variants, on_row, note: str = ""):
+    """:func:`compare` for every filter of ``args.filters`` on the circle of ``args`` (the inputs
+    made once, a header line printed with ``note`` before the load average); ``on_row(row,
+    line)`` takes each filter's row (and may add to it) as it is measured. Returns ``(rows,
+    devices, steps_per_run)``."""
+    from _machine import cpu_model, load_average
 
     import jaxnav  # noqa: F401  (float64)
 
     setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
-    run_steps = args.chunk * n_steps
     print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
-          f"load average {load_average()}", flush=True)
-    first, second = list(variants)[:2]
-    key = f"ratio_{second}_over_{first}"
+          f"{note}load average {load_average()}", flush=True)
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        row, line = compare(name, variants, setup, devs, (seeds, truth, params), args.repeats, run_steps)
-        row[key] = row[second]["median_us_per_run_step"] / row[first]["median_us_per_run_step"]
+        row, line = compare(name, variants, setup, devs, (seeds, truth, params), args.repeats,
+                            args.chunk * n_steps)
+        on_row(row, line)
         rows.append(row)
-        print(line + f"  ratio {row[key]:.2f}; max metric difference "
-              f"{row['max_abs_metric_difference']:.1e}", flush=True)
+    return rows, devs, n_steps
+
+
+def write(args, benchmark: str, rows, devs, n_steps, **extra) -> None:
+    """The A/B scripts' JSON at ``args.out``: machine, date, settings, devices, rows."""
+    from _machine import cpu_model, stamp, write_results
+
     settings = vars(args) | {"out": str(args.out)}
     write_results(args.out, dict(benchmark=benchmark, **stamp(), machine=cpu_model(), settings=settings,
-                                 devices=[str(d) for d in devs], steps_per_run=n_steps, rows=rows))
+                                 **extra, devices=[str(d) for d in devs], steps_per_run=n_steps, rows=rows))
+
+
+def run(args, benchmark: str, variants) -> None:
+    """Every filter of ``args.filters`` through :func:`compare` with ``variants`` (the first is
+    what jaxnav runs), the ratio of the second's median to the first's, and the JSON."""
+    first, second = list(variants)[:2]
+    key = f"ratio_{second}_over_{first}"
+
+    def on_row(row, line):
+        row[key] = row[second]["median_us_per_run_step"] / row[first]["median_us_per_run_step"]
+        print(line + f"  ratio {row[key]:.2f}; max metric difference "
+              f"{row['max_abs_metric_difference']:.1e}", flush=True)
+
+    write(args, benchmark, *rows_for_filters(args, variants, on_row))

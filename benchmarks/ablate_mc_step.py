@@ -139,9 +139,6 @@ def main() -> None:
         ap.add_argument("--stages", action="store_true", help="inline each group of stages instead")
 
     args = _ab.cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=extra)
-    from _machine import cpu_model, load_average, stamp, write_results
-
-    import jaxnav  # noqa: F401  (float64)
 
     parts = [p.strip() for p in args.parts.split(",") if p.strip()]
     bad = sorted(set(parts) - set(PARTS))
@@ -152,17 +149,14 @@ def main() -> None:
     else:
         variants = {"full": _without} | {f"without_{p}": (lambda p=p: _without((p,))) for p in parts}
         variants["without_all"] = lambda: _without(tuple(parts))
-    setup, devs, seeds, truth, params, n_steps = _ab.mc_inputs(args.chunk, args.duration)
-    run_steps = args.chunk * n_steps
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
-          f"load average {load_average()}", flush=True)
-    rows = []
-    for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        row, _ = _ab.compare(name, variants, setup, devs, (seeds, truth, params), args.repeats, run_steps)
+
+    def on_row(row, line):
+        del line
         if not args.stages:
             row.pop("max_abs_metric_difference")  # the variants' numerics are wrong on purpose
         full = row["full"]["median_us_per_run_step"]
-        print(f"  {name}: full {full:.2f} us/run-step (min {row['full']['min_us_per_run_step']:.2f})")
+        low = row["full"]["min_us_per_run_step"]
+        print(f"  {row['filter']}: full {full:.2f} us/run-step (min {low:.2f})")
         for v in list(variants)[1:]:
             r = row[v]
             r["part_us_per_run_step"] = full - r["median_us_per_run_step"]
@@ -170,11 +164,8 @@ def main() -> None:
             print(f"    {v:40s} {r['median_us_per_run_step']:6.2f} (min {r['min_us_per_run_step']:.2f}): "
                   f"full minus this {r['part_us_per_run_step']:5.2f} us/run-step, "
                   f"{100 * r['part_share']:4.0f}%", flush=True)
-        rows.append(row)
-    settings = vars(args) | {"out": str(args.out)}
-    write_results(args.out, dict(benchmark="ablate_mc_step", **stamp(), machine=cpu_model(),
-                                 settings=settings, devices=[str(d) for d in devs],
-                                 steps_per_run=n_steps, rows=rows))
+
+    _ab.write(args, "ablate_mc_step", *_ab.rows_for_filters(args, variants, on_row))
 
 
 if __name__ == "__main__":

@@ -69,8 +69,6 @@ def main() -> None:
     args = _ab.cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=extra)
     if not args.variant:
         raise SystemExit("give at least one --variant NAME=KEY:VALUE")
-    from _machine import cpu_model, load_average, stamp, write_results
-
     import jaxnav  # noqa: F401  (float64)
     from jaxnav.nav import _mc
 
@@ -80,29 +78,20 @@ def main() -> None:
     def with_options(extra_opts):
         return lambda: mock.patch.object(_mc, "cpu_compile_options", lambda: base | extra_opts)
 
-    variants = {"base": with_options({})} | {n: with_options(o) for n, o in specs.items()}
-    setup, devs, seeds, truth, params, n_steps = _ab.mc_inputs(args.chunk, args.duration)
-    run_steps = args.chunk * n_steps
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
-          f"base options {base}; load average {load_average()}", flush=True)
-    rows = []
-    for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        row, line = _ab.compare(name, variants, setup, devs, (seeds, truth, params), args.repeats, run_steps)
+    def on_row(row, line):
         print(line, flush=True)
         b = row["base"]
-        for v in specs:
+        for v, opts in specs.items():
             r = row[v]
-            r["options"] = specs[v]
+            r["options"] = opts
             r["ratio_base_over_variant"] = b["median_us_per_run_step"] / r["median_us_per_run_step"]
             r["ratio_base_over_variant_min"] = b["min_us_per_run_step"] / r["min_us_per_run_step"]
             print(f"    {v}: x{r['ratio_base_over_variant']:.3f} (minima x"
                   f"{r['ratio_base_over_variant_min']:.3f})", flush=True)
-        rows.append(row)
-    settings = vars(args) | {"out": str(args.out)}
-    write_results(args.out, dict(benchmark="bench_xla_options", **stamp(), machine=cpu_model(),
-                                 settings=settings, base_options=base, devices=[str(d) for d in devs],
-                                 steps_per_run=n_steps, rows=rows))
 
+    variants = {"base": with_options({})} | {n: with_options(o) for n, o in specs.items()}
+    rows, devs, n_steps = _ab.rows_for_filters(args, variants, on_row, note=f"base options {base}; ")
+    _ab.write(args, "bench_xla_options", rows, devs, n_steps, base_options=base)
 
 if __name__ == "__main__":
     main()
