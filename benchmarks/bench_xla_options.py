@@ -93,5 +93,6 @@ def main() -> None:
     rows, devs, n_steps = _ab.rows_for_filters(args, variants, on_row, note=f"base options {base}; ")
     _ab.write(args, "bench_xla_options", rows, devs, n_steps, base_options=base)
 
+
 if __name__ == "__main__":
     main()

@@ -63,7 +63,6 @@ GROUPS = (
 
 def _child(args) -> None:
     """The profiled process: compile, warm up, then call the chunk function until killed."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     import _ab
     import jax
 

@@ -16,6 +16,15 @@ from ._spaces import AbstractStateSpace, Euclidean
 __all__ = ["Model", "Observation"]
 
 
+def _chi2_ppf(p: float, k: int | float) -> float:
+    """The ``p`` quantile of the chi-square distribution with ``k`` degrees of freedom,
+    ``2 gammaincinv(k / 2, p)``: what ``scipy.stats.chi2.ppf`` computes, through
+    ``scipy.special`` (``scipy.stats`` takes about a second to import)."""
+    from scipy.special import gammaincinv
+
+    return float(2.0 * gammaincinv(k / 2.0, p))
+
+
 def _as_float_array(x: Any) -> Array:
     return jnp.asarray(x, dtype=float)
 
@@ -88,9 +97,7 @@ class Observation(eqx.Module):
         """The NIS above which a measurement is rejected (``None``: no gating)."""
         if self.gate is None:
             return None
-        from scipy.special import gammaincinv  # chi2.ppf(p, k) = 2 gammaincinv(k / 2, p)
-
-        return float(2.0 * gammaincinv(self.dim / 2.0, self.gate))
+        return _chi2_ppf(self.gate, self.dim)
 
     @property
     def dim(self) -> int:

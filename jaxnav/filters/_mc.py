@@ -21,7 +21,7 @@ import jax.random as jr
 import numpy as np
 
 from .._linalg import cholesky, solve_lower
-from .._model import Model
+from .._model import Model, _chi2_ppf
 from ._filters import AbstractFilter
 from ._registry import REGISTRY, make_filter
 from ._run import check_inputs
@@ -33,14 +33,9 @@ __all__ = ["ModelSimulation", "simulate_model", "ModelMcRuns", "ModelMcResult", 
 
 def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:
     """Two-sided ``prob`` interval of the average of ``n_samples`` independent chi-square(``dof``)
-    values: ``chi2.ppf((1 -+ prob) / 2, dof n) / n`` (Bar-Shalom et al. 2001, Sec. 5.4.2), with
-    ``chi2.ppf(p, k) = 2 gammaincinv(k / 2, p)`` (what ``scipy.stats.chi2`` computes, without
-    the second of import time of ``scipy.stats``)."""
-    from scipy.special import gammaincinv
-
-    k = dof * n_samples
-    lo, hi = (2.0 * gammaincinv(k / 2.0, p) for p in ((1 - prob) / 2, (1 + prob) / 2))
-    return float(lo / n_samples), float(hi / n_samples)
+    values: ``chi2.ppf((1 -+ prob) / 2, dof n) / n`` (Bar-Shalom et al. 2001, Sec. 5.4.2)."""
+    lo, hi = (_chi2_ppf(p, dof * n_samples) for p in ((1 - prob) / 2, (1 + prob) / 2))
+    return lo / n_samples, hi / n_samples
 
 
 class ModelSimulation(eqx.Module):
