@@ -31,10 +31,18 @@ Why
     devices from these figures. The device programs of ``shard_map`` run concurrently; the
     cores-busy figure tells whether a device count leaves cores idle.
 
+    ``--xla-flags NAME=FLAGS`` (with ``--processes``, repeatable): every configuration also runs
+    with ``FLAGS`` appended to ``XLA_FLAGS`` in its process, labelled ``CONFIG+NAME``: XLA
+    options that only ``XLA_FLAGS`` sets (the backend's extra options, such as
+    ``xla_cpu_small_while_loop_byte_threshold``, are refused as compile options), A/B'd in
+    alternated processes.
+
 How to run
     python benchmarks/bench_devices.py --processes --devices 32,4,16 --rounds 2
     python benchmarks/bench_devices.py --processes --devices 32x8,128x4,4x8 --duration 20
     python benchmarks/bench_devices.py --devices 4,16,32            # one process (biased)
+    python benchmarks/bench_devices.py --processes --devices 25x8 --rounds 3 --repeats 3 \
+        --xla-flags big=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000
     JSON goes to benchmarks/results/bench_devices.json unless --out is given.
 """
 
@@ -53,13 +61,26 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_devices.json"
 
 
-def _configs(spec: str, per_device: int) -> dict:
-    """``{label: (devices, runs per device)}`` from ``--devices``."""
+def _configs(spec: str, per_device: int, flags: dict | None = None) -> dict:
+    """``{label: (devices, runs per device)}`` from ``--devices``, and ``CONFIG+NAME`` for each
+    ``flags`` variant ``NAME``."""
     out = {}
     for s in (s.strip() for s in spec.split(",")):
         if s:
             n, _, p = s.partition("x")
             out[s] = (int(n), int(p) if p else per_device)
+            out.update({f"{s}+{name}": out[s] for name in flags or {}})
+    return out
+
+
+def _flag_variants(specs) -> dict:
+    """``{NAME: FLAGS}`` from ``--xla-flags NAME=FLAGS`` entries."""
+    out = {}
+    for spec in specs:
+        name, sep, flags = spec.partition("=")
+        if not sep or not name or not flags.strip() or "+" in name:
+            raise SystemExit(f"--xla-flags {spec!r}: expected NAME=FLAGS (NAME without '+')")
+        out[name] = flags.strip()
     return out
 
 
@@ -100,7 +121,7 @@ def _worker(args) -> None:
     import jax
     import numpy as np
 
-    configs = _configs(args.devices, args.per_device)
+    configs = _configs(args.devices, args.per_device, _flag_variants(args.xla_flags))
     jax.config.update("jax_num_cpu_devices", configs[args.worker][0])
     info, metrics = _measure(args.filters, {args.worker: configs[args.worker]}, args)
     np.savez(args.metrics, **metrics[args.worker])
@@ -119,6 +140,8 @@ def main() -> None:
     ap.add_argument("--processes", action="store_true",
                     help="each configuration in a process of its own size, alternated (fair)")
     ap.add_argument("--rounds", type=int, default=2, help="with --processes: rounds over the configurations")
+    ap.add_argument("--xla-flags", action="append", default=[], metavar="NAME=FLAGS",
+                    help="with --processes: also run every configuration with FLAGS added to XLA_FLAGS")
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--metrics", default=None, help=argparse.SUPPRESS)
@@ -129,7 +152,10 @@ def main() -> None:
     import numpy as np
     from _machine import cpu_model, load_average, stamp, write_results
 
-    configs = _configs(args.devices, args.per_device)
+    flags = _flag_variants(args.xla_flags)
+    if flags and not args.processes:
+        raise SystemExit("--xla-flags needs --processes (XLA reads XLA_FLAGS once per process)")
+    configs = _configs(args.devices, args.per_device, flags)
     load0 = load_average()
     mode = f"each in its own process, {args.rounds} round(s)" if args.processes else "in one process"
     print(f"{cpu_model()}; {args.duration:g} s runs; devices x runs per device "
@@ -151,7 +177,11 @@ def main() -> None:
                                "--metrics", path, "--filters", name, "--devices", args.devices,
                                "--per-device", str(args.per_device), "--duration", str(args.duration),
                                "--repeats", str(args.repeats)]
+                        cmd += [f"--xla-flags={f}" for f in args.xla_flags]
                         env = {e: v for e, v in os.environ.items() if e not in ("JAX_NUM_CPU_DEVICES",)}
+                        if "+" in k:
+                            env["XLA_FLAGS"] = " ".join(filter(None, [env.get("XLA_FLAGS"),
+                                                                      flags[k.split("+", 1)[1]]]))
                         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
                         if p.returncode:
                             raise SystemExit(f"bench_devices: the worker for {k} failed:\n{p.stderr[-3000:]}")
@@ -172,6 +202,7 @@ def main() -> None:
                        for f in metrics[ref])
             t, run_steps = info[k]["times"], info[k]["chunk"] * info[k]["n_steps"]
             row[k] = dict(devices=configs[k][0], per_device=configs[k][1], chunk=info[k]["chunk"],
+                          xla_flags_added=flags[k.split("+", 1)[1]] if "+" in k else None,
                           compile_s=info[k]["compile_s"], n=len(t), max_abs_metric_difference=diff,
                           cores_busy_median=statistics.median(info[k]["busy"]),
                           median_us_per_run_step=1e6 * statistics.median(t) / run_steps,
@@ -179,7 +210,8 @@ def main() -> None:
         for k in configs:
             r = row[k]
             r["speedup_over_first"] = row[ref]["median_us_per_run_step"] / r["median_us_per_run_step"]
-            print(f"  {name:5s} {r['devices']:3d} devices x {r['per_device']:2d} ({r['chunk']:4d} runs): "
+            print(f"  {name:5s} {k:14s} {r['devices']:3d} devices x {r['per_device']:2d} "
+                  f"({r['chunk']:4d} runs): "
                   f"{r['median_us_per_run_step']:6.2f} us/run-step (min {r['min_us_per_run_step']:.2f}; "
                   f"{r['cores_busy_median']:.2f} cores busy) x{r['speedup_over_first']:.2f}; max metric "
                   f"difference {r['max_abs_metric_difference']:.1e}", flush=True)
