@@ -84,6 +84,11 @@ def _flag_variants(specs) -> dict:
     return out
 
 
+def _added_flags(label: str, flags: dict):
+    """The ``XLA_FLAGS`` a configuration label ``CONFIG+NAME`` adds (``None`` for ``CONFIG``)."""
+    return flags[label.split("+", 1)[1]] if "+" in label else None
+
+
 def _measure(name, configs, args):
     """Compile and time ``configs`` in this process (its device count already set), their calls
     interleaved; ``{label: dict(compile_s, chunk, times, busy)}`` and the metrics of each."""
@@ -179,9 +184,9 @@ def main() -> None:
                                "--repeats", str(args.repeats)]
                         cmd += [f"--xla-flags={f}" for f in args.xla_flags]
                         env = {e: v for e, v in os.environ.items() if e not in ("JAX_NUM_CPU_DEVICES",)}
-                        if "+" in k:
+                        if _added_flags(k, flags):
                             env["XLA_FLAGS"] = " ".join(filter(None, [env.get("XLA_FLAGS"),
-                                                                      flags[k.split("+", 1)[1]]]))
+                                                                      _added_flags(k, flags)]))
                         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
                         if p.returncode:
                             raise SystemExit(f"bench_devices: the worker for {k} failed:\n{p.stderr[-3000:]}")
@@ -202,7 +207,7 @@ def main() -> None:
                        for f in metrics[ref])
             t, run_steps = info[k]["times"], info[k]["chunk"] * info[k]["n_steps"]
             row[k] = dict(devices=configs[k][0], per_device=configs[k][1], chunk=info[k]["chunk"],
-                          xla_flags_added=flags[k.split("+", 1)[1]] if "+" in k else None,
+                          xla_flags_added=_added_flags(k, flags),
                           compile_s=info[k]["compile_s"], n=len(t), max_abs_metric_difference=diff,
                           cores_busy_median=statistics.median(info[k]["busy"]),
                           median_us_per_run_step=1e6 * statistics.median(t) / run_steps,
