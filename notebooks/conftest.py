@@ -10,3 +10,9 @@ included). ``JAXNAV_NOTEBOOK_QUICK=0 pytest notebooks`` runs the full settings i
 import os
 
 os.environ.setdefault("JAXNAV_NOTEBOOK_QUICK", "1")
+
+# jupyter_client's heartbeat thread can keep a finished notebook's cleanup waiting for good
+# (notebooks/_nb_heartbeat.py): bounded here.
+import _nb_heartbeat  # noqa: E402  (this folder is on sys.path for its conftest)
+
+_nb_heartbeat.install()

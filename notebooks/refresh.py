@@ -21,9 +21,12 @@ import sys
 import time
 from pathlib import Path
 
+import _nb_heartbeat  # this script's folder is sys.path[0]
 import nbformat
 from nbclient import NotebookClient
 from nbclient.exceptions import CellExecutionError, CellTimeoutError
+
+_nb_heartbeat.install()  # a bounded wait for jupyter_client's heartbeat thread at each kernel's end
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
