@@ -22,11 +22,11 @@ from jupyter_client.channels import HBChannel
 #: after).
 JOIN_S = 10.0
 
-# jupyter_client's own methods, kept on the class so that a second load of this file (the test
-# loads it by path) still finds them after install().
-if not hasattr(HBChannel, "_jaxnav_original_methods"):
-    HBChannel._jaxnav_original_methods = (HBChannel.run, HBChannel.stop)
-_original_run, _original_stop = HBChannel._jaxnav_original_methods
+# jupyter_client's own stop (for the test), kept on the class so that a second load of this file
+# (the test loads it by path) still finds it after install().
+if not hasattr(HBChannel, "_jaxnav_original_stop"):
+    HBChannel._jaxnav_original_stop = HBChannel.stop
+_original_stop = HBChannel._jaxnav_original_stop
 
 
 def _run(self) -> None:
@@ -66,9 +66,3 @@ def install() -> None:
     """Patch ``HBChannel`` in this process (idempotent)."""
     HBChannel.run = _run
     HBChannel.stop = _stop
-
-
-def uninstall() -> None:
-    """Put jupyter_client's own methods back."""
-    HBChannel.run = _original_run
-    HBChannel.stop = _original_stop
