@@ -18,6 +18,7 @@ import numpy as np
 
 from ..filters._registry import FILTER_NAMES
 from ._fields import FIELDS, NOISE_FIELDS, Field
+from ._table import H_RANGE, LAT_RANGE, LON_RANGE, geodetic_range_error
 
 __all__ = ["FILTERS", "IMU_FORMATS", "GNSS_FORMATS", "ImuNoise", "NavConfig", "NavConfigSI"]
 
@@ -100,6 +101,7 @@ class _NavConfigBase(_Replace):
         if missing and not self.initalign:
             raise ValueError(f"NavConfig: {', '.join(missing)} must be given unless initalign "
                              "is true")
+        _check_initpos(self.initpos)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if f.name in STD_DEFAULTS and value is None:
@@ -123,6 +125,24 @@ class _NavConfigBase(_Replace):
         values.update({f.key: _to_si(f, getattr(self.imunoise, f.key)) for f in NOISE_FIELDS})
         values["endtime"] = math.inf if self.endtime == -1 else self.endtime
         return NavConfigSI(**values)
+
+
+def _check_initpos(value: Any) -> None:
+    """``initpos`` [lat deg, lon deg, h m] inside the ranges every reader holds positions to
+    (:func:`jaxnav.io._table.geodetic_range_error`), naming the key."""
+    if value is None:
+        return
+    try:
+        lat, lon, h = (float(v) for v in value)
+    except (TypeError, ValueError):
+        return  # the schema check names the shape
+    hit = geodetic_range_error(np.array([lat]), np.array([lon]), np.array([h]))
+    if hit is not None:
+        name, unit, (lo, hi) = (("latitude", "deg", LAT_RANGE), ("longitude", "deg", LON_RANGE),
+                                ("height", "m", H_RANGE))[hit[1]]
+        raise ValueError(f"initpos: {name} {(lat, lon, h)[hit[1]]:g} {unit} is outside "
+                         f"[{lo:g}, {hi:g}] {unit} (initpos is [latitude deg, longitude deg, "
+                         "ellipsoidal height m])")
 
 
 def _to_si(f: Field, value: Any) -> Any:

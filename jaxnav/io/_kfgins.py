@@ -87,11 +87,15 @@ def read_gnss_text(path: str | os.PathLike[str]) -> GnssData:
     Raises:
         FileNotFoundError: If the file does not exist.
         ValueError: Naming the file and line (and column) for a count other than 7 or 13,
-            something not a finite number, or a time not after the previous line's.
+            something not a finite number, a latitude, longitude or height out of range
+            (:func:`jaxnav.io._table.check_geodetic`), or a time not after the previous line's.
     """
     lines = _table.read_lines(path)
-    data = _table.parse_numeric(lines, GNSS_COLUMNS_13, (7, 13), layout=_GNSS_LAYOUT)
+    n0 = len(lines.tokens(0)) if lines.text else 0
+    names = GNSS_COLUMNS_7 if n0 == 7 else GNSS_COLUMNS_13  # the first line fixes the layout
+    data = _table.parse_numeric(lines, names, (7, 13), layout=_GNSS_LAYOUT)
     _table.check_increasing(lines, data[:, 0], "SOW")
+    _table.check_geodetic(lines, data, (1, 2, 3))
     common = dict(t=data[:, 0], lat_rad=data[:, 1] * DEG, lon_rad=data[:, 2] * DEG, h=data[:, 3])
     if data.shape[1] == 7:
         return GnssData(**common, std_ned=data[:, 4:7])

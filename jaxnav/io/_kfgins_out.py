@@ -69,7 +69,8 @@ def read_nav(path: str | os.PathLike[str]) -> NavData:
     Raises:
         FileNotFoundError: If the file does not exist.
         ValueError: Naming the file, line and column, for a count other than 11, something not
-            a finite number, a week that is not a whole number, or non-increasing times.
+            a finite number, a week that is not a whole number, a latitude, longitude or
+            height out of range, or non-increasing times.
     """
     lines = _table.read_lines(path)
     data = _table.parse_numeric(lines, NAV_COLUMNS, (11,), layout=_NAV_LAYOUT)
@@ -80,6 +81,7 @@ def read_nav(path: str | os.PathLike[str]) -> NavData:
         raise ValueError(f"{lines.where(i, 0, 'week')}: expected a whole GPS week number, "
                          f"got {lines.tokens(i)[0]!r}")
     _table.check_increasing(lines, week * WEEK + data[:, 1], "SOW", col=1, shown=data[:, 1])
+    _table.check_geodetic(lines, data, (2, 3, 4))
     return NavData(
         week=week.astype(np.int64), t=data[:, 1], lat_rad=data[:, 2] * DEG,
         lon_rad=data[:, 3] * DEG, h=data[:, 4], vel_ned=data[:, 5:8], euler_rad=data[:, 8:11] * DEG,

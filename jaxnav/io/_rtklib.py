@@ -153,8 +153,9 @@ def read_rtklib_pos(path: str | os.PathLike[str]) -> PosData:
     Raises:
         FileNotFoundError: If the file does not exist.
         ValueError: Naming the file and line (and column) for an unsupported time system or
-            coordinate format, a wrong number of columns, a malformed time or number, or a
-            time not after the previous line's.
+            coordinate format, a wrong number of columns, a malformed time or number, a
+            latitude, longitude or height out of range, or a time not after the previous
+            line's.
     """
     path = str(path)
     raw = _table.read_raw(path)  # the file is opened once
@@ -172,6 +173,8 @@ def read_rtklib_pos(path: str | os.PathLike[str]) -> PosData:
     times = _parse_times(lines, [p[0] for p in parts], [p[1] for p in parts])
     _table.check_increasing(lines, times[:, 0] * WEEK + times[:, 1], "GPST", shown=times[:, 1])
     col = {n: j for j, n in enumerate(short)}
+    _table.check_geodetic(rest, data, (col["latitude"], col["longitude"], col["height"]),
+                          first_col=2)
 
     def get(*keys: str) -> np.ndarray:
         return np.column_stack([data[:, col[k]] for k in keys])

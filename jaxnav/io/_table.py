@@ -189,6 +189,44 @@ def parse_numeric(
     return data
 
 
+#: Ranges of geodetic coordinates accepted by every reader: latitude [deg], longitude [deg]
+#: (either convention, -180..180 or 0..360), ellipsoidal height [m] (below the Dead Sea
+#: shore's -430 m with the geoid's -106 m, to far above any aircraft).
+LAT_RANGE = (-90.0, 90.0)
+LON_RANGE = (-180.0, 360.0)
+H_RANGE = (-1000.0, 100_000.0)
+
+
+def geodetic_range_error(lat_deg, lon_deg, h) -> tuple[int, int] | None:
+    """``(index, which)`` of the first value outside :data:`LAT_RANGE`, :data:`LON_RANGE` or
+    :data:`H_RANGE` (``which`` 0 latitude, 1 longitude, 2 height), or ``None``."""
+    first = None
+    for which, (v, (lo, hi)) in enumerate(zip((lat_deg, lon_deg, h), (LAT_RANGE, LON_RANGE, H_RANGE))):
+        bad = np.flatnonzero(~((np.asarray(v) >= lo) & (np.asarray(v) <= hi)))
+        if bad.size and (first is None or bad[0] < first[0]):
+            first = (int(bad[0]), which)
+    return first
+
+
+def check_geodetic(lines: Lines, data: np.ndarray, cols: Sequence[int], first_col: int = 0) -> None:
+    """Raise ValueError naming the file, line and column of the first latitude, longitude or
+    height outside its range (:func:`geodetic_range_error`); ``cols``: the 0-based columns of
+    ``data`` holding them (``first_col`` columns before these on each line, as in
+    :func:`parse_numeric`)."""
+    lat, lon, h = (data[:, c] for c in cols)
+    hit = geodetic_range_error(lat, lon, h)
+    if hit is None:
+        return
+    i, which = hit
+    name, unit, (lo, hi) = (("latitude", "deg", LAT_RANGE), ("longitude", "deg", LON_RANGE),
+                            ("height", "m", H_RANGE))[which]
+    value = float(data[i, cols[which]])
+    hint = {0: " (latitude and longitude swapped? latitude comes first)",
+            1: "", 2: " (ellipsoidal height in metres)"}[which]
+    raise ValueError(f"{lines.where(i, cols[which] + first_col, name)}: {name} {value:g} {unit} is "
+                     f"outside [{lo:g}, {hi:g}] {unit}{hint}")
+
+
 def check_increasing(
     lines: Lines, t: np.ndarray, name: str = "time", col: int = 0, shown: np.ndarray | None = None
 ) -> None:

@@ -16,30 +16,72 @@ of the solution's rate grid (``n = round((t - t_first) / dt_median)``, ``n % gns
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 
 import numpy as np
 
 from .. import io as nio
+from .._units import WEEK
 from ..io._resample import increments_from_rates, mount_dcm
-from ..io._tag import read_rtklib_imu_csv
+from ..io._tag import read_rtklib_imu_csv, read_timetag
 from ..nav import outage_mask
 
 __all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used",
-           "ImuGap", "GAP_FACTOR"]
+           "ImuGap", "GAP_FACTOR", "RATE_TOLERANCE", "MAX_BRIDGED_SAMPLES", "check_rate",
+           "imu_week", "check_overlap", "check_initpos", "INITPOS_MAX_OFFSET"]
 
 #: An IMU interval longer than this many nominal intervals (``1 / imudatarate``) is a gap.
 GAP_FACTOR = 1.5
+#: ``imudatarate`` may differ from the rate of the file's median sample interval by this fraction.
+RATE_TOLERANCE = 0.05
+#: Gap bridging never invents more than this many samples in all, whatever ``imugapmax`` says
+#: (each bridged sample costs the filter a step; 200,000 at 200 Hz is 1000 s).
+MAX_BRIDGED_SAMPLES = 200_000
+#: Bytes per bridged sample held by the window (t, dtheta, dvel, dt, noise scale: 9 float64).
+_BYTES_PER_SAMPLE = 9 * 8
+#: ``initpos`` may lie this far [m] (or 100 initposstd) from the GNSS antenna position at the start.
+INITPOS_MAX_OFFSET = 1000.0
 
 
 def read_imu(si: nio.NavConfigSI) -> nio.ImuData:
-    """The config's whole IMU file as increments in the body frame (SI)."""
+    """The config's whole IMU file as increments in the body frame (SI), its sample rate
+    checked against ``imudatarate`` (:func:`check_rate`)."""
     if si.imuformat == "kfgins":
-        return nio.read_imu_text(si.imupath)
-    raw = read_rtklib_imu_csv(si.imupath, si.imutag, si.imutimeoffset)
-    mount = None if si.imumount is None else mount_dcm(si.imumount)
-    return increments_from_rates(raw.t, raw.gyro, raw.accel, si.imuresample, mount=mount,
-                                 where=os.fspath(si.imupath), lines=raw.line)
+        imu = nio.read_imu_text(si.imupath)
+    else:
+        raw = read_rtklib_imu_csv(si.imupath, si.imutag, si.imutimeoffset)
+        mount = None if si.imumount is None else mount_dcm(si.imumount)
+        imu = increments_from_rates(raw.t, raw.gyro, raw.accel, si.imuresample, mount=mount,
+                                    where=os.fspath(si.imupath), lines=raw.line)
+    check_rate(imu, si)
+    return imu
+
+
+def check_rate(imu: nio.ImuData, si: nio.NavConfigSI) -> None:
+    """``imudatarate`` against the rate of the data's median sample interval (after
+    ``imuresample``): more than :data:`RATE_TOLERANCE` apart is an error naming both (a wrong
+    rate would turn every sample into a gap, or hide real gaps)."""
+    if len(imu.t) < 2:
+        return
+    med = float(np.median(np.diff(imu.t)))
+    file_rate = 1.0 / med if med > 0 else math.inf
+    if abs(file_rate * (1.0 / si.imudatarate) - 1.0) > RATE_TOLERANCE:
+        how = f" after resampling (imuresample = {si.imuresample:g} Hz)" if (
+            si.imuformat != "kfgins" and si.imuresample) else ""
+        raise ValueError(
+            f"imudatarate = {si.imudatarate:g} Hz (config) does not match {si.imupath}: its median "
+            f"sample interval is {med:.6g} s, i.e. {file_rate:.4g} Hz{how} (more than "
+            f"{RATE_TOLERANCE:.0%} apart); set imudatarate to the file's rate")
+
+
+def imu_week(si: nio.NavConfigSI) -> int | None:
+    """GPS week of the IMU times: the TIMETAG's for ``rtklib-csv``; ``None`` for KF-GINS text
+    (seconds of week without a week)."""
+    if si.imuformat == "kfgins":
+        return None
+    tag = f"{os.fspath(si.imupath)}.tag" if si.imutag is None else si.imutag
+    return read_timetag(tag).week
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -53,6 +95,7 @@ class GnssEpochs:
         used: Fed to the filter (decimation, quality, outages applied).
         in_outage: Inside a simulated outage.
         held: Fixed (Q=1) epochs that the filter does not use: the evaluation reference.
+        week: GPS week of the times' origin (RTKLIB ``.pos``; ``None`` for KF-GINS text).
     """
 
     gnss: nio.GnssData
@@ -61,19 +104,21 @@ class GnssEpochs:
     used: np.ndarray
     in_outage: np.ndarray
     held: np.ndarray
+    week: int | None = None
 
 
 def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
     """The config's GNSS epochs and the selection of the module docstring."""
     if si.gnsspath is None:
         raise ValueError("the config has no gnsspath")
+    week = None
     if si.gnssformat == "kfgins":
         gnss = nio.read_gnss_text(si.gnsspath)
         q = np.ones(len(gnss), dtype=np.int64)
         cand = np.ones(len(gnss), dtype=bool)
     else:
         pos = nio.read_rtklib_pos(si.gnsspath)
-        gnss, q = nio.pos_to_gnss(pos, velocity=True), pos.q
+        gnss, q, week = nio.pos_to_gnss(pos, velocity=True), pos.q, int(pos.week[0])
         good = (q == 1) | ((q == 2) & si.gnssfloat)
         cand = good
         if si.gnssdecimate > 1:
@@ -87,7 +132,66 @@ def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
         in_out = outage_mask(gnss.t, si.outagetime, si.outagelen, si.outageperiod)
     used = cand & ~in_out
     return GnssEpochs(gnss=gnss, q=q, selected=cand, used=used, in_outage=in_out,
-                      held=(q == 1) & ~used)
+                      held=(q == 1) & ~used, week=week)
+
+
+def _span(t: np.ndarray) -> str:
+    return f"{t[0]:.3f}-{t[-1]:.3f} s"
+
+
+def check_overlap(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs) -> GnssEpochs:
+    """The GNSS epochs on the IMU's time axis, or an error when the two do not overlap.
+
+    With an RTKLIB ``.pos`` and a TIMETAG'd IMU both carry a GPS week: the GNSS times are moved
+    to the IMU's week origin (a log that crosses midnight Saturday stays right), and a GNSS file
+    of another week that then misses the IMU span is an error naming both weeks. Any other
+    pair of time spans that do not overlap is an error naming both files and spans (a shifted
+    TIMETAG, a wrong ``imutimeoffset``, files of different days).
+    """
+    g = ep.gnss
+    w_imu = imu_week(si) if ep.week is not None else None
+    if w_imu is not None and ep.week != w_imu:
+        shifted = dataclasses.replace(g, t=g.t + (ep.week - w_imu) * WEEK)
+        if shifted.t[0] <= imu.t[-1] and shifted.t[-1] >= imu.t[0]:
+            return dataclasses.replace(ep, gnss=shifted, week=w_imu)
+        tag = f"{os.fspath(si.imupath)}.tag" if si.imutag is None else si.imutag
+        raise ValueError(
+            f"{si.gnsspath} is in GPS week {ep.week} (its first epoch), but the IMU's TIMETAG "
+            f"{tag} starts in week {w_imu}: the GNSS and IMU data are from different weeks "
+            f"(GNSS {_span(g.t)} of week {ep.week}, IMU {_span(imu.t)} of week {w_imu}); use "
+            "the GNSS solution of the same drive")
+    if g.t[0] > imu.t[-1] or g.t[-1] < imu.t[0]:
+        gap = g.t[0] - imu.t[-1] if g.t[0] > imu.t[-1] else imu.t[0] - g.t[-1]
+        raise ValueError(
+            f"the GNSS and IMU time spans do not overlap: {si.gnsspath} covers {_span(g.t)}, "
+            f"{si.imupath} covers {_span(imu.t)} (seconds of GPS week; {gap:.3f} s apart). Check "
+            "the files' time systems, imutimeoffset and the IMU's TIMETAG, or whether they are "
+            "from the same drive")
+    return ep
+
+
+def check_initpos(si: nio.NavConfigSI, ep: GnssEpochs | None, start: float) -> None:
+    """``initpos`` against the GNSS antenna position at ``start`` (interpolated between the
+    selected epochs): farther than :data:`INITPOS_MAX_OFFSET` m (or 100 ``initposstd``) is an
+    error naming the key (a wrong sign or digit; the filter would diverge from it)."""
+    if ep is None or si.initpos is None:
+        return
+    g = ep.gnss.select(ep.selected) if np.any(ep.selected) else ep.gnss
+    if not g.t[0] - 1.0 <= start <= g.t[-1] + 1.0:
+        return
+    ant = np.array([np.interp(start, g.t, x) for x in (g.lat_rad, g.lon_rad, g.h)])
+    a = 6378137.0  # WGS-84: a metre-level distance is enough for a kilometre-level limit
+    dn = (si.initpos[0] - ant[0]) * a
+    de = (si.initpos[1] - ant[1]) * a * math.cos(ant[0])
+    dist = float(np.sqrt(dn**2 + de**2 + (si.initpos[2] - ant[2]) ** 2))
+    limit = max(INITPOS_MAX_OFFSET, 100.0 * float(np.linalg.norm(si.initposstd)))
+    if dist > limit:
+        given = f"[{np.degrees(si.initpos[0]):.9g}, {np.degrees(si.initpos[1]):.9g}, {si.initpos[2]:g}]"
+        raise ValueError(
+            f"initpos {given} (config) is {dist / 1000:.3g} km from the GNSS antenna position at the start "
+            f"{start:.3f} s in {si.gnsspath} ({np.degrees(ant[0]):.7f}, {np.degrees(ant[1]):.7f} "
+            f"deg, {ant[2]:.2f} m); the limit is {limit:g} m. Check initpos (degrees, latitude "
+            "first), or use initalign")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,6 +272,20 @@ def _fill_gaps(imu: nio.ImuData, si: nio.NavConfigSI) -> tuple[nio.ImuData, np.n
                 f"imugapmax = {si.imugapmax:g} s are bridged. Raise imugapmax, or choose "
                 "starttime/endtime around the gap.")
         gaps.append(gap)
+    n_new = np.maximum(1, np.round((dt[idx - 1] - nominal) / nominal)).astype(np.int64)
+    over = np.flatnonzero(np.cumsum(n_new) > MAX_BRIDGED_SAMPLES)
+    if over.size:
+        i = int(idx[over[0]])
+        need = int(n_new.sum())
+        at = f" line {int(line[i])}" if line is not None else ""
+        raise ValueError(
+            f"{si.imupath}{at}: a time jump of {t[i] - t[i - 1]:.6g} s between t = {t[i - 1]:.3f} "
+            f"and {t[i]:.3f} s; bridging the gaps would take {need:,} samples "
+            f"({need * _BYTES_PER_SAMPLE / 2**20:,.0f} MiB and a filter step each), over the cap "
+            f"of {MAX_BRIDGED_SAMPLES:,} bridged samples "
+            f"({MAX_BRIDGED_SAMPLES * _BYTES_PER_SAMPLE / 2**20:.0f} MiB) that holds whatever "
+            f"imugapmax (= {si.imugapmax:g} s) says. Choose starttime/endtime around "
+            "the jump, or fix the file's time stamps.")
     parts_t, parts_th, parts_v, parts_ns = [], [], [], []
     prev = 0
     for i in idx:

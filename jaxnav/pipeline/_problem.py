@@ -30,7 +30,17 @@ from ..nav import (
     limit_attitude_spread,
 )
 from ._aids import AidPlan, plan_aids
-from ._data import Fixes, GnssEpochs, ImuWindow, fixes_used, imu_window, read_gnss, read_imu
+from ._data import (
+    Fixes,
+    GnssEpochs,
+    ImuWindow,
+    check_initpos,
+    check_overlap,
+    fixes_used,
+    imu_window,
+    read_gnss,
+    read_imu,
+)
 
 __all__ = ["InitialState", "NavProblem", "build_problem", "imu_error_spec", "initial_state_vector", "align"]
 
@@ -169,6 +179,8 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
     filt = make_filter(name)
     imu = read_imu(si)
     ep = read_gnss(si) if si.gnsspath is not None and (gnss or si.initalign) else None
+    if ep is not None:
+        ep = check_overlap(si, imu, ep)
     alignment = None
     config = cfg
     if si.initalign:
@@ -177,6 +189,7 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
         alignment, pos, vel, start = align(si, imu, ep)
     else:
         start = float(imu.t[0]) if si.starttime is None else float(si.starttime)
+        check_initpos(si, ep, start)
     if si.starttime is None:  # the first usable epoch
         si = dataclasses.replace(si, starttime=start)
         config = config.replace(starttime=start)
