@@ -87,13 +87,13 @@ def test_outliers_are_rejected_and_listed(flight, capsys):
 
 
 def test_no_fix_used_fails_loudly(flight, capsys):
-    """Every GNSS epoch outside the IMU span: the outputs are written, summary.json names the
-    failed check, a WARNING block says why, exit status 3."""
+    """Every GNSS epoch inside a (simulated) outage: the outputs are written, summary.json names
+    the failed check, a WARNING block says why, exit status 3. (GNSS and IMU spans that do not
+    overlap at all are an input error: tests/test_faults_inputs.py.)"""
     root, _ = flight
-    g = nio.read_gnss_text(root / "gnss.txt")
-    nio.write_gnss_text(root / "gnss_late.txt", nio.GnssData(
-        t=g.t + 10 * DURATION, lat_rad=g.lat_rad, lon_rad=g.lon_rad, h=g.h, std_ned=g.std_ned))
-    cfg = _write_config(root, "nofix", gnsspath=root / "gnss_late.txt")
+    t0 = float(nio.read_gnss_text(root / "gnss.txt").t[0])
+    cfg = _write_config(root, "nofix", isuseoutage=True, outagetime=t0 - 1.0,
+                        outagelen=DURATION + 10.0, outageperiod=10 * DURATION)
     assert cli.main(["run", str(cfg)]) == 3
     err = capsys.readouterr().err
     assert "WARNING" in err and "no GNSS fix was used" in err

@@ -24,6 +24,7 @@ from ..filters import display_name
 from ..ins import STATE, TANGENT
 from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after, smooth_navigation
 from . import _plots
+from ._checks import imu_checks, sensor_checks, truth_checks
 from ._evaluate import outage_windows
 from ._outputs import check_input_file, check_output_folder, write_output_set
 from ._problem import NavProblem, build_problem
@@ -164,12 +165,17 @@ SEARCH_MARGIN = 3.0
 MIN_FIXES_FOR_NIS = 10
 
 
-def self_checks(problem: NavProblem, solution: NavSolution) -> tuple[Check, ...]:
+def self_checks(problem: NavProblem, solution: NavSolution,
+                truth: TruthComparison | None = None) -> tuple[Check, ...]:
     """Checks that catch a wrong answer the filter itself did not notice: fixes used at all,
     the NIS far outside its band (noise settings, units, lever arm, time offset), too many fixes
-    rejected (outliers, a wrong model). Pure INS has none."""
+    rejected (outliers, a wrong model); and the sensor-fault and unit checks of
+    :mod:`jaxnav.pipeline._checks` (pure INS: those that need only the IMU), with ``truth`` the
+    NEES against it."""
+    sensor = sensor_checks(problem, solution, nis_factor=NIS_FACTOR, max_rejected=MAX_REJECTED,
+                           min_fixes=MIN_FIXES_FOR_NIS) + truth_checks(truth)
     if not problem.aided:
-        return ()
+        return sensor
     checks = []
     n_in = len(solution.fix_t)
     n_used = solution.fixes_used
@@ -216,7 +222,7 @@ def self_checks(problem: NavProblem, solution: NavSolution) -> tuple[Check, ...]
             " outliers in the GNSS file, or a filter that does not follow the fixes (IMU units, "
             "imunoise, lever arm, initial state)")
         checks.append(Check("rejected_fixes", ok, frac, f"<= {MAX_REJECTED:g}", msg))
-    return tuple(checks)
+    return tuple(checks) + sensor
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -236,6 +242,10 @@ class RunReport:
         """The self-checks that failed."""
         return tuple(c for c in self.checks if not c.ok)
 
+    def _checks_dict(self) -> dict:
+        return {c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message)
+                for c in self.checks}
+
     def summary(self) -> dict:
         p, s = self.problem, self.solution
         cfg = p.config
@@ -244,7 +254,8 @@ class RunReport:
         if not p.aided:
             return dict(mode="ins", samples=int(len(s.t)), start=float(p.si.starttime),
                         end=float(s.t[-1]), imu_gaps=gaps, outputs=list(self.outputs),
-                        output=str(self.output / "navresult.nav"))
+                        output=str(self.output / "navresult.nav"), checks=self._checks_dict(),
+                        failed_checks=[c.name for c in self.failed])
         n_upd = s.fixes_used
         sig = s.sigma[-1]
         D = TANGENT
@@ -271,8 +282,7 @@ class RunReport:
         if self.truth is not None:
             out["rmse_after_30s"] = self.truth.rmse_after_30s
             out["nees9_mean_after_30s"] = self.truth.nees9_mean_after_30s
-        out["checks"] = {c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message)
-                         for c in self.checks}
+        out["checks"] = self._checks_dict()
         out["failed_checks"] = [c.name for c in self.failed]
         if self.smoothed is not None:
             sg = self.smoothed.sigma
@@ -434,11 +444,19 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
         _truth_index(truth, problem.window.t, truth_path)  # before the filter runs
     if smooth_run:
         _check_smoothable(problem)  # before the filter runs
-    solution = solve(problem, progress=progress, keep_cov_nav=truth is not None)
+    try:
+        solution = solve(problem, progress=progress, keep_cov_nav=truth is not None)
+    except FloatingPointError as exc:  # name the cause if the IMU data alone show one
+        hints = [c.message for c in imu_checks(problem) if not c.ok]
+        if not hints:
+            raise
+        raise FloatingPointError(f"{exc} The IMU data's own checks say why: "
+                                 + "; ".join(hints)) from None
     smoothed = smooth(problem) if smooth_run else None
     comparison = (compare_truth(solution, truth) if truth is not None and problem.aided else None)
     report = RunReport(problem=problem, solution=solution, truth=comparison,
-                       output=Path(problem.si.outputpath), checks=self_checks(problem, solution),
+                       output=Path(problem.si.outputpath),
+                       checks=self_checks(problem, solution, comparison),
                        smoothed=smoothed)
     writers, report = _writers(report, plots)
     write_output_set(report.output, writers)
