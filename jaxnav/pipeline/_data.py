@@ -24,12 +24,12 @@ import numpy as np
 from .. import io as nio
 from .._units import WEEK
 from ..io._resample import increments_from_rates, mount_dcm
-from ..io._tag import read_rtklib_imu_csv, read_timetag
+from ..io._tag import read_rtklib_imu_csv
 from ..nav import outage_mask
 
 __all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used",
            "ImuGap", "GAP_FACTOR", "RATE_TOLERANCE", "MAX_BRIDGED_SAMPLES", "check_rate",
-           "imu_week", "check_overlap", "check_initpos", "INITPOS_MAX_OFFSET"]
+           "read_imu_week", "check_overlap", "check_initpos", "INITPOS_MAX_OFFSET"]
 
 #: An IMU interval longer than this many nominal intervals (``1 / imudatarate``) is a gap.
 GAP_FACTOR = 1.5
@@ -47,6 +47,13 @@ INITPOS_MAX_OFFSET = 1000.0
 def read_imu(si: nio.NavConfigSI) -> nio.ImuData:
     """The config's whole IMU file as increments in the body frame (SI), its sample rate
     checked against ``imudatarate`` (:func:`check_rate`)."""
+    return read_imu_week(si)[0]
+
+
+def read_imu_week(si: nio.NavConfigSI) -> tuple[nio.ImuData, int | None]:
+    """:func:`read_imu` and the GPS week of its times: the TIMETAG's for ``rtklib-csv``,
+    ``None`` for KF-GINS text (seconds of week without a week)."""
+    week = None
     if si.imuformat == "kfgins":
         imu = nio.read_imu_text(si.imupath)
     else:
@@ -54,8 +61,9 @@ def read_imu(si: nio.NavConfigSI) -> nio.ImuData:
         mount = None if si.imumount is None else mount_dcm(si.imumount)
         imu = increments_from_rates(raw.t, raw.gyro, raw.accel, si.imuresample, mount=mount,
                                     where=os.fspath(si.imupath), lines=raw.line)
+        week = raw.week
     check_rate(imu, si)
-    return imu
+    return imu, week
 
 
 def check_rate(imu: nio.ImuData, si: nio.NavConfigSI) -> None:
@@ -73,15 +81,6 @@ def check_rate(imu: nio.ImuData, si: nio.NavConfigSI) -> None:
             f"imudatarate = {si.imudatarate:g} Hz (config) does not match {si.imupath}: its median "
             f"sample interval is {med:.6g} s, i.e. {file_rate:.4g} Hz{how} (more than "
             f"{RATE_TOLERANCE:.0%} apart); set imudatarate to the file's rate")
-
-
-def imu_week(si: nio.NavConfigSI) -> int | None:
-    """GPS week of the IMU times: the TIMETAG's for ``rtklib-csv``; ``None`` for KF-GINS text
-    (seconds of week without a week)."""
-    if si.imuformat == "kfgins":
-        return None
-    tag = f"{os.fspath(si.imupath)}.tag" if si.imutag is None else si.imutag
-    return read_timetag(tag).week
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -139,18 +138,20 @@ def _span(t: np.ndarray) -> str:
     return f"{t[0]:.3f}-{t[-1]:.3f} s"
 
 
-def check_overlap(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs) -> GnssEpochs:
+def check_overlap(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs,
+                  imu_week: int | None = None) -> GnssEpochs:
     """The GNSS epochs on the IMU's time axis, or an error when the two do not overlap.
 
-    With an RTKLIB ``.pos`` and a TIMETAG'd IMU both carry a GPS week: the GNSS times are moved
+    With an RTKLIB ``.pos`` and a TIMETAG'd IMU (``imu_week``, from :func:`read_imu_week`)
+    both carry a GPS week: the GNSS times are moved
     to the IMU's week origin (a log that crosses midnight Saturday stays right), and a GNSS file
     of another week that then misses the IMU span is an error naming both weeks. Any other
     pair of time spans that do not overlap is an error naming both files and spans (a shifted
     TIMETAG, a wrong ``imutimeoffset``, files of different days).
     """
     g = ep.gnss
-    w_imu = imu_week(si) if ep.week is not None else None
-    if w_imu is not None and ep.week != w_imu:
+    w_imu = imu_week
+    if w_imu is not None and ep.week is not None and ep.week != w_imu:
         shifted = dataclasses.replace(g, t=g.t + (ep.week - w_imu) * WEEK)
         if shifted.t[0] <= imu.t[-1] and shifted.t[-1] >= imu.t[0]:
             return dataclasses.replace(ep, gnss=shifted, week=w_imu)

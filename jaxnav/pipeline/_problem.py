@@ -39,7 +39,7 @@ from ._data import (
     fixes_used,
     imu_window,
     read_gnss,
-    read_imu,
+    read_imu_week,
 )
 
 __all__ = ["InitialState", "NavProblem", "build_problem", "imu_error_spec", "initial_state_vector", "align"]
@@ -177,10 +177,10 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
     si = cfg.si()
     name = filter_name or cfg.filter
     filt = make_filter(name)
-    imu = read_imu(si)
+    imu, imu_week = read_imu_week(si)
     ep = read_gnss(si) if si.gnsspath is not None and (gnss or si.initalign) else None
     if ep is not None:
-        ep = check_overlap(si, imu, ep)
+        ep = check_overlap(si, imu, ep, imu_week)
     alignment = None
     config = cfg
     if si.initalign:
