@@ -100,7 +100,7 @@ def test_gyro_in_degrees_names_the_units_when_the_filter_fails(flight, capsys):
     """On this flight the filter fails numerically (exit 4): the message says why."""
     status, err, summary = _run(flight, "gyro_deg", capsys, dtheta=np.degrees)
     assert status == 4 and summary is None, err
-    assert "the IMU data's own checks say why" in err and "deg/s" in err
+    assert "The IMU data's own checks say why" in err and "deg/s" in err
 
 
 def test_paper_circle_passes_every_check(tmp_path, capsys):

@@ -21,8 +21,9 @@ the likely cause, and ``jaxnav run`` exits with status 3 (``docs/guide/faults-ch
 * ``yaw_rate``: the heading change that the gyros measure between consecutive fixes (the
   Euler-angle rate ``dpsi = (sin(roll) dtheta_y + cos(roll) dtheta_z) / cos(pitch)``, with
   the solution's roll and pitch and the initial bias removed) against the change of the GNSS
-  course over ground, while moving: the least-squares gain should be 1. Catches a stuck or dead
-  yaw gyro (gain near 0), gyro units (57), a flipped axis (-1).
+  course over ground, while moving: the least-squares gain should be 1, within
+  :data:`YAW_GAIN_TOLERANCE` plus what three initial gyro-bias sigmas (``initbgstd``) can move
+  it. Catches a stuck or dead yaw gyro (gain near 0), gyro units (57), a flipped axis (-1).
 * ``nis_and_rejections``: the mean NIS of the applied fixes and the fraction the gate rejected,
   each as a fraction of its own limit (:data:`jaxnav.pipeline.NIS_FACTOR`,
   :data:`jaxnav.pipeline.MAX_REJECTED`), summed: both near their limits at once fail together.
@@ -253,7 +254,11 @@ def _yaw_rate(problem, solution) -> list:
     dpsi_iv = cum[k[1:]] - cum[k[:-1]]
     a, b = dpsi_iv[ok_iv], dchi[ok_iv]
     gain = float(a @ b / (b @ b))
-    ok = abs(gain - 1.0) <= YAW_GAIN_TOLERANCE
+    # a gyro bias beta left in the data moves the gain by beta * sum(|dt dchi|) / sum(dchi^2)
+    # at most (1 / turn rate for a steady turn): three initial bias sigmas widen the tolerance
+    leverage = float(np.sum(np.abs(np.diff(fixes.t)[ok_iv] * b)) / (b @ b))
+    tol = YAW_GAIN_TOLERANCE + 3.0 * float(np.max(problem.si.initbgstd)) * leverage
+    ok = abs(gain - 1.0) <= tol
     C = np.asarray(jax.vmap(ins.dcm_from_quat)(q[:: max(1, len(q) // 200)]))
     up = _AXES[int(np.argmax(np.median(np.abs(C[:, 2, :]), axis=0)))]
     if abs(gain) < 0.3:
@@ -268,7 +273,7 @@ def _yaw_rate(problem, solution) -> list:
     msg = (f"gyro yaw rate: over {int(ok_iv.sum())} intervals with "
            f"{np.degrees(np.abs(b).sum()):.0f} deg of GNSS course change, the gyros measured "
            f"{gain:.3g} times the course change (1 when consistent): {why}")
-    return [_check("yaw_rate", ok, gain, f"1 +- {YAW_GAIN_TOLERANCE:g}", msg)]
+    return [_check("yaw_rate", ok, gain, f"1 +- {tol:.3g}", msg)]
 
 
 def _nis_and_rejections(problem, solution, nis_factor: float, max_rejected: float,
