@@ -3,6 +3,7 @@ of a short simulated flight (KF-GINS files) or of the shipped real drive (RTKLIB
 + TIMETAG) is refused before anything is computed, with exit status 1 and a message that names
 the file, line or config key and what was expected."""
 
+import dataclasses
 import shutil
 import struct
 
@@ -188,3 +189,22 @@ def test_swapped_lat_lon_in_pos_names_the_line(drive, capsys):
     pos = _edit_pos(drive, "swap.pos", lambda tok: tok[:2] + [tok[3], tok[2]] + tok[4:])
     err = _refused(_drive_config(drive, "swap", gnsspath=pos), capsys)
     assert "swap.pos line" in err and "column 3 (latitude)" in err and "swapped" in err
+
+
+def test_a_pos_that_crosses_into_the_next_week_is_moved_to_the_imus_week(drive):
+    """IMU (TIMETAG) from 604700 s of week 2374, GNSS from 0 s of week 2375: the GNSS times go
+    to 604800 s + their seconds of the next week, and the spans overlap."""
+    si = nio.load_config(drive / "config.yaml").si()
+    imu = nio.ImuData(t=604700.0 + 0.02 * np.arange(1, 10001), dtheta=np.zeros((10000, 3)),
+                      dvel=np.zeros((10000, 3)))
+    t = np.arange(0.0, 50.0)
+    g = nio.GnssData(t=t, lat_rad=np.full(50, 0.7), lon_rad=np.full(50, -1.8), h=np.zeros(50),
+                     std_ned=np.full((50, 3), 0.01))
+    ones = np.ones(50, bool)
+    ep = _data.GnssEpochs(gnss=g, q=np.ones(50, np.int64), selected=ones, used=ones,
+                          in_outage=~ones, held=~ones, week=2375)
+    moved = _data.check_overlap(si, imu, ep, imu_week=2374)
+    np.testing.assert_array_equal(moved.gnss.t, t + 604800.0)
+    assert moved.week == 2374
+    with pytest.raises(ValueError, match="GPS week 2376.*week 2374"):
+        _data.check_overlap(si, imu, dataclasses.replace(ep, week=2376), imu_week=2374)
