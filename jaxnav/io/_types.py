@@ -156,7 +156,7 @@ class StateStdData(_Series):
     Attributes:
         t: Time [s], shape (N,).
         pos: Position north, east, down [m]; vel: velocity [m/s]; att: roll, pitch, yaw [rad];
-        gyr_bias [rad/s]; acc_bias [m/s^2]; gyr_scale, acc_scale [unitless]; each (N, 3).
+            gyr_bias [rad/s]; acc_bias [m/s^2]; gyr_scale, acc_scale [unitless]; each (N, 3).
     """
 
     t: np.ndarray

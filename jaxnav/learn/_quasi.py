@@ -68,7 +68,8 @@ class MinimizeResult:
         start: the batch function's outputs at the start (row 0 of the first batch, a dict);
             final: the same at ``x``.
         loss_history: the loss at the start and after each iteration.
-        iterations, batches (calls of the batch function), points (parameter sets evaluated).
+        iterations: the iterations; batches: the calls of the batch function; points: the
+            parameter sets evaluated.
         converged: stopped by ``ftol``/``gtol`` (not by ``max_iter`` or a failed line search);
             message: SciPy's. at_bound: ``(n,)`` entries on the box bounds.
         seconds: wall time, compilation included.

@@ -136,7 +136,8 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
     Args:
         t_imu (N,), dtheta (N, 3), dvel (N, 3), dt (N,): raw increments over
             ``(t_imu - dt, t_imu]``.
-        t_fix (M,), pos_fix (M, 3) geodetic [rad, rad, m], std_fix (M, 3) NED [m].
+        t_fix (M,), pos_fix (M, 3), std_fix (M, 3): the fixes' times [s], geodetic positions
+            [rad, rad, m] and NED standard deviations [m].
         ref: chart origin (default: the first fix).
         tol: a fix within ``tol`` seconds of an IMU sample is applied at that sample.
         noise_scale (N,): optional IMU-noise factor per sample (bridged gaps; kept on both
