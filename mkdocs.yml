@@ -117,6 +117,8 @@ nav:
       - Configuration: config.md
       - Command line: reference/cli.md
   - Design: design.md
-  - Benchmarks: benchmarks.md
+  - Benchmarks:
+      - benchmarks.md
+      - Benchmark scripts: benchmark-scripts.md
   - Development: development.md
   - Changelog: changelog.md

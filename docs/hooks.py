@@ -1,7 +1,7 @@
 """mkdocs hooks of the jaxnav site (mkdocs.yml ``hooks``).
 
-* The notebooks (``notebooks/*.ipynb``) and ``CHANGELOG.md`` live outside ``docs/``; they are
-  added to the site's files from where they are, so nothing is copied or duplicated.
+* The notebooks (``notebooks/*.ipynb``), ``CHANGELOG.md`` and ``benchmarks/README.md`` live
+  outside ``docs/``; they are added to the site's files from where they are (nothing copied).
 * ``<!-- api: MODULE -->`` in a page becomes one mkdocstrings block per public symbol of MODULE:
   the names the package re-exports (``from ._x import Y as Y``), without a leading underscore,
   not submodules. A symbol added to a package's ``__init__`` appears without editing the page.
@@ -31,8 +31,8 @@ def on_files(files, config):
     site_dir = config["site_dir"]
     for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
         files.append(File(f"notebooks/{nb.name}", str(ROOT), site_dir, config["use_directory_urls"]))
-    changelog = File.generated(config, "changelog.md", abs_src_path=str(ROOT / "CHANGELOG.md"))
-    files.append(changelog)
+    for uri, path in (("changelog.md", "CHANGELOG.md"), ("benchmark-scripts.md", "benchmarks/README.md")):
+        files.append(File.generated(config, uri, abs_src_path=str(ROOT / path)))
     return files
 
 

@@ -4,7 +4,7 @@ Why: XLA:CPU evaluates ``sin``, ``cos`` and ``atan2`` by calling the C library o
 (no vector form), several nanoseconds each, while a polynomial of the same accuracy is a few
 multiply-adds that the compiler vectorises and fuses with its neighbours. The filters take one
 rotation-vector exponential and one or two logarithms per sigma point per step, so on CPU these
-calls are a visible part of a Monte-Carlo step (``benchmarks/bench_fastmath.py`` measures it). They
+calls are a visible part of a Monte-Carlo step (``benchmarks/probes/bench_fastmath.py`` measures it). They
 are traced when JAX's default backend is the CPU; elsewhere the native functions are kept
 (``jax.lax.platform_dependent`` would leave a conditional in the program, a fusion boundary).
 
@@ -127,6 +127,6 @@ def _polynomials() -> bool:
     return _USE_POLYNOMIALS and jax.default_backend() == "cpu"
 
 
-# Whether the polynomials are used on CPU (benchmarks/bench_fastmath.py switches them off for its
+# Whether the polynomials are used on CPU (benchmarks/probes/bench_fastmath.py switches them off for its
 # A/B; read when a function is traced).
 _USE_POLYNOMIALS = True

@@ -52,7 +52,7 @@ def solve_lower(L: Float[Array, "n n"], B: Float[Array, "n ..."]) -> Float[Array
 
 
 # Whether the LAPACK kernels below run one matrix per call under vmap on CPU (read when a
-# function is traced; benchmarks/bench_lapack.py measures both).
+# function is traced; benchmarks/probes/bench_lapack.py measures both).
 _PER_MATRIX_ON_CPU = True
 
 

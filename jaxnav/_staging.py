@@ -8,7 +8,7 @@ A conditional is a boundary that XLA keeps: its operands and results are materia
 :func:`stage` runs ``fn`` as the taken branch of a ``lax.cond`` on a predicate that is always
 true but that XLA cannot fold, and that stays unbatched under ``vmap`` (a batched predicate
 would turn the conditional into a select of both branches).
-``benchmarks/bench_staging.py`` measures the Monte-Carlo engine with and without the stages.
+``benchmarks/probes/bench_staging.py`` measures the Monte-Carlo engine with and without the stages.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ _ENABLED = True
 def staging(enabled: bool):
     """Trace :func:`stage` calls as boundaries (``True``, the default) or inline them
     (``False``: one XLA computation, as without staging) inside the block; read when a function
-    is traced, so for A/B measurements (``benchmarks/bench_staging.py``) only."""
+    is traced, so for A/B measurements (``benchmarks/probes/bench_staging.py``) only."""
     global _ENABLED
     old, _ENABLED = _ENABLED, bool(enabled)
     try:

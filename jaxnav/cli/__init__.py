@@ -16,7 +16,7 @@ from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS, SWEEP_KEYS
 __all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "switched_off",
            "EXIT_INPUT_ERROR", "EXIT_FILTER_FAILED"]
 
-#: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
+#: Exit statuses (docs/guide/faults.md, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
 #: 4 the filter failed numerically (nothing written).
 EXIT_INPUT_ERROR = 1
@@ -46,7 +46,7 @@ def _scenario(text):
 
 
 _SCENARIO_HELP = ("circle, uav, static, or a trajectory file: a motion-definition .csv (gnss-ins-sim "
-                  "layout, README 'Your own trajectory') or a KF-GINS .nav truth")
+                  "layout, docs/guide/studies.md) or a KF-GINS .nav truth")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="table1: IMU error preset (default adis16405, the paper's numbers)")
     rep.add_argument("--bias-model", choices=("inrun", "total"), default="total",
                      help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
-                     "the turn-on spread (default: the consistent choice, see README)")
+                     "the turn-on spread (default: the consistent choice, see docs/results/reproductions.md)")
     rep.add_argument("--seed", type=int, default=0, help="first seed (table1, flight --runs)")
     rep.add_argument("--filters", default=",".join(PAPER_FILTERS),
                      help="comma-separated subset (default: all five)")
@@ -196,7 +196,7 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     devices, and at least 2 per core. On a 2-core host, 32 devices of 8 runs each ran the
     ACKF's chunk function as fast per run-step as 16 or 4 devices of 8, or faster, and 128 of 4
     slower, each configuration in a process of its own size (``benchmarks/bench_devices.py
-    --processes``; figures in the README). Measured on 2 cores only; from 16 cores up this is
+    --processes``; figures in docs/benchmarks.md). Measured on 2 cores only; from 16 cores up this is
     the earlier rule, 2 per core.
 
     With ``runs`` (a study's run count), the count between 2 per core and that maximum whose
@@ -204,8 +204,8 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     than the runs need) pad the fewest runs, the largest such count on a tie: 1000 runs on 2
     cores take 25 devices (5 chunks of 200) rather than 32 (4 chunks of 256, 24 of them padding
     that is computed and dropped). The process must have exactly that many devices: a chunk
-    spread over fewer devices than the process has runs slower (benchmarks/HISTORY.md, "CPU devices, in
-    processes of their own")."""
+    spread over fewer devices than the process has runs slower (docs/benchmarks.md, "CPU
+    devices")."""
     cores = max(1, cores)
     most = max(2 * cores, min(16 * cores, 32))
     if runs is None or runs < 1:

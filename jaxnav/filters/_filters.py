@@ -124,7 +124,7 @@ def _process_jacobians(model: Model, m, u, state: bool, noise: bool):
     those rows and zero elsewhere (what the declaration states), so ``f`` is differentiated
     there only in the components they change. The same Jacobians as ``jax.jacfwd`` of ``g`` to
     round-off (``tests/test_filters_nonadditive.py``, ``tests/test_ins_model.py``); with
-    ``_SHARED_LINEARISATION`` off, exactly that (the A/B of ``benchmarks/bench_linearisation.py``).
+    ``_SHARED_LINEARISATION`` off, exactly that (the A/B of ``benchmarks/probes/bench_linearisation.py``).
     """
     space = model.space
     q = model.noise_dim
@@ -175,7 +175,7 @@ def _process_jacobians(model: Model, m, u, state: bool, noise: bool):
     return f0, (D[:, :k] if state else None), G
 
 
-# Whether _process_jacobians shares one linearisation (benchmarks/bench_linearisation.py switches
+# Whether _process_jacobians shares one linearisation (benchmarks/probes/bench_linearisation.py switches
 # it off for its A/B; read when a function is traced).
 _SHARED_LINEARISATION = True
 
@@ -228,7 +228,7 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
     zeros to that term, so the result is the same bit for bit
     (``tests/test_transforms.py::test_unit_points_times_factor_is_the_dense_product``); XLA then
     fuses the scaling into the retraction, which changes the filters' round-off downstream
-    (``benchmarks/bench_unit_points.py`` measures both). Other rules (``Cubature5``'s
+    (``benchmarks/probes/bench_unit_points.py`` measures both). Other rules (``Cubature5``'s
     off-axis points) keep the product.
     """
     X = np.asarray(X)
@@ -253,7 +253,7 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
     return jnp.asarray(val, L.dtype)[None, :] * cols
 
 
-# Whether _unit_times_factor slices L instead of multiplying (benchmarks/bench_unit_points.py
+# Whether _unit_times_factor slices L instead of multiplying (benchmarks/probes/bench_unit_points.py
 # switches it off for its A/B; read when a function is traced).
 _SLICE_UNIT_POINTS = True
 
@@ -264,7 +264,7 @@ def _weighted_gram(dY: Array, wc: Array | np.ndarray) -> Array:
     axis of both operands; with equal weights given as a NumPy array (the cubature rules'),
     ``wc_0 (dY dY^T)``, which needs no weighted copy of ``dY``. XLA:CPU runs that form of the
     batched product faster than the one that contracts the major axis, ``(dY^T * wc)^T @ dY^T``
-    (``benchmarks/bench_gram.py``); the same sums in another order (round-off)."""
+    (``benchmarks/probes/bench_gram.py``); the same sums in another order (round-off)."""
     if not _GRAM_TRANSPOSED:
         dYt = dY.T
         return jax.lax.dot_general(dYt * jnp.asarray(wc)[:, None], dYt, (((0,), (0,)), ((), ())))
@@ -274,7 +274,7 @@ def _weighted_gram(dY: Array, wc: Array | np.ndarray) -> Array:
     return jax.lax.dot_general(dY * jnp.asarray(wc)[None, :], dY, (((1,), (1,)), ((), ())))
 
 
-# Whether _weighted_gram contracts the transposed deviations (benchmarks/bench_gram.py switches it
+# Whether _weighted_gram contracts the transposed deviations (benchmarks/probes/bench_gram.py switches it
 # off for its A/B; read when a function is traced).
 _GRAM_TRANSPOSED = True
 
@@ -284,7 +284,7 @@ _GRAM_TRANSPOSED = True
 #: batched process computes on rows of one value per point, and XLA:CPU's vectorised loops over
 #: them finish a row's remainder past the last full block of vector lanes one element at a time:
 #: 55 points (the ACKF's) leave 7 such elements per row, 56 none, for one more point's work
-#: (docs/design.md, "Padded point columns"; ``benchmarks/bench_pad_columns.py``).
+#: (docs/design.md, "Padded point columns"; ``benchmarks/probes/bench_pad_columns.py``).
 _PAD_COLUMNS = 8
 _PAD_MAX = 3
 
@@ -384,7 +384,7 @@ class SigmaPointFilter(AbstractFilter):
         at least ``k`` columns, those past ``n`` equal to ``m`` (:meth:`_points` with ``n_cols =
         k``). ``f0`` is one more point of the same batch: one
         program for ``n + 1`` points rather than a second, single-point copy of ``f``, which under
-        ``vmap`` is a long chain of tiny kernels (``benchmarks/bench_f0_row.py``).
+        ``vmap`` is a long chain of tiny kernels (``benchmarks/probes/bench_f0_row.py``).
         ``Model.propagate_columns`` may evaluate the batch differently from ``f`` to round-off
         (``InsProcess.columns``: Earth terms expanded about the points' mean)."""
         k = n + with_mean

@@ -209,7 +209,7 @@ class InsSpace(AbstractStateSpace):
 
 
 # Whether InsSpace.mean_difference_columns takes the attitude deviations from the mean's
-# logarithms (benchmarks/bench_mean_logs.py switches it off for its A/B; read when traced).
+# logarithms (benchmarks/probes/bench_mean_logs.py switches it off for its A/B; read when traced).
 _DEVIATIONS_FROM_MEAN_LOGS = True
 #: The largest Newton step |d| [rad] with which the attitude deviations come from the mean's
 #: logarithms: their remainder, about 0.1 |d|^2 max|phi_i| (tests/test_ins_space.py), is then
