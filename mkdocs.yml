@@ -3,6 +3,10 @@ site_description: Differentiable nonlinear Kalman filtering and RTK/MIMU integra
 docs_dir: docs
 site_dir: site
 strict: true
+validation:
+  links:
+    anchors: warn   # a link to a missing heading fails the strict build
+    unrecognized_links: warn
 # No site_url: the site is built and served locally (mkdocs serve, or mkdocs build and any static
 # server); material's search and navigation work without it.
 
