@@ -41,6 +41,7 @@ plugins:
       execute: false          # the notebooks are rendered with their committed outputs
       include: ["notebooks/*.ipynb"]
       include_source: true
+      ignore_h1_titles: true  # the nav's short titles, not the notebooks' first headings
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -84,8 +85,9 @@ markdown_extensions:
   - pymdownx.arithmatex:
       generic: true
 
-not_in_nav: |
-  /screenshots/README.md
+exclude_docs: |
+  *.py
+  /screenshots/
 
 nav:
   - Home: index.md

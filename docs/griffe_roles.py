@@ -3,6 +3,7 @@ their authors wrote them:
 
 * Sphinx-style roles (``:func:`fit```, ``:class:`~jaxnav.Model```), which Markdown would show
   verbatim, become inline code (a ``~`` prefix dropped, as Sphinx does);
+* a reST literal-block marker (``text::``) becomes ``text:``;
 * units in brackets (``[rad]``, ``[m/s]``) stay text: outside code spans a bracketed word that is
   not a link is escaped, so Markdown does not read it as a cross-reference.
 """
@@ -28,8 +29,13 @@ def _escape_brackets(text: str) -> str:
     return "".join(out)
 
 
+_LITERAL = re.compile(r"(?<=\S)::$", re.M)
+
+
 def render(text: str) -> str:
-    return _escape_brackets(_ROLE.sub(r"`\1`", text))
+    """A docstring as Markdown: roles as code, bracketed units as text, ``text::`` as ``text:``
+    (the indented block after it is a code block in Markdown too)."""
+    return _escape_brackets(_ROLE.sub(r"`\1`", _LITERAL.sub(":", text)))
 
 
 class SphinxRoles(griffe.Extension):
