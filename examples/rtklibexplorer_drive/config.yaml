@@ -30,7 +30,7 @@ endtime: -1
 filter: "ackf"
 # No innovation gate: this consumer IMU's error model is imperfect and the filter's NIS on valid
 # RTK fixes reaches 98 (mean 5); the default gate (0.999999, NIS 30.7) would reject 4 valid fixes
-# and raise the aided horizontal RMS from 0.033 to 0.048 m (README, "Faults ...").
+# and raise the aided horizontal RMS from 0.033 to 0.048 m (docs/guide/faults.md).
 gnssgate: 0
 # Initial spread. The publisher's drive_config.py (the version of this data snapshot, commit
 # c35774d) starts from attitude 10, 10, 100 deg, gyro bias 0.2 deg/s, accel bias 0.2 m/s^2 and
@@ -45,8 +45,8 @@ initbgstd: [360.0, 360.0, 360.0]
 initbastd: [10000.0, 10000.0, 10000.0]
 initsgstd: [1000.0, 1000.0, 1000.0]
 initsastd: [1000.0, 1000.0, 1000.0]
-# Noise, translated from the publisher's settings (README, "Translating another tool's noise
-# settings"). drive_config.py gives densities gyro 0.0038 deg/s/sqrt(Hz), accel 70 ug/sqrt(Hz),
+# Noise, translated from the publisher's settings (docs/guide/real-data.md, the noise
+# table). drive_config.py gives densities gyro 0.0038 deg/s/sqrt(Hz), accel 70 ug/sqrt(Hz),
 # bias 3.8e-5 deg/s/sqrt(Hz) and 7 ug/sqrt(Hz), but its GNSS_IMU.py multiplies each by
 # sqrt(imu_sample_rate) = 10 and by imu_noise_factors [1, 2, 4, 2] (attitude, velocity, accel
 # bias, gyro bias) before using it as a white-noise density, so the filter it runs has
@@ -69,8 +69,7 @@ imunoise:
   corrtime: 1.0
 antlever: [0.0, -0.05, 0.0]    # [m] antenna from the IMU, body frame (uncertain, publisher)
 # Aids (docs/config.md). This is a car: the non-holonomic constraint holds (the mounting above
-# already makes the body frame the car's), and it carries most of the gain in outages (README,
-# "Real data"). The .pos velocity std (sdvn.. ~0.05 m/s) are optimistic for the filter's
+# already makes the body frame the car's), and it carries most of the gain in outages (docs/guide/real-data.md). The .pos velocity std (sdvn.. ~0.05 m/s) are optimistic for the filter's
 # velocity innovations (mean NIS 14 for 3 expected); 0.15 m/s gives 1.3. NHC std 0.05 m/s gives
 # a mean NIS of 2.1 (2 expected).
 gnssvel: true

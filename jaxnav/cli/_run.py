@@ -74,7 +74,7 @@ def command(args: argparse.Namespace) -> int:
                 _warn(f"warning: imunoise.{key} {list(getattr(cfg_n, key))} is below half the "
                       f"noise measured on the static start ({', '.join(f'{v:.3g}' for v in meas)} "
                       f"{unit}, axes x, y, z): the filter is probably overconfident; use at "
-                      "least the measured values (README, real data)")
+                      "least the measured values (docs/guide/real-data.md)")
     if p.aids is not None and p.aids.intervals:
         _warn(f"standstill detected {len(p.aids.intervals)} time(s) ("
               + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in p.aids.intervals[:5])

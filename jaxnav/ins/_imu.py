@@ -119,7 +119,7 @@ IMU_PRESETS = {
                                  gb_turn_on=0.05 * 3600.0, ab_turn_on=2.0 * MG / MGAL),
     # The paper's numbers with only the gyro turn-on bias calibrated to a 0.05 deg/s residual
     # (the accelerometers keep their 50 mg): the variant of the Sec. 4 circle that comes close
-    # to Table 1 (README, "Reproductions").
+    # to Table 1 (docs/results/reproductions.md).
     "adis16405-gyro-calibrated": dict(arw=2.0, vrw=0.2, gbstd=0.007 * 3600.0, abstd=0.2 * MG / MGAL,
                                       gsstd=500.0, asstd=300.0, corrtime=1.0,
                                       gb_turn_on=0.05 * 3600.0, ab_turn_on=50.0 * MG / MGAL),

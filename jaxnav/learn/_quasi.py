@@ -3,8 +3,8 @@ evaluations, and the curvature at the optimum.
 
 For the noise of a long filter run, reverse-mode gradients (and ``jax.jacfwd``) are the
 expensive part, to run and above all to compile, while a ``jax.vmap`` of the forward pass over
-a few parameter sets costs a few forward passes (the measured figures are in the README,
-"Noise learning"). So the gradient here is a forward difference from one batched evaluation of
+a few parameter sets costs a few forward passes (the measured figures are in
+docs/guide/noise-learning.md). So the gradient here is a forward difference from one batched evaluation of
 ``d + 1`` points, and the Hessian a second difference from a few more batches of the same size
 (the same compilation throughout):
 

@@ -153,7 +153,7 @@ def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.
     more than the runs need.
 
     Small batches are faster per run on CPU, where the vmapped sigma points of a small batch
-    stay in the cache (``benchmarks/bench_mc.py``; the figures are in the README). On an
+    stay in the cache (``benchmarks/bench_mc.py``; the figures are in docs/benchmarks.md). On an
     accelerator the memory budget decides.
     """
     if per_device is None:
@@ -493,7 +493,7 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
 
 #: XLA:CPU options for the chunk function: the elemental (pre-MLIR) emitters compile it in
 #: markedly less time than XLA's default fusion emitters, at about the same run time for the
-#: sigma-point filters (measured: ``benchmarks/bench_compile.py``; README, "Benchmarks").
+#: sigma-point filters (measured: ``benchmarks/bench_compile.py``; docs/benchmarks.md).
 CPU_COMPILE_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 

@@ -211,8 +211,8 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     A sigma-point filter places its points at ``m [+] L xi`` with ``|xi|`` up to ``sqrt(n)``
     (cubature: ``n = 21 + 18 = 39`` for the augmented form), so an initial attitude sigma above
     about ``pi / sqrt(39) = 29 deg`` puts attitude points beyond 180 deg, where the rotation
-    vector wraps round and the point set no longer describes the prior (the README gives the
-    effect from the LHU heading error; ``tests/test_nav.py`` tests the recovery). Returns
+    vector wraps round and the point set no longer describes the prior (docs/guide/navigation.md gives
+    the effect from the LHU heading error; ``tests/test_nav.py`` tests the recovery). Returns
     ``(P0', s)``: the attitude rows and columns scaled by ``s <= 1`` (``P0'
     = S P0 S``, still positive definite) so that the largest attitude offset of any point is
     ``max_angle``; ``s = 1`` (``P0`` unchanged) if it already is, and always for the EKF.

@@ -63,7 +63,7 @@ class StudySetup:
     # default), or the in-run instability only (False, KF-GINS style). The simulation always
     # draws the turn-on constant once per run; with False the filter's bias model (mean decaying
     # with T, tight in-run sigma) is mis-specified for large turn-on biases and the filters
-    # become overconfident (tests/test_nav.py; the README's Table 1 section).
+    # become overconfident (tests/test_nav.py; docs/results/reproductions.md).
     q_includes_turn_on: bool = True
     # Multipliers of the preset (the simulated sensor and the filter's Q and P0 together): the
     # white noise (ARW, VRW) and every bias and scale-factor sigma (in-run and turn-on); and of
