@@ -5,8 +5,11 @@ calls one library function and prints; no command imports another."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..filters import FILTER_NAMES as FILTER_CHOICES
@@ -18,9 +21,55 @@ __all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "sw
 
 #: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
-#: 4 the filter failed numerically (nothing written).
+#: 4 the filter failed numerically (nothing written); 130 interrupted by SIGINT (Ctrl-C), 143 by
+#: SIGTERM (128 + the signal's number, as a shell reports a process the signal ended).
 EXIT_INPUT_ERROR = 1
 EXIT_FILTER_FAILED = 4
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) while a command runs, raised like Ctrl-C's KeyboardInterrupt so that
+    the same cleanup runs (outputs left as they were; docs/guide/faults-outputs.md)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _signals_as_exceptions():
+    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (their default
+    action would end the process without cleanup); the earlier handlers are restored after.
+    Only in the main thread (where Python runs signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    before = {n: signal.signal(getattr(signal, n), _terminate) for n in names}
+    try:
+        yield
+    finally:
+        for n, handler in before.items():
+            signal.signal(getattr(signal, n), handler)
+
+
+def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
+    """The one line for an interrupted command, and its exit status (130 SIGINT, 128 + N)."""
+    signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+    name = "Ctrl-C (SIGINT)" if signum == signal.SIGINT else signal.Signals(signum).name
+    folder, committed = getattr(exc, "jaxnav_output", (None, False))
+    if folder is None:
+        what = "nothing was written" if command == "run" else "what it had written may be incomplete"
+    elif committed:
+        what = f"after its outputs were written to {folder}"
+    else:
+        what = f"nothing was written; {folder} holds what it held before"
+    print(f"jaxnav {command}: interrupted by {name}: {what}", file=sys.stderr)
+    return 128 + int(signum)
 
 IMU_CHOICES = tuple(IMU_PRESETS)
 SCENARIOS = tuple(SCENARIO_DEFAULTS)
@@ -283,6 +332,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    try:
+        with _signals_as_exceptions():
+            return _dispatch(args)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: one line, no traceback
+        return _interrupted(args.command, exc)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     if args.command in ("mc", "reproduce"):
         # mc with run_mc's default chunks on one host: as many devices as pad the fewest runs
         fit = args.command == "mc" and not args.chunk and not getattr(args, "distributed", False)

@@ -9,7 +9,7 @@ import sys
 
 from .. import io as nio
 from ..nav import DEFAULT_PRESETS, PAPER_TABLE1, default_study
-from ..pipeline import alignment_summary, run_config
+from ..pipeline import alignment_summary, check_inputs_outside, run_config
 
 
 def print_default(seed: int = 0) -> None:
@@ -45,6 +45,7 @@ def command(args: argparse.Namespace) -> int:
         print_default(seed=args.seed)
         return 0
     cfg = nio.load_config(args.config)
+    check_inputs_outside(cfg.outputpath, [("the config", args.config)])
     report = run_config(cfg, filter_name=args.filter, gnss=not args.no_gnss, truth_path=args.truth,
                         smooth_run=args.smooth)
     p = report.problem

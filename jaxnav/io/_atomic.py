@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "fsync_folder"]
 
 
 def _default_mode() -> int:
@@ -44,6 +44,7 @@ def atomic_write(
 
     Raises:
         FileNotFoundError: If the folder of ``path`` does not exist.
+        OSError: From the file system (a full disk, ...), naming ``path``.
     """
     path = Path(path)
     folder = path.parent
@@ -63,8 +64,27 @@ def atomic_write(
             os.fsync(stream.fileno())
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            # a failed write() names no file: say which one (a full disk, a quota)
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         raise
+    fsync_folder(folder)
     return path
+
+
+def fsync_folder(folder: str | os.PathLike[str]) -> None:
+    """Flush a folder's entries (renames, new and removed names) to disk, so that they survive
+    a power cut as well as a killed process; a no-op where folders cannot be opened (Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass  # some file systems do not sync folders; the renames are still atomic
+    finally:
+        os.close(fd)

@@ -34,9 +34,15 @@ from ._mc_files import SWEEP_METRICS as SWEEP_METRICS
 from ._mc_files import load_mc as load_mc
 from ._mc_files import save_mc as save_mc
 from ._mc_files import save_sweep as save_sweep
+from ._outputs import JOURNAL_NAME as JOURNAL_NAME
+from ._outputs import LOCK_NAME as LOCK_NAME
 from ._outputs import OUTPUT_NAMES as OUTPUT_NAMES
+from ._outputs import STAGE_PREFIX as STAGE_PREFIX
+from ._outputs import OutputFolder as OutputFolder
 from ._outputs import check_input_file as check_input_file
+from ._outputs import check_inputs_outside as check_inputs_outside
 from ._outputs import check_output_folder as check_output_folder
+from ._outputs import recover_output_folder as recover_output_folder
 from ._outputs import write_output_set as write_output_set
 from ._problem import InitialState as InitialState
 from ._problem import NavProblem as NavProblem

@@ -25,7 +25,7 @@ from ..ins import STATE, TANGENT
 from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after, smooth_navigation
 from . import _plots
 from ._evaluate import outage_windows
-from ._outputs import check_input_file, check_output_folder, write_output_set
+from ._outputs import OutputFolder, check_input_file, check_inputs_outside
 from ._problem import NavProblem, build_problem
 
 __all__ = ["NavSolution", "RunReport", "Check", "solve", "smooth", "nav_data", "run_config", "compare_truth",
@@ -230,6 +230,7 @@ class RunReport:
     checks: tuple = ()
     outputs: tuple = ()
     smoothed: NavSolution | None = None
+    recovered: tuple = ()  # what was done about an interrupted earlier run (OutputFolder.notes)
 
     @property
     def failed(self) -> tuple[Check, ...]:
@@ -244,7 +245,8 @@ class RunReport:
         if not p.aided:
             return dict(mode="ins", samples=int(len(s.t)), start=float(p.si.starttime),
                         end=float(s.t[-1]), imu_gaps=gaps, outputs=list(self.outputs),
-                        output=str(self.output / "navresult.nav"))
+                        output=str(self.output / "navresult.nav"),
+                        **({"recovered": list(self.recovered)} if self.recovered else {}))
         n_upd = s.fixes_used
         sig = s.sigma[-1]
         D = TANGENT
@@ -280,6 +282,8 @@ class RunReport:
                                    max_std=dict(position_m=sg[:, D.pos].max(axis=0).tolist(),
                                                 attitude_deg=np.degrees(
                                                     sg[:, D.att].max(axis=0)).tolist()))
+        if self.recovered:
+            out["recovered"] = list(self.recovered)
         out["outputs"] = list(self.outputs)
         return out
 
@@ -423,8 +427,21 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
     are written all or nothing (:func:`jaxnav.pipeline.write_output_set`). The self-checks
     (:func:`self_checks`) are in ``report.checks`` and ``summary.json``; failing ones do not
     stop the writing (the caller decides: ``jaxnav run`` exits with status 3).
+
+    The output folder is locked from the first check to the last file (a second run into it is
+    refused), and what an interrupted earlier run left there is recovered first
+    (:class:`jaxnav.pipeline.OutputFolder`). An input file that the output set would replace
+    (``--truth OUTPUTPATH/navresult.nav``) is refused.
     """
-    check_output_folder(cfg.outputpath)
+    check_inputs_outside(cfg.outputpath, [("--truth", truth_path)] + [
+        (k, getattr(cfg, k, None)) for k in ("imupath", "gnsspath", "imutag")])
+    with OutputFolder(cfg.outputpath) as out:
+        return _run_locked(out, cfg, filter_name=filter_name, gnss=gnss, truth_path=truth_path,
+                           plots=plots, progress=progress, smooth_run=smooth_run)
+
+
+def _run_locked(out: OutputFolder, cfg, *, filter_name, gnss, truth_path, plots, progress,
+                smooth_run) -> RunReport:
     truth = None
     if truth_path is not None:
         check_input_file(truth_path, "--truth")
@@ -440,6 +457,7 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
     report = RunReport(problem=problem, solution=solution, truth=comparison,
                        output=Path(problem.si.outputpath), checks=self_checks(problem, solution),
                        smoothed=smoothed)
+    report = dataclasses.replace(report, recovered=tuple(out.notes))
     writers, report = _writers(report, plots)
-    write_output_set(report.output, writers)
+    out.write(writers)
     return report
