@@ -421,8 +421,8 @@ class OutputFolder:
             raise RuntimeError("OutputFolder.write outside its `with` block")
         folder, steps = self.folder, _Steps()
         stage = Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=folder))
-        steps("made the staging folder")
         try:
+            steps("made the staging folder")
             for name, write in writers.items():
                 try:
                     write(stage / name)
