@@ -459,6 +459,8 @@ class OutputFolder:
                 steps(f"placed {name}")
             if held.pending():  # SIGINT/SIGTERM meanwhile: it was not asked to finish
                 raise Interrupted("interrupted during the output swap")
+            fsync_folder(stage / _OLD)  # the renames reach the disk before the commit does
+            fsync_folder(folder)
             atomic_write(folder / JOURNAL_NAME, json.dumps(dict(journal, state="commit")) + "\n")
         except BaseException as exc:
             try:
