@@ -86,7 +86,16 @@ for line in sys.stdin:
                 calls[0] += 1
                 if calls[0] == k:
                     os.kill(os.getpid(), sig)
-            out._step_hook = hook
+            if req["at_rename"]:  # before the k-th os.replace instead: any writer's renames
+                real_replace, count = os.replace, [0]
+                def replace(a, b, k=req["k"], sig=req["sig"]):
+                    count[0] += 1
+                    if count[0] == k:
+                        os.kill(os.getpid(), sig)
+                    return real_replace(a, b)
+                os.replace = replace
+            else:
+                out._step_hook = hook
             if req["new"] is None:
                 with out.OutputFolder(req["folder"]):
                     pass
@@ -128,9 +137,10 @@ def child():
     server = subprocess.Popen([sys.executable, "-c", _SERVER, str(root)], stdin=subprocess.PIPE,
                               stdout=subprocess.PIPE, text=True)
 
-    def run(folder, new, k, sig):
+    def run(folder, new, k, sig, at_rename=False):
         server.stdin.write(json.dumps(dict(folder=str(folder), new=None if new is None else
-                                           list(new), k=k, sig=int(sig))) + "\n")
+                                           list(new), k=k, sig=int(sig), at_rename=at_rename))
+                           + "\n")
         server.stdin.flush()
         return int(server.stdout.readline())
 
@@ -196,6 +206,26 @@ def test_every_step_leaves_the_old_or_the_new_set(tmp_path, child, case, sig):
         committed = steps.index("committed") + 1
         assert now == ("new" if k >= committed else "old"), (k, steps[k - 1])
     assert seen == {"old", "new"} or not old
+
+
+def test_a_kill_before_any_rename_leaves_the_old_set(tmp_path, child):
+    """SIGKILL just before each os.replace the writer makes (counted in the child, whatever the
+    writer's own steps are), until a write runs through: after the next run's recovery the
+    earlier set, whole (the last rename is the commit)."""
+    CASES_NOW.update(old=AIDED, new=INS)
+    k = 0
+    while True:
+        k += 1
+        folder = tmp_path / f"r{k}"
+        _fill(folder, AIDED)
+        status = child(folder, INS, k, signal.SIGKILL, at_rename=True)
+        _recover(folder)
+        if status == 0:
+            assert _state(folder) == "new"
+            break
+        assert status == -signal.SIGKILL
+        assert _state(folder) == "old", (k, _state(folder))
+    assert k > len(AIDED) + len(INS)  # every move aside and every placement was a kill point
 
 
 @pytest.mark.parametrize("every", [pytest.param(False, id="two swap steps"),
