@@ -312,8 +312,8 @@ class OutputFolder:
 
     Entering checks the folder (:func:`check_output_folder`), makes it if it is missing, takes
     its lock and recovers what an interrupted run left (:func:`recover_output_folder`;
-    :attr:`notes` says what, and each line is printed on stderr). Leaving releases the lock, and removes the
-    folders it made if the run failed before writing.
+    :attr:`notes` says what, and each line is printed on stderr). Leaving releases the lock,
+    and removes the folders it made if the run failed before writing.
 
     Raises:
         ValueError: if the folder is unusable or another run holds it (naming it and the
@@ -449,8 +449,8 @@ class OutputFolder:
             atomic_write(folder / JOURNAL_NAME, json.dumps(journal) + "\n")
         except OSError as exc:
             raise _describe(exc, folder / JOURNAL_NAME, folder) from exc
-        steps("wrote the journal")
         try:
+            steps("wrote the journal")
             for name in old:
                 os.replace(folder / name, stage / _OLD / name)
                 steps(f"moved earlier {name} aside")
