@@ -100,6 +100,7 @@ nav:
       - Studies you design: guide/studies.md
       - Noise learning: guide/noise-learning.md
       - Faults and exit statuses: guide/faults.md
+      - Outputs that survive interruption: guide/faults-outputs.md
       # The other helpers' pages are added here at merge: guide/faults-outputs.md,
       # guide/faults-checks.md, guide/motion-files.md, guide/walk.md.
   - Results:
