@@ -19,6 +19,11 @@ is that at the last held-back fix at or before ``start + h`` inside the window (
 30 s up to ``outagelen``), and "end" at the last fix inside the window. The statistics are given for the
 aided fixes (outside outages), for the aided fixes at least ``SETTLE`` s after the start and
 after each outage's end (the filter has re-converged), and for the fixes inside outages.
+
+Sigmas: with the solution's std file beside it (:func:`std_path_for`), the error at each
+held-back fix is also divided by the solution's own 1-sigma (with the fix's std), and the NEES
+at each outage's end is computed; :mod:`jaxnav.pipeline._sigma_checks` says how and turns them
+into self-checks (``Evaluation.checks``; ``jaxnav evaluate`` exits with status 3 on a failure).
 """
 
 from __future__ import annotations
@@ -35,9 +40,10 @@ from .. import ins
 from .. import io as nio
 from ..ins import STATE
 from ._data import read_gnss
+from ._sigma_checks import sigma_checks, sigma_summary
 
 __all__ = ["antenna_errors", "outage_windows", "evaluate", "stats", "Evaluation", "HORIZONS",
-           "std_path_for", "plot_evaluation",
+           "std_path_for", "plot_evaluation", "held_back_errors",
            "SETTLE"]
 
 HORIZONS = (10.0, 20.0, 30.0)
@@ -84,18 +90,18 @@ def stats(x: np.ndarray) -> dict:
 
 def outage_windows(si: nio.NavConfigSI, t0: float, t1: float) -> list[tuple[float, float]]:
     """The config's outage windows ``(start, end)`` that lie wholly inside ``[t0, t1]``."""
+    return [(s, s + si.outagelen) for s in _outage_starts(si, t1)
+            if s >= t0 and s + si.outagelen <= t1]
+
+
+def _outage_starts(si: nio.NavConfigSI, t1: float) -> list[float]:
+    """Every outage start before ``t1``: one when ``outageperiod`` is 0, else one per period."""
     if not si.isuseoutage:
         return []
-    period = si.outageperiod if si.outageperiod > 0 else math.inf
-    out, k = [], 0
-    while si.outagetime + k * period < t1:
-        s = si.outagetime + k * period
-        if s >= t0 and s + si.outagelen <= t1:
-            out.append((s, s + si.outagelen))
-        k += 1
-        if not math.isfinite(period):
-            break
-    return out
+    if not si.outageperiod > 0:
+        return [float(si.outagetime)] if si.outagetime < t1 else []
+    n = max(0, math.ceil((t1 - si.outagetime) / si.outageperiod))
+    return [float(si.outagetime + k * si.outageperiod) for k in range(n)]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -111,7 +117,11 @@ class Evaluation:
         outage_windows: Per window: ``start``, ``end``, ``n``, ``horizontal_at_<h>s``,
             ``horizontal_end``, ``vertical_end``, ``t_end``, ``horizontal_max``.
         outage_summary: Mean, RMS, median and maximum over the windows of each of those.
-        t, err_ned, horizontal, vertical, in_outage: Per reference fix (not in the JSON).
+        sigma: Error / sigma ratios and the outage-end NEES
+            (:func:`jaxnav.pipeline._sigma_checks.sigma_summary`); ``None`` without a std file.
+        checks: The self-checks on ``sigma`` (:func:`jaxnav.pipeline._sigma_checks.sigma_checks`).
+        t, err_ned, horizontal, vertical, in_outage: Per reference fix (not in the JSON);
+        sigma_ned: Per fix, the combined 1-sigma N, E, D [m] (``None`` without a std file).
     """
 
     nav: str
@@ -129,12 +139,24 @@ class Evaluation:
     horizontal: np.ndarray
     vertical: np.ndarray
     in_outage: np.ndarray
+    sigma: dict | None = None
+    checks: tuple = ()
+    sigma_ned: np.ndarray | None = None
+
+    @property
+    def failed(self) -> tuple:
+        """The self-checks that failed."""
+        return tuple(c for c in self.checks if not c.ok)
 
     def to_json(self) -> dict:
-        """The JSON report: every field but the per-fix arrays."""
-        arrays = ("t", "err_ned", "horizontal", "vertical", "in_outage")
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name not in arrays}
+        """The JSON report: every field but the per-fix arrays; the checks by name."""
+        arrays = ("t", "err_ned", "horizontal", "vertical", "in_outage", "sigma_ned", "checks")
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+               if f.name not in arrays}
+        out["checks"] = {c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message)
+                         for c in self.checks}
+        out["failed_checks"] = [c.name for c in self.failed]
+        return out
 
 
 def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
@@ -153,17 +175,18 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
     err = antenna_errors(nav, t, np.column_stack([g.lat_rad, g.lon_rad, g.h])[ref], si.antlever)
     hor, ver = np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2])
     inside = ep.in_outage[ref]
-    windows = []
+    sig = None
+    std_file = std_path_for(path)
+    if std_file.is_file():  # the solution's own sigma with the fix's, at the fix times
+        sd = nio.read_state_std(std_file)
+        own = np.column_stack([np.interp(t, sd.t, sd.pos[:, i]) for i in range(3)])
+        fix_std = np.nan_to_num(np.maximum(g.std_ned[ref], 0.0))  # 0 where the file has none
+        sig = np.sqrt(own**2 + fix_std**2)
+    windows, ends = [], []
     settled = ~inside & (t >= nav.t[0] + SETTLE)
-    if si.isuseoutage:  # every window's end, also of windows cut by the solution's span
-        period = si.outageperiod if si.outageperiod > 0 else math.inf
-        k = 0
-        while si.outagetime + k * period < nav.t[-1]:
-            e = si.outagetime + k * period + si.outagelen
-            settled &= ~((t >= e) & (t < e + SETTLE))
-            k += 1
-            if not math.isfinite(period):
-                break
+    for s0 in _outage_starts(si, float(nav.t[-1])):  # every window's end, also of windows
+        e = s0 + si.outagelen                          # cut by the solution's span
+        settled &= ~((t >= e) & (t < e + SETTLE))
     for s, e in outage_windows(si, float(nav.t[0]), float(nav.t[-1])):
         w = (t >= s) & (t < e)
         if not w.any():
@@ -176,13 +199,20 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
         k = np.flatnonzero(w)
         row.update(horizontal_end=float(hor[k[-1]]), vertical_end=float(ver[k[-1]]),
                    t_end=float(t[k[-1]]), horizontal_max=float(hor[w].max()))
+        if sig is not None:
+            row.update(sigma_horizontal_end=float(np.hypot(*sig[k[-1], :2])),
+                       ratio_end=float(hor[k[-1]] / np.hypot(*sig[k[-1], :2])))
         windows.append(row)
+        ends.append(int(k[-1]))
     per_h = {}
     for key in [f"horizontal_at_{hz:g}s" for hz in HORIZONS] + ["horizontal_end"]:
         vals = [w[key] for w in windows if w.get(key) is not None]
         if vals:
             per_h[key] = dict(mean=float(np.mean(vals)), rms=float(np.sqrt(np.mean(np.square(vals)))),
                               median=float(np.median(vals)), max=float(np.max(vals)))
+    sigma = None if sig is None else dict(
+        std_file=str(std_file), **sigma_summary(err, sig, dict(
+            aided=~inside, aided_settled=settled, outage=inside), ends))
     return Evaluation(
         nav=str(path), reference=str(si.gnsspath), lever_arm_m=si.antlever.tolist(),
         span=[float(nav.t[0]), float(nav.t[-1])], held_back_fixes=int(ref.sum()),
@@ -192,7 +222,19 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
         outage=dict(horizontal=stats(hor[inside]), vertical=stats(ver[inside])),
         outage_windows=windows, outage_summary=per_h,
         t=t, err_ned=err, horizontal=hor, vertical=ver, in_outage=inside,
+        sigma=sigma, checks=sigma_checks(sigma), sigma_ned=sig,
     )
+
+
+def held_back_errors(nav: nio.NavData, ep, lever_arm) -> tuple[np.ndarray, ...]:
+    """The held-back fixes of ``ep`` (:class:`jaxnav.pipeline.GnssEpochs`) within the span of
+    ``nav``: their times, NED antenna errors of ``nav`` there (:func:`antenna_errors`),
+    whether each lies inside an outage, and their positions [lat rad, lon rad, h m] (for the
+    run's plots)."""
+    g = ep.gnss
+    ref = ep.held & (g.t >= nav.t[0]) & (g.t <= nav.t[-1])
+    pos = np.column_stack([g.lat_rad, g.lon_rad, g.h])[ref]
+    return g.t[ref], antenna_errors(nav, g.t[ref], pos, lever_arm), ep.in_outage[ref], pos
 
 
 def std_path_for(nav_path: Path) -> Path:

@@ -24,7 +24,7 @@ from ..filters import display_name
 from ..ins import STATE, TANGENT
 from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after, smooth_navigation
 from . import _plots
-from ._evaluate import outage_windows
+from ._evaluate import held_back_errors, outage_windows
 from ._outputs import check_input_file, check_output_folder, write_output_set
 from ._problem import NavProblem, build_problem
 
@@ -359,22 +359,34 @@ def _writers(report: RunReport, plots: bool) -> tuple[dict, RunReport]:
             fx = np.asarray(chart(jnp.asarray(p.fixes.pos))) if len(p.fixes) else np.zeros((0, 3))
             rej_t = s.fix_t[s.fix_rejected]
             rej = fx[np.isin(np.round(p.fixes.t, 6), np.round(rej_t, 6))] if len(rej_t) else None
+            applied = np.isin(np.round(p.fixes.t, 6), np.round(s.fix_t[~s.fix_rejected], 6))
             name = display_name(p.filter_name)
             err = None if report.truth is None else report.truth.err
             outages = outage_windows(p.si, float(s.t[0]), float(s.t[-1]))
             still = () if p.aids is None else p.aids.intervals
             sm_ne = (None if report.smoothed is None else
                      np.asarray(chart(jnp.asarray(report.smoothed.mean[:, S.pos]))))
+            hb_t, hb_err, hb_out, hb_pos = (held_back_errors(nav_data(s.t, s.mean), p.gnss,
+                                                             p.si.antlever)
+                                            if p.gnss is not None else (np.zeros(0),) * 4)
+            hb_ne = np.asarray(chart(jnp.asarray(hb_pos[hb_out]))) if hb_out.any() else None
+            blind = _plots.unaided_mask(s.t, p.fixes.t[applied]) & ~_plots._spans(s.t, outages)
             w["trajectory.png"] = lambda path: _plots.plot_trajectory(
-                path, ne[:, 0], ne[:, 1], fx[:, 0], fx[:, 1], title=f"{name} solution",
+                path, ne[:, 0], ne[:, 1], fx[applied, 0],
+                fx[applied, 1], title=f"{name} solution",
                 rejected=None if rej is None else (rej[:, 0], rej[:, 1]), t=s.t,
                 outages=outages, standstill=still,
-                smoothed=None if sm_ne is None else (sm_ne[:, 0], sm_ne[:, 1]))
+                smoothed=None if sm_ne is None else (sm_ne[:, 0], sm_ne[:, 1]),
+                held_back=None if hb_ne is None else (hb_ne[:, 0], hb_ne[:, 1]),
+                fix_t=p.fixes.t[applied])
             w["errors.png"] = lambda path: _plots.plot_errors(
                 path, s.t - s.t[0], err, sig[:, D.nav],
-                title=f"{name}: errors and 3-sigma" if err is not None
-                else f"{name}: 3-sigma envelopes (no truth)",
-                outages=[(a - s.t[0], b - s.t[0]) for a, b in outages])
+                title=f"{name}: errors and 3-sigma" if err is not None else
+                f"{name}: 3-sigma envelopes and the error at {len(hb_t)} held-back fixes" if len(hb_t)
+                else f"{name}: 3-sigma envelopes (no truth, no held-back fixes)",
+                outages=[(a - s.t[0], b - s.t[0]) for a, b in outages],
+                fix_errors=(hb_t - s.t[0], hb_err) if len(hb_t) else None,
+                unaided=blind, t0=float(s.t[0]))
     sm = report.smoothed
     if sm is not None:
         w["smoothed.nav"] = lambda path: nio.write_nav(path, nav_data(sm.t, sm.mean))
