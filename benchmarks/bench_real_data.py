@@ -1,13 +1,28 @@
-"""Accuracy on the real drive (``examples/rtklibexplorer_drive``) with simulated GNSS outages:
-several outage schedules (starts, periods) and lengths (10/20/30 s), forward and smoothed,
-each aid on and off, EKF and ACKF. The score is the horizontal error of the antenna at the last
-held-back RTK fix inside each outage (``jaxnav evaluate``'s ``horizontal_end``), and the
-settled aided RMS; the filter's NIS on the fixes it used says whether it is consistent.
+"""Accuracy on the two real logs with simulated GNSS outages: the car drive
+(``examples/rtklibexplorer_drive``) and the handheld walk (``examples/rtklibexplorer_walk``).
 
-    python benchmarks/bench_real_data.py            # all cases (about 20 min on 2 cores)
-    python benchmarks/bench_real_data.py --quick    # the 20 s schedule only
+The score is the horizontal error of the antenna at the last held-back RTK fix inside each
+outage (``jaxnav evaluate``'s ``horizontal_end``), beside the solution's own sigma there
+(``ratio_end`` = error / 1-sigma, and the sigma block of the evaluation: the median ratio inside
+the outages and the outage-end NEES; ``jaxnav.pipeline._sigma_checks``), and two baselines:
 
-Writes ``benchmarks/results/bench_real_data.json`` and prints a Markdown table.
+* **last-fix hold**: standing still at the last fix the filter got before the outage (the
+  horizontal distance from that fix to the held-back fix at the outage's end, computed with
+  pymap3d from the .pos file alone);
+* **the publisher's EKF** (rtklibexplorer's 15-state ``GNSS_IMU.py``): not computed here: its
+  source is not in this repository or in the shared data (only the walk's settings file,
+  ``walk_config.py``, is), so no figure is claimed for it.
+
+Drive: outage schedules (start, period, length) over the whole drive, forward and smoothed,
+each aid on and off, EKF and ACKF. Walk: one 20 s outage per run (:data:`WALK_WINDOWS`: the fixed
+part of the walk is 71 s after the filter's start, too short for several windows with the
+filter re-converged between them), the example's config and variants of the choices that
+matter (IMU noise, alignment window).
+
+    python benchmarks/bench_real_data.py            # every case
+    python benchmarks/bench_real_data.py --quick    # fewer cases (drive: the example's aids)
+
+Writes ``benchmarks/results/bench_real_data.json`` and prints Markdown tables.
 """
 
 from __future__ import annotations
@@ -20,15 +35,17 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pymap3d
 from _machine import cpu_model
 
 from jaxnav import io as nio
-from jaxnav.pipeline import evaluate, run_config
+from jaxnav.pipeline import evaluate, read_gnss, run_config
 
 HERE = Path(__file__).resolve().parent
 EXAMPLE = HERE.parent / "examples" / "rtklibexplorer_drive" / "config.yaml"
+WALK = HERE.parent / "examples" / "rtklibexplorer_walk" / "config.yaml"
 
-#: (start [s of week], period [s]) of the outage schedules.
+#: (start [s of week], period [s]) of the drive's outage schedules.
 SCHEDULES = ((243340.0, 60.0), (243330.0, 50.0), (243355.0, 70.0))
 LENGTHS = (10.0, 20.0, 30.0)
 AIDS = {
@@ -38,65 +55,188 @@ AIDS = {
     "nhc": dict(gnssvel=False, zupt=False, nhc=True),
     "all (example)": dict(gnssvel=True, zupt=True, nhc=True),
 }
+#: The walk's outage starts [s of week]: 20 s each, one per run, every 10 s from 8 s after the
+#: filter's start (408656.75 s) to the end of the fixed solution (408727.75 s).
+WALK_WINDOWS = (408665.0, 408675.0, 408685.0, 408695.0, 408705.0)
+WALK_LENGTH = 20.0
+_CLEAN = dict(alignmargin=9.3, alignminstatic=1.5)
+#: name -> (config keys, imunoise keys) of the walk variants; "example" is the example's config.
+WALK_VARIANTS = {
+    "example": ({}, {}),
+    "default alignment window": ({"alignmargin": 1.0, "alignminstatic": 5.0}, {}),
+    "arw 2.28 (publisher factor 1)": ({}, {"arw": (2.28,) * 3}),
+    "arw 1.0": ({}, {"arw": (1.0,) * 3}),
+    "arw 9.1, vrw 0.41 (factor 1)": ({}, {"vrw": (0.41,) * 3}),
+    "bias random walks x40 (publisher)": ({}, {"gbstd": (232.0,) * 3, "abstd": (11650.0,) * 3}),
+    "no zupt": ({"zupt": False}, {}),
+    "no gnss velocity": ({"gnssvel": False}, {}),
+}
 
 
-def one(cfg, filt: str, smooth: bool, out: Path) -> dict:
+def last_fix_hold(cfg, windows) -> list[float | None]:
+    """Per outage window (``evaluate``'s rows): the horizontal distance [m] from the last fix
+    the filter used before the window to the held-back fix at the window's end (pymap3d)."""
+    ep = read_gnss(cfg.si())
+    g = ep.gnss
+    out = []
+    for w in windows:
+        before = np.flatnonzero(ep.used & (g.t < w["start"]))
+        k = int(np.argmin(np.abs(g.t - w["t_end"])))
+        if not before.size:
+            out.append(None)
+            continue
+        j = before[-1]
+        n, e, _ = pymap3d.geodetic2ned(np.degrees(g.lat_rad[j]), np.degrees(g.lon_rad[j]), g.h[j],
+                                       np.degrees(g.lat_rad[k]), np.degrees(g.lon_rad[k]), g.h[k])
+        out.append(float(np.hypot(n, e)))
+    return out
+
+
+def _score(cfg, nav: Path) -> dict:
+    ev = evaluate(cfg, nav)
+    ends = [w["horizontal_end"] for w in ev.outage_windows]
+    sg = ev.sigma or {}
+    return dict(settled_rms=ev.aided_settled["horizontal"]["rms"],
+                end_median=float(np.median(ends)), end_rms=float(np.sqrt(np.mean(np.square(ends)))),
+                end_max=float(np.max(ends)), ends=ends,
+                ratio_end=[w.get("ratio_end") for w in ev.outage_windows],
+                sigma_end=[w.get("sigma_horizontal_end") for w in ev.outage_windows],
+                nees_end=sg.get("outage_end", {}).get("nees"),
+                ratio_outage=sg.get("outage", {}).get("horizontal"),
+                ratio_aided=sg.get("aided_settled", {}).get("horizontal"),
+                failed_checks=[c.name for c in ev.failed],
+                max_in_outage=float(max(w["horizontal_max"] for w in ev.outage_windows)),
+                windows=[[w["start"], w["end"]] for w in ev.outage_windows])
+
+
+def one(cfg, filt: str | None, smooth: bool, out: Path) -> dict:
     cfg = cfg.replace(outputpath=out)
     t0 = time.time()
     rep = run_config(cfg, filter_name=filt, plots=False, progress=False, smooth_run=smooth)
-    res = dict(seconds=time.time() - t0, nis_mean=rep.summary()["nis_mean"])
+    res = dict(seconds=time.time() - t0, nis_mean=rep.summary()["nis_mean"],
+               run_failed_checks=[c.name for c in rep.failed])
     for name in (("navresult", "smoothed") if smooth else ("navresult",)):
-        ev = evaluate(cfg, out / f"{name}.nav")
-        ends = [w["horizontal_end"] for w in ev.outage_windows]
-        res[name] = dict(settled_rms=ev.aided_settled["horizontal"]["rms"],
-                         end_median=float(np.median(ends)), end_rms=float(np.sqrt(np.mean(
-                             np.square(ends)))), end_max=float(np.max(ends)), ends=ends,
-                         max_in_outage=float(max(w["horizontal_max"] for w in ev.outage_windows)))
+        res[name] = _score(cfg, out / f"{name}.nav")
+    res["last_fix_hold"] = last_fix_hold(cfg, evaluate(cfg, out / "navresult.nav").outage_windows)
     return res
+
+
+def _med(v):
+    v = [x for x in v if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def drive_rows(quick: bool, tmp: Path) -> list:
+    base = nio.load_config(EXAMPLE)
+    cases = []
+    for filt in ("ekf", "ackf"):  # the aids on and off: 20 s outages, first schedule
+        for aid, keys in AIDS.items():
+            if not quick or aid == "all (example)":
+                cases.append((filt, aid, keys, SCHEDULES[0], 20.0))
+    if not quick:  # every schedule and length with the example's aids (EKF; the filters
+        for sched in SCHEDULES:  # agree to centimetres once aligned, see the ablation rows)
+            for length in LENGTHS:
+                if not (sched == SCHEDULES[0] and length == 20.0):
+                    cases.append(("ekf", "all (example)", AIDS["all (example)"], sched, length))
+    rows = []
+    for i, (filt, aid, keys, (start, period), length) in enumerate(cases):
+        cfg = base.replace(isuseoutage=True, outagetime=start, outageperiod=period,
+                           outagelen=length, **keys)
+        r = one(cfg, filt, True, tmp / f"drive{i}")
+        rows.append(dict(log="drive", filter=filt, aids=aid, start=start, period=period,
+                         length=length, **r))
+        f, s = r["navresult"], r["smoothed"]
+        print(f"drive {filt:5} {aid:14} {start:.0f}/{period:.0f}/{length:.0f}: forward median "
+              f"{f['end_median']:.2f} (RMS {f['end_rms']:.2f}, max {f['end_max']:.2f}) m, ratio "
+              f"median {_med(f['ratio_end']):.2f}; smoothed median {s['end_median']:.2f} (max in "
+              f"outage {s['max_in_outage']:.2f}) m; hold median {_med(r['last_fix_hold']):.2f} m; "
+              f"NIS {r['nis_mean']:.2f}, {r['seconds']:.0f} s", flush=True)
+    return rows
+
+
+def walk_rows(quick: bool, tmp: Path) -> list:
+    base = nio.load_config(WALK)
+    rows = []
+    for v, (keys, noise) in WALK_VARIANTS.items():
+        if quick and v not in ("example", "arw 2.28 (publisher factor 1)", "arw 1.0",
+                               "default alignment window"):
+            continue
+        cfg0 = base.replace(imunoise=base.imunoise.replace(**noise), **keys)
+        per = []
+        for s in WALK_WINDOWS:
+            cfg = cfg0.replace(isuseoutage=True, outagetime=s, outagelen=WALK_LENGTH,
+                               outageperiod=1000.0)
+            per.append(one(cfg, None, v == "example", tmp / f"walk_{len(rows)}_{s:.0f}"))
+        fw = [p["navresult"] for p in per]
+        ends = [f["ends"][0] for f in fw]
+        row = dict(log="walk", variant=v, keys=keys, imunoise=noise, length=WALK_LENGTH,
+                   windows=[[s, s + WALK_LENGTH] for s in WALK_WINDOWS], ends=ends,
+                   end_median=float(np.median(ends)), end_max=float(np.max(ends)),
+                   ratio_end=[f["ratio_end"][0] for f in fw],
+                   nees_end=[f["nees_end"][0] for f in fw],
+                   ratio_outage_median=[f["ratio_outage"]["median"] for f in fw],
+                   failed_checks=[f["failed_checks"] for f in fw],
+                   last_fix_hold=[p["last_fix_hold"][0] for p in per],
+                   nis_mean=[p["nis_mean"] for p in per],
+                   seconds=float(sum(p["seconds"] for p in per)))
+        if "smoothed" in per[0]:
+            sm = [p["smoothed"] for p in per]
+            row["smoothed_max_in_outage"] = [s_["max_in_outage"] for s_ in sm]
+            row["smoothed_ratio_outage_median"] = [s_["ratio_outage"]["median"] for s_ in sm]
+        row["ratio_end_median"] = _med(row["ratio_end"])
+        rows.append(row)
+        print(f"walk {v:34}: forward median {row['end_median']:.2f} m (windows "
+              + ", ".join(f"{e:.1f}" for e in ends) + "), error/sigma at the end "
+              + ", ".join(f"{x:.2f}" for x in row["ratio_end"])
+              + f"; hold {', '.join(f'{x:.1f}' for x in row['last_fix_hold'])} m; NIS "
+              f"{np.mean(row['nis_mean']):.2f}; {row['seconds']:.0f} s", flush=True)
+    return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="the first schedule, 20 s, only")
+    ap.add_argument("--quick", action="store_true",
+                    help="the drive's example aids on the first schedule; four walk variants")
+    ap.add_argument("--only", choices=("drive", "walk"), help="one log only")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "bench_real_data.json")
     args = ap.parse_args()
-    base = nio.load_config(EXAMPLE)
-    rows = []
     tmp = Path(tempfile.mkdtemp(prefix="jaxnav_real_"))
-    cases = []
-    for filt in ("ekf", "ackf"):  # the aids on and off: 20 s outages, first schedule
-        for aid, keys in AIDS.items():
-            cases.append((filt, aid, keys, SCHEDULES[0], 20.0))
-    if not args.quick:  # every schedule and length with the example's aids (EKF; the filters
-        for filt in ("ekf",):  # agree to centimetres once aligned, see the ablation rows)
-            for sched in SCHEDULES:
-                for length in LENGTHS:
-                    if not (sched == SCHEDULES[0] and length == 20.0):
-                        cases.append((filt, "all (example)", AIDS["all (example)"], sched, length))
-    for i, (filt, aid, keys, (start, period), length) in enumerate(cases):
-        cfg = base.replace(isuseoutage=True, outagetime=start, outageperiod=period,
-                           outagelen=length, **keys)
-        r = one(cfg, filt, True, tmp / f"case{i}")
-        row = dict(filter=filt, aids=aid, start=start, period=period, length=length, **r)
-        rows.append(row)
-        f, s = r["navresult"], r["smoothed"]
-        print(f"{filt:5} {aid:14} {start:.0f}/{period:.0f}/{length:.0f}: forward median "
-              f"{f['end_median']:.2f} (RMS {f['end_rms']:.2f}, max {f['end_max']:.2f}) m, smoothed "
-              f"median {s['end_median']:.2f} (max in outage {s['max_in_outage']:.2f}) m, NIS "
-              f"{r['nis_mean']:.2f}, {r['seconds']:.0f} s", flush=True)
+    rows = []
+    if args.only != "walk":
+        rows += drive_rows(args.quick, tmp)
+    if args.only != "drive":
+        rows += walk_rows(args.quick, tmp)
     cpu = cpu_model() or platform.processor() or "unknown"
     doc = dict(machine=dict(cpu=cpu, cores=2, platform=platform.platform()),
-               example=str(EXAMPLE), rows=rows)
+               examples=dict(drive=str(EXAMPLE.relative_to(HERE.parent)),
+                             walk=str(WALK.relative_to(HERE.parent))),
+               quick=args.quick, publisher_ekf="not computed: GNSS_IMU.py is not available here",
+               rows=rows)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
-    print("\n| filter | aids | outages (start/period/length s) | forward end median / RMS / max [m] "
-          "| smoothed end median / max in outage [m] | NIS |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        f, s = r["navresult"], r["smoothed"]
-        print(f"| {r['filter'].upper()} | {r['aids']} | {r['start']:.0f}/{r['period']:.0f}/"
-              f"{r['length']:.0f} | {f['end_median']:.2f} / {f['end_rms']:.2f} / {f['end_max']:.2f}"
-              f" | {s['end_median']:.2f} / {s['max_in_outage']:.2f} | {r['nis_mean']:.2f} |")
+    drive = [r for r in rows if r["log"] == "drive"]
+    if drive:
+        print("\n| filter | aids | outages (start/period/length s) | forward end median / RMS / max [m] "
+              "| error / 1-sigma at the ends (median) | smoothed end median / max in outage [m] "
+              "| last-fix hold median [m] | NIS |")
+        print("|---|---|---|---|---|---|---|---|")
+        for r in drive:
+            f, s = r["navresult"], r["smoothed"]
+            print(f"| {r['filter'].upper()} | {r['aids']} | {r['start']:.0f}/{r['period']:.0f}/"
+                  f"{r['length']:.0f} | {f['end_median']:.2f} / {f['end_rms']:.2f} / "
+                  f"{f['end_max']:.2f} | {_med(f['ratio_end']):.2f} | {s['end_median']:.2f} / "
+                  f"{s['max_in_outage']:.2f} | {_med(r['last_fix_hold']):.2f} | "
+                  f"{r['nis_mean']:.2f} |")
+    walk = [r for r in rows if r["log"] == "walk"]
+    if walk:
+        print("\n| walk variant | forward end per window [m] | median [m] | error / 1-sigma at the "
+              "ends | last-fix hold [m] | mean NIS |")
+        print("|---|---|---|---|---|---|")
+        for r in walk:
+            print(f"| {r['variant']} | {', '.join(f'{e:.1f}' for e in r['ends'])} | "
+                  f"{r['end_median']:.2f} | {', '.join(f'{x:.2f}' for x in r['ratio_end'])} | "
+                  f"{', '.join(f'{x:.1f}' for x in r['last_fix_hold'])} | "
+                  f"{np.mean(r['nis_mean']):.2f} |")
 
 
 if __name__ == "__main__":

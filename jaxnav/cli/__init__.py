@@ -80,7 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Interpolate the solution to the GNSS fixes the filter did not use (thinned "
         "out by gnssdecimate or inside outages), place the antenna by the lever arm, and report "
         "horizontal/vertical error statistics and the horizontal error 10/20/30 s into each "
-        "outage window of the config's outage keys.")
+        "outage window of the config's outage keys; with the solution's std file beside it, "
+        "the error / 1-sigma ratio at those fixes and the NEES at each outage's end (exit "
+        "status 3 when they say the sigmas are far too small or too large).")
     ev.add_argument("config", help="the YAML configuration that produced the solution")
     ev.add_argument("--nav", type=Path, help="solution (default: OUTPUTPATH/navresult.nav)")
     ev.add_argument("--out", type=Path, help="also write the JSON report here")
