@@ -95,7 +95,7 @@ def test_check_limits_are_the_stated_ones():
     lo_r, hi_r = sc.RATIO_LIMITS
 
     def summary(median, nees_mean, n_end=4):
-        st = dict(n=sc.MIN_FIXES, median=median, p95=median, inside_3sigma=1.0)
+        st = dict(n=sc.MIN_RATIO_FIXES, median=median, p95=median, inside_3sigma=1.0)
         lo = stats.chi2.ppf(0.025, 3 * n_end) / n_end
         hi = stats.chi2.ppf(0.975, 3 * n_end) / n_end
         return dict(outage=dict(horizontal=st), outage_end=dict(
@@ -115,7 +115,7 @@ def test_check_limits_are_the_stated_ones():
         assert c.name == "outage_end_nees" and c.ok is ok
     # too few fixes in a group: no ratio check; no std file: no checks
     s, _, _ = summary(100.0, 3.0)
-    s["outage"]["horizontal"]["n"] = sc.MIN_FIXES - 1
+    s["outage"]["horizontal"]["n"] = sc.MIN_RATIO_FIXES - 1
     assert [c.name for c in sc.sigma_checks(s)] == ["outage_end_nees"]
     assert sc.sigma_checks(None) == ()
 

@@ -26,6 +26,7 @@ from ._evaluate import SETTLE as SETTLE
 from ._evaluate import Evaluation as Evaluation
 from ._evaluate import antenna_errors as antenna_errors
 from ._evaluate import evaluate as evaluate
+from ._evaluate import held_back_errors as held_back_errors
 from ._evaluate import outage_windows as outage_windows
 from ._evaluate import plot_evaluation as plot_evaluation
 from ._evaluate import stats as stats
@@ -59,6 +60,14 @@ from ._run import run_config as run_config
 from ._run import self_checks as self_checks
 from ._run import smooth as smooth
 from ._run import solve as solve
+from ._sigma_checks import HONEST as HONEST
+from ._sigma_checks import MIN_RATIO_FIXES as MIN_RATIO_FIXES
+from ._sigma_checks import NEES_FACTOR as NEES_FACTOR
+from ._sigma_checks import RATIO_LIMITS as RATIO_LIMITS
+from ._sigma_checks import ratio_stats as ratio_stats
+from ._sigma_checks import sigma_checks as sigma_checks
+from ._sigma_checks import sigma_ratios as sigma_ratios
+from ._sigma_checks import sigma_summary as sigma_summary
 from ._simulate import DEFAULT_SOW as DEFAULT_SOW
 from ._simulate import DEFAULT_WEEK as DEFAULT_WEEK
 from ._simulate import simulate_to_files as simulate_to_files

@@ -30,7 +30,7 @@ import numpy as np
 from ..filters import chi2_interval
 
 __all__ = ["sigma_ratios", "ratio_stats", "sigma_summary", "sigma_checks", "HONEST",
-           "RATIO_LIMITS", "NEES_FACTOR", "MIN_FIXES"]
+           "RATIO_LIMITS", "NEES_FACTOR", "MIN_RATIO_FIXES"]
 
 #: Medians and inside-3-sigma fractions of the ratios for honest Gaussian sigmas: the
 #: horizontal ratio with equal N and E sigmas (``r^2 = chi2(2) / 2``) and a one-axis ratio.
@@ -41,7 +41,7 @@ RATIO_LIMITS = (0.15, 5.0)
 #: The mean outage-end NEES fails when it is this many times below or above its 95 % band.
 NEES_FACTOR = 5.0
 #: A ratio check needs at least this many fixes in its group.
-MIN_FIXES = 10
+MIN_RATIO_FIXES = 10
 
 
 def sigma_ratios(err_ned: np.ndarray, sigma_ned: np.ndarray) -> dict:
@@ -88,7 +88,7 @@ def sigma_summary(err_ned, sigma_ned, groups: dict, end_index) -> dict:
 def sigma_checks(summary: dict | None) -> tuple:
     """Self-checks on :func:`sigma_summary`: the median horizontal ratio inside the outages
     and at the settled aided fixes within :data:`RATIO_LIMITS` (groups with at least
-    :data:`MIN_FIXES` fixes), and the mean outage-end NEES within :data:`NEES_FACTOR` of its
+    :data:`MIN_RATIO_FIXES` fixes), and the mean outage-end NEES within :data:`NEES_FACTOR` of its
     95 % band. ``None`` (no std file): no checks."""
     from ._run import Check
 
@@ -98,7 +98,7 @@ def sigma_checks(summary: dict | None) -> tuple:
     lo_r, hi_r = RATIO_LIMITS
     for group, what in (("outage", "inside the outages"), ("aided_settled", "at the aided fixes")):
         st = summary.get(group, {}).get("horizontal")
-        if st is None or st["n"] < MIN_FIXES:
+        if st is None or st["n"] < MIN_RATIO_FIXES:
             continue
         med = st["median"]
         ok = lo_r <= med <= hi_r
