@@ -21,11 +21,11 @@ gnssfloat: false               # fixed (Q=1) epochs only: the last 46 s of the l
 outputpath: "output"
 # Alignment (docs/config.md, "alignment"): levelled over the static start, heading from the GNSS
 # course once faster than 1 m/s (the publisher's yaw_align_min_vel), averaged over 1 s. The unit
-# lies still only until about 408642.7 s; from 408643 s it is handled (picked up, turned: gyro
-# spread per 0.5 s above 0.1 deg/s, turns up to 15 deg/s) although the GNSS speed stays below
-# 0.2 m/s until 408652 s. The default window (to 1 s before that) levels on the handling and
-# finds a y-gyro bias of +916 deg/h; cut to the 1.7 s of true rest (alignmargin 9.3 s,
-# alignminstatic 1.5 s) it is -550 deg/h (raw axes: 0.10, -0.15, 0.19 deg/s at rest).
+# lies still until about 408643 s; then it is handled (picked up, turned: gyro spread per
+# 0.5 s above 0.1 deg/s, turns up to 15 deg/s) although the GNSS speed stays below 0.2 m/s
+# until 408652.75 s. The default window (to 1 s before that) levels on the handling and finds a
+# body y-gyro bias of +916 deg/h; cut to the 2.5 s of rest, 408641.0-408643.4 s (alignmargin
+# 9.3 s, alignminstatic 1.5 s), it is -337 deg/h (x, y, z: 565, -337, -672 deg/h).
 # The body x axis of this mounting points along the walk, so the course is the heading.
 alignmargin: 9.3
 alignminstatic: 1.5
