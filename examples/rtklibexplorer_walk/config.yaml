@@ -1,6 +1,7 @@
 # jaxnav on a real walk: a handheld unit (raw MEMS IMU, same logger as the drive example, + u-blox
 # RTK, RTKLIB .pos, 4 Hz) carried on foot in tight turns, rtklibexplorer/GNSS_IMU data/walk_0827
-# (BSD 3-Clause, see LICENSE.txt and README.md in this folder). Settings from the README's recipe,
+# (BSD 3-Clause, see LICENSE.txt and README.md in this folder). Settings from the recipe
+# (docs/guide/real-data.md; this example: docs/guide/walk.md),
 # translated from the publisher's walk_config.py (copied here) where jaxnav has the key.
 #
 #   jaxnav run examples/rtklibexplorer_walk/config.yaml
@@ -44,7 +45,7 @@ initbgstd: [720.0, 720.0, 720.0]
 initbastd: [20000.0, 20000.0, 20000.0]
 initsgstd: [1000.0, 1000.0, 1000.0]
 initsastd: [1000.0, 1000.0, 1000.0]
-# Noise (README, "Translating another tool's noise settings"). walk_config.py gives the same
+# Noise (docs/guide/real-data.md, the recipe's translation table). walk_config.py gives the same
 # densities as the drive's (gyro 0.0038 deg/s/sqrt(Hz), accel 70 ug/sqrt(Hz), bias 3.8e-5
 # deg/s/sqrt(Hz) and 7 ug/sqrt(Hz)); GNSS_IMU.py multiplies each by sqrt(imu_sample_rate) = 10
 # and by imu_noise_factors, here [4, 4, 4, 4] (attitude, velocity, accel bias, gyro bias):
