@@ -101,6 +101,7 @@ nav:
       - Noise learning: guide/noise-learning.md
       - Faults and exit statuses: guide/faults.md
       - Outputs that survive interruption: guide/faults-outputs.md
+      - "Real data: the handheld walk": guide/walk.md
       # The other helpers' pages are added here at merge: guide/faults-outputs.md,
       # guide/faults-checks.md, guide/motion-files.md, guide/walk.md.
   - Results:
