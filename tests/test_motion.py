@@ -213,7 +213,6 @@ def test_nav_truth_round_trip(tmp_path):
     (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 0, 5, 2)], "line 5, column 9 (GPS visibility)"),
     (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 5)], "line 5: expected 9 comma-separated fields"),
     (lambda c: c[:1] + [(1, "x", 0, 0, 0, 0, 0, 5, 1)], "line 5, column 2 (yaw (deg))"),
-    (lambda c: c[:1] + [(3, 0, 95, 0, 0, 0, 0, 5, 1)], "line 5, column 2 (pitch (deg))"),
 ])
 def test_errors_name_the_line_and_field(tmp_path, edit, message):
     path = write_motion(tmp_path / "bad.csv", commands=edit(list(COMMANDS)))

@@ -61,6 +61,9 @@ from ._model import ins_propagate as ins_propagate
 from ._motion import MOTION_COLUMNS as MOTION_COLUMNS
 from ._motion import MOTION_INITIAL_COLUMNS as MOTION_INITIAL_COLUMNS
 from ._motion import MotionDef as MotionDef
+from ._motion import GisMotion as GisMotion
+from ._motion import SEMANTICS as MOTION_SEMANTICS
+from ._motion import GIS_MOBILITY as GIS_MOBILITY
 from ._motion import NavTrajectory as NavTrajectory
 from ._motion import load_motion_def as load_motion_def
 from ._motion import load_nav_trajectory as load_nav_trajectory
@@ -91,6 +94,7 @@ from ._strapdown import mechanize as mechanize
 from ._strapdown import rates_to_increments as rates_to_increments
 from ._strapdown import strapdown_rows as strapdown_rows
 from ._strapdown import strapdown_step as strapdown_step
+from ._trajectory import euler_output as euler_output
 from ._trajectory import SCENARIOS as SCENARIOS
 from ._trajectory import AbstractTrajectory as AbstractTrajectory
 from ._trajectory import InclinedCircle as InclinedCircle

@@ -33,11 +33,11 @@ import numpy as np
 from jaxtyping import ArrayLike, Float
 
 from ._earth import gravity_ned, omega_en_n, omega_ie_n
-from ._rotation import dcm_from_euler, euler_from_dcm, quat_from_dcm
+from ._rotation import dcm_from_euler, dcm_from_quat, euler_from_dcm, quat_from_dcm
 from ._strapdown import _pos_rate
 
 __all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
-           "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary"]
+           "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary", "euler_output"]
 
 from .._units import DEG  # noqa: E402
 from .._units import STANDARD_GRAVITY as G0  # noqa: E402
@@ -61,6 +61,14 @@ class AbstractTrajectory(eqx.Module):
         """Whether a GNSS fix is simulated at each time ``t`` [s] (NumPy, not traced): always,
         unless a trajectory says otherwise (a motion definition's visibility column)."""
         return np.ones(np.shape(t), dtype=bool)
+
+    def interval(self, k, dt) -> AbstractTrajectory:
+        """The trajectory as seen by the integration of IMU interval ``k`` (``[k dt, (k+1) dt]``).
+
+        A trajectory that is smooth only piecewise, with its pieces on the IMU sample grid
+        (:class:`jaxnav.ins.GisMotion`), returns the smooth piece of interval ``k``, so that
+        the RK4 stages at the interval's ends see that piece and not its neighbour's."""
+        return self
 
 
 # ---- smooth building blocks (C^2, compact support) -----------------------------------------
@@ -228,49 +236,109 @@ def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: in
     """
     if rate_hz <= 0:
         raise ValueError(f"`simulate_truth(rate_hz=...)` must be > 0; got {rate_hz}.")
+    own = getattr(traj, "rate_hz", None)
+    if own is not None and abs(own - rate_hz) > 1e-9 * own:
+        raise ValueError(f"`simulate_truth(rate_hz={rate_hz:g})`: this trajectory was generated "
+                         f"at {own:g} Hz (gnss-ins-sim semantics depend on the rate); load it "
+                         f"again with imu_rate={rate_hz:g}.")
     duration = traj.duration if duration is None else duration
     n = int(round(duration * rate_hz))
     dt = 1.0 / rate_hz
     return _simulate(traj, jnp.asarray(dt), n, substeps)
 
 
+#: Stage evaluations per vectorised batch (memory bound of :func:`_simulate`).
+_BATCH = 16384
+
+
 @eqx.filter_jit
 def _simulate(traj, dt, n: int, substeps: int):
+    """Classical RK4 of ``y = (pos, int w_ib^b, int f^b)`` with ``substeps`` steps per interval.
+
+    The IMU rates depend on the position only, never on the integrated increments, so the one
+    sequential part is the position: it is integrated first (a cheap scan over the sub-steps,
+    with the velocities at the RK4 stage times evaluated in advance, vectorised), then the rates
+    at every stage time and stage position are evaluated in vectorised batches and summed with
+    the RK4 weights. The result is the coupled RK4's, up to rounding."""
     h = dt / substeps
+    m = n * substeps
+    j = jnp.arange(m)
+    k = j // substeps  # the interval of each sub-step
+    t0 = k.astype(float) * dt + (j % substeps).astype(float) * h
+    frac = jnp.array([0.0, 0.5, 0.5, 1.0])
 
-    def deriv(t, y):
-        pos = y[:3]
-        w, f, v = _imu_rates(traj, t, pos)
-        return jnp.concatenate([_pos_rate(pos, v), w, f])
+    def vel_at(kk, t):
+        return traj.interval(kk, dt).vel_ned(t)
 
-    def rk4(y, t):
-        k1 = deriv(t, y)
-        k2 = deriv(t + 0.5 * h, y + 0.5 * h * k1)
-        k3 = deriv(t + 0.5 * h, y + 0.5 * h * k2)
-        k4 = deriv(t + h, y + h * k3)
-        return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    def batched(f, *xs):
+        return jax.lax.map(lambda a: f(*a), xs, batch_size=_BATCH)
 
-    def interval(pos, k):
-        t0 = k * dt
-        y = jnp.concatenate([pos, jnp.zeros(6)])
-        y = jax.lax.fori_loop(0, substeps, lambda i, y: rk4(y, t0 + i * h), y)
-        return y[:3], y
+    # velocities at the stage times t, t + h/2, t + h of every sub-step
+    tv = t0[:, None] + h * jnp.array([0.0, 0.5, 1.0])[None, :]
+    v3 = batched(vel_at, jnp.repeat(k, 3), tv.reshape(-1)).reshape(m, 3, 3)
+
+    def pos_step(p, vs):
+        k1 = _pos_rate(p, vs[0])
+        p2 = p + 0.5 * h * k1
+        k2 = _pos_rate(p2, vs[1])
+        p3 = p + 0.5 * h * k2
+        k3 = _pos_rate(p3, vs[1])
+        p4 = p + h * k3
+        k4 = _pos_rate(p4, vs[2])
+        return p + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4), jnp.stack([p, p2, p3, p4])
 
     pos0 = jnp.asarray(traj.origin, dtype=float)
-    _, ys = jax.lax.scan(interval, pos0, jnp.arange(n, dtype=float))
+    pos_end, stages = jax.lax.scan(pos_step, pos0, v3)  # stages (m, 4, 3)
+
+    def rates(kk, t, p):
+        w, f, _ = _imu_rates(traj.interval(kk, dt), t, p)
+        return jnp.concatenate([w, f])
+
+    ts = t0[:, None] + h * frac[None, :]
+    wf = batched(rates, jnp.repeat(k, 4), ts.reshape(-1), stages.reshape(-1, 3)).reshape(m, 4, 6)
+    inc = h / 6.0 * (wf[:, 0] + 2.0 * wf[:, 1] + 2.0 * wf[:, 2] + wf[:, 3])
+    inc = inc.reshape(n, substeps, 6).sum(axis=1)
+    pos_grid = stages[::substeps, 0]  # position at each interval's start
     t = jnp.arange(n + 1, dtype=float) * dt
-    pos = jnp.concatenate([pos0[None, :], ys[:, :3]])
+    pos = jnp.concatenate([pos_grid, pos_end[None, :]])
+    ys = jnp.concatenate([pos[1:], inc], axis=1)
     vel = jax.vmap(traj.vel_ned)(t)
     C = jax.vmap(traj.dcm_bn)(t)
     return TruthData(t=t, pos=pos, vel=vel, quat=jax.vmap(quat_from_dcm)(C),
-                     euler=jax.vmap(euler_from_dcm)(C), dtheta=ys[:, 3:6], dvel=ys[:, 6:9])
+                     euler=jax.vmap(euler_output)(C), dtheta=ys[:, 3:6], dvel=ys[:, 6:9])
 
 
-def trajectory_summary(truth: TruthData, traj: AbstractTrajectory) -> dict:
-    """Speed, sideslip and altitude ranges of a simulated truth (for docs and tests)."""
-    C = jax.vmap(traj.dcm_bn)(truth.t)
-    v_b = jnp.einsum("tji,tj->ti", C, truth.vel)
-    return dict(max_speed=float(jnp.max(jnp.linalg.norm(truth.vel, axis=1))),
-                max_sideslip=float(jnp.max(jnp.abs(v_b[:, 1]))),
-                height_range=(float(jnp.min(truth.pos[:, 2])), float(jnp.max(truth.pos[:, 2]))),
+#: Below this ``cos(pitch)`` the Euler output treats the attitude as gimbal-locked.
+GIMBAL_LOCK_COS = 1e-9
+
+
+def euler_output(C):
+    """``[roll, pitch, yaw]`` written out for ``C_b^n``, at any attitude.
+
+    Groves Eq. 2.23 (:func:`jaxnav.ins.euler_from_dcm`) away from pitch +-90 deg. At the
+    singularity (``cos(pitch) < GIMBAL_LOCK_COS``) only ``yaw -+ roll`` is defined by ``C``; the
+    output puts roll = 0 and the whole rotation about the vertical into the yaw,
+    ``yaw = atan2(-C[0,1], C[1,1])`` (at pitch = +90 deg ``C[0,1] = sin(roll - yaw)``,
+    ``C[1,1] = cos(roll - yaw)``; at -90 deg ``-sin(roll + yaw)``, ``cos(roll + yaw)``). The
+    quaternion output is regular everywhere; the Euler angles stay a presentation."""
+    e = euler_from_dcm(C)
+    cp = jnp.sqrt(C[2, 1] ** 2 + C[2, 2] ** 2)
+    locked = cp < GIMBAL_LOCK_COS
+    yaw_locked = jnp.arctan2(-C[0, 1], C[1, 1])
+    return jnp.stack([jnp.where(locked, 0.0, e[0]), e[1], jnp.where(locked, yaw_locked, e[2])])
+
+
+@jax.jit
+def _summary_numbers(quat, vel, pos):
+    C = jax.vmap(dcm_from_quat)(quat)
+    v_b = jnp.einsum("tji,tj->ti", C, vel)
+    return (jnp.max(jnp.linalg.norm(vel, axis=1)), jnp.max(jnp.abs(v_b[:, 1])),
+            jnp.min(pos[:, 2]), jnp.max(pos[:, 2]))
+
+
+def trajectory_summary(truth: TruthData, traj: AbstractTrajectory | None = None) -> dict:
+    """Speed, sideslip and altitude ranges of a simulated truth (for docs and tests); one
+    compiled reduction (the attitude is the truth's own quaternion, ``traj`` is not needed)."""
+    speed, slip, hmin, hmax = (float(v) for v in _summary_numbers(truth.quat, truth.vel, truth.pos))
+    return dict(max_speed=speed, max_sideslip=slip, height_range=(hmin, hmax),
                 final_height=float(truth.pos[-1, 2]), final_speed=float(np.linalg.norm(truth.vel[-1])))
