@@ -161,6 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
                      choices=IMU_CHOICES,
                      help="IMU error preset (default adis16405-calibrated)")
     sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
+    sim.add_argument("--motion-semantics", choices=("jaxnav", "gnss-ins-sim"), default="jaxnav",
+                     help="how a motion-definition file's commands are read: jaxnav (each takes "
+                     "its duration; default) or gnss-ins-sim (its rules: durations as maxima, "
+                     "rate and acceleration limits; docs/guide/motion-files.md)")
     sim.set_defaults(command_module="_simulate")
 
     tune = sub.add_parser(

@@ -86,6 +86,7 @@ from ._sensors import RtkFixes as RtkFixes
 from ._sensors import SimulatedDataset as SimulatedDataset
 from ._sensors import simulate_dataset as simulate_dataset
 from ._sensors import simulate_rtk as simulate_rtk
+from ._sensors import simulate_sensor_draws as simulate_sensor_draws
 from ._space import InsSpace as InsSpace
 from ._space import quaternion_mean as quaternion_mean
 from ._strapdown import NavState as NavState

@@ -13,7 +13,8 @@ from ._imu import ImuErrors, ImuErrorSpec, simulate_imu_errors
 from ._model import RtkObservation
 from ._trajectory import AbstractTrajectory, TruthData, simulate_truth
 
-__all__ = ["RtkFixes", "simulate_rtk", "SimulatedDataset", "simulate_dataset", "RTK_STD"]
+__all__ = ["RtkFixes", "simulate_rtk", "SimulatedDataset", "simulate_dataset", "RTK_STD",
+           "simulate_sensor_draws"]
 
 RTK_STD = (0.05, 0.05, 0.10)  # paper Sec. 4: N, E, D standard deviations [m]
 
@@ -73,9 +74,33 @@ def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuError
     """
     if truth is None:
         truth = simulate_truth(traj, imu_rate, duration=duration)
+    imu, rtk = _draw(key, spec, truth, jnp.asarray(lever_arm, dtype=float),
+                     jnp.asarray(rtk_std, dtype=float), float(gnss_rate), float(imu_rate))
+    return SimulatedDataset(truth=truth, imu=imu, rtk=rtk,
+                            lever_arm=jnp.asarray(lever_arm, dtype=float))
+
+
+@eqx.filter_jit
+def _draw(key, spec, truth, lever_arm, rtk_std, gnss_rate: float, imu_rate: float):
+    """One seed's IMU errors and RTK fixes on ``truth``, as one compiled program."""
     k_imu, k_rtk = jr.split(key)
     dt = jnp.diff(truth.t)
     imu = simulate_imu_errors(k_imu, spec, truth.dtheta, truth.dvel, dt)
     rtk = simulate_rtk(k_rtk, truth, lever_arm, gnss_rate, rtk_std, imu_rate=imu_rate)
-    return SimulatedDataset(truth=truth, imu=imu, rtk=rtk,
-                            lever_arm=jnp.asarray(lever_arm, dtype=float))
+    return imu, rtk
+
+
+def simulate_sensor_draws(keys: PRNGKeyArray, truth: TruthData, spec: ImuErrorSpec,
+                          imu_rate: float = 50.0, gnss_rate: float = 1.0,
+                          lever_arm=(0.0, 0.0, -0.3), rtk_std=RTK_STD) -> tuple[ImuErrors, RtkFixes]:
+    """Monte-Carlo sensor draws on one truth: the IMU errors and RTK fixes of every key in
+    ``keys`` (shape ``(R,)``), vmapped over the keys (one compiled program; leading axis ``R``).
+    Draw ``r`` equals :func:`simulate_dataset` with ``keys[r]`` on the same truth."""
+    lever = jnp.asarray(lever_arm, dtype=float)
+    std = jnp.asarray(rtk_std, dtype=float)
+    return _draws(keys, spec, truth, lever, std, float(gnss_rate), float(imu_rate))
+
+
+@eqx.filter_jit
+def _draws(keys, spec, truth, lever_arm, rtk_std, gnss_rate: float, imu_rate: float):
+    return jax.vmap(lambda k: _draw(k, spec, truth, lever_arm, rtk_std, gnss_rate, imu_rate))(keys)

@@ -224,14 +224,19 @@ def _imu_rates(traj: AbstractTrajectory, t, pos):
     return w_nb + C.T @ (w_ie + w_en), C.T @ f_n, v
 
 
-def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: int = 4,
+#: Longest RK4 sub-step [s] of :func:`simulate_truth`'s default (4 sub-steps at 50 Hz).
+MAX_SUBSTEP = 1.0 / 200.0
+
+
+def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: int | None = None,
                    duration: float | None = None) -> TruthData:
     """Integrate the trajectory and its exact IMU increments at ``rate_hz``.
 
     Args:
         traj: the trajectory.
         rate_hz: IMU sampling rate [Hz].
-        substeps: RK4 sub-steps per IMU interval.
+        substeps: RK4 sub-steps per IMU interval (default: the fewest with sub-steps of at most
+            ``MAX_SUBSTEP``: 4 at 50 Hz, 2 at 100 Hz, 1 from 200 Hz).
         duration: seconds to simulate (default: the trajectory's).
     """
     if rate_hz <= 0:
@@ -242,6 +247,8 @@ def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: in
                          f"at {own:g} Hz (gnss-ins-sim semantics depend on the rate); load it "
                          f"again with imu_rate={rate_hz:g}.")
     duration = traj.duration if duration is None else duration
+    if substeps is None:
+        substeps = max(1, math.ceil(1.0 / (rate_hz * MAX_SUBSTEP) - 1e-9))
     n = int(round(duration * rate_hz))
     dt = 1.0 / rate_hz
     return _simulate(traj, jnp.asarray(dt), n, substeps)
@@ -271,7 +278,15 @@ def _simulate(traj, dt, n: int, substeps: int):
         return traj.interval(kk, dt).vel_ned(t)
 
     def batched(f, *xs):
-        return jax.lax.map(lambda a: f(*a), xs, batch_size=_BATCH)
+        # one vmapped body over fixed batches (padded with the last row; no remainder body)
+        size = xs[0].shape[0]
+        b = min(_BATCH, size)
+        nb = -(-size // b)
+        pad = nb * b - size
+        xs = [jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]).reshape((nb, b) + x.shape[1:])
+              for x in xs]
+        out = jax.lax.map(lambda a: jax.vmap(f)(*a), tuple(xs))
+        return out.reshape((nb * b,) + out.shape[2:])[:size]
 
     # velocities at the stage times t, t + h/2, t + h of every sub-step
     tv = t0[:, None] + h * jnp.array([0.0, 0.5, 1.0])[None, :]

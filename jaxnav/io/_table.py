@@ -226,4 +226,16 @@ def write_numeric(
     if not np.all(np.isfinite(data)):
         i, j = (int(v) for v in np.argwhere(~np.isfinite(data))[0])
         raise ValueError(f"cannot write {path}: row {i}, column {j + 1} is {data[i, j]}")
-    return atomic_write(path, lambda stream: np.savetxt(stream, data, fmt=fmt, delimiter=" "))
+    if data.ndim == 1:
+        data = data[:, None]
+    ncol = data.shape[1] if data.ndim == 2 else 0
+    row = " ".join(fmt if not isinstance(fmt, str) else [fmt] * ncol) + "\n"
+
+    def write(stream, chunk=16384):
+        # the text np.savetxt(stream, data, fmt=fmt, delimiter=" ") writes, formatted a block
+        # of rows at a time by one %-operation (savetxt formats row by row in Python)
+        for i in range(0, data.shape[0], chunk):
+            block = data[i:i + chunk]
+            stream.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
+
+    return atomic_write(path, write)

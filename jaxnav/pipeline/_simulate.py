@@ -24,7 +24,8 @@ _FLOORS = dict(arw=1e-3, vrw=1e-3, gbstd=0.1, abstd=1.0, gsstd=1.0, asstd=1.0)
 def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: float = 50.0,
                       gnss_rate: float = 1.0, preset: str = "adis16405-calibrated",
                       duration: float | None = None, lever_arm=(0.2, -0.1, -0.5),
-                      start_sow: float = DEFAULT_SOW, week: int = DEFAULT_WEEK) -> dict:
+                      start_sow: float = DEFAULT_SOW, week: int = DEFAULT_WEEK,
+                      motion_semantics: str = "jaxnav", mobility=ins.GIS_MOBILITY) -> dict:
     """Simulate a scenario and write ``imu.txt``, ``gnss.txt``, ``truth.nav``,
     ``truth_imuerror.txt`` and ``config.yaml`` (KF-GINS formats) into ``out``.
 
@@ -36,8 +37,23 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     A filter needs positive noise and initial spreads, so zeros (the ``perfect`` preset) are
     written as small floors (``_FLOORS``): the data stay perfect, the config merely admits a
     little uncertainty.
+
+    ``motion_semantics`` (``jaxnav`` or ``gnss-ins-sim``) and ``mobility`` say how a
+    motion-definition file is read (:func:`jaxnav.ins.load_motion_def`;
+    docs/guide/motion-files.md); under ``gnss-ins-sim`` the trajectory is generated at
+    ``imu_rate``, as gnss-ins-sim does.
     """
-    traj = ins.scenario(scenario)
+    if motion_semantics not in ins.MOTION_SEMANTICS:
+        raise ValueError(f"motion semantics {motion_semantics!r}: expected one of "
+                         f"{', '.join(ins.MOTION_SEMANTICS)}.")
+    if scenario in ins.SCENARIOS:
+        if motion_semantics != "jaxnav":
+            raise ValueError(f"motion semantics {motion_semantics!r} apply to motion-definition "
+                             f"files; {scenario!r} is a built-in scenario.")
+        traj = ins.scenario(scenario)
+    else:
+        traj = ins.load_trajectory(scenario, semantics=motion_semantics, imu_rate=imu_rate,
+                                   mobility=mobility)
     if scenario not in ins.SCENARIOS and duration is not None and duration > traj.duration + 1e-9:
         # a file's trajectory ends with the file (the built-ins continue their motion)
         raise ValueError(f"duration = {duration:g} s is longer than the trajectory {scenario!r} "
@@ -93,9 +109,11 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
         imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
         filter="ackf",
     )
-    summary = ins.trajectory_summary(truth, traj)
+    summary = ins.trajectory_summary(truth)
     summary.update(imu_samples=len(imu), fixes=len(gnss), fixes_hidden=int((~seen).sum()), seed=seed,
-                   preset=preset)
+                   preset=preset, duration=float(t[-1] - t[0]))
+    if scenario not in ins.SCENARIOS and not isinstance(traj, ins.NavTrajectory):
+        summary["motion_semantics"] = motion_semantics
     if isinstance(traj, ins.NavTrajectory):
         summary["max_position_gap_m"] = traj.max_position_gap(truth)
     out.mkdir(parents=True, exist_ok=True)
