@@ -48,7 +48,7 @@ class _Replace:
 _PY_TYPES = {"path": Path, "columns": int, "decimate": int, "positive": float, "nonneg": float,
              "probability": float,
              "number": float, "vec3": Vec3, "std3": Vec3, "pos3": Vec3, "pos2": tuple[float, float],
-             "bool": bool, "filter": str, "heading": str,
+             "bool": bool, "filter": str, "heading": str, "motionsemantics": str,
              "imuformat": str, "gnssformat": str}
 
 
@@ -84,7 +84,7 @@ ImuNoise.__doc__ = _doc("The ``imunoise`` block, in the file's units (one value 
 STD_DEFAULTS = {f.key: f.default.split(".", 1)[1] for f in FIELDS
                 if isinstance(f.default, str) and f.default.startswith("imunoise.")}
 _KEEP = {"imunoise", "filter", "isuseoutage", "imuformat", "gnssformat", "gnssfloat", "initalign",
-         "gnssvel", "zupt", "nhc", "alignheading"}
+         "gnssvel", "zupt", "nhc", "alignheading", "motionsemantics"}
 
 
 class _NavConfigBase(_Replace):

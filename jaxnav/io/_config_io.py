@@ -38,6 +38,7 @@ _EXPECTED = {
     "pos3": "a list of 3 positive numbers",
     "pos2": "a list of 2 positive numbers",
     "heading": "one of course, search",
+    "motionsemantics": "one of jaxnav, gnss-ins-sim",
     "bool": "true or false",
     "filter": "one of " + ", ".join(FILTERS),
     "imuformat": "one of " + ", ".join(IMU_FORMATS),
@@ -90,6 +91,7 @@ def _valid(kind: str, v: Any) -> bool:
         "decimate": lambda: _is_number(v) and float(v).is_integer() and v >= 1,
         "probability": lambda: _is_number(v) and 0 <= v < 1,
         "heading": lambda: v in ("course", "search"),
+        "motionsemantics": lambda: v in ("jaxnav", "gnss-ins-sim"),
         "mapping": lambda: isinstance(v, dict),
     }
     return checks[kind]()

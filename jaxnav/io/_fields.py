@@ -122,6 +122,12 @@ FIELDS: tuple[Field, ...] = (
        "after this many consecutive rejected fixes the next one is accepted whatever its NIS "
        "with its prior covariance inflated by NIS / threshold (the filter cannot lock itself out "
        "after an outage or a true jump)", 1, group="jaxnav"),
+    _f("motionsemantics", "motionsemantics", False, "jaxnav: jaxnav or gnss-ins-sim",
+       "how the motion-definition file of simulated data was read (`jaxnav simulate "
+       "--motion-semantics`): `jaxnav` (each command takes its duration) or `gnss-ins-sim` (its "
+       "rules: durations as maxima, acceleration and angular-rate limits; "
+       "docs/guide/motion-files.md); written by `jaxnav simulate`, a record for `jaxnav run`",
+       None, group="jaxnav"),
     _f("imuformat", "imuformat", False, "jaxnav: kfgins (default) or rtklib-csv (raw CSV + .tag)",
        "IMU file format: KF-GINS text, or a raw rtklibexplorer CSV (g, deg/s) with its TIMETAG file",
        "kfgins", group="raw"),

@@ -108,6 +108,8 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
         initsastd=spread(3, ins.PPM, "asstd"),
         imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
         filter="ackf",
+        motionsemantics=(motion_semantics if scenario not in ins.SCENARIOS
+                         and not isinstance(traj, ins.NavTrajectory) else None),
     )
     summary = ins.trajectory_summary(truth)
     summary.update(imu_samples=len(imu), fixes=len(gnss), fixes_hidden=int((~seen).sum()), seed=seed,
