@@ -63,7 +63,8 @@ from ._rotation import dcm_from_euler
 from ._trajectory import AbstractTrajectory, smoothstep, smoothstep_integral
 
 __all__ = ["MotionDef", "NavTrajectory", "load_motion_def", "load_nav_trajectory", "load_trajectory",
-           "MOTION_COLUMNS", "MOTION_INITIAL_COLUMNS", "SEMANTICS", "GIS_MOBILITY", "GisMotion"]
+           "MOTION_COLUMNS", "MOTION_INITIAL_COLUMNS", "SEMANTICS", "MOTION_SEMANTICS", "GIS_MOBILITY",
+           "GisMotion"]
 
 MOTION_INITIAL_COLUMNS = ("ini lat (deg)", "ini lon (deg)", "ini alt (m)", "ini vx_body (m/s)",
                           "ini vy_body (m/s)", "ini vz_body (m/s)", "ini yaw (deg)", "ini pitch (deg)",
@@ -242,7 +243,7 @@ def _numbers(path: str, row: _Row, names) -> np.ndarray:
 
 
 #: Motion semantics of :func:`load_motion_def`.
-SEMANTICS = ("jaxnav", "gnss-ins-sim")
+SEMANTICS = MOTION_SEMANTICS = ("jaxnav", "gnss-ins-sim")
 #: gnss-ins-sim's built-in mobility ``high_mobility`` (gnss_ins_sim/sim/ins_sim.py):
 #: acceleration [m/s^2], angular acceleration [rad/s^2], angular rate [rad/s].
 GIS_MOBILITY = (1.0, 0.5, 2.0)
