@@ -35,9 +35,17 @@ where ``s(x) = 6x^5 - 15x^4 + 10x^3`` on ``[0, 1]`` (0 before, 1 after). The vel
 only inside segments whose visibility is 1 (a fix at time ``t`` belongs to the segment with
 ``t_i <= t < t_i + d_i``; the last segment also owns ``t`` = the end).
 
-Differences from gnss-ins-sim: the duration of a target command is the time it takes (gnss-ins-sim
-reads it as a maximum and reaches the target as fast as its rate limits allow); a rate command
+When the last command is a nonzero rate, the trajectory lasts ``ramp`` s beyond the sum of the
+durations, so that its ramp-out completes inside it (``complete_final_ramp=False``: cut at the
+sum). The channels are any real numbers (a tumble may take the pitch through 600 deg): the
+attitude is the rotation ``C_b^n`` they define, regular everywhere; only the Euler angles
+written out are singular at pitch +-90 deg (:func:`jaxnav.ins.euler_output`).
+
+These are jaxnav's semantics (the default): each command takes its duration, a rate command
 lags by ``ramp / 2`` (its rate ramps in and out smoothly, so the IMU rates stay continuous).
+``semantics="gnss-ins-sim"`` follows gnss-ins-sim's own rules instead (:class:`GisMotion`:
+durations as maxima, acceleration and angular-rate limits, convergence then the next command;
+docs/guide/motion-files.md).
 
 KF-GINS truth (:func:`load_nav_trajectory`): the velocity and the Euler angles (roll and yaw
 unwrapped) of a ``.nav`` file are interpolated by not-a-knot cubic splines (C^2), and the
