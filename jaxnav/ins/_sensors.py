@@ -6,7 +6,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import jax.random as jr
-from jaxtyping import ArrayLike, Float, PRNGKeyArray
+from jaxtyping import Array, ArrayLike, Float, Key, PRNGKeyArray
 
 from ._earth import ned_to_geodetic_offset
 from ._imu import ImuErrors, ImuErrorSpec, simulate_imu_errors
@@ -90,7 +90,7 @@ def _draw(key, spec, truth, lever_arm, rtk_std, gnss_rate: float, imu_rate: floa
     return imu, rtk
 
 
-def simulate_sensor_draws(keys: PRNGKeyArray, truth: TruthData, spec: ImuErrorSpec,
+def simulate_sensor_draws(keys: Key[Array, " R"], truth: TruthData, spec: ImuErrorSpec,
                           imu_rate: float = 50.0, gnss_rate: float = 1.0,
                           lever_arm=(0.0, 0.0, -0.3), rtk_std=RTK_STD) -> tuple[ImuErrors, RtkFixes]:
     """Monte-Carlo sensor draws on one truth: the IMU errors and RTK fixes of every key in
