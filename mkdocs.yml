@@ -98,6 +98,7 @@ nav:
       - "Real data: the recipe": guide/real-data.md
       - Monte Carlo and sweeps: guide/monte-carlo.md
       - Studies you design: guide/studies.md
+      - Motion files (gnss-ins-sim): guide/motion-files.md
       - Noise learning: guide/noise-learning.md
       - Faults and exit statuses: guide/faults.md
       - Outputs that survive interruption: guide/faults-outputs.md
