@@ -9,7 +9,7 @@ import sys
 
 from .. import io as nio
 from ..nav import DEFAULT_PRESETS, PAPER_TABLE1, default_study
-from ..pipeline import alignment_summary, run_config
+from ..pipeline import alignment_summary, check_inputs_outside, run_config
 
 
 def print_default(seed: int = 0) -> None:
@@ -45,6 +45,7 @@ def command(args: argparse.Namespace) -> int:
         print_default(seed=args.seed)
         return 0
     cfg = nio.load_config(args.config)
+    check_inputs_outside(cfg.outputpath, [("the config", args.config)])
     report = run_config(cfg, filter_name=args.filter, gnss=not args.no_gnss, truth_path=args.truth,
                         smooth_run=args.smooth)
     p = report.problem
@@ -74,7 +75,7 @@ def command(args: argparse.Namespace) -> int:
                 _warn(f"warning: imunoise.{key} {list(getattr(cfg_n, key))} is below half the "
                       f"noise measured on the static start ({', '.join(f'{v:.3g}' for v in meas)} "
                       f"{unit}, axes x, y, z): the filter is probably overconfident; use at "
-                      "least the measured values (README, real data)")
+                      "least the measured values (docs/guide/real-data.md)")
     if p.aids is not None and p.aids.intervals:
         _warn(f"standstill detected {len(p.aids.intervals)} time(s) ("
               + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in p.aids.intervals[:5])

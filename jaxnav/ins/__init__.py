@@ -58,8 +58,11 @@ from ._model import initial_cov as initial_cov
 from ._model import ins_model as ins_model
 from ._model import ins_observation as ins_observation
 from ._model import ins_propagate as ins_propagate
+from ._motion import GIS_MOBILITY as GIS_MOBILITY
 from ._motion import MOTION_COLUMNS as MOTION_COLUMNS
 from ._motion import MOTION_INITIAL_COLUMNS as MOTION_INITIAL_COLUMNS
+from ._motion import MOTION_SEMANTICS as MOTION_SEMANTICS
+from ._motion import GisMotion as GisMotion
 from ._motion import MotionDef as MotionDef
 from ._motion import NavTrajectory as NavTrajectory
 from ._motion import load_motion_def as load_motion_def
@@ -83,6 +86,7 @@ from ._sensors import RtkFixes as RtkFixes
 from ._sensors import SimulatedDataset as SimulatedDataset
 from ._sensors import simulate_dataset as simulate_dataset
 from ._sensors import simulate_rtk as simulate_rtk
+from ._sensors import simulate_sensor_draws as simulate_sensor_draws
 from ._space import InsSpace as InsSpace
 from ._space import quaternion_mean as quaternion_mean
 from ._strapdown import NavState as NavState
@@ -97,6 +101,7 @@ from ._trajectory import InclinedCircle as InclinedCircle
 from ._trajectory import Static as Static
 from ._trajectory import TruthData as TruthData
 from ._trajectory import UavFlight as UavFlight
+from ._trajectory import euler_output as euler_output
 from ._trajectory import scenario as scenario
 from ._trajectory import simulate_truth as simulate_truth
 from ._trajectory import trajectory_summary as trajectory_summary
