@@ -183,13 +183,26 @@ def test_atomic_write_failure_keeps_old_file_and_leaves_nothing(tmp_path):
 def test_writer_failing_mid_file_leaves_old_file(tmp_path, monkeypatch):
     p = _write(tmp_path / "imu.txt", "old\n")
     imu = io.ImuData(t=np.arange(1000.0), dtheta=np.zeros((1000, 3)), dvel=np.zeros((1000, 3)))
-    real_savetxt = np.savetxt
+    import jaxnav.io._table as table
 
-    def savetxt_then_crash(stream, data, **kw):
-        real_savetxt(stream, data[:500], **kw)
-        raise OSError("No space left on device")
+    real_atomic_write = table.atomic_write
 
-    monkeypatch.setattr(np, "savetxt", savetxt_then_crash)
+    def half_then_disk_full(path, write):
+        # the real atomic_write, whose stream fails half-way through the writer's text
+        class FullDisk:
+            def __init__(self, stream):
+                self.stream, self.written = stream, 0
+
+            def write(self, s):
+                if self.written + len(s) > 5000:  # the file is about 14 kB
+                    self.stream.write(s[: max(0, 5000 - self.written)])
+                    raise OSError(28, "No space left on device")
+                self.written += len(s)
+                return self.stream.write(s)
+
+        return real_atomic_write(path, lambda stream: write(FullDisk(stream)))
+
+    monkeypatch.setattr(table, "atomic_write", half_then_disk_full)
     with pytest.raises(OSError, match="No space left"):
         io.write_imu_text(p, imu)
     assert p.read_text() == "old\n" and os.listdir(tmp_path) == ["imu.txt"]
