@@ -165,17 +165,31 @@ def build_parser() -> argparse.ArgumentParser:
 
     tune = sub.add_parser(
         "tune", help="learn noise parameters of a config from its own data",
-        description="Maximise the innovation likelihood of the config's IMU, GNSS and aid data "
-        "(the model `jaxnav run` uses) over the named noise parameters (log space; L-BFGS-B on "
-        "forward differences, stopping on convergence) and write a config of the same schema "
-        "with the learned values (gnssstd [N, E, D] m replaces the file's per-epoch std; "
-        "imunoise in KF-GINS units) and a JSON report: loss and NIS before and after, and each "
-        "learned value's standard error and 95%% interval from the curvature at the optimum.")
-    tune.add_argument("config", help="KF-GINS YAML configuration")
+        description="Maximise a likelihood of the config's IMU, GNSS and aid data (the model "
+        "`jaxnav run` uses) over the named parameters (log space for the noise; L-BFGS-B on "
+        "forward differences, stopping on convergence) and write the config again with only "
+        "the learned keys changed (comments kept; outputpath + '_tuned') and a JSON report. "
+        "The default objective, outage, scores dead reckoning: the likelihood of the first fix "
+        "after artificial GNSS outages of the config's outagelen (else 20 s) placed across the "
+        "window; onestep scores every fix given the one before. Each learned value comes with "
+        "its standard error and 95 percent interval from the curvature at the optimum; a value "
+        "the window does not identify keeps its configured value, and arw/vrw are not let "
+        "below the white noise measured at rest (the console says which). timeoffset learns a "
+        "correction of imutimeoffset (rtklib-csv).")
+    tune.add_argument("config", help="YAML configuration")
     tune.add_argument("--params", required=True,
                       help="comma-separated: gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime; "
-                      "the aids' gnssvelstd, zuptstd, nhcstd")
+                      "the aids' gnssvelstd, zuptstd, nhcstd; timeoffset [s]")
     tune.add_argument("--out", required=True, help="tuned YAML configuration to write")
+    tune.add_argument("--objective", choices=("outage", "onestep"), default="outage",
+                      help="outage: fixes after artificial outages (dead reckoning, default); "
+                      "onestep: every fix and aid update (one-step predictions)")
+    tune.add_argument("--outage-len", type=_positive(float), default=None,
+                      help="artificial outage length [s] (default: the config's outagelen, else 20)")
+    tune.add_argument("--outage-recover", type=_positive(float), default=10.0,
+                      help="fixes between two artificial outages [s] (default 10)")
+    tune.add_argument("--no-static-bound", action="store_true",
+                      help="let arw/vrw go below the white noise measured at rest")
     tune.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs",
                       help="optimiser (default lbfgs; adam: reverse-mode gradients, slow)")
     tune.add_argument("--steps", type=_positive(int), default=30,
@@ -183,7 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
     tune.add_argument("--lr", type=_positive(float), default=0.2,
                       help="Adam step size in log space, cosine-decayed to a tenth (default 0.2)")
     tune.add_argument("--window", type=float, default=100.0,
-                      help="learn from the first WINDOW s after starttime; 0: all data (default 100)")
+                      help="learn from the first WINDOW s after starttime (the filter start: the "
+                      "console and the JSON report give the window in GPS seconds of week); 0: "
+                      "all data (default 100)")
     tune.add_argument("--filter", choices=FILTER_CHOICES, default="ekf",
                       help="filter of the likelihood (default ekf, whatever the config's)")
     tune.add_argument("--json", help="JSON report (default: OUT with .json)")

@@ -60,11 +60,18 @@ def command(args: argparse.Namespace) -> int:
                  f"heading {y:.2f} deg (+- {al['search']['yaw_std_deg']:.0f}) by the search over "
                  f"{len(al['search']['yaws_deg'])} hypotheses")
               + f"; the filter starts at {al['start_s']:.2f} s")
-    if al is not None and max(abs(al["roll_pitch_yaw_deg"][0]), abs(al["roll_pitch_yaw_deg"][1])) > 20:
-        _warn(f"warning: levelling found roll {al['roll_pitch_yaw_deg'][0]:.1f}, pitch "
-              f"{al['roll_pitch_yaw_deg'][1]:.1f} deg at rest: a vehicle stands nearly level, so "
-              "the IMU mounting (imumount) is probably wrong")
-    if al is not None and al["static_arw_deg_sqrt_h"] is not None:
+    for note in ([] if al is None else al["rest_notes"]):
+        _warn(f"alignment: {note}")
+    if al is not None and al["static_noise_note"]:
+        _warn(f"alignment: no static noise measured: {al['static_noise_note']}")
+    lev = None if al is None else (al["levelled_roll_pitch_deg"] or al["roll_pitch_yaw_deg"][:2])
+    if lev is not None and max(abs(lev[0]), abs(lev[1])) > 20:
+        _warn(f"warning: levelling found roll {lev[0]:.1f}, pitch {lev[1]:.1f} deg at rest: if "
+              "the platform rests nearly level, the IMU mounting (imumount) is probably wrong")
+    if al is not None and al["static_arw_deg_sqrt_h"] is not None and not al["rest_tested"]:
+        _warn("note: the static window was not tested for rest (alignresttest: false); its "
+              "measured noise includes any handling and is no guide for imunoise")
+    elif al is not None and al["static_arw_deg_sqrt_h"] is not None:
         cfg_n = p.config.imunoise
         for key, field, unit in (("arw", "static_arw_deg_sqrt_h", "deg/sqrt(h)"),
                                  ("vrw", "static_vrw_mps_sqrt_h", "m/s/sqrt(h)")):
@@ -72,9 +79,10 @@ def command(args: argparse.Namespace) -> int:
             low = [i for i in range(3) if getattr(cfg_n, key)[i] < 0.5 * meas[i]]
             if low:
                 _warn(f"warning: imunoise.{key} {list(getattr(cfg_n, key))} is below half the "
-                      f"noise measured on the static start ({', '.join(f'{v:.3g}' for v in meas)} "
-                      f"{unit}, axes x, y, z): the filter is probably overconfident; use at "
-                      "least the measured values (README, real data)")
+                      f"white noise measured at rest ({', '.join(f'{v:.3g}' for v in meas)} "
+                      f"{unit}, axes x, y, z, over {al['static_window_s'][0]:.2f}-"
+                      f"{al['static_window_s'][1]:.2f} s): the filter is probably "
+                      "overconfident; use at least the measured values")
     if p.aids is not None and p.aids.intervals:
         _warn(f"standstill detected {len(p.aids.intervals)} time(s) ("
               + ", ".join(f"{a:.1f}-{b:.1f} s" for a, b in p.aids.intervals[:5])

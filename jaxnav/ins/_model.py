@@ -125,6 +125,7 @@ class RtkObservation(eqx.Module):
 
     lever_arm: Float[ArrayLike, "3"]
     ref: Float[ArrayLike, "3"]
+    time_offset: Float[ArrayLike, ""] | None = None
 
     def chart(self, pos: Float[ArrayLike, "3"]) -> Float[ArrayLike, "3"]:
         rm, rn = radii(self.ref[0])
@@ -141,7 +142,13 @@ class RtkObservation(eqx.Module):
                                 -l_n[2]])
 
     def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
-        return self.chart(self.antenna(x))
+        y = self.chart(self.antenna(x))
+        if self.time_offset is None:
+            return y
+        # A time offset tau added to the IMU times: the fix at t sees the state the filter has
+        # at t - tau, r(t - tau) ~= r(t) - tau v(t) (first order; the lever arm's rotation
+        # over tau is left out). The chart is NED metres, as the velocity.
+        return y - self.time_offset * x[STATE.vel]
 
 
 def imu_samples(dtheta, dvel, dt, noise_scale=None) -> ImuSample:
@@ -168,29 +175,34 @@ def ins_propagate(process: InsProcess, x0: Float[ArrayLike, "22"], dtheta, dvel,
 
 def ins_observation(lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
                     R: ArrayLike | tuple = (0.05, 0.05, 0.10), gate: float | None = None,
-                    gate_reset: int | None = None) -> Observation:
+                    gate_reset: int | None = None, time_offset: ArrayLike | None = None
+                    ) -> Observation:
     """The RTK position fix (Eqs. 7-8) as an :class:`jaxnav.Observation` named ``"position"``:
     :class:`RtkObservation` with the lever arm [m] in the chart of ``ref``; ``R`` a covariance
     ``(3, 3)`` or standard deviations ``(3,)`` [m]; ``gate``/``gate_reset`` as for
-    :class:`jaxnav.Observation`."""
+    :class:`jaxnav.Observation`; ``time_offset`` [s] a further offset of the IMU times
+    (:class:`RtkObservation`; ``None``: none)."""
     R = jnp.asarray(R, dtype=float)
     R = jnp.diag(R**2) if R.ndim == 1 else R
+    tau = None if time_offset is None else jnp.asarray(time_offset, dtype=float)
     return Observation(RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
-                                      ref=jnp.asarray(ref, dtype=float)), R, name="position",
+                                      ref=jnp.asarray(ref, dtype=float), time_offset=tau), R,
+                       name="position",
                        gate=gate, gate_reset=gate_reset)
 
 
 def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
               R: ArrayLike | tuple = (0.05, 0.05, 0.10), observations: tuple = (),
-              gate: float | None = None, gate_reset: int | None = None) -> Model:
+              gate: float | None = None, gate_reset: int | None = None,
+              time_offset: ArrayLike | None = None) -> Model:
     """The paper's 22-state model as a :class:`jaxnav.Model` on :class:`InsSpace`: process
     :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)`` (Eq. 5, non-additive noise) and
     the RTK position observation (:func:`ins_observation`; per-epoch ``Rs`` override ``R``),
     then ``observations`` (further :class:`jaxnav.Observation` s, applied after it). Declares
     :data:`INS_NOISE_SCOPE`: the Gauss-Markov drivers move only the sensor-error states. With a
     ``gate`` the position observation is gated (it is then ``model.observations[0]``; without,
-    it is also ``model.h``/``model.R``)."""
-    pos = ins_observation(lever_arm, ref, R, gate, gate_reset)
+    it is also ``model.h``/``model.R``). ``time_offset`` [s]: see :class:`RtkObservation`."""
+    pos = ins_observation(lever_arm, ref, R, gate, gate_reset, time_offset)
     process = dict(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
                    Q=jnp.diag(spec.noise_std() ** 2), space=InsSpace(), noise_scope=INS_NOISE_SCOPE)
     if gate is None:

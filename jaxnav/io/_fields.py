@@ -55,10 +55,10 @@ def _f(key, kind, required, note, meaning, default=None, si=None, group="kfgins"
 
 
 FIELDS: tuple[Field, ...] = (
-    _f("imupath", "path", True, "KF-GINS IMU text file",
+    _f("imupath", "path", True, "IMU file (format: imuformat)",
        "IMU file: KF-GINS text increments, or a raw CSV with `imuformat: rtklib-csv`; relative "
        "paths are taken from the config's folder"),
-    _f("gnsspath", "path", False, "KF-GINS GNSS text file (absent: pure INS)",
+    _f("gnsspath", "path", False, "GNSS file (format: gnssformat; absent: pure INS)",
        "GNSS file (KF-GINS text, or RTKLIB .pos with `gnssformat: rtklib-pos`); absent: pure INS"),
     _f("outputpath", "path", True, "output folder", "folder for the results"),
     _f("imudatalen", "columns", False, "columns of the IMU file, >= 7; the first 7 are used",
@@ -153,6 +153,15 @@ FIELDS: tuple[Field, ...] = (
        "time cut from the end of the static window before the first motion", 1.0, group="align"),
     _f("alignminstatic", "positive", False, "[s] jaxnav: shortest static window",
        "the static window must last at least this long (else an error)", 5.0, group="align"),
+    _f("alignresttest", "bool", False, "jaxnav: level only where the IMU shows rest",
+       "within the GNSS-static start, level only on the last stretch where the angular rate and "
+       "the specific force stay at the log's own noise floor (a unit handled in place is "
+       "refused or cut out, and the terminal names the times and rates); false: the whole "
+       "GNSS-static window", True, group="align"),
+    _f("aligncarrytilt", "bool", False, "jaxnav: carry roll/pitch to the filter start",
+       "carry the levelled roll and pitch from the static window to the filter start through "
+       "the gyro increments (less the static mean rate); false: use them as levelled",
+       True, group="align"),
     _f("alignheadingspeed", "positive", False, "[m/s] jaxnav: heading from the course above this "
        "speed", "the heading is the GNSS course over ground from the first epoch after the static "
        "window faster than this (and at or after `starttime` if given)", 1.0, group="align"),

@@ -8,6 +8,7 @@ Parameter names are the config's keys; values inside are SI (the units of
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any
 
@@ -34,8 +35,9 @@ from ..learn import (
 )
 from ._problem import NavSteps
 
-__all__ = ["INS_PARAMS", "AID_OBSERVATION", "ins_params", "InsNoiseModel", "ins_values_to_kfgins",
-           "InsTuneResult", "tune_ins"]
+__all__ = ["INS_PARAMS", "AID_OBSERVATION", "SIGNED_PARAMS", "ins_params", "InsNoiseModel",
+           "ins_values_to_kfgins",
+           "InsTuneResult", "tune_ins", "OutagePlan", "outage_sequences"]
 
 #: Learnable parameters: name -> (meaning, KF-GINS unit, SI value of one KF-GINS unit).
 INS_PARAMS: dict[str, tuple[str, str, float]] = {
@@ -50,21 +52,25 @@ INS_PARAMS: dict[str, tuple[str, str, float]] = {
     "gnssvelstd": ("GNSS velocity standard deviation N, E, D (aid)", "m/s", 1.0),
     "zuptstd": ("zero-velocity update standard deviation (aid)", "m/s", 1.0),
     "nhcstd": ("non-holonomic constraint standard deviation lateral, vertical (aid)", "m/s", 1.0),
+    "timeoffset": ("IMU-GNSS time offset, added to imutimeoffset", "s", 1.0),
 }
+#: Parameters that are not standard deviations: learned as they are (no log), any sign.
+SIGNED_PARAMS = ("timeoffset",)
 #: The aids' parameters: name -> the name of the observation whose ``R`` they set.
 AID_OBSERVATION = {"gnssvelstd": "velocity", "zuptstd": "zupt", "nhcstd": "nhc"}
-_CORE = tuple(k for k in INS_PARAMS if k not in AID_OBSERVATION)
+_CORE = tuple(k for k in INS_PARAMS if k not in AID_OBSERVATION and k not in SIGNED_PARAMS)
 
 
 def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform: str = "log",
-               aids: dict | None = None) -> dict[str, Positive]:
+               aids: dict | None = None, time_offset: float | None = None) -> dict:
     """The :data:`INS_PARAMS` of ``spec`` and ``gnss_std`` ([N, E, D] m) as :class:`Positive`
     (per-axis ``(3,)`` arrays; ``corrtime`` a scalar when the spec's four correlation times are
     equal, as in a KF-GINS config, else ``(4,)``), and the aids' std named in ``aids``
     (``{"gnssvelstd": (3,), "zuptstd": scalar, "nhcstd": (2,)}``, m/s; only those given: an aid
     std that is a parameter replaces that aid's per-step ``Rs``). Every value must be > 0 (a
     zero noise cannot be learned in log space and makes the augmented filters' ``Q``
-    singular)."""
+    singular). ``time_offset`` [s] adds ``timeoffset``, a plain (signed) array: a further
+    offset of the IMU times (:class:`jaxnav.ins.RtkObservation`)."""
     ct = np.asarray(spec.corr_time)
     corr = ct[0] if np.all(ct == ct[0]) else ct
     si = dict(gnssstd=gnss_std, arw=spec.arw, vrw=spec.vrw, gbstd=spec.gb_std, abstd=spec.ab_std,
@@ -82,6 +88,8 @@ def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform
             raise ValueError(f"`jaxnav.nav.ins_params`: {name} must be > 0 on every axis to be "
                              f"learned in log space; got {np.asarray(v).tolist()} (SI).")
         out[name] = Positive.of(v, transform)
+    if time_offset is not None:
+        out["timeoffset"] = jnp.asarray(time_offset, dtype=float)
     return out
 
 
@@ -125,7 +133,8 @@ class InsNoiseModel(eqx.Module):
             return eqx.tree_at(lambda ob: ob.R, o, jnp.diag(std**2))
 
         return ins_model(spec, self.lever_arm, self.ref, R=values["gnssstd"],
-                         observations=tuple(with_r(o) for o in self.observations))
+                         observations=tuple(with_r(o) for o in self.observations),
+                         time_offset=values.get("timeoffset"))
 
 
 def ins_values_to_kfgins(values: dict) -> dict:
@@ -134,7 +143,7 @@ def ins_values_to_kfgins(values: dict) -> dict:
     for name, v in values.items():
         unit = INS_PARAMS[name][2]
         a = np.asarray(v, dtype=float) / unit
-        out[name] = (float(np.mean(a)) if name in ("corrtime", "zuptstd") else
+        out[name] = (float(np.mean(a)) if name in ("corrtime", "zuptstd", "timeoffset") else
                      [float(x) for x in np.ravel(a)])
     return out
 
@@ -193,6 +202,78 @@ class InsTuneResult(eqx.Module):
     compiles: int = eqx.field(static=True, default=0)
 
 
+@dataclasses.dataclass(frozen=True)
+class OutagePlan:
+    """Artificial GNSS outages for the dead-reckoning objective (:func:`outage_sequences`).
+
+    Attributes:
+        length: outage length [s] (the user's, e.g. ``outagelen``).
+        recover: fixes used between two outages [s] (the filter re-converges there).
+        phases: how many filter runs, each with the schedule shifted by ``(length + recover) /
+            phases``, so the outages cover the window evenly.
+        settle: no outage starts in the first ``settle`` s (the start-up transient).
+    """
+
+    length: float
+    recover: float = 10.0
+    phases: int = 2
+    settle: float = 5.0
+
+    def windows(self, t0: float, t1: float, phase: int) -> list[tuple[float, float]]:
+        """The outages ``(start, end)`` of ``phase`` that end inside ``(t0, t1]`` [s]."""
+        period = self.length + self.recover
+        a = t0 + self.settle + phase * period / self.phases
+        out = []
+        while a + self.length < t1:
+            out.append((a, a + self.length))
+            a += period
+        return out
+
+
+def outage_sequences(steps: NavSteps, x0, P0, Rs, plan: OutagePlan) -> tuple:
+    """One :class:`jaxnav.learn.Sequence` per phase of ``plan``: inside each outage the GNSS
+    (position fixes and, if fused, the GNSS velocity) is removed, the other aids (ZUPT, NHC)
+    stay, as in a real outage; the weight is 1 on the first position fix after each outage and
+    0 elsewhere (its velocity, if any, is dropped there), so the loss is ``-sum log p(z_end |
+    z before the outage)``: the predictive likelihood of the fix after dead reckoning over the
+    outage (a proper scoring rule of the outage-end prediction; Gneiting & Raftery 2007). It is
+    differentiable through the filter like the one-step likelihood.
+
+    Raises:
+        ValueError: when no outage fits into the steps (window too short for the plan).
+    """
+    zs, us, has_z, _ = steps.filter_inputs()
+    t = np.asarray(steps.t)
+    bare = not steps.aids
+    has = [np.asarray(h) for h in ((has_z,) if bare else has_z)]
+    names = ["position"] + [a.name for a in steps.aids]
+    gnss = [j for j, n in enumerate(names) if n in ("position", "velocity")]
+    seqs, scored = [], 0
+    for ph in range(plan.phases):
+        h = [x.copy() for x in has]
+        w = np.zeros(len(t))
+        for a, b in plan.windows(float(t[0]), float(t[-1]), ph):
+            inside = (t > a) & (t <= b)
+            for j in gnss:
+                h[j] &= ~inside
+            after = np.flatnonzero((t > b) & has[0])
+            if after.size:
+                k = int(after[0])
+                w[k] = 1.0
+                scored += 1
+                for j in gnss[1:]:
+                    h[j][k] = False
+        if not w.any():
+            continue
+        hz = jnp.asarray(h[0]) if bare else tuple(jnp.asarray(x) for x in h)
+        seqs.append(Sequence(x0, P0, zs, us, hz, Rs, weight=w))
+    if not seqs:
+        raise ValueError(f"no artificial outage of {plan.length:g} s (with {plan.settle:g} s to "
+                         f"settle first) ends before the last fix of the tuning window "
+                         f"({t[-1] - t[0]:.1f} s): lengthen the window or shorten the outages")
+    return tuple(seqs)
+
+
 @functools.cache
 def _ins_loss(filt: AbstractFilter, chunk_size: int | None):
     """One loss object per (filter, chunk) so repeated fits reuse the compilation."""
@@ -230,6 +311,7 @@ def tune_ins(
     ftol: float = 1e-3,
     gtol: float = 1e-2,
     hessian_step: float = 5e-2,
+    outages: OutagePlan | None = None,
 ) -> InsTuneResult:
     """Learn the noise parameters named in ``train`` (keys of :data:`INS_PARAMS`) from one
     navigation run by minimising its negative innovation log-likelihood.
@@ -258,8 +340,13 @@ def tune_ins(
         aid_std: starting values of aid std to make parameters (``{"nhcstd": (2,), ...}``, m/s,
             :func:`ins_params`); those aids then use ``diag(std^2)`` instead of their per-step
             ``Rs``. Only these aid std can be in ``train``.
+        outages: score dead reckoning instead of one-step predictions
+            (:func:`outage_sequences`): the likelihood of the first fix after each artificial
+            outage of the plan; ``None``: every fix and aid update (the one-step likelihood).
     """
-    params = ins_params(spec, gnss_std, aids=aid_std)
+    names = (train,) if isinstance(train, str) else tuple(train)
+    params = ins_params(spec, gnss_std, aids=aid_std,
+                        time_offset=0.0 if "timeoffset" in names else None)
     mask = trainable_mask(params, train)
     trained = tuple(k for k in params if k in (train if not isinstance(train, str) else (train,)))
     if use_step_rs and "gnssstd" in trained:
@@ -273,7 +360,10 @@ def tune_ins(
               *(None if a.name in as_param else R for a, R in zip(steps.aids, Rs[1:])))
     elif not use_step_rs:
         Rs = None
-    seq = Sequence(x0, P0, zs, us, has_z, Rs)
+    if outages is None:
+        seq = Sequence(x0, P0, zs, us, has_z, Rs)
+    else:
+        seq = outage_sequences(steps, x0, P0, Rs, outages)
     data = (InsNoiseModel(lever_arm, steps.ref, observations), seq)
     if method == "lbfgs":
         return _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_step,
@@ -299,12 +389,14 @@ def _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_
     unc["hessian"] = np.asarray(unc["hessian"]).tolist()
     se_log = None
     if fit.se is not None:
-        se_log = {k: np.asarray(fit.se[k].raw) for k in trained}  # NaN: not identified
+        raw = lambda v: v.raw if isinstance(v, Positive) else v  # noqa: E731
+        se_log = {k: np.asarray(raw(fit.se[k])) for k in trained}  # NaN: not identified
         unc["se"] = [None if not np.isfinite(v) else float(v) for v in unc["se"]]
         unc["cov"] = [[None if not np.isfinite(v) else float(v) for v in r] for r in unc["cov"]]
     _, unravel = ravel_pytree(eqx.filter(params, mask))
     bound_tree = unravel(jnp.asarray(res.at_bound, dtype=float))
-    at_bound = tuple(k for k in trained if bool(np.any(np.asarray(bound_tree[k].raw) > 0)))
+    at_bound = tuple(k for k in trained if bool(np.any(np.asarray(
+        bound_tree[k].raw if isinstance(bound_tree[k], Positive) else bound_tree[k]) > 0)))
     return InsTuneResult(
         initial=constrain(params), values=fit.values, params=fit.params,
         loss_history=jnp.asarray(np.asarray(res.loss_history)),

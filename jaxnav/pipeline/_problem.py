@@ -29,6 +29,7 @@ from ..nav import (
     heading_search,
     limit_attitude_spread,
 )
+from ..nav._align import carry_tilt
 from ._aids import AidPlan, plan_aids
 from ._data import Fixes, GnssEpochs, ImuWindow, fixes_used, imu_window, read_gnss, read_imu
 
@@ -146,9 +147,16 @@ def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
         heading_from=-np.inf if si.starttime is None else si.starttime,
         static_speed=si.alignstaticspeed, heading_speed=si.alignheadingspeed,
         heading_window=si.alignheadingwindow, margin=si.alignmargin,
-        min_static=si.alignminstatic, yaw_offset=si.alignyawoffset)
+        min_static=si.alignminstatic, yaw_offset=si.alignyawoffset,
+        rest_test=si.alignresttest)
     start = (al.heading_time + si.alignheadingwindow if si.starttime is None
              else float(si.starttime))
+    if si.aligncarrytilt and start > al.static_end:  # the tilt at the start (_align docstring)
+        seg = (imu.t > al.static_end) & (imu.t <= start)
+        still = (imu.t > al.static_start) & (imu.t <= al.static_end)
+        rate = imu.dtheta[still].sum(axis=0) / dt[still].sum()
+        r, p = carry_tilt(al.level_roll, al.level_pitch, imu.dtheta[seg], dt[seg], rate)
+        al = dataclasses.replace(al, roll=r, pitch=p, carried_to=start)
     if not g.t[0] <= start <= g.t[-1]:
         raise ValueError(f"{where}: initalign needs selected GNSS fixes before and after the start "
                          f"{start:.3f} s (fixes from {g.t[0]:.3f} to {g.t[-1]:.3f} s)")

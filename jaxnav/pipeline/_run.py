@@ -24,6 +24,7 @@ from ..filters import display_name
 from ..ins import STATE, TANGENT
 from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after, smooth_navigation
 from . import _plots
+from ._align_checks import alignment_checks
 from ._evaluate import outage_windows
 from ._outputs import check_input_file, check_output_folder, write_output_set
 from ._problem import NavProblem, build_problem
@@ -216,6 +217,7 @@ def self_checks(problem: NavProblem, solution: NavSolution) -> tuple[Check, ...]
             " outliers in the GNSS file, or a filter that does not follow the fixes (IMU units, "
             "imunoise, lever arm, initial state)")
         checks.append(Check("rejected_fixes", ok, frac, f"<= {MAX_REJECTED:g}", msg))
+    checks.extend(alignment_checks(problem, solution))
     return tuple(checks)
 
 
@@ -294,8 +296,9 @@ def nis_advice(nis: np.ndarray) -> str | None:
     if mean > hi:
         return (f"mean NIS {mean:.2f} is above its 95% band [{lo:.2f}, {hi:.2f}]: the filter is "
                 "overconfident. Learn the noise from the data (`jaxnav tune CONFIG.yaml --params "
-                "arw,vrw,gbstd,abstd --out TUNED.yaml`), or raise imunoise.arw/vrw towards the "
-                "static-start values in summary.json 'alignment'; check imutimeoffset and antlever. "
+                "arw,vrw,gbstd,abstd --out TUNED.yaml`); imunoise.arw/vrw must not be below the "
+                "white noise measured at rest (summary.json 'alignment', static_arw/vrw); check "
+                "imutimeoffset (`jaxnav tune --params timeoffset`) and antlever. "
                 "Compare the runs with `jaxnav evaluate` before keeping new values: consistent "
                 "one-second predictions do not guarantee smaller outage errors")
     return (f"mean NIS {mean:.2f} is below its 95% band [{lo:.2f}, {hi:.2f}]: the noise settings "
@@ -319,6 +322,13 @@ def alignment_summary(p: NavProblem) -> dict | None:
                 [float(v) for v in al.arw / DEG_PER_SQRT_H],
                 static_vrw_mps_sqrt_h=None if al.vrw is None else
                 [float(v) for v in al.vrw / MPS_PER_SQRT_H],
+                static_noise_note=al.noise_note, static_span_s=float(al.span),
+                levelled_roll_pitch_deg=None if al.level_roll is None else
+                [float(np.degrees(al.level_roll)), float(np.degrees(al.level_pitch))],
+                attitude_at_s=al.carried_to, rest_tested=al.rest is not None,
+                rest_rate_noise_deg_s=None if al.rest is None else
+                [float(v) for v in np.degrees(al.rest.gyro_noise)],
+                rest_notes=list(al.notes),
                 search=None if al.search is None else dict(
                     yaws_deg=[float(v) for v in np.degrees(al.search.yaws)],
                     log_likelihood=[float(v) if np.isfinite(v) else None
