@@ -208,7 +208,9 @@ def test_static_noise_recovers_a_known_white_noise_density():
     arw, vrw = _static_noise(t, dth, dv, np.full(n, dt))
     np.testing.assert_allclose(arw, q_g, rtol=0.15)
     np.testing.assert_allclose(vrw, q_a, rtol=0.15)
-    assert _static_noise(t[:300], dth[:300], dv[:300], np.full(300, dt)) == (None, None)
+    # a short window is measured on shorter blocks (tests/test_walk_align.py); too few samples
+    # for 5 blocks give nothing
+    assert _static_noise(t[:12], dth[:12], dv[:12], np.full(12, dt)) == (None, None)
 
 
 def test_kfgins_gnss_text_velocity_block_feeds_the_velocity_aid(tmp_path):

@@ -294,10 +294,15 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
 _PATH_KEYS = ("imupath", "imutag", "gnsspath")
 
 
+def _round(v, digits: int = 6) -> float:
+    """``v`` to ``digits`` significant digits (a learned value is known to a few percent)."""
+    return float(f"{float(v):.{digits}g}")
+
+
 def _flow(values) -> object:
     from ruamel.yaml.comments import CommentedSeq
 
-    seq = CommentedSeq([float(v) for v in values])
+    seq = CommentedSeq([_round(v) for v in values])
     seq.fa.set_flow_style()
     return seq
 
@@ -333,10 +338,10 @@ def tuned_yaml_text(cfg_path: str | Path, tuned: nio.NavConfig, report: dict,
             if "imunoise" not in doc:
                 doc["imunoise"] = {}
             v = getattr(tuned.imunoise, k)
-            _set(doc["imunoise"], k, list(v) if isinstance(v, (list, tuple)) else float(v), note)
+            _set(doc["imunoise"], k, list(v) if isinstance(v, (list, tuple)) else _round(v), note)
         else:
             v = getattr(tuned, key)
-            _set(doc, key, list(v) if isinstance(v, (list, tuple)) else float(v), note)
+            _set(doc, key, list(v) if isinstance(v, (list, tuple)) else _round(v), note)
     if not same:
         for key in _PATH_KEYS:
             if key in doc and doc[key] is not None and not Path(str(doc[key])).is_absolute():
