@@ -4,6 +4,7 @@ to end)."""
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -32,7 +33,7 @@ def test_time_offset_observation_is_the_position_a_moment_earlier():
 
 @pytest.mark.slow
 def test_tune_recovers_a_known_time_offset_on_a_simulated_log(tmp_path):
-    """Fixes tagged 40 ms late (the fix of true time t carries t + 0.04 s): `timeoffset`, the
+    """RTK fixes (2 cm) tagged 40 ms late (the fix of true time t carries t + 0.04 s): `timeoffset`, the
     correction of the IMU times, comes out as +0.04 s within its standard error (EKF,
     L-BFGS, curvature at the optimum)."""
     from jaxnav import EKF
@@ -40,18 +41,27 @@ def test_tune_recovers_a_known_time_offset_on_a_simulated_log(tmp_path):
     from jaxnav.pipeline import build_problem, imu_error_spec
     from jaxnav.pipeline._simulate import simulate_to_files
 
-    simulate_to_files("circle", tmp_path, seed=3, duration=60.0)  # 10 m/s throughout
+    simulate_to_files("uav", tmp_path, seed=3, duration=120.0)  # climbing to 28 m/s
     d0 = 0.04
+    # RTK-grade fixes (2 cm) of the truth at the fix times, tagged d0 late
     g = nio.read_gnss_text(tmp_path / "gnss.txt")
+    nav = nio.read_nav(tmp_path / "truth.nav")
+    k = np.searchsorted(nav.t, g.t - 1e-6)
+    assert np.allclose(nav.t[k], g.t, atol=1e-6)
+    rng = np.random.default_rng(0)
+    rm, rn = (np.asarray(v) for v in jax.vmap(ins.radii)(jnp.asarray(nav.lat_rad[k])))
+    e = rng.normal(0, 0.02, (len(k), 3))
     nio.write_gnss_text(tmp_path / "gnss.txt", nio.GnssData(
-        t=g.t + d0, lat_rad=g.lat_rad, lon_rad=g.lon_rad, h=g.h, std_ned=g.std_ned))
+        t=g.t + d0, lat_rad=nav.lat_rad[k] + e[:, 0] / (rm + nav.h[k]),
+        lon_rad=nav.lon_rad[k] + e[:, 1] / ((rn + nav.h[k]) * np.cos(nav.lat_rad[k])),
+        h=nav.h[k] - e[:, 2], std_ned=np.full((len(k), 3), 0.02)))
     cfg = nio.load_config(tmp_path / "config.yaml")
     p = build_problem(cfg, filter_name="ekf")
     res = tune_ins(p.steps, p.x0, p.P0, p.si.antlever, imu_error_spec(p.si), p.fixes.std[0],
                    ("timeoffset",), EKF(), use_step_rs=True, method="lbfgs", progress=False)
     d = float(res.values["timeoffset"])
     se = float(res.se_log["timeoffset"])
-    assert 0 < se < d0 / 4  # identified, and a few ms at most
-    assert abs(d - d0) < se
+    assert 0 < se < d0 / 4, (d, se)  # identified, and a few ms at most
+    assert abs(d - d0) < se, (d, se)
     # the untuned offset fits worse: the loss fell
     assert float(res.stats_final["loss"]) < float(np.asarray(res.loss_history)[0])

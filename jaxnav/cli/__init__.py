@@ -169,9 +169,10 @@ def build_parser() -> argparse.ArgumentParser:
         "`jaxnav run` uses) over the named parameters (log space for the noise; L-BFGS-B on "
         "forward differences, stopping on convergence) and write the config again with only "
         "the learned keys changed (comments kept; outputpath + '_tuned') and a JSON report. "
-        "The default objective, outage, scores dead reckoning: the likelihood of the first fix "
-        "after artificial GNSS outages of the config's outagelen (else 20 s) placed across the "
-        "window; onestep scores every fix given the one before. Each learned value comes with "
+        "The default objective, onestep, scores every fix and aid update given the steps "
+        "before; outage scores dead reckoning: the likelihood of the first fix after artificial "
+        "GNSS outages of the config's outagelen (else 20 s) placed across the window (it needs "
+        "a window that holds several of them). Each learned value comes with "
         "its standard error and 95 percent interval from the curvature at the optimum; a value "
         "the window does not identify keeps its configured value, and arw/vrw are not let "
         "below the white noise measured at rest (the console says which). timeoffset learns a "
@@ -181,9 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="comma-separated: gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime; "
                       "the aids' gnssvelstd, zuptstd, nhcstd; timeoffset [s]")
     tune.add_argument("--out", required=True, help="tuned YAML configuration to write")
-    tune.add_argument("--objective", choices=("outage", "onestep"), default="outage",
-                      help="outage: fixes after artificial outages (dead reckoning, default); "
-                      "onestep: every fix and aid update (one-step predictions)")
+    tune.add_argument("--objective", choices=("onestep", "outage"), default="onestep",
+                      help="onestep: every fix and aid update (one-step predictions, default); "
+                      "outage: the fixes after artificial outages (dead reckoning)")
     tune.add_argument("--outage-len", type=_positive(float), default=None,
                       help="artificial outage length [s] (default: the config's outagelen, else 20)")
     tune.add_argument("--outage-recover", type=_positive(float), default=10.0,

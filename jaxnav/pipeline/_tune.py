@@ -27,7 +27,7 @@ HESSIAN_STEP = 5e-2  # log space: +-5% in each learned value (timeoffset: +-50 m
 #: ``outage``: the likelihood of the first fix after artificial outages (dead reckoning);
 #: ``onestep``: of every fix and aid update given the one before (one-step predictions).
 OBJECTIVES = ("outage", "onestep")
-DEFAULT_OBJECTIVE = "outage"
+DEFAULT_OBJECTIVE = "onestep"  # measured: docs/guide/walk-tuning.md
 DEFAULT_OUTAGE_LEN = 20.0  # [s] when the config's outagelen is 0
 DEFAULT_RECOVER = 10.0  # [s] fixes between two artificial outages
 MIN_CURVATURE = 0.25  # jaxnav.learn.curvature_uncertainty's default
@@ -174,11 +174,12 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     config's aids: GNSS velocity, ZUPT/ZARU, NHC, each with its configured std), evaluated
     with ``filter_name`` (default the EKF, whatever the config's filter: ``None`` takes the
     config's) over the steps of the first ``window`` seconds after ``starttime`` (``None`` or
-    <= 0: all data). ``objective="outage"`` scores dead reckoning: artificial GNSS outages of
+    <= 0: all data). ``objective="onestep"`` (default): every fix and aid update given the
+    steps before; ``"outage"`` scores dead reckoning: artificial GNSS outages of
     ``outage_len`` s (default the config's ``outagelen``, else 20 s) with ``outage_recover`` s
     of fixes between them, in two phases that cover the window, and the likelihood of the
-    first fix after each (:func:`jaxnav.nav.outage_sequences`); ``"onestep"``: every fix and
-    aid update given the steps before. ``method="lbfgs"`` (default): L-BFGS-B on forward
+    first fix after each (:func:`jaxnav.nav._learn.outage_sequences`); it needs a window that
+    holds several outages. ``method="lbfgs"`` (default): L-BFGS-B on forward
     differences, stopping on convergence within ``steps`` iterations, then the curvature at the
     optimum gives each learned value's standard error; ``"adam"``: ``steps`` Adam steps of size
     ``learning_rate``. An axis the curvature does not identify keeps its configured value, and
