@@ -242,7 +242,8 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     # The tuned config: same schema, gnssstd set, everything else unchanged.
     cfg, tuned = nio.load_config(cfg_path), nio.load_config(out)
     np.testing.assert_allclose(tuned.gnssstd, learned, rtol=1e-12)
-    assert tuned.replace(gnssstd=None) == cfg
+    assert tuned.replace(gnssstd=None, outputpath=cfg.outputpath) == cfg
+    assert str(tuned.outputpath) == str(cfg.outputpath) + "_tuned"  # not over the untuned run
     rmse = {}
     for name, c in (("wrong", cfg), ("tuned", tuned)):
         s = run_config(c.replace(outputpath=tmp_path / name), filter_name="ekf",

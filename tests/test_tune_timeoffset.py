@@ -34,8 +34,8 @@ def test_time_offset_observation_is_the_position_a_moment_earlier():
 @pytest.mark.slow
 def test_tune_recovers_a_known_time_offset_on_a_simulated_log(tmp_path):
     """RTK fixes (2 cm) tagged 40 ms late (the fix of true time t carries t + 0.04 s): `timeoffset`, the
-    correction of the IMU times, comes out as +0.04 s within its standard error (EKF,
-    L-BFGS, curvature at the optimum)."""
+    correction of the IMU times, comes out as +0.04 s within two standard errors (a 95% check;
+    EKF, L-BFGS, standard error from the curvature at the optimum)."""
     from jaxnav import EKF
     from jaxnav.nav import tune_ins
     from jaxnav.pipeline import build_problem, imu_error_spec
@@ -55,13 +55,15 @@ def test_tune_recovers_a_known_time_offset_on_a_simulated_log(tmp_path):
         t=g.t + d0, lat_rad=nav.lat_rad[k] + e[:, 0] / (rm + nav.h[k]),
         lon_rad=nav.lon_rad[k] + e[:, 1] / ((rn + nav.h[k]) * np.cos(nav.lat_rad[k])),
         h=nav.h[k] - e[:, 2], std_ned=np.full((len(k), 3), 0.02)))
-    cfg = nio.load_config(tmp_path / "config.yaml")
+    # the simulated start is the truth: a tight attitude prior keeps a heading error from
+    # standing in for the offset (on a turn the two look alike)
+    cfg = nio.load_config(tmp_path / "config.yaml").replace(initattstd=(1.0, 1.0, 1.0))
     p = build_problem(cfg, filter_name="ekf")
     res = tune_ins(p.steps, p.x0, p.P0, p.si.antlever, imu_error_spec(p.si), p.fixes.std[0],
                    ("timeoffset",), EKF(), use_step_rs=True, method="lbfgs", progress=False)
     d = float(res.values["timeoffset"])
     se = float(res.se_log["timeoffset"])
     assert 0 < se < d0 / 4, (d, se)  # identified, and a few ms at most
-    assert abs(d - d0) < se, (d, se)
+    assert abs(d - d0) < 2 * se, (d, se)
     # the untuned offset fits worse: the loss fell
     assert float(res.stats_final["loss"]) < float(np.asarray(res.loss_history)[0])

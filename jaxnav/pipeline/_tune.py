@@ -109,6 +109,20 @@ def _axes(k, v) -> list:
     return [float(x) for x in np.atleast_1d(np.asarray(v, dtype=float))]
 
 
+def _configured(cfg: nio.NavConfig, k: str, start):
+    """The config's own value of parameter ``k`` (KF-GINS units, exactly as written), else the
+    starting value (e.g. ``gnssstd`` from the file's std)."""
+    if k == "timeoffset":
+        return 0.0
+    v = getattr(cfg.imunoise, k) if hasattr(cfg.imunoise, k) else getattr(cfg, k, None)
+    if v is None:
+        return start
+    if k == "zuptstd":
+        return float(v)
+    return [float(x) for x in np.broadcast_to(np.asarray(v, dtype=float), np.shape(start))] \
+        if np.ndim(start) else float(v)
+
+
 def _keep_unidentified(res, params, learned, initial) -> tuple[dict, list]:
     """The learned values with every axis that the curvature does not identify put back to its
     configured value, and one line per such axis saying which and why."""
@@ -230,7 +244,8 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
         raise FloatingPointError(f"the {filter_name} filter failed at the config's starting values; "
                                  "nothing written.")
     optimum, initial = ins_values_to_kfgins(res.values), ins_values_to_kfgins(res.initial)
-    learned, kept = (_keep_unidentified(res, params, optimum, initial) if method == "lbfgs"
+    configured = {k: _configured(cfg, k, initial[k]) for k in params}
+    learned, kept = (_keep_unidentified(res, params, optimum, configured) if method == "lbfgs"
                      else (optimum, []))
     learned, bounded = (_static_bounds(problem, params, learned) if static_bound
                         else (learned, []))
@@ -295,9 +310,9 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
 _PATH_KEYS = ("imupath", "imutag", "gnsspath")
 
 
-def _round(v, digits: int = 6) -> float:
-    """``v`` to ``digits`` significant digits (a learned value is known to a few percent)."""
-    return float(f"{float(v):.{digits}g}")
+def _round(v) -> float:
+    """``v`` as a plain float (written in its shortest round-trip form)."""
+    return float(v)
 
 
 def _flow(values) -> object:
