@@ -5,8 +5,11 @@ calls one library function and prints; no command imports another."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from ..filters import FILTER_NAMES as FILTER_CHOICES
@@ -16,11 +19,57 @@ from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS, SWEEP_KEYS
 __all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "switched_off",
            "EXIT_INPUT_ERROR", "EXIT_FILTER_FAILED"]
 
-#: Exit statuses (README, "Exit status"): 0 success; 1 bad input (config, data, paths);
+#: Exit statuses (docs/guide/faults.md, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
-#: 4 the filter failed numerically (nothing written).
+#: 4 the filter failed numerically (nothing written); 130 interrupted by SIGINT (Ctrl-C), 143 by
+#: SIGTERM (128 + the signal's number, as a shell reports a process the signal ended).
 EXIT_INPUT_ERROR = 1
 EXIT_FILTER_FAILED = 4
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (or SIGHUP) while a command runs, raised like Ctrl-C's KeyboardInterrupt so that
+    the same cleanup runs (outputs left as they were; docs/guide/faults-outputs.md)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _signals_as_exceptions():
+    """SIGTERM and SIGHUP raise :class:`Terminated` while the command runs (their default
+    action would end the process without cleanup); the earlier handlers are restored after.
+    Only in the main thread (where Python runs signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    before = {n: signal.signal(getattr(signal, n), _terminate) for n in names}
+    try:
+        yield
+    finally:
+        for n, handler in before.items():
+            signal.signal(getattr(signal, n), handler)
+
+
+def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
+    """The one line for an interrupted command, and its exit status (130 SIGINT, 128 + N)."""
+    signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+    name = "Ctrl-C (SIGINT)" if signum == signal.SIGINT else signal.Signals(signum).name
+    folder, committed = getattr(exc, "jaxnav_output", (None, False))
+    if folder is None:
+        what = "nothing was written" if command == "run" else "what it had written may be incomplete"
+    elif committed:
+        what = f"after its outputs were written to {folder}"
+    else:
+        what = f"nothing was written; {folder} holds what it held before"
+    print(f"jaxnav {command}: interrupted by {name}: {what}", file=sys.stderr)
+    return 128 + int(signum)
 
 IMU_CHOICES = tuple(IMU_PRESETS)
 SCENARIOS = tuple(SCENARIO_DEFAULTS)
@@ -46,7 +95,7 @@ def _scenario(text):
 
 
 _SCENARIO_HELP = ("circle, uav, static, or a trajectory file: a motion-definition .csv (gnss-ins-sim "
-                  "layout, README 'Your own trajectory') or a KF-GINS .nav truth")
+                  "layout, docs/guide/studies.md) or a KF-GINS .nav truth")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -80,7 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Interpolate the solution to the GNSS fixes the filter did not use (thinned "
         "out by gnssdecimate or inside outages), place the antenna by the lever arm, and report "
         "horizontal/vertical error statistics and the horizontal error 10/20/30 s into each "
-        "outage window of the config's outage keys.")
+        "outage window of the config's outage keys; with the solution's std file beside it, "
+        "the error / 1-sigma ratio at those fixes and the NEES at each outage's end (exit "
+        "status 3 when they say the sigmas are far too small or too large).")
     ev.add_argument("config", help="the YAML configuration that produced the solution")
     ev.add_argument("--nav", type=Path, help="solution (default: OUTPUTPATH/navresult.nav)")
     ev.add_argument("--out", type=Path, help="also write the JSON report here")
@@ -111,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="table1: IMU error preset (default adis16405, the paper's numbers)")
     rep.add_argument("--bias-model", choices=("inrun", "total"), default="total",
                      help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
-                     "the turn-on spread (default: the consistent choice, see README)")
+                     "the turn-on spread (default: the consistent choice, see docs/results/reproductions.md)")
     rep.add_argument("--seed", type=int, default=0, help="first seed (table1, flight --runs)")
     rep.add_argument("--filters", default=",".join(PAPER_FILTERS),
                      help="comma-separated subset (default: all five)")
@@ -213,7 +264,7 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     devices, and at least 2 per core. On a 2-core host, 32 devices of 8 runs each ran the
     ACKF's chunk function as fast per run-step as 16 or 4 devices of 8, or faster, and 128 of 4
     slower, each configuration in a process of its own size (``benchmarks/bench_devices.py
-    --processes``; figures in the README). Measured on 2 cores only; from 16 cores up this is
+    --processes``; figures in docs/benchmarks.md). Measured on 2 cores only; from 16 cores up this is
     the earlier rule, 2 per core.
 
     With ``runs`` (a study's run count), the count between 2 per core and that maximum whose
@@ -221,8 +272,8 @@ def _cpu_devices_for(cores: int, runs: int | None = None) -> int:
     than the runs need) pad the fewest runs, the largest such count on a tie: 1000 runs on 2
     cores take 25 devices (5 chunks of 200) rather than 32 (4 chunks of 256, 24 of them padding
     that is computed and dropped). The process must have exactly that many devices: a chunk
-    spread over fewer devices than the process has runs slower (benchmarks/HISTORY.md, "CPU devices, in
-    processes of their own")."""
+    spread over fewer devices than the process has runs slower (docs/benchmarks.md, "CPU
+    devices")."""
     cores = max(1, cores)
     most = max(2 * cores, min(16 * cores, 32))
     if runs is None or runs < 1:
@@ -300,6 +351,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    try:
+        with _signals_as_exceptions():
+            return _dispatch(args)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: one line, no traceback
+        return _interrupted(args.command, exc)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     if args.command in ("mc", "reproduce"):
         # mc with run_mc's default chunks on one host: as many devices as pad the fewest runs
         fit = args.command == "mc" and not args.chunk and not getattr(args, "distributed", False)

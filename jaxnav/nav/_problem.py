@@ -136,7 +136,8 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
     Args:
         t_imu (N,), dtheta (N, 3), dvel (N, 3), dt (N,): raw increments over
             ``(t_imu - dt, t_imu]``.
-        t_fix (M,), pos_fix (M, 3) geodetic [rad, rad, m], std_fix (M, 3) NED [m].
+        t_fix (M,), pos_fix (M, 3), std_fix (M, 3): the fixes' times [s], geodetic positions
+            [rad, rad, m] and NED standard deviations [m].
         ref: chart origin (default: the first fix).
         tol: a fix within ``tol`` seconds of an IMU sample is applied at that sample.
         noise_scale (N,): optional IMU-noise factor per sample (bridged gaps; kept on both
@@ -210,8 +211,8 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     A sigma-point filter places its points at ``m [+] L xi`` with ``|xi|`` up to ``sqrt(n)``
     (cubature: ``n = 21 + 18 = 39`` for the augmented form), so an initial attitude sigma above
     about ``pi / sqrt(39) = 29 deg`` puts attitude points beyond 180 deg, where the rotation
-    vector wraps round and the point set no longer describes the prior (the README gives the
-    effect from the LHU heading error; ``tests/test_nav.py`` tests the recovery). Returns
+    vector wraps round and the point set no longer describes the prior (docs/guide/navigation.md gives
+    the effect from the LHU heading error; ``tests/test_nav.py`` tests the recovery). Returns
     ``(P0', s)``: the attitude rows and columns scaled by ``s <= 1`` (``P0'
     = S P0 S``, still positive definite) so that the largest attitude offset of any point is
     ``max_angle``; ``s = 1`` (``P0`` unchanged) if it already is, and always for the EKF.

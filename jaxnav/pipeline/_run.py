@@ -25,8 +25,8 @@ from ..ins import STATE, TANGENT
 from ..nav import chi2_interval, nav_errors, navigate, nees, rmse_after, smooth_navigation
 from . import _plots
 from ._align_checks import alignment_checks
-from ._evaluate import outage_windows
-from ._outputs import check_input_file, check_output_folder, write_output_set
+from ._evaluate import held_back_errors, outage_windows
+from ._outputs import OutputFolder, check_input_file, check_inputs_outside
 from ._problem import NavProblem, build_problem
 
 __all__ = ["NavSolution", "RunReport", "Check", "solve", "smooth", "nav_data", "run_config", "compare_truth",
@@ -232,6 +232,7 @@ class RunReport:
     checks: tuple = ()
     outputs: tuple = ()
     smoothed: NavSolution | None = None
+    recovered: tuple = ()  # what was done about an interrupted earlier run (OutputFolder.notes)
 
     @property
     def failed(self) -> tuple[Check, ...]:
@@ -246,7 +247,8 @@ class RunReport:
         if not p.aided:
             return dict(mode="ins", samples=int(len(s.t)), start=float(p.si.starttime),
                         end=float(s.t[-1]), imu_gaps=gaps, outputs=list(self.outputs),
-                        output=str(self.output / "navresult.nav"))
+                        output=str(self.output / "navresult.nav"),
+                        **({"recovered": list(self.recovered)} if self.recovered else {}))
         n_upd = s.fixes_used
         sig = s.sigma[-1]
         D = TANGENT
@@ -282,6 +284,8 @@ class RunReport:
                                    max_std=dict(position_m=sg[:, D.pos].max(axis=0).tolist(),
                                                 attitude_deg=np.degrees(
                                                     sg[:, D.att].max(axis=0)).tolist()))
+        if self.recovered:
+            out["recovered"] = list(self.recovered)
         out["outputs"] = list(self.outputs)
         return out
 
@@ -369,22 +373,34 @@ def _writers(report: RunReport, plots: bool) -> tuple[dict, RunReport]:
             fx = np.asarray(chart(jnp.asarray(p.fixes.pos))) if len(p.fixes) else np.zeros((0, 3))
             rej_t = s.fix_t[s.fix_rejected]
             rej = fx[np.isin(np.round(p.fixes.t, 6), np.round(rej_t, 6))] if len(rej_t) else None
+            applied = np.isin(np.round(p.fixes.t, 6), np.round(s.fix_t[~s.fix_rejected], 6))
             name = display_name(p.filter_name)
             err = None if report.truth is None else report.truth.err
             outages = outage_windows(p.si, float(s.t[0]), float(s.t[-1]))
             still = () if p.aids is None else p.aids.intervals
             sm_ne = (None if report.smoothed is None else
                      np.asarray(chart(jnp.asarray(report.smoothed.mean[:, S.pos]))))
+            hb_t, hb_err, hb_out, hb_pos = (held_back_errors(nav_data(s.t, s.mean), p.gnss,
+                                                             p.si.antlever)
+                                            if p.gnss is not None else (np.zeros(0),) * 4)
+            hb_ne = np.asarray(chart(jnp.asarray(hb_pos[hb_out]))) if hb_out.any() else None
+            blind = _plots.unaided_mask(s.t, p.fixes.t[applied]) & ~_plots._spans(s.t, outages)
             w["trajectory.png"] = lambda path: _plots.plot_trajectory(
-                path, ne[:, 0], ne[:, 1], fx[:, 0], fx[:, 1], title=f"{name} solution",
+                path, ne[:, 0], ne[:, 1], fx[applied, 0],
+                fx[applied, 1], title=f"{name} solution",
                 rejected=None if rej is None else (rej[:, 0], rej[:, 1]), t=s.t,
                 outages=outages, standstill=still,
-                smoothed=None if sm_ne is None else (sm_ne[:, 0], sm_ne[:, 1]))
+                smoothed=None if sm_ne is None else (sm_ne[:, 0], sm_ne[:, 1]),
+                held_back=None if hb_ne is None else (hb_ne[:, 0], hb_ne[:, 1]),
+                fix_t=p.fixes.t[applied])
             w["errors.png"] = lambda path: _plots.plot_errors(
                 path, s.t - s.t[0], err, sig[:, D.nav],
-                title=f"{name}: errors and 3-sigma" if err is not None
-                else f"{name}: 3-sigma envelopes (no truth)",
-                outages=[(a - s.t[0], b - s.t[0]) for a, b in outages])
+                title=f"{name}: errors and 3-sigma" if err is not None else
+                f"{name}: 3-sigma envelopes and the error at {len(hb_t)} held-back fixes" if len(hb_t)
+                else f"{name}: 3-sigma envelopes (no truth, no held-back fixes)",
+                outages=[(a - s.t[0], b - s.t[0]) for a, b in outages],
+                fix_errors=(hb_t - s.t[0], hb_err) if len(hb_t) else None,
+                unaided=blind, t0=float(s.t[0]))
     sm = report.smoothed
     if sm is not None:
         w["smoothed.nav"] = lambda path: nio.write_nav(path, nav_data(sm.t, sm.mean))
@@ -433,8 +449,21 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
     are written all or nothing (:func:`jaxnav.pipeline.write_output_set`). The self-checks
     (:func:`self_checks`) are in ``report.checks`` and ``summary.json``; failing ones do not
     stop the writing (the caller decides: ``jaxnav run`` exits with status 3).
+
+    The output folder is locked from the first check to the last file (a second run into it is
+    refused), and what an interrupted earlier run left there is recovered first
+    (:class:`jaxnav.pipeline.OutputFolder`). An input file that the output set would replace
+    (``--truth OUTPUTPATH/navresult.nav``) is refused.
     """
-    check_output_folder(cfg.outputpath)
+    check_inputs_outside(cfg.outputpath, [("--truth", truth_path)] + [
+        (k, getattr(cfg, k, None)) for k in ("imupath", "gnsspath", "imutag")])
+    with OutputFolder(cfg.outputpath) as out:
+        return _run_locked(out, cfg, filter_name=filter_name, gnss=gnss, truth_path=truth_path,
+                           plots=plots, progress=progress, smooth_run=smooth_run)
+
+
+def _run_locked(out: OutputFolder, cfg, *, filter_name, gnss, truth_path, plots, progress,
+                smooth_run) -> RunReport:
     truth = None
     if truth_path is not None:
         check_input_file(truth_path, "--truth")
@@ -450,6 +479,7 @@ def run_config(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool
     report = RunReport(problem=problem, solution=solution, truth=comparison,
                        output=Path(problem.si.outputpath), checks=self_checks(problem, solution),
                        smoothed=smoothed)
+    report = dataclasses.replace(report, recovered=tuple(out.notes))
     writers, report = _writers(report, plots)
-    write_output_set(report.output, writers)
+    out.write(writers)
     return report
