@@ -45,11 +45,11 @@ from ..ins._earth import OMEGA_IE
 __all__ = ["Alignment", "RestWindow", "align_static_heading", "imu_rest", "carry_tilt",
            "format_below"]
 
-#: Blocks of the rest test [s], the factor on the noise floor a block's spread may reach, the
-#: percentile of the block spreads taken as the floor.
+#: Blocks of the rest test [s], the factor on the noise floor a block's spread may reach, and
+#: the span [s] of the quietest stretch whose pooled spread is the floor.
 REST_BLOCK = 0.25
 REST_FACTOR = 3.0
-REST_FLOOR_PERCENTILE = 10.0
+REST_FLOOR_SPAN = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,8 +120,8 @@ class RestWindow:
     Attributes:
         start, end: The rest stretch levelled on [s] (``(t - dt, t]`` of its samples).
         candidate: ``(start, end)`` of the stretch that was tested [s].
-        gyro_noise, accel_noise: Per-axis noise floor of one sample [rad/s, m/s^2]: the
-            :data:`REST_FLOOR_PERCENTILE` percentile of the blocks' standard deviations.
+        gyro_noise, accel_noise: Per-axis noise floor of one sample [rad/s, m/s^2]: the pooled
+            standard deviation of the quietest :data:`REST_FLOOR_SPAN` s (:func:`_noise_floor`).
         moving: ``(t0, t1, rate)`` per stretch of blocks that failed the test: its times [s]
             and the largest deviation of the angular rate from the rest mean there [rad/s].
         longest: ``(start, end)`` of the longest rest stretch [s] (``None``: none).
@@ -147,10 +147,10 @@ def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
     dt, t]``, body axes).
 
     The samples are cut into ``block``-second blocks. A block is at rest when, on every axis,
-    the standard deviation of its angular rates and of its specific forces is at most
-    ``factor`` times the log's own noise floor (the :data:`REST_FLOOR_PERCENTILE` percentile of
-    the blocks' standard deviations: the variance part of the GLRT standstill test, Skog et al.
-    2010, with the noise measured instead of configured). A rest stretch also ends where its
+    the standard deviation of its angular rates is at most ``factor`` times the log's own noise
+    floor (the pooled spread of its quietest
+    :data:`REST_FLOOR_SPAN` s, :func:`_noise_floor`: the variance part of the GLRT standstill
+    test, Skog et al. 2010, with the noise measured instead of configured). A rest stretch also ends where its
     mean specific force has drifted by more than ``factor`` floors from the stretch's first
     block (a slow tilt). Of the stretches, the last one lasting ``min_span`` is returned (the
     one nearest the filter start), else the longest.
@@ -176,11 +176,12 @@ def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
     if not np.any(full):
         full = cnt >= 1
     part = ~full  # a partial block (the last one) goes with the block before it
-    floor_w = np.percentile(sw[full], REST_FLOOR_PERCENTILE, axis=0)
-    floor_f = np.percentile(sf[full], REST_FLOOR_PERCENTILE, axis=0)
+    floor_w, floor_f = _noise_floor(sw, cnt, full, block), _noise_floor(sf, cnt, full, block)
     tiny = 1e-12
-    quiet = (full & np.all(sw <= factor * floor_w + tiny, axis=1)
-             & np.all(sf <= factor * floor_f + tiny, axis=1))
+    # the rotation test: the angular-rate spread of the block (a vibration of the specific
+    # force with a steady mean, e.g. footsteps nearby, does not disturb the levelling; the
+    # drift test below watches the mean)
+    quiet = full & np.all(sw <= factor * floor_w + tiny, axis=1)
     for b in np.flatnonzero(part):
         quiet[b] = bool(quiet[b - 1]) if b > 0 else False
     # stretches of quiet blocks, split where the mean specific force drifts (a slow tilt)
@@ -219,6 +220,24 @@ def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
     return RestWindow(start=chosen[0][0], end=chosen[0][1], candidate=(t0, float(t[-1])),
                       gyro_noise=floor_w, accel_noise=floor_f, moving=tuple(moving),
                       longest=longest[0])
+
+
+def _noise_floor(sd, cnt, full, block, span: float = REST_FLOOR_SPAN):
+    """Per-axis noise of one sample at rest: the pooled standard deviation of the quietest
+    ``span`` seconds of consecutive blocks (the smallest mean variance over a sliding run of
+    blocks; pooled over about ``span`` s of samples, so its sampling error is small), or of all
+    blocks when there are fewer."""
+    m = max(1, int(round(span / block)))
+    var = np.where(full[:, None], sd**2 * np.maximum(cnt - 1, 0)[:, None], 0.0)
+    dof = np.where(full, np.maximum(cnt - 1, 0), 0).astype(float)
+    if len(cnt) <= m:
+        return np.sqrt(var.sum(0) / max(dof.sum(), 1.0))
+    cv = np.concatenate([np.zeros((1, 3)), np.cumsum(var, 0)])
+    cd = np.concatenate([[0.0], np.cumsum(dof)])
+    sv, sd_ = cv[m:] - cv[:-m], cd[m:] - cd[:-m]
+    ok = sd_ >= 0.5 * m * np.median(cnt[full]) if np.any(full) else sd_ > 0
+    pooled = sv[ok] / sd_[ok, None]
+    return np.sqrt(pooled.min(axis=0))
 
 
 def carry_tilt(roll: float, pitch: float, dtheta: ArrayLike, dt: ArrayLike,
