@@ -160,8 +160,9 @@ FIELDS: tuple[Field, ...] = (
        "GNSS-static window", True, group="align"),
     _f("aligncarrytilt", "bool", False, "jaxnav: carry roll/pitch to the filter start",
        "carry the levelled roll and pitch from the static window to the filter start through "
-       "the gyro increments (less the static mean rate); false: use them as levelled",
-       True, group="align"),
+       "the gyro increments (less the static mean rate): for a platform handled or turned "
+       "between its rest and the start (a hand-held unit); false: use them as levelled",
+       False, group="align"),
     _f("alignheadingspeed", "positive", False, "[m/s] jaxnav: heading from the course above this "
        "speed", "the heading is the GNSS course over ground from the first epoch after the static "
        "window faster than this (and at or after `starttime` if given)", 1.0, group="align"),

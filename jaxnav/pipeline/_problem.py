@@ -148,10 +148,10 @@ def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
         static_speed=si.alignstaticspeed, heading_speed=si.alignheadingspeed,
         heading_window=si.alignheadingwindow, margin=si.alignmargin,
         min_static=si.alignminstatic, yaw_offset=si.alignyawoffset,
-        rest_test=si.alignresttest)
+        rest_test=bool(si.alignresttest))
     start = (al.heading_time + si.alignheadingwindow if si.starttime is None
              else float(si.starttime))
-    if si.aligncarrytilt and start > al.static_end:  # the tilt at the start (_align docstring)
+    if bool(si.aligncarrytilt) and start > al.static_end:  # the tilt at the start (_align docstring)
         seg = (imu.t > al.static_end) & (imu.t <= start)
         still = (imu.t > al.static_start) & (imu.t <= al.static_end)
         rate = imu.dtheta[still].sum(axis=0) / dt[still].sum()
