@@ -103,6 +103,8 @@ nav:
       - Faults and exit statuses: guide/faults.md
       - Outputs that survive interruption: guide/faults-outputs.md
       - "Real data: the handheld walk": guide/walk.md
+      - Alignment, time offset and tuning: guide/walk-tuning.md
+      - Sensor-fault and input checks: guide/faults-checks.md
       # The other helpers' pages are added here at merge: guide/faults-outputs.md,
       # guide/faults-checks.md, guide/motion-files.md, guide/walk.md.
   - Results:
