@@ -27,6 +27,8 @@ from .filters import Save as Save  # noqa: E402
 from .filters import ScanResult as ScanResult  # noqa: E402
 from .filters import SigmaPointFilter as SigmaPointFilter  # noqa: E402
 from .filters import SmootherResult as SmootherResult  # noqa: E402
+from .filters import SqrtEKF as SqrtEKF  # noqa: E402
+from .filters import SqrtSigmaPointFilter as SqrtSigmaPointFilter  # noqa: E402
 from .filters import StepOutput as StepOutput  # noqa: E402
 from .filters import chi2_interval as chi2_interval  # noqa: E402
 from .filters import describe_health as describe_health  # noqa: E402

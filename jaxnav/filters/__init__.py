@@ -1,6 +1,7 @@
 """Gaussian filters: EKF, CKF, UKF, fifth-degree CKF, plain and augmented; the one filtering
 loop (:func:`filter_scan`) and :func:`run_filter` on it; the RTS smoother
-(:func:`rts_smoother`); the filter registry; the Monte-Carlo engine of any model (:func:`run_model_mc`)."""
+(:func:`rts_smoother`); the square-root forms (:class:`SqrtEKF`, :class:`SqrtSigmaPointFilter`);
+the filter registry; the Monte-Carlo engine of any model (:func:`run_model_mc`)."""
 
 from ._filters import CKF as CKF
 from ._filters import CKF5 as CKF5
@@ -16,6 +17,8 @@ from ._mc import run_model_mc as run_model_mc
 from ._mc import simulate_model as simulate_model
 from ._registry import FILTER_NAMES as FILTER_NAMES
 from ._registry import REGISTRY as REGISTRY
+from ._registry import SQRT_FILTER_NAMES as SQRT_FILTER_NAMES
+from ._registry import SQRT_REGISTRY as SQRT_REGISTRY
 from ._registry import FilterEntry as FilterEntry
 from ._registry import display_name as display_name
 from ._registry import make_filter as make_filter
@@ -36,3 +39,5 @@ from ._scan import filter_step as filter_step
 from ._smooth import MomentSequence as MomentSequence
 from ._smooth import SmootherResult as SmootherResult
 from ._smooth import rts_smoother as rts_smoother
+from ._sqrt import SqrtEKF as SqrtEKF
+from ._sqrt import SqrtSigmaPointFilter as SqrtSigmaPointFilter

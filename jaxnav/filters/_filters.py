@@ -77,6 +77,27 @@ class AbstractFilter(eqx.Module):
         definite, not only semi-definite)."""
         return False
 
+    # What the filtering loop carries as the "covariance": ``P`` itself, or for the
+    # square-root filters (jaxnav/filters/_sqrt.py) its lower Cholesky factor. The loop converts
+    # at its ends (filter_scan), so that results and kept values are covariances either way.
+    def carries_factor(self) -> bool:
+        """Whether :meth:`predict` and :meth:`update` take and return the lower Cholesky factor
+        ``L`` of the covariance (``P = L L^T``) instead of ``P`` (the square-root filters)."""
+        return False
+
+    def carry_from_cov(self, P: Array) -> Array:
+        """What the filter carries for the covariance ``P`` (``P``; square-root: ``chol(P)``)."""
+        return P
+
+    def cov_from_carry(self, P: Array) -> Array:
+        """The covariance of what the filter carries (itself; square-root: ``L L^T``)."""
+        return P
+
+    def scale_carry(self, P: Array, s: Array) -> Array:
+        """The carried value of the covariance times ``s > 0`` (``s P``; square-root:
+        ``sqrt(s) L``)."""
+        return P * s
+
     def sigma_point_dim(self, d: int, q: int) -> int | None:
         """Dimension of the space the sigma points are drawn in (``None`` for the EKF)."""
         del d, q
@@ -523,19 +544,31 @@ class SigmaPointFilter(AbstractFilter):
         return *out[:-1], out[-1] & ok
 
 
-def CKF(augmented: bool = False) -> SigmaPointFilter:
-    """Third-degree cubature Kalman filter; ``augmented=True`` is the paper's ACKF."""
-    return SigmaPointFilter(Cubature(), augmented=augmented)
+def _sigma_point_filter(rule: AbstractGaussianRule, augmented: bool, sqrt: bool) -> SigmaPointFilter:
+    if sqrt:
+        from ._sqrt import SqrtSigmaPointFilter  # noqa: PLC0415  (it imports this module)
+
+        return SqrtSigmaPointFilter(rule, augmented=augmented)
+    return SigmaPointFilter(rule, augmented=augmented)
 
 
-def CKF5(augmented: bool = False) -> SigmaPointFilter:
-    """Fifth-degree cubature Kalman filter (``2n^2 + 1`` points)."""
-    return SigmaPointFilter(Cubature5(), augmented=augmented)
+def CKF(augmented: bool = False, sqrt: bool = False) -> SigmaPointFilter:
+    """Third-degree cubature Kalman filter; ``augmented=True`` is the paper's ACKF;
+    ``sqrt=True`` the square-root form (:class:`jaxnav.SqrtSigmaPointFilter`)."""
+    return _sigma_point_filter(Cubature(), augmented, sqrt)
+
+
+def CKF5(augmented: bool = False, sqrt: bool = False) -> SigmaPointFilter:
+    """Fifth-degree cubature Kalman filter (``2n^2 + 1`` points); ``sqrt=True`` the
+    square-root form (negative weights by Cholesky downdates)."""
+    return _sigma_point_filter(Cubature5(), augmented, sqrt)
 
 
 def UKF(
-    alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, augmented: bool = False
+    alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, augmented: bool = False,
+    sqrt: bool = False,
 ) -> SigmaPointFilter:
     """Unscented Kalman filter with scaled points ``Unscented(alpha, beta, kappa)``;
-    ``augmented=True`` is the augmented UKF (AUKF)."""
-    return SigmaPointFilter(Unscented(alpha=alpha, beta=beta, kappa=kappa), augmented=augmented)
+    ``augmented=True`` is the augmented UKF (AUKF); ``sqrt=True`` the square-root UKF (van der
+    Merwe & Wan 2001; a negative centre weight by a Cholesky downdate)."""
+    return _sigma_point_filter(Unscented(alpha=alpha, beta=beta, kappa=kappa), augmented, sqrt)

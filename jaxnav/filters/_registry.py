@@ -8,7 +8,8 @@ from collections.abc import Callable
 
 from ._filters import CKF, EKF, UKF, AbstractFilter
 
-__all__ = ["FilterEntry", "REGISTRY", "FILTER_NAMES", "make_filter", "display_name"]
+__all__ = ["FilterEntry", "REGISTRY", "FILTER_NAMES", "SQRT_REGISTRY", "SQRT_FILTER_NAMES",
+           "make_filter", "display_name"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,13 +43,41 @@ REGISTRY: dict[str, FilterEntry] = {e.name: e for e in (
 FILTER_NAMES: tuple[str, ...] = tuple(REGISTRY)
 
 
+def _sqrt_entry(e: FilterEntry) -> FilterEntry:
+    def make(e=e):
+        from ._sqrt import SqrtEKF, SqrtSigmaPointFilter  # noqa: PLC0415  (imports _filters)
+
+        f = e.make()
+        if isinstance(f, EKF):
+            return SqrtEKF()
+        return SqrtSigmaPointFilter(f.rule, augmented=f.augmented)
+
+    return FilterEntry("sr" + e.name, "SR-" + e.display, make,
+                       "square-root form (Cholesky factors) of the " + e.description)
+
+
+#: The square-root forms of the registered filters (``srekf``, ``srckf``, ``srackf``, ``srukf``,
+#: ``sraukf``; jaxnav/filters/_sqrt.py): accepted by :func:`make_filter`, kept out of
+#: ``FILTER_NAMES`` so that the studies' default filter lists stay as they are.
+SQRT_REGISTRY: dict[str, FilterEntry] = {"sr" + k: _sqrt_entry(e) for k, e in REGISTRY.items()}
+#: The square-root names, in the order of ``FILTER_NAMES``.
+SQRT_FILTER_NAMES: tuple[str, ...] = tuple(SQRT_REGISTRY)
+
+
 def make_filter(name: str) -> AbstractFilter:
-    """The registered filter ``name`` (``ekf``, ``ckf``, ``ackf``, ``ukf``, ``aukf``)."""
+    """The registered filter ``name`` (``ekf``, ``ckf``, ``ackf``, ``ukf``, ``aukf``, or a
+    square-root form ``srekf`` ... ``sraukf``)."""
+    if name in SQRT_REGISTRY:
+        return SQRT_REGISTRY[name].make()
     if name not in REGISTRY:
-        raise ValueError(f"unknown filter {name!r}; expected one of {', '.join(FILTER_NAMES)}.")
+        raise ValueError(f"unknown filter {name!r}; expected one of "
+                         f"{', '.join(FILTER_NAMES + SQRT_FILTER_NAMES)}.")
     return REGISTRY[name].make()
 
 
 def display_name(name: str) -> str:
-    """``"ackf"`` -> ``"ACKF"``."""
-    return REGISTRY[name].display if name in REGISTRY else name.upper()
+    """``"ackf"`` -> ``"ACKF"``, ``"srackf"`` -> ``"SR-ACKF"``."""
+    for reg in (REGISTRY, SQRT_REGISTRY):
+        if name in reg:
+            return reg[name].display
+    return name.upper()

@@ -84,6 +84,10 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
     ``gate_count[j]`` (its consecutive rejections so far, default 0) has reached ``gate_reset``;
     then it is applied with the prior covariance inflated by NIS / threshold, so that the filter
     can follow a true jump.
+
+    ``P`` and the returned ``cov``/``pred_cov`` are what the filter carries: the covariance,
+    or for a square-root filter (``filt.carries_factor()``) its lower Cholesky factor
+    (:func:`filter_scan` converts at its ends).
     """
     obs_all = model.observations
     J = len(obs_all)
@@ -140,7 +144,7 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
                 # measurement is consistent with it, and the update uses fresh points.
                 def inflated(args, fresh=fresh, thr=thr):
                     mm_, PP_, zz, nis0 = args
-                    return fresh((mm_, PP_ * (nis0 / thr), zz))
+                    return fresh((mm_, filt.scale_carry(PP_, nis0 / thr), zz))
 
                 def keep(args, out=(m_u, P_u, nu, S, ll_j, nis_j, ok_j)):
                     return out
@@ -295,13 +299,18 @@ def filter_scan(
         m, P, ll, health, gates, acc = carry
         z, u, h, R, a = x
         out = filter_step(filt, model, m, P, z, u, h, R, gates)
+        P_next = out.cov
+        if filt.carries_factor():  # the square-root filters: kept values are covariances
+            out = eqx.tree_at(lambda o: (o.cov, o.pred_cov), out,
+                              (filt.cov_from_carry(out.cov), filt.cov_from_carry(out.pred_cov)))
         if accumulate is not None:
             acc = accumulate(acc, out, a)
-        return ((out.mean, out.cov, ll + out.log_likelihood, health | out.health, out.gate_count,
+        return ((out.mean, P_next, ll + out.log_likelihood, health | out.health, out.gate_count,
                  acc), (out, a))
 
     g0 = jnp.zeros(J, jnp.int32) if gate_count0 is None else jnp.asarray(gate_count0, jnp.int32)
-    carry0 = (m0, P0, jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0, acc0)
+    carry0 = (m0, filt.carry_from_cov(P0), jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0,
+              acc0)
 
     if every == 1:
         def unit(carry, x):
@@ -347,5 +356,5 @@ def filter_scan(
             carry, s_tail = ck(carry, jax.tree_util.tree_map(lambda a: a[n_full * checkpoint:], xs))
             saved = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), saved, s_tail)
     m, P, ll, health, gates, acc = carry
-    return ScanResult(mean=m, cov=P, saved=saved, acc=acc, log_likelihood=ll, health=health,
-                      gate_count=gates)
+    return ScanResult(mean=m, cov=filt.cov_from_carry(P), saved=saved, acc=acc, log_likelihood=ll,
+                      health=health, gate_count=gates)

@@ -183,7 +183,7 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             new = (out.mean, out.cov, out.gate_count, ll + out.log_likelihood,
                    health | out.health)
             new = jax.tree_util.tree_map(lambda a, b: jnp.where(v, a, b), new, state)
-            return new, new[:2]
+            return new, (new[0], filt.cov_from_carry(new[1]))  # a covariance (square-root: L L^T)
 
         @jax.checkpoint
         def forward_block(state, blk):  # keeps only the state at the start of the block
@@ -192,9 +192,10 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             return end, state
 
         J = len(model.observations)
-        state0 = (m0, P0, jnp.zeros(J, jnp.int32), jnp.zeros((), m0.dtype),
+        state0 = (m0, filt.carry_from_cov(P0), jnp.zeros(J, jnp.int32), jnp.zeros((), m0.dtype),
                   jnp.zeros((), jnp.int32))
         (m_T, P_T, gates, ll, health), starts = jax.lax.scan(forward_block, state0, blocks)
+        P_T = filt.cov_from_carry(P_T)
         loc = None if every == 1 else np.arange(every - 1, B, every)  # B % every == 0
 
         @jax.checkpoint
