@@ -1,0 +1,168 @@
+"""Square-root filters (jaxnav/filters/_sqrt.py): the factor algebra against NumPy, every
+square-root filter against the exact Kalman filter and against its covariance form, the
+negative-weight rules, jit / vmap / grad, the smoother and the registry names."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from jaxnav.filters._sqrt import chol_downdate, tria, weighted_tria
+from tests.helpers import (
+    NONADD_M0,
+    NONADD_P0,
+    NONADD_Q,
+    NONADD_R,
+    linear_data,
+    linear_model,
+    nonadditive_data,
+    nonadditive_f,
+    range_bearing,
+    tree_allclose,
+)
+from tests.reference import np_filters as ref
+
+# (square-root filter, its covariance form); "ukf_small_alpha" and the fifth-degree rules have
+# negative covariance weights in the dimensions used below (checked in _negative_weights).
+PAIRS = {
+    "ekf": (jaxnav.SqrtEKF(), jaxnav.EKF()),
+    "ckf": (jaxnav.CKF(sqrt=True), jaxnav.CKF()),
+    "ackf": (jaxnav.CKF(augmented=True, sqrt=True), jaxnav.CKF(augmented=True)),
+    "ukf": (jaxnav.UKF(kappa=0.5, sqrt=True), jaxnav.UKF(kappa=0.5)),
+    "ukf_small_alpha": (jaxnav.UKF(alpha=0.5, sqrt=True), jaxnav.UKF(alpha=0.5)),
+    "aukf_small_alpha": (jaxnav.UKF(alpha=0.5, augmented=True, sqrt=True),
+                         jaxnav.UKF(alpha=0.5, augmented=True)),
+    "ckf5": (jaxnav.CKF5(sqrt=True), jaxnav.CKF5()),
+    "ackf5": (jaxnav.CKF5(augmented=True, sqrt=True), jaxnav.CKF5(augmented=True)),
+}
+NEGATIVE = ["ukf_small_alpha", "aukf_small_alpha", "ckf5", "ackf5"]
+
+
+def _negative_weights(filt, d, q):
+    """Whether ``filt``'s rule has a negative covariance weight in its point dimension."""
+    dim = filt.sigma_point_dim(d, q)
+    return dim is not None and bool(np.min(filt.rule.unit_points(dim)[2]) < 0)
+
+
+# ---- the factor algebra ------------------------------------------------------------------
+def test_tria_is_the_cholesky_factor_of_the_gram_matrix():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((4, 9))
+    L = np.asarray(tria(jnp.asarray(A)))
+    np.testing.assert_allclose(L, np.linalg.cholesky(A @ A.T), rtol=1e-12, atol=1e-12)
+    assert np.all(np.triu(L, 1) == 0)
+
+
+def test_downdate_and_signed_weights_against_numpy():
+    rng = np.random.default_rng(1)
+    D = rng.standard_normal((3, 8))
+    w = np.array([0.3, 0.2, 0.2, 0.2, 0.1, 0.1, -0.05, -0.02])
+    E = rng.standard_normal((3, 2))
+    P = (D * w) @ D.T + E @ E.T
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+    L = np.asarray(weighted_tria(jnp.asarray(D), w, jnp.asarray(E)))
+    np.testing.assert_allclose(L, np.linalg.cholesky(P), rtol=1e-12, atol=1e-12)
+    # A downdate to a matrix that is not positive definite gives NaN, not a wrong factor.
+    L0 = jnp.asarray(np.linalg.cholesky(np.eye(3)))
+    bad = chol_downdate(L0, jnp.asarray([[0.0, 1.5, 0.0]]))
+    assert not bool(jnp.all(jnp.isfinite(jnp.diagonal(bad))))
+
+
+# ---- linear-Gaussian: the exact Kalman filter --------------------------------------------
+@pytest.mark.parametrize("name", list(PAIRS))
+def test_linear_model_equals_exact_kalman_filter(name):
+    p = linear_model(3, n=5, q=2, m=2)  # n = 5 (5 + 2 augmented): the fifth-degree weights < 0
+    zs, us, has_z = linear_data(p, T=50, seed=13)
+    A, B, Bu, H = (jnp.asarray(p[k]) for k in ("A", "B", "Bu", "H"))
+    model = jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + B @ w, lambda x: H @ x, p["Q"], p["R"])
+    m0, P0 = np.full(5, 0.3), np.diag(np.linspace(1.0, 2.0, 5))
+    filt = PAIRS[name][0]
+    assert filt.carries_factor()
+    assert _negative_weights(filt, 5, 2) == (name in NEGATIVE)
+    res = jaxnav.run_filter(filt, model, m0, P0, zs, us, has_z)
+    means, covs, ll = ref.run_kf(p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs,
+                                 has_z, B=p["Bu"], us=us)
+    tree_allclose(res.mean, means, rtol=1e-10, atol=1e-10)
+    tree_allclose(res.cov, covs, rtol=1e-10, atol=1e-10)
+    assert abs(float(res.log_likelihood) - ll) < 1e-10 * max(1.0, abs(ll))
+    assert bool(res.ok)
+
+
+# ---- nonlinear, non-additive noise: the covariance form to round-off ----------------------
+def _nonadd_model(Q=NONADD_Q, R=NONADD_R):
+    return jaxnav.Model(nonadditive_f, range_bearing, Q, R)
+
+
+# The negative-weight rules, the EKF and the paper's ACKF in the default tier; the others slow.
+_DEFAULT = ["ekf", "ackf", *NEGATIVE]
+
+
+@pytest.mark.parametrize("name", [n if n in _DEFAULT else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in PAIRS])
+def test_equals_covariance_form_on_a_nonlinear_model(name):
+    sq, cov = PAIRS[name]
+    zs, has_z = nonadditive_data(T=50)
+    a = jaxnav.run_filter(sq, _nonadd_model(), NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    b = jaxnav.run_filter(cov, _nonadd_model(), NONADD_M0, NONADD_P0, zs, has_z=has_z)
+    tree_allclose((a.mean, a.cov, a.pred_mean, a.pred_cov, a.innovation, a.innovation_cov, a.nis),
+                  (b.mean, b.cov, b.pred_mean, b.pred_cov, b.innovation, b.innovation_cov, b.nis),
+                  rtol=1e-10, atol=1e-12)
+    assert abs(float(a.log_likelihood - b.log_likelihood)) < 1e-10 * abs(float(b.log_likelihood))
+    assert bool(a.ok)
+
+
+# ---- transformations ---------------------------------------------------------------------
+def test_jit_vmap_and_gradient():
+    filt = jaxnav.CKF(augmented=True, sqrt=True)
+    batch = np.stack([nonadditive_data(T=30, seed=s)[0] for s in range(3)])
+    _, has_z = nonadditive_data(T=30)
+
+    def loglik(log_q0, z):
+        Q = jnp.diag(jnp.stack([jnp.exp(log_q0), jnp.asarray(NONADD_Q[1, 1])]))
+        return jaxnav.run_filter(filt, _nonadd_model(Q=Q), NONADD_M0, NONADD_P0, z, has_z=has_z,
+                                 throw=False).log_likelihood
+
+    x0 = jnp.log(jnp.asarray(NONADD_Q[0, 0]))
+    eager = [float(loglik(x0, z)) for z in batch]
+    jitted = jax.jit(jax.vmap(loglik, in_axes=(None, 0)))(x0, batch)
+    np.testing.assert_allclose(np.asarray(jitted), eager, rtol=1e-12)
+    g = float(jax.grad(loglik)(x0, batch[0]))
+    eps = 1e-5
+    fd = float(loglik(x0 + eps, batch[0]) - loglik(x0 - eps, batch[0])) / (2 * eps)
+    assert abs(fd) > 1e-3  # the parameter matters: the comparison is not vacuous
+    np.testing.assert_allclose(g, fd, rtol=1e-6)
+
+
+# ---- smoother ----------------------------------------------------------------------------
+@pytest.mark.parametrize("block", [pytest.param(None, marks=pytest.mark.slow), 7])
+def test_smoother_on_a_square_root_filter_equals_the_covariance_form(block):
+    zs, has_z = nonadditive_data(T=40)
+    args = (_nonadd_model(), NONADD_M0, NONADD_P0, zs)
+    a = jaxnav.rts_smoother(jaxnav.UKF(alpha=0.5, sqrt=True), *args, has_z=has_z, block=block)
+    b = jaxnav.rts_smoother(jaxnav.UKF(alpha=0.5), *args, has_z=has_z, block=block)
+    tree_allclose((a.smoothed.mean, a.smoothed.cov, a.filtered.cov),
+                  (b.smoothed.mean, b.smoothed.cov, b.filtered.cov), rtol=1e-10, atol=1e-12)
+    assert bool(a.ok)
+
+
+# ---- selection ---------------------------------------------------------------------------
+def test_registry_names_and_carry_conversions():
+    from jaxnav.filters import FILTER_NAMES, SQRT_FILTER_NAMES, display_name, make_filter
+
+    assert SQRT_FILTER_NAMES == tuple("sr" + n for n in FILTER_NAMES)
+    assert not set(SQRT_FILTER_NAMES) & set(FILTER_NAMES)  # the studies' defaults unchanged
+    f = make_filter("srackf")
+    assert isinstance(f, jaxnav.SqrtSigmaPointFilter) and f.augmented
+    assert f == jaxnav.CKF(augmented=True, sqrt=True)
+    assert make_filter("srukf") == jaxnav.UKF(sqrt=True)
+    assert isinstance(make_filter("srekf"), jaxnav.SqrtEKF)
+    assert display_name("sraukf") == "SR-AUKF"
+    assert not jaxnav.CKF().carries_factor()
+    with pytest.raises(ValueError, match="srackf"):
+        make_filter("sr-ackf")
+    P = jnp.asarray([[2.0, 0.3], [0.3, 1.0]])
+    L = f.carry_from_cov(P)
+    np.testing.assert_allclose(np.asarray(L), np.linalg.cholesky(np.asarray(P)), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(f.cov_from_carry(f.scale_carry(L, 3.0))),
+                               3.0 * np.asarray(P), rtol=1e-14)
