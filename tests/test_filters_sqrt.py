@@ -166,3 +166,43 @@ def test_registry_names_and_carry_conversions():
     np.testing.assert_allclose(np.asarray(L), np.linalg.cholesky(np.asarray(P)), rtol=1e-14)
     np.testing.assert_allclose(np.asarray(f.cov_from_carry(f.scale_carry(L, 3.0))),
                                3.0 * np.asarray(P), rtol=1e-14)
+
+
+# ---- float32 on an ill-conditioned model -------------------------------------------------
+def _ill_conditioned(T=50):
+    """Constant velocity, the position measured to 1e-3 from a prior of variance 1e6: the
+    covariance update ``P - K S K^T`` cancels about 12 digits on the first steps."""
+    A = np.array([[1.0, 1.0], [0.0, 1.0]])
+    H = np.array([[1.0, 0.0]])
+    Q = 1e-6 * np.array([[1 / 3, 1 / 2], [1 / 2, 1.0]])
+    R = np.array([[1e-6]])
+    rng = np.random.default_rng(0)
+    x, zs = np.zeros(2), []
+    for _ in range(T):
+        x = A @ x + rng.multivariate_normal(np.zeros(2), Q)
+        zs.append(H @ x + rng.normal(0.0, 1e-3, 1))
+    return A, H, Q, R, np.diag([1e6, 1e6]), np.array(zs)
+
+
+@pytest.mark.parametrize("sq, cov", [(jaxnav.SqrtEKF(), jaxnav.EKF()),
+                                     (jaxnav.CKF(augmented=True, sqrt=True),
+                                      jaxnav.CKF(augmented=True))], ids=["ekf", "ackf"])
+def test_float32_square_root_stays_healthy_where_the_covariance_form_fails(sq, cov):
+    A, H, Q, R, P0, zs = _ill_conditioned()
+    means, covs, ll = ref.run_kf(A, Q, H, R, np.zeros(2), P0, zs, np.ones(len(zs), bool))
+    f32 = np.float32
+    with jax.enable_x64(False):
+        Aj, Hj = jnp.asarray(A, f32), jnp.asarray(H, f32)
+        model = jaxnav.Model(lambda x, w, u: Aj @ x + w, lambda x: Hj @ x, Q.astype(f32),
+                             R.astype(f32), additive_noise=True)
+        args = (model, np.zeros(2, f32), P0.astype(f32), zs.astype(f32))
+        a = jaxnav.run_filter(sq, *args, throw=False)
+        b = jaxnav.run_filter(cov, *args, throw=False)
+    assert a.mean.dtype == jnp.float32 and a.cov.dtype == jnp.float32
+    assert not bool(b.ok)  # the covariance form loses positive definiteness in float32
+    assert bool(a.ok)
+    assert np.all(np.linalg.eigvalsh(np.asarray(a.cov, np.float64)) > 0)
+    # within a few percent of a standard deviation of the exact float64 filter at every step
+    err = (np.asarray(a.mean, np.float64) - means) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
+    assert np.max(np.abs(err)) < 0.05
+    assert abs(float(a.log_likelihood) - ll) < 2.5e-4 * abs(ll)
