@@ -206,3 +206,18 @@ def test_float32_square_root_stays_healthy_where_the_covariance_form_fails(sq, c
     err = (np.asarray(a.mean, np.float64) - means) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
     assert np.max(np.abs(err)) < 0.05
     assert abs(float(a.log_likelihood) - ll) < 2.5e-4 * abs(ll)
+
+
+def test_gate_reset_inflation_equals_the_covariance_form():
+    """A forced acceptance after ``gate_reset`` rejections inflates the prior by NIS / threshold
+    (``scale_carry``: ``sqrt(s) L`` for a factor); a 5 m jump of a random walk."""
+    obs = jaxnav.Observation(lambda x: x[:1], jnp.eye(1) * 0.01, gate=0.9999, gate_reset=3)
+    model = jaxnav.Model(lambda x, w, u: x + w, Q=jnp.eye(2) * 1e-4, observations=(obs,))
+    zs = np.where(np.arange(30) < 10, 0.0, 5.0)[:, None]
+    P0 = np.array([[0.01, 0.002], [0.002, 0.02]])
+    a = jaxnav.run_filter(jaxnav.CKF(sqrt=True), model, np.zeros(2), P0, (zs,))
+    b = jaxnav.run_filter(jaxnav.CKF(), model, np.zeros(2), P0, (zs,))
+    np.testing.assert_array_equal(np.flatnonzero(np.asarray(a.rejected[0])), [10, 11, 12])
+    tree_allclose((a.mean, a.cov, a.log_likelihood), (b.mean, b.cov, b.log_likelihood),
+                  rtol=1e-10, atol=1e-12)
+    assert abs(float(a.mean[-1, 0]) - 5.0) < 0.05
