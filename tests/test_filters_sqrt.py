@@ -221,3 +221,16 @@ def test_gate_reset_inflation_equals_the_covariance_form():
     tree_allclose((a.mean, a.cov, a.log_likelihood), (b.mean, b.cov, b.log_likelihood),
                   rtol=1e-10, atol=1e-12)
     assert abs(float(a.mean[-1, 0]) - 5.0) < 0.05
+
+
+@pytest.mark.slow  # two vmapped compilations of the Monte-Carlo engine
+def test_monte_carlo_engine_by_name_equals_the_covariance_form():
+    """``run_model_mc`` with a square-root registry name: the NEES / NIS it accumulates from the
+    kept covariances (``L L^T``) and its recorded steps equal the covariance form's."""
+    res = jaxnav.run_model_mc(["ackf", "srackf"], _nonadd_model(), NONADD_M0, NONADD_P0, T=30,
+                              runs=3, record_every=5)
+    a, b = res.per_filter["srackf"], res.per_filter["ackf"]
+    assert np.all(a.healthy)
+    tree_allclose((a.sq_err_sum, a.nees, a.nees_sum, a.nis_sum, a.log_likelihood),
+                  (b.sq_err_sum, b.nees, b.nees_sum, b.nis_sum, b.log_likelihood),
+                  rtol=1e-9, atol=1e-12)
