@@ -94,8 +94,9 @@ def _nonadd_model(Q=NONADD_Q, R=NONADD_R):
     return jaxnav.Model(nonadditive_f, range_bearing, Q, R)
 
 
-# The negative-weight rules, the EKF and the paper's ACKF in the default tier; the others slow.
-_DEFAULT = ["ekf", "ackf", *NEGATIVE]
+# The negative-weight rules and the EKF in the default tier (the ACKF is in the float32, jit /
+# grad and Monte-Carlo tests); the others slow.
+_DEFAULT = ["ekf", *NEGATIVE]
 
 
 @pytest.mark.parametrize("name", [n if n in _DEFAULT else pytest.param(n, marks=pytest.mark.slow)
