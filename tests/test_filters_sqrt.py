@@ -136,15 +136,24 @@ def test_jit_vmap_and_gradient():
 
 
 # ---- smoother ----------------------------------------------------------------------------
-@pytest.mark.parametrize("block", [pytest.param(None, marks=pytest.mark.slow), 7])
-def test_smoother_on_a_square_root_filter_equals_the_covariance_form(block):
+@pytest.mark.parametrize("name, block", [
+    ("ukf_small_alpha", 7), ("ekf", None),
+    pytest.param("ukf_small_alpha", None, marks=pytest.mark.slow),
+    pytest.param("ackf", 7, marks=pytest.mark.slow),
+    pytest.param("ackf5", None, marks=pytest.mark.slow)])
+def test_square_root_smoother_equals_the_covariance_form(name, block):
+    """The square-root RTS smoother (factor recursion, negative weights by downdates) against
+    the covariance-form smoother, unblocked and blocked."""
+    sq, cov = PAIRS[name]
     zs, has_z = nonadditive_data(T=40)
     args = (_nonadd_model(), NONADD_M0, NONADD_P0, zs)
-    a = jaxnav.rts_smoother(jaxnav.UKF(alpha=0.5, sqrt=True), *args, has_z=has_z, block=block)
-    b = jaxnav.rts_smoother(jaxnav.UKF(alpha=0.5), *args, has_z=has_z, block=block)
-    tree_allclose((a.smoothed.mean, a.smoothed.cov, a.filtered.cov),
-                  (b.smoothed.mean, b.smoothed.cov, b.filtered.cov), rtol=1e-10, atol=1e-12)
+    a = jaxnav.rts_smoother(sq, *args, has_z=has_z, block=block)
+    b = jaxnav.rts_smoother(cov, *args, has_z=has_z, block=block)
+    tree_allclose((a.smoothed.mean, a.smoothed.cov, a.filtered.cov, a.log_likelihood),
+                  (b.smoothed.mean, b.smoothed.cov, b.filtered.cov, b.log_likelihood),
+                  rtol=1e-10, atol=1e-12)
     assert bool(a.ok)
+    assert float(jnp.max(jnp.abs(b.smoothed.cov - b.filtered.cov))) > 1e-2  # smoothing matters
 
 
 # ---- selection ---------------------------------------------------------------------------
@@ -235,3 +244,30 @@ def test_monte_carlo_engine_by_name_equals_the_covariance_form():
     tree_allclose((a.sq_err_sum, a.nees, a.nees_sum, a.nis_sum, a.log_likelihood),
                   (b.sq_err_sum, b.nees, b.nees_sum, b.nis_sum, b.log_likelihood),
                   rtol=1e-9, atol=1e-12)
+
+
+def test_float32_square_root_smoother_stays_healthy():
+    """The square-root RTS smoother in float32 on the ill-conditioned model: healthy at every
+    step, with positive definite covariances, and from step 1 on within a few percent of a
+    standard deviation of the float64 smoother (covariance form, which the smoother tests check
+    against the exact RTS smoother). Step 0 is left out of the accuracy check: there the
+    prior's velocity variance 1e6 meets the 1e-6 position variance, the gain's solve with
+    ``P-_1`` is conditioned near 1e12, and no float32 arithmetic resolves it (measured: 260
+    standard deviations off in one component; the float64 square-root form is within 1e-4)."""
+    A, H, Q, R, P0, zs = _ill_conditioned()
+
+    def smooth(filt, dtype):
+        Aj, Hj = jnp.asarray(A, dtype), jnp.asarray(H, dtype)
+        model = jaxnav.Model(lambda x, w, u: Aj @ x + w, lambda x: Hj @ x, Q.astype(dtype),
+                             R.astype(dtype), additive_noise=True)
+        return jaxnav.rts_smoother(filt, model, np.zeros(2, dtype), P0.astype(dtype),
+                                   zs.astype(dtype), throw=False)
+
+    ref64 = smooth(jaxnav.EKF(), np.float64)
+    with jax.enable_x64(False):
+        a = smooth(jaxnav.SqrtEKF(), np.float32)
+    assert a.smoothed.cov.dtype == jnp.float32 and bool(a.ok)
+    std = np.sqrt(np.diagonal(np.asarray(ref64.smoothed.cov), axis1=1, axis2=2))
+    err = (np.asarray(a.smoothed.mean, np.float64) - np.asarray(ref64.smoothed.mean)) / std
+    assert np.max(np.abs(err[1:])) < 0.05
+    assert np.all(np.linalg.eigvalsh(np.asarray(a.smoothed.cov, np.float64)) > 0)

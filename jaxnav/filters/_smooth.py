@@ -126,14 +126,23 @@ def _rts_step(filt: AbstractFilter, model: Model, m, P, u_next, m_s_next, P_s_ne
 def _backward(filt, model, carry, ms, Ps, us_next, ks, T: int):
     """The backward recursion over the steps ``ks`` (with filtered ``ms``, ``Ps`` and inputs
     ``us_next`` of the following steps), from ``carry``, the smoothed moments of the step
-    after the last one. Steps ``k >= T - 1`` (the last step; padding) keep the filtered
-    moments: ``p(x_{T-1} | z_1:T)`` is the filter's. Returns the carry and, per step,
-    ``(m^s, P^s, health)``."""
+    after the last one (the covariance as the filter carries it: a factor for the square-root
+    filters, whose step is their ``sqrt_rts_step``). Steps ``k >= T - 1`` (the last step;
+    padding) keep the filtered moments: ``p(x_{T-1} | z_1:T)`` is the filter's. Returns the
+    carry and, per step, ``(m^s, P^s, health)``."""
 
     def body(c, x):
         m, P, u, k = x
-        m_s, P_s, h = _rts_step(filt, model, m, P, u, *c)
         last = k >= T - 1
+        if filt.carries_factor():  # square-root filters: the carry holds the factor L^s
+            m_s, L_s, L, ok = filt.sqrt_rts_step(model, m, P, u, *c)
+            finite = jnp.isfinite(jnp.sum(m_s) + jnp.sum(L_s))
+            h = (jnp.where(finite, 0, HEALTH_NONFINITE)
+                 | jnp.where(ok, 0, HEALTH_CHOLESKY)).astype(jnp.int32)
+            m_s, L_s = jnp.where(last, m, m_s), jnp.where(last, L, L_s)
+            P_s = jnp.where(last, P, filt.cov_from_carry(L_s))
+            return (m_s, L_s), (m_s, P_s, jnp.where(last, 0, h))
+        m_s, P_s, h = _rts_step(filt, model, m, P, u, *c)
         m_s, P_s = jnp.where(last, m, m_s), jnp.where(last, P, P_s)
         h = jnp.where(last, 0, h)
         return (m_s, P_s), (m_s, P_s, h)
@@ -161,7 +170,8 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
                           save=Save(fn=lambda out, _: (out.mean, out.cov)))
         ms, Ps = fwd.saved
         m_T, P_T, ll, health, gates = fwd.mean, fwd.cov, fwd.log_likelihood, fwd.health, fwd.gate_count
-        _, (m_s, P_s, hs) = _backward(filt, model, (m_T, P_T), ms, Ps, us_next, jnp.arange(T), T)
+        _, (m_s, P_s, hs) = _backward(filt, model, (m_T, filt.carry_from_cov(P_T)), ms, Ps, us_next,
+                                      jnp.arange(T), T)
         loc = None if every == 1 else np.arange(every - 1, T, every)
         smoothed, filtered = _keep(m_s, P_s, loc, save), _keep(ms, Ps, loc, save)
     else:
@@ -206,8 +216,8 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             out = (_keep(m_s, P_s, loc, save), _keep(ms, Ps, loc, save))
             return c, (out, jnp.bitwise_or.reduce(hs))
 
-        _, ((smoothed, filtered), hs) = jax.lax.scan(backward_block, (m_T, P_T), (starts, blocks),
-                                                     reverse=True)
+        _, ((smoothed, filtered), hs) = jax.lax.scan(backward_block, (m_T, filt.carry_from_cov(P_T)),
+                                                     (starts, blocks), reverse=True)
         # (n_blk, B / every, ...) -> the kept steps before T (the padding dropped).
         smoothed, filtered = jax.tree_util.tree_map(
             lambda a: a.reshape((-1,) + a.shape[2:])[:n_aligned], (smoothed, filtered))

@@ -30,8 +30,20 @@ of the covariance (``P = L L^T``) is what is propagated, never ``P`` itself.
 The filters carry ``L`` where the covariance filters carry ``P`` (:meth:`carries_factor`):
 :func:`jaxnav.filters.filter_scan` factors ``P0`` once, hands ``L L^T`` to whatever is kept or
 accumulated, and returns ``L L^T``, so :func:`jaxnav.run_filter`, the smoother, Monte Carlo and
-noise learning return covariances as before. The smoother's backward pass is the covariance
-form (:meth:`smoothing_predict` of the covariance filter, from ``L L^T``).
+noise learning return covariances as before.
+
+* Smoother (:func:`jaxnav.rts_smoother`; Särkkä 2013, Eq. 8.6 and Alg. 9.3 in factor form, as
+  the square-root cubature RTS smoother of Arasaratnam & Haykin 2011, "Cubature Kalman
+  smoothers", Automatica 47(10), Sec. 4): with ``dX``, ``dY`` the points' deviations at steps
+  ``k`` and ``k + 1`` and ``N`` the noise columns of the time update, ``C = sum wc dX dY^T``,
+  ``G = C (L- L-^T)^-1`` and ::
+
+      L^s_k = tria([sqrt(wc) (dX - G dY), G N, G L^s_{k+1}])
+
+  whose Gram matrix is ``P_k - G P- G^T + G P^s_{k+1} G^T`` (Eq. 8.6) without the
+  subtraction; EKF: ``tria([(I - G F) L, G G_w L_Q, G L^s_{k+1}])``. The smoothed factor is
+  what the backward recursion carries; the filtered factor ``L_k`` is taken again by a
+  Cholesky of the forward pass's kept ``L_k L_k^T`` (the kept moments are covariances).
 """
 
 from __future__ import annotations
@@ -142,6 +154,11 @@ def _sqrt_correct(model: Model, m, dX, dZ, wc, L_R, z_hat, z):
     return _sqrt_gain_step(model, m, weighted_tria(D, wc, extra), md, z_hat, z)
 
 
+def _smoother_gain(L_p, C):
+    """``G = C (L_p L_p^T)^-1`` by two triangular solves (no inverse)."""
+    return jax.scipy.linalg.cho_solve((L_p, True), C.T).T
+
+
 class _SquareRootMixin:
     """The carry is the lower Cholesky factor ``L`` of the covariance."""
 
@@ -185,6 +202,25 @@ class SqrtEKF(_SquareRootMixin, EKF):
         bottom = jnp.concatenate([L, jnp.zeros((d, md), L.dtype)], axis=1)
         out = _sqrt_gain_step(model, m, tria(jnp.concatenate([top, bottom], axis=0)), md, z_hat, z)
         return *out[:-1], out[-1] & ok_r
+
+    def sqrt_rts_step(self, model, m, P, u, m_s_next, L_s_next):
+        """One backward step of the square-root extended RTS smoother (module docstring,
+        "Smoother"): ``(m^s_k, L^s_k, L_k, ok)`` from the filtered ``m_k, P_k`` and the
+        smoothed ``m^s_{k+1}``, factor ``L^s_{k+1}``."""
+        L, ok_l = cholesky(P)
+        L_Q, ok_q = cholesky(model.Q)
+        if model.additive_noise:
+            m_pred, F, _ = _process_jacobians(model, m, u, state=True, noise=False)
+            noise = L_Q
+        else:
+            m_pred, F, Gw = _process_jacobians(model, m, u, state=True, noise=True)
+            noise = mm(Gw, L_Q)
+        FL = mm(F, L)
+        L_p = tria(jnp.concatenate([FL, noise], axis=1))
+        G = _smoother_gain(L_p, mm(L, FL.T))  # C = P F^T = L (F L)^T
+        m_s = model.space.retract(m, mv(G, model.space.difference(m_s_next, m_pred)))
+        L_s = tria(jnp.concatenate([L - mm(G, FL), mm(G, noise), mm(G, L_s_next)], axis=1))
+        return m_s, L_s, L, ok_l & ok_q & _factor_ok(L_p)
 
 
 class SqrtSigmaPointFilter(_SquareRootMixin, SigmaPointFilter):
@@ -237,3 +273,37 @@ class SqrtSigmaPointFilter(_SquareRootMixin, SigmaPointFilter):
         L_R, ok_r = cholesky(R)
         out = _sqrt_correct(model, m, dX, (Z - z_hat[None, :]).T, lay.wc, L_R, z_hat, z)
         return *out[:-1], out[-1] & ok & ok_r
+
+    def sqrt_rts_step(self, model, m, P, u, m_s_next, L_s_next):
+        """One backward step of the square-root sigma-point RTS smoother (module docstring,
+        "Smoother"): ``(m^s_k, L^s_k, L_k, ok)`` from the filtered ``m_k, P_k`` and the
+        smoothed ``m^s_{k+1}``, factor ``L^s_{k+1}``."""
+        d = P.shape[0]
+        q = model.noise_dim
+        L, ok = cholesky(P)
+        L_Q, ok_q = cholesky(model.Q)
+        noise = None
+        if self.augmented:
+            lay = self._layout(model, d, d + q)
+            X, pts, wm, _ = self._points(model, m, L, lay, _padded(lay.n_full + bool(lay.blocks)))
+            W = _unit_times_factor(X[:, d:], L_Q)
+            _, dY, m_pred, _ = self._propagate(model, m, pts, W, wm, u, lay)
+            dX = _unit_times_factor(X[:, :d], L)
+        else:
+            lay = self._layout(model, d, d)
+            X, pts, wm, _ = self._points(model, m, L, lay, _padded(lay.X.shape[0]))
+            _, dY, m_pred, _ = self._propagate(model, m, pts, jnp.zeros((q, X.shape[0]), L.dtype),
+                                               wm, u, lay)
+            dX = _unit_times_factor(X, L)
+            if model.additive_noise:
+                noise = L_Q
+            else:
+                _, _, Gw = _process_jacobians(model, m, u, state=False, noise=True)
+                noise = mm(Gw, L_Q)
+        L_p = weighted_tria(dY, lay.wc, noise)
+        C = mm(dX * jnp.asarray(lay.wc, dX.dtype)[None, :], dY.T)
+        G = _smoother_gain(L_p, C)
+        m_s = model.space.retract(m, mv(G, model.space.difference(m_s_next, m_pred)))
+        extra = [mm(G, L_s_next)] if noise is None else [mm(G, noise), mm(G, L_s_next)]
+        L_s = weighted_tria(dX - mm(G, dY), lay.wc, jnp.concatenate(extra, axis=1))
+        return m_s, L_s, L, ok & ok_q & _factor_ok(L_p)
