@@ -34,7 +34,7 @@ noise learning return covariances as before.
 
 * Smoother (:func:`jaxnav.rts_smoother`; Särkkä 2013, Eq. 8.6 and Alg. 9.3 in factor form, as
   the square-root cubature RTS smoother of Arasaratnam & Haykin 2011, "Cubature Kalman
-  smoothers", Automatica 47(10), Sec. 4): with ``dX``, ``dY`` the points' deviations at steps
+  smoothers", Automatica 47(10)): with ``dX``, ``dY`` the points' deviations at steps
   ``k`` and ``k + 1`` and ``N`` the noise columns of the time update, ``C = sum wc dX dY^T``,
   ``G = C (L- L-^T)^-1`` and ::
 
