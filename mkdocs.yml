@@ -94,6 +94,7 @@ nav:
   - Getting started: getting-started.md
   - Guide:
       - The generic layer: guide/generic.md
+      - Square-root filters: guide/square-root.md
       - Navigation from a config: guide/navigation.md
       - "Real data: the recipe": guide/real-data.md
       - Monte Carlo and sweeps: guide/monte-carlo.md
