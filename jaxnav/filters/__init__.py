@@ -41,3 +41,6 @@ from ._smooth import SmootherResult as SmootherResult
 from ._smooth import rts_smoother as rts_smoother
 from ._sqrt import SqrtEKF as SqrtEKF
 from ._sqrt import SqrtSigmaPointFilter as SqrtSigmaPointFilter
+from ._sqrt import chol_downdate as chol_downdate
+from ._sqrt import tria as tria
+from ._sqrt import weighted_tria as weighted_tria

@@ -71,7 +71,7 @@ from ._rotation import dcm_from_euler
 from ._trajectory import AbstractTrajectory, smoothstep, smoothstep_integral
 
 __all__ = ["MotionDef", "NavTrajectory", "load_motion_def", "load_nav_trajectory", "load_trajectory",
-           "MOTION_COLUMNS", "MOTION_INITIAL_COLUMNS", "SEMANTICS", "MOTION_SEMANTICS", "GIS_MOBILITY",
+           "MOTION_COLUMNS", "MOTION_INITIAL_COLUMNS", "MOTION_SEMANTICS", "GIS_MOBILITY",
            "GisMotion"]
 
 MOTION_INITIAL_COLUMNS = ("ini lat (deg)", "ini lon (deg)", "ini alt (m)", "ini vx_body (m/s)",

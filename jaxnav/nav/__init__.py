@@ -2,13 +2,19 @@
 (one run and batched Monte Carlo), noise learning of the INS parameters, the paper's tables."""
 
 from ._align import Alignment as Alignment
+from ._align import RestWindow as RestWindow
 from ._align import align_static_heading as align_static_heading
+from ._align import carry_tilt as carry_tilt
+from ._align import imu_rest as imu_rest
 from ._learn import AID_OBSERVATION as AID_OBSERVATION
 from ._learn import INS_PARAMS as INS_PARAMS
+from ._learn import SIGNED_PARAMS as SIGNED_PARAMS
 from ._learn import InsNoiseModel as InsNoiseModel
 from ._learn import InsTuneResult as InsTuneResult
+from ._learn import OutagePlan as OutagePlan
 from ._learn import ins_params as ins_params
 from ._learn import ins_values_to_kfgins as ins_values_to_kfgins
+from ._learn import outage_sequences as outage_sequences
 from ._learn import tune_ins as tune_ins
 from ._mc import McResult as McResult
 from ._mc import McRuns as McRuns

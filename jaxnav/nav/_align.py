@@ -42,8 +42,7 @@ from jaxtyping import ArrayLike
 
 from ..ins._earth import OMEGA_IE
 
-__all__ = ["Alignment", "RestWindow", "align_static_heading", "imu_rest", "carry_tilt",
-           "format_below"]
+__all__ = ["Alignment", "RestWindow", "align_static_heading", "imu_rest", "carry_tilt"]
 
 #: Blocks of the rest test [s], the factor on the noise floor a block's spread may reach, and
 #: the span [s] of the quietest stretch whose pooled spread is the floor.
