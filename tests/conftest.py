@@ -69,3 +69,37 @@ _COST_SLOW = {"tests/test_mc.py": 341, "tests/test_nav.py": 248, "tests/test_ins
 def pytest_collection_modifyitems(config, items):
     cost = _COST_SLOW if config.getoption("markexpr", "").strip() == "slow" else _COST
     items.sort(key=lambda it: -cost.get(it.nodeid.split("::")[0], 0))
+
+
+# `JAXNAV_TEST_COMPILE_TALLY=FILE pytest ...` appends one line per test to FILE (JSON): its wall
+# time and the seconds jax.monitoring reports for tracing, lowering and XLA compilation, with the
+# number of backend compiles, to find where the suite's time goes (the setup of a module-scoped
+# fixture is counted with the first test that uses it).
+_TALLY = os.environ.get("JAXNAV_TEST_COMPILE_TALLY")
+if _TALLY:
+    import json
+    import time
+
+    import jax.monitoring
+
+    _tally = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "n": 0}
+    _events = {"/jax/core/compile/jaxpr_trace_duration": "trace",
+               "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
+               "/jax/core/compile/backend_compile_duration": "compile"}
+
+    def _on_duration(event, secs, **_):
+        key = _events.get(event)
+        if key:
+            _tally[key] += secs
+            _tally["n"] += key == "compile"
+
+    jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        before, t0 = dict(_tally), time.perf_counter()
+        yield
+        row = {k: round(_tally[k] - before[k], 3) for k in _tally}
+        row.update(test=item.nodeid, wall=round(time.perf_counter() - t0, 3), pid=os.getpid())
+        with open(_TALLY, "a") as fh:
+            fh.write(json.dumps(row) + "\n")
