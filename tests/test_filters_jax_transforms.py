@@ -41,7 +41,8 @@ def test_jit_equals_no_jit(name):
 @pytest.mark.parametrize("name", NAMES)
 def test_vmap_equals_loop(name):
     filt = FILTERS[name][0]
-    batch = [nonadditive_data(T=25, seed=s)[0] for s in range(4)]
+    # T as in the other tests of this file: each ``single`` run below is their compiled program
+    batch = [nonadditive_data(T=30, seed=s)[0] for s in range(4)]
     m0s = NONADD_M0 + 0.1 * np.arange(4)[:, None]
     zs = np.stack(batch)
 
@@ -75,8 +76,9 @@ def test_gradient_matches_central_differences(name):
 
 
 def test_gradient_with_respect_to_full_Q_matrix():
-    """grad wrt a dense Q and R (symmetric perturbation) against central differences."""
-    zs, has_z = nonadditive_data(T=20)
+    """grad wrt a dense Q and R (symmetric perturbation) against central differences (the data
+    of the gradient test above: the same compiled gradient and forward programs)."""
+    zs, has_z = nonadditive_data(T=30)
     filt = jaxnav.CKF(augmented=True)
 
     def loglik(Q, R):
@@ -102,7 +104,7 @@ def test_no_retrace_on_second_call():
         return nonadditive_f(x, w, u)
 
     model = jaxnav.Model(f, range_bearing, NONADD_Q, NONADD_R)
-    zs, has_z = nonadditive_data(T=20)
+    zs, has_z = nonadditive_data(T=30)
     filt = jaxnav.CKF(augmented=True)
     jaxnav.run_filter(filt, model, NONADD_M0, NONADD_P0, zs, has_z=has_z)
     n_first = len(traces)

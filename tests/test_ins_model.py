@@ -11,6 +11,7 @@ from jaxnav import ins, nav
 
 
 def _truth():
+    # also test_ins_space's flight: one compiled simulation
     return ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)
 
 
@@ -45,9 +46,11 @@ def test_noise_enters_non_additively():
                                                                 jnp.diff(truth.t)))
     f = ins.InsProcess(corr_time=jnp.full(4, 3600.0))
     x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100], jnp.zeros(12)])
-    G1 = jax.jacfwd(lambda w: f(x, w, u))(jnp.zeros(18))
+    # one compiled program for both states (eagerly, each primitive of the process compiles alone)
+    df_dw = jax.jit(lambda x: jax.jacfwd(lambda w: f(x, w, u))(jnp.zeros(18)))
+    G1 = df_dw(x)
     x2 = x.at[16:22].set(0.01).at[6:10].set(ins.quat_from_euler(jnp.array([0.3, 0.1, 1.0])))
-    G2 = jax.jacfwd(lambda w: f(x2, w, u))(jnp.zeros(18))
+    G2 = df_dw(x2)
     assert G1.shape == (22, 18)
     assert float(jnp.max(jnp.abs(G1[3:6] - G2[3:6]))) > 1e-4
     # The Gauss-Markov drivers enter with gain sqrt(1 - phi^2).

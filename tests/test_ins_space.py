@@ -288,7 +288,7 @@ def test_merged_noise_block_points_give_the_general_moments(filt):
     latitude ulp is 7e-10 m; a covariance entry is compared with its own scale)."""
     from jaxnav import nav
 
-    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=20.0)
+    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)  # as test_ins_model: one compiled simulation
     u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
                                                                 jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
@@ -327,7 +327,7 @@ def test_ackf_points_padded_to_56_columns_give_the_unpadded_moments():
     from jaxnav.filters import _filters
     from jaxnav.ins import InsProcess
 
-    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=20.0)
+    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)  # as test_ins_model: one compiled simulation
     u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
                                                                 jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
