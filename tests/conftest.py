@@ -72,9 +72,10 @@ def pytest_collection_modifyitems(config, items):
 
 
 # `JAXNAV_TEST_COMPILE_TALLY=FILE pytest ...` appends one line per test to FILE (JSON): its wall
-# time and the seconds jax.monitoring reports for tracing, lowering and XLA compilation, with the
-# number of backend compiles, to find where the suite's time goes (the setup of a module-scoped
-# fixture is counted with the first test that uses it).
+# time, its process's CPU time (all threads; on a loaded host the figure to compare), the
+# seconds jax.monitoring reports for tracing, lowering and XLA compilation and the number of
+# backend compiles, to find where the suite's time goes (the setup of a module-scoped fixture
+# is counted with the first test that uses it; notebook kernels are other processes).
 _TALLY = os.environ.get("JAXNAV_TEST_COMPILE_TALLY")
 if _TALLY:
     import json
@@ -97,9 +98,10 @@ if _TALLY:
 
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_protocol(item, nextitem):
-        before, t0 = dict(_tally), time.perf_counter()
+        before, t0, c0 = dict(_tally), time.perf_counter(), time.process_time()
         yield
         row = {k: round(_tally[k] - before[k], 3) for k in _tally}
-        row.update(test=item.nodeid, wall=round(time.perf_counter() - t0, 3), pid=os.getpid())
+        row.update(test=item.nodeid, wall=round(time.perf_counter() - t0, 3),
+                   cpu=round(time.process_time() - c0, 3), pid=os.getpid())
         with open(_TALLY, "a") as fh:
             fh.write(json.dumps(row) + "\n")
