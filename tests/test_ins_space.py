@@ -303,12 +303,15 @@ def test_merged_noise_block_points_give_the_general_moments(filt):
         s = np.sqrt(np.outer(np.diag(Pb), np.diag(Pb)))
         assert float(np.max(np.abs(np.asarray(Pa) - np.asarray(Pb)) / s)) < tol
 
-    a, b = filt.predict(model, x, P, u), filt.predict(general, x, P, u)
+    # each path as one compiled program, as the filters run it (eagerly, every primitive of the
+    # INS process compiled on its own: hundreds of small programs)
+    predict, update = eqx.filter_jit(filt.predict), eqx.filter_jit(filt.update)
+    a, b = predict(model, x, P, u), predict(general, x, P, u)
     np.testing.assert_allclose(np.asarray(a[0]), np.asarray(b[0]), rtol=1e-14, atol=1e-15)
     close_cov(a[1], b[1], 1e-9)
     obs = model.observations[0]
     z = obs.h(b[0]) + jnp.array([0.1, -0.2, 0.05])
-    ua, ub = (filt.update(mod, mod.observations[0], p[0], p[1], p[2], z, obs.R)
+    ua, ub = (update(mod, mod.observations[0], p[0], p[1], p[2], z, obs.R)
               for mod, p in ((model, a), (general, b)))
     np.testing.assert_allclose(np.asarray(ua[0]), np.asarray(ub[0]), rtol=1e-14, atol=1e-15)
     close_cov(ua[1], ub[1], 1e-9)
