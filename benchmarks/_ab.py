@@ -50,8 +50,10 @@ def metric_differences(a, b):
     (dicts of arrays with the same keys) and, per metric, its largest difference relative to
     that metric's largest magnitude in ``b``."""
     diffs = {k: np.abs(np.asarray(a[k], float) - np.asarray(b[k], float)) for k in a}
-    rel = {k: float(np.max(d)) / max(float(np.max(np.abs(np.asarray(b[k], float)))), 1e-300)
-           for k, d in diffs.items()}
+    rel = {
+        k: float(np.max(d)) / max(float(np.max(np.abs(np.asarray(b[k], float)))), 1e-300)
+        for k, d in diffs.items()
+    }
     return max(float(np.max(d)) for d in diffs.values()), rel
 
 
@@ -78,11 +80,18 @@ def compare(name, variants, setup, devs, args, repeats, run_steps):
     diff = max(metric_differences(outs[first], outs[v])[0] for v in rest)
     row = dict(filter=name, max_abs_metric_difference=diff)
     for v in comp:
-        row[v] = dict(info[v], median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,
-                      min_us_per_run_step=1e6 * min(times[v]) / run_steps, n=len(times[v]))
-    parts = [f"{v} {row[v]['median_us_per_run_step']:6.2f} us/run-step (min "
-             f"{row[v]['min_us_per_run_step']:.2f}; lower {info[v]['lower_s']:.1f} s, compile "
-             f"{info[v]['compile_s']:.1f} s)" for v in comp]
+        row[v] = dict(
+            info[v],
+            median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,
+            min_us_per_run_step=1e6 * min(times[v]) / run_steps,
+            n=len(times[v]),
+        )
+    parts = [
+        f"{v} {row[v]['median_us_per_run_step']:6.2f} us/run-step (min "
+        f"{row[v]['min_us_per_run_step']:.2f}; lower {info[v]['lower_s']:.1f} s, compile "
+        f"{info[v]['compile_s']:.1f} s)"
+        for v in comp
+    ]
     return row, f"  {name:5s} " + "  ".join(parts)
 
 
@@ -117,12 +126,16 @@ def rows_for_filters(args, variants, on_row, note: str = ""):
     import jaxnav  # noqa: F401  (float64)
 
     setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
-          f"{note}load average {load_average()}", flush=True)
+    print(
+        f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; "
+        f"{note}load average {load_average()}",
+        flush=True,
+    )
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        row, line = compare(name, variants, setup, devs, (seeds, truth, params), args.repeats,
-                            args.chunk * n_steps)
+        row, line = compare(
+            name, variants, setup, devs, (seeds, truth, params), args.repeats, args.chunk * n_steps
+        )
         on_row(row, line)
         rows.append(row)
     return rows, devs, n_steps
@@ -133,8 +146,19 @@ def write(args, benchmark: str, rows, devs, n_steps, **extra) -> None:
     from _machine import cpu_model, stamp, write_results
 
     settings = vars(args) | {"out": str(args.out)}
-    write_results(args.out, dict(benchmark=benchmark, **stamp(), machine=cpu_model(), settings=settings,
-                                 **extra, devices=[str(d) for d in devs], steps_per_run=n_steps, rows=rows))
+    write_results(
+        args.out,
+        dict(
+            benchmark=benchmark,
+            **stamp(),
+            machine=cpu_model(),
+            settings=settings,
+            **extra,
+            devices=[str(d) for d in devs],
+            steps_per_run=n_steps,
+            rows=rows,
+        ),
+    )
 
 
 def run(args, benchmark: str, variants) -> None:
@@ -145,7 +169,9 @@ def run(args, benchmark: str, variants) -> None:
 
     def on_row(row, line):
         row[key] = row[second]["median_us_per_run_step"] / row[first]["median_us_per_run_step"]
-        print(line + f"  ratio {row[key]:.2f}; max metric difference "
-              f"{row['max_abs_metric_difference']:.1e}", flush=True)
+        print(
+            line + f"  ratio {row[key]:.2f}; max metric difference {row['max_abs_metric_difference']:.1e}",
+            flush=True,
+        )
 
     write(args, benchmark, *rows_for_filters(args, variants, on_row))

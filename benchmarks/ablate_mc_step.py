@@ -47,10 +47,22 @@ PARTS = ("points", "strapdown", "mean", "difference", "covariance", "cholesky", 
 # The stages of the step by (a part of) their functions' qualified names: the strapdown's (two of
 # its three Earth-term stages share one name, the first is e_start), the retraction's two, the
 # mean's two (the predict's deviations call no stage of their own).
-STAGES = ("strapdown_rows.<locals>.<lambda>", "e_start", "half_step", "mid_rates", "velocity",
-          "lat_predictor", "lat_lon", "rotations", "nav_rotation", "body_rotation",
-          "_rrotvec_to_quat", "retract_columns", "_newton_quaternion_mean.<locals>",
-          "_log_and_jacobian_coeff")
+STAGES = (
+    "strapdown_rows.<locals>.<lambda>",
+    "e_start",
+    "half_step",
+    "mid_rates",
+    "velocity",
+    "lat_predictor",
+    "lat_lon",
+    "rotations",
+    "nav_rotation",
+    "body_rotation",
+    "_rrotvec_to_quat",
+    "retract_columns",
+    "_newton_quaternion_mean.<locals>",
+    "_log_and_jacobian_coeff",
+)
 
 
 @contextlib.contextmanager
@@ -82,9 +94,14 @@ def _without(parts=()):
     from jaxnav.filters import _filters
     from jaxnav.ins import _model, _space
 
-    saved = [(_space.InsSpace, "retract_columns"), (_model.InsProcess, "_step"),
-             (_space.InsSpace, "mean_difference_columns"),
-             (_filters, "_weighted_gram"), (_filters, "cholesky"), (_filters.SigmaPointFilter, "update")]
+    saved = [
+        (_space.InsSpace, "retract_columns"),
+        (_model.InsProcess, "_step"),
+        (_space.InsSpace, "mean_difference_columns"),
+        (_filters, "_weighted_gram"),
+        (_filters, "cholesky"),
+        (_filters.SigmaPointFilter, "update"),
+    ]
     saved = [(obj, name, getattr(obj, name)) for obj, name in saved]
 
     def step(self, x, w, u, earth):
@@ -114,8 +131,11 @@ def _without(parts=()):
         return m, cheap_difference(X, m)
 
     stand_ins = dict(
-        points=(_space.InsSpace, "retract_columns",
-                lambda self, x, dX: x[:, None] + jnp.pad(dX, ((0, x.shape[0] - dX.shape[0]), (0, 0)))),
+        points=(
+            _space.InsSpace,
+            "retract_columns",
+            lambda self, x, dX: x[:, None] + jnp.pad(dX, ((0, x.shape[0] - dX.shape[0]), (0, 0))),
+        ),
         strapdown=(_model.InsProcess, "_step", step),
         mean=(_space.InsSpace, "mean_difference_columns", mean_only),
         difference=(_space.InsSpace, "mean_difference_columns", difference_only),
@@ -161,9 +181,12 @@ def main() -> None:
             r = row[v]
             r["part_us_per_run_step"] = full - r["median_us_per_run_step"]
             r["part_share"] = r["part_us_per_run_step"] / full
-            print(f"    {v:40s} {r['median_us_per_run_step']:6.2f} (min {r['min_us_per_run_step']:.2f}): "
-                  f"full minus this {r['part_us_per_run_step']:5.2f} us/run-step, "
-                  f"{100 * r['part_share']:4.0f}%", flush=True)
+            print(
+                f"    {v:40s} {r['median_us_per_run_step']:6.2f} (min {r['min_us_per_run_step']:.2f}): "
+                f"full minus this {r['part_us_per_run_step']:5.2f} us/run-step, "
+                f"{100 * r['part_share']:4.0f}%",
+                flush=True,
+            )
 
     _ab.write(args, "ablate_mc_step", *_ab.rows_for_filters(args, variants, on_row))
 

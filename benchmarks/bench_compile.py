@@ -49,8 +49,11 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=32, help="runs per call (run_mc: 8 per CPU device)")
     ap.add_argument("--devices", type=int, default=4, help="forced CPU devices")
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per timed run")
-    ap.add_argument("--variants", default="elemental,fusion",
-                    help="compile-option sets: elemental, fusion, each optionally with -O1")
+    ap.add_argument(
+        "--variants",
+        default="elemental,fusion",
+        help="compile-option sets: elemental, fusion, each optionally with -O1",
+    )
     ap.add_argument("--repeats", type=int, default=7, help="timed calls per variant (0: compile only)")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
@@ -64,14 +67,20 @@ def main() -> None:
 
     levels = [v.strip() for v in args.variants.split(",") if v.strip()]
     for v in levels:
-        if v.split("-")[0] not in ("elemental", "fusion") or v.count("-") > 1 or (
-                "-" in v and v.split("-")[1] != "O1"):
+        if (
+            v.split("-")[0] not in ("elemental", "fusion")
+            or v.count("-") > 1
+            or ("-" in v and v.split("-")[1] != "O1")
+        ):
             ap.error(f"--variants: unknown variant {v!r} (elemental, fusion, elemental-O1, fusion-O1)")
     setup, devs, seeds, truth, params, n_steps = mc_inputs(args.chunk, args.duration)
     run_steps = args.chunk * n_steps
     load_start = load_average()
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; jaxnav from "
-          f"{Path(jaxnav.__file__).parent}; load average {load_start}", flush=True)
+    print(
+        f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {n_steps} steps; jaxnav from "
+        f"{Path(jaxnav.__file__).parent}; load average {load_start}",
+        flush=True,
+    )
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
         fn, _, _ = _mc._compiled.__wrapped__(name, setup, int(setup.imu_rate), devs)
@@ -93,27 +102,45 @@ def main() -> None:
                 r["min_us_per_run_step"] = 1e6 * min(times[lev]) / run_steps
             r["max_abs_metric_difference"] = max(
                 float(np.max(np.abs(np.asarray(outs[first][k], float) - np.asarray(outs[lev][k], float))))
-                for k in outs[first])
+                for k in outs[first]
+            )
         rows.append(row)
         parts = []
         for lev in levels:
             r = row["variants"][lev]
-            run = (f", {r['median_us_per_run_step']:.2f} us/run-step (min {r['min_us_per_run_step']:.2f})"
-                   if "median_us_per_run_step" in r else "")
-            parts.append(f"{lev}: compile {r['compile_s']:.1f} s{run}, metric diff "
-                         f"{r['max_abs_metric_difference']:.1e}")
+            run = (
+                f", {r['median_us_per_run_step']:.2f} us/run-step (min {r['min_us_per_run_step']:.2f})"
+                if "median_us_per_run_step" in r
+                else ""
+            )
+            parts.append(
+                f"{lev}: compile {r['compile_s']:.1f} s{run}, metric diff "
+                f"{r['max_abs_metric_difference']:.1e}"
+            )
         print(f"  {name:5s} lower {row['lower_s']:.1f} s; " + "; ".join(parts), flush=True)
     settings = vars(args) | {"out": str(args.out), "jaxnav": str(Path(jaxnav.__file__).parent)}
-    write_results(args.out, dict(benchmark="bench_compile", **stamp(), machine=cpu_model(),
-                                 settings=settings, devices=[str(d) for d in devs],
-                                 steps_per_run=n_steps, load_average_start=load_start, rows=rows))
+    write_results(
+        args.out,
+        dict(
+            benchmark="bench_compile",
+            **stamp(),
+            machine=cpu_model(),
+            settings=settings,
+            devices=[str(d) for d in devs],
+            steps_per_run=n_steps,
+            load_average_start=load_start,
+            rows=rows,
+        ),
+    )
 
 
 def _options(variant: str) -> dict:
     """The XLA compile options of a ``--variants`` entry (every one explicit)."""
     base, _, level = variant.partition("-")
-    return {"xla_cpu_use_fusion_emitters": base == "fusion",
-            "xla_backend_optimization_level": 1 if level == "O1" else 2}
+    return {
+        "xla_cpu_use_fusion_emitters": base == "fusion",
+        "xla_backend_optimization_level": 1 if level == "O1" else 2,
+    }
 
 
 if __name__ == "__main__":

@@ -106,8 +106,7 @@ def _measure(name, configs, args):
         fn, _, _ = _mc._compiled(name, setup, int(setup.imu_rate), devs)
         t0 = time.perf_counter()
         comp[key] = fn.lower(*ins).compile()
-        info[key] = dict(compile_s=time.perf_counter() - t0, chunk=chunk, n_steps=n_steps,
-                         times=[], busy=[])
+        info[key] = dict(compile_s=time.perf_counter() - t0, chunk=chunk, n_steps=n_steps, times=[], busy=[])
         inputs[key] = ins
     outs = {k: jax.block_until_ready(c(*inputs[k])) for k, c in comp.items()}
     for _ in range(args.repeats):  # one call of each configuration per round, interleaved
@@ -136,17 +135,28 @@ def _worker(args) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--filters", default="ackf")
-    ap.add_argument("--devices", default="4,8,16,32",
-                    help="configurations: N (devices, --per-device runs each) or NxP (P runs each); "
-                         "the first is the reference")
+    ap.add_argument(
+        "--devices",
+        default="4,8,16,32",
+        help="configurations: N (devices, --per-device runs each) or NxP (P runs each); "
+        "the first is the reference",
+    )
     ap.add_argument("--per-device", type=int, default=8, help="runs per device of N entries")
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the circle per run")
     ap.add_argument("--repeats", type=int, default=9, help="timed calls per configuration (and round)")
-    ap.add_argument("--processes", action="store_true",
-                    help="each configuration in a process of its own size, alternated (fair)")
+    ap.add_argument(
+        "--processes",
+        action="store_true",
+        help="each configuration in a process of its own size, alternated (fair)",
+    )
     ap.add_argument("--rounds", type=int, default=2, help="with --processes: rounds over the configurations")
-    ap.add_argument("--xla-flags", action="append", default=[], metavar="NAME=FLAGS",
-                    help="with --processes: also run every configuration with FLAGS added to XLA_FLAGS")
+    ap.add_argument(
+        "--xla-flags",
+        action="append",
+        default=[],
+        metavar="NAME=FLAGS",
+        help="with --processes: also run every configuration with FLAGS added to XLA_FLAGS",
+    )
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--metrics", default=None, help=argparse.SUPPRESS)
@@ -163,8 +173,11 @@ def main() -> None:
     configs = _configs(args.devices, args.per_device, flags)
     load0 = load_average()
     mode = f"each in its own process, {args.rounds} round(s)" if args.processes else "in one process"
-    print(f"{cpu_model()}; {args.duration:g} s runs; devices x runs per device "
-          f"{list(configs.values())}, {mode}; load average {load0}", flush=True)
+    print(
+        f"{cpu_model()}; {args.duration:g} s runs; devices x runs per device "
+        f"{list(configs.values())}, {mode}; load average {load0}",
+        flush=True,
+    )
     if not args.processes:  # one process: set once, before JAX starts (not per filter)
         import jax
 
@@ -178,15 +191,30 @@ def main() -> None:
                 for _ in range(args.rounds):
                     for k in configs:
                         path = os.path.join(tmp, f"{k}.npz")
-                        cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", k,
-                               "--metrics", path, "--filters", name, "--devices", args.devices,
-                               "--per-device", str(args.per_device), "--duration", str(args.duration),
-                               "--repeats", str(args.repeats)]
+                        cmd = [
+                            sys.executable,
+                            str(Path(__file__).resolve()),
+                            "--worker",
+                            k,
+                            "--metrics",
+                            path,
+                            "--filters",
+                            name,
+                            "--devices",
+                            args.devices,
+                            "--per-device",
+                            str(args.per_device),
+                            "--duration",
+                            str(args.duration),
+                            "--repeats",
+                            str(args.repeats),
+                        ]
                         cmd += [f"--xla-flags={f}" for f in args.xla_flags]
                         env = {e: v for e, v in os.environ.items() if e not in ("JAX_NUM_CPU_DEVICES",)}
                         if _added_flags(k, flags):
-                            env["XLA_FLAGS"] = " ".join(filter(None, [env.get("XLA_FLAGS"),
-                                                                      _added_flags(k, flags)]))
+                            env["XLA_FLAGS"] = " ".join(
+                                filter(None, [env.get("XLA_FLAGS"), _added_flags(k, flags)])
+                            )
                         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
                         if p.returncode:
                             raise SystemExit(f"bench_devices: the worker for {k} failed:\n{p.stderr[-3000:]}")
@@ -203,27 +231,45 @@ def main() -> None:
         k_runs = min(info[k]["chunk"] for k in configs)  # the first runs, present in every variant
         row = dict(filter=name, mode="processes" if args.processes else "one process")
         for k in configs:
-            diff = max(float(np.max(np.abs(metrics[ref][f][:k_runs] - metrics[k][f][:k_runs])))
-                       for f in metrics[ref])
+            diff = max(
+                float(np.max(np.abs(metrics[ref][f][:k_runs] - metrics[k][f][:k_runs]))) for f in metrics[ref]
+            )
             t, run_steps = info[k]["times"], info[k]["chunk"] * info[k]["n_steps"]
-            row[k] = dict(devices=configs[k][0], per_device=configs[k][1], chunk=info[k]["chunk"],
-                          xla_flags_added=_added_flags(k, flags),
-                          compile_s=info[k]["compile_s"], n=len(t), max_abs_metric_difference=diff,
-                          cores_busy_median=statistics.median(info[k]["busy"]),
-                          median_us_per_run_step=1e6 * statistics.median(t) / run_steps,
-                          min_us_per_run_step=1e6 * min(t) / run_steps)
+            row[k] = dict(
+                devices=configs[k][0],
+                per_device=configs[k][1],
+                chunk=info[k]["chunk"],
+                xla_flags_added=_added_flags(k, flags),
+                compile_s=info[k]["compile_s"],
+                n=len(t),
+                max_abs_metric_difference=diff,
+                cores_busy_median=statistics.median(info[k]["busy"]),
+                median_us_per_run_step=1e6 * statistics.median(t) / run_steps,
+                min_us_per_run_step=1e6 * min(t) / run_steps,
+            )
         for k in configs:
             r = row[k]
             r["speedup_over_first"] = row[ref]["median_us_per_run_step"] / r["median_us_per_run_step"]
-            print(f"  {name:5s} {k:14s} {r['devices']:3d} devices x {r['per_device']:2d} "
-                  f"({r['chunk']:4d} runs): "
-                  f"{r['median_us_per_run_step']:6.2f} us/run-step (min {r['min_us_per_run_step']:.2f}; "
-                  f"{r['cores_busy_median']:.2f} cores busy) x{r['speedup_over_first']:.2f}; max metric "
-                  f"difference {r['max_abs_metric_difference']:.1e}", flush=True)
+            print(
+                f"  {name:5s} {k:14s} {r['devices']:3d} devices x {r['per_device']:2d} "
+                f"({r['chunk']:4d} runs): "
+                f"{r['median_us_per_run_step']:6.2f} us/run-step (min {r['min_us_per_run_step']:.2f}; "
+                f"{r['cores_busy_median']:.2f} cores busy) x{r['speedup_over_first']:.2f}; max metric "
+                f"difference {r['max_abs_metric_difference']:.1e}",
+                flush=True,
+            )
         rows.append(row)
-    write_results(args.out, dict(benchmark="bench_devices", **stamp(), load_average_start=load0,
-                                 machine=cpu_model(), settings=vars(args) | {"out": str(args.out)},
-                                 rows=rows))
+    write_results(
+        args.out,
+        dict(
+            benchmark="bench_devices",
+            **stamp(),
+            load_average_start=load0,
+            machine=cpu_model(),
+            settings=vars(args) | {"out": str(args.out)},
+            rows=rows,
+        ),
+    )
 
 
 if __name__ == "__main__":

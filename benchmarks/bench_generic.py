@@ -79,13 +79,13 @@ def ct_dyn(x, xp, dt=0.1):
 
 
 def ct_meas(x, xp):
-    return xp.stack([xp.sqrt((x[..., 0] - bx) ** 2 + (x[..., 1] - by) ** 2) for bx, by in BEACONS],
-                    axis=-1)
+    return xp.stack([xp.sqrt((x[..., 0] - bx) ** 2 + (x[..., 1] - by) ** 2) for bx, by in BEACONS], axis=-1)
 
 
 def l96_dyn(x, xp, dt=0.05, F=8.0):
     def rhs(y):
         return (xp.roll(y, -1, axis=-1) - xp.roll(y, 2, axis=-1)) * xp.roll(y, 1, axis=-1) - y + F
+
     k1 = rhs(x)
     k2 = rhs(x + 0.5 * dt * k1)
     k3 = rhs(x + 0.5 * dt * k2)
@@ -166,24 +166,35 @@ def bench_model(name, args, rows, checks, overheads):
     for fname, filt in JAXNAV_FILTERS.items():
         res = jaxnav.run_filter(filt, model, m0, P0, zs1)  # throw=True: every step healthy
         ref[fname] = res
-        add(fname, "jaxnav", "call", med_us(
-            lambda: jaxnav.run_filter(filt, model, m0, P0, zs1).mean.block_until_ready(), T, args))
+        add(
+            fname,
+            "jaxnav",
+            "call",
+            med_us(lambda: jaxnav.run_filter(filt, model, m0, P0, zs1).mean.block_until_ready(), T, args),
+        )
         one = lambda zs, filt=filt: jaxnav.run_filter(filt, model, m0, P0, zs, throw=False).mean
-        add(fname, "jaxnav", "jit", med_us(
-            lambda f=jax.jit(one): f(zs1).block_until_ready(), T, args))
-        add(fname, "jaxnav", "vmap64", med_us(
-            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args))
+        add(fname, "jaxnav", "jit", med_us(lambda f=jax.jit(one): f(zs1).block_until_ready(), T, args))
+        add(
+            fname,
+            "jaxnav",
+            "vmap64",
+            med_us(lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args),
+        )
         # Fixed cost of one run_filter call (validation, eval_shape of f and h, filter_jit
         # dispatch, throw check): a short run, call minus jit, in us per call. It does not
         # depend on the filter, so only EKF and UKF (one per code path) are measured.
         if fname not in ("EKF", "UKF"):
             continue
         zs_s = zs1[:N_SHORT]
-        call_s = med_us(lambda: jaxnav.run_filter(filt, model, m0, P0, zs_s).mean
-                        .block_until_ready(), 1, args)
+        call_s = med_us(
+            lambda: jaxnav.run_filter(filt, model, m0, P0, zs_s).mean.block_until_ready(), 1, args
+        )
         jit_s = med_us(lambda f=jax.jit(one): f(zs_s).block_until_ready(), 1, args)
-        overheads.append(dict(filter=fname, model=name, T=N_SHORT, call_us=call_s, jit_us=jit_s,
-                              overhead_us=call_s - jit_s))
+        overheads.append(
+            dict(
+                filter=fname, model=name, T=N_SHORT, call_us=call_s, jit_us=jit_s, overhead_us=call_s - jit_s
+            )
+        )
 
     # dynamax conditions on emissions[0] BEFORE its first predict (its initial_mean/cov are the
     # prior of x_0 given no data), whereas jaxnav predicts from (m0, P0) first. To run the same
@@ -194,15 +205,21 @@ def bench_model(name, args, rows, checks, overheads):
     for fname in ("EKF", "UKF"):
         r = ref[fname]
         params = ParamsNLGSSM(
-            initial_mean=r.pred_mean[0], initial_covariance=r.pred_cov[0],
-            dynamics_function=lambda x: a(x, jnp), dynamics_covariance=jnp.asarray(pb["Q"]),
-            emission_function=lambda x: h(x, jnp), emission_covariance=jnp.asarray(pb["R"]))
+            initial_mean=r.pred_mean[0],
+            initial_covariance=r.pred_cov[0],
+            dynamics_function=lambda x: a(x, jnp),
+            dynamics_covariance=jnp.asarray(pb["Q"]),
+            emission_function=lambda x: h(x, jnp),
+            emission_covariance=jnp.asarray(pb["R"]),
+        )
         if fname == "UKF":
-            one = lambda zs, p=params: unscented_kalman_filter(
-                p, zs, hp, output_fields=["filtered_means"]).filtered_means
+            one = lambda zs, p=params: (
+                unscented_kalman_filter(p, zs, hp, output_fields=["filtered_means"]).filtered_means
+            )
         else:
-            one = lambda zs, p=params: extended_kalman_filter(
-                p, zs, output_fields=["filtered_means"]).filtered_means
+            one = lambda zs, p=params: (
+                extended_kalman_filter(p, zs, output_fields=["filtered_means"]).filtered_means
+            )
         f1 = jax.jit(one)
         diff = float(jnp.max(jnp.abs(f1(zs1) - r.mean)))
         checks.append(dict(model=name, filter=fname, vs="dynamax", max_abs_diff_mean=diff))
@@ -210,8 +227,12 @@ def bench_model(name, args, rows, checks, overheads):
         if diff > 1e-6:
             print("  WARNING: jaxnav and dynamax disagree")
         add(fname, "dynamax", "jit", med_us(lambda: f1(zs1).block_until_ready(), T, args))
-        add(fname, "dynamax", "vmap64", med_us(
-            lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args))
+        add(
+            fname,
+            "dynamax",
+            "vmap64",
+            med_us(lambda f=jax.jit(jax.vmap(one)): f(zsB).block_until_ready(), T * N_BATCH, args),
+        )
 
     # FilterPy: pure NumPy loops, same model and ordering (predict, then update with z_k).
     n, Tf = len(pb["m0"]), min(args.T_filterpy, T)
@@ -248,12 +269,14 @@ def bench_model(name, args, rows, checks, overheads):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="small T and repeats (smoke test)")
-    ap.add_argument("--out", type=Path,
-                    default=Path(__file__).resolve().parent / "results" / "bench_generic.json")
+    ap.add_argument(
+        "--out", type=Path, default=Path(__file__).resolve().parent / "results" / "bench_generic.json"
+    )
     args = ap.parse_args()
     # steps, FilterPy steps, minimum timed calls, minimum timed seconds per measurement
     args.T, args.T_filterpy, args.repeats, args.min_time_s = (
-        (100, 20, 3, 0.1) if args.quick else (1000, 200, 5, 1.0))
+        (100, 20, 3, 0.1) if args.quick else (1000, 200, 5, 1.0)
+    )
 
     rows, checks, overheads = [], [], []
     t_start = time.perf_counter()
@@ -261,34 +284,56 @@ def main():
         print(f"model {name}", flush=True)
         bench_model(name, args, rows, checks, overheads)
 
-    ref = {(r["filter"], r["model"], r["mode"]): r["us_per_step"]
-           for r in rows if r["library"] == "jaxnav"}
-    print(f"\n{'filter':6s} {'library':8s} {'model':5s} {'mode':7s} {'us/step':>10s} "
-          f"{'ratio vs jaxnav':>16s}")
+    ref = {(r["filter"], r["model"], r["mode"]): r["us_per_step"] for r in rows if r["library"] == "jaxnav"}
+    print(
+        f"\n{'filter':6s} {'library':8s} {'model':5s} {'mode':7s} {'us/step':>10s} {'ratio vs jaxnav':>16s}"
+    )
     for r in rows:
         base = ref[(r["filter"], r["model"], "vmap64" if r["mode"] == "vmap64" else "jit")]
         r["ratio_vs_jaxnav"] = r["us_per_step"] / base
-        print(f"{r['filter']:6s} {r['library']:8s} {r['model']:5s} {r['mode']:7s} "
-              f"{r['us_per_step']:10.2f} {r['ratio_vs_jaxnav']:16.2f}")
+        print(
+            f"{r['filter']:6s} {r['library']:8s} {r['model']:5s} {r['mode']:7s} "
+            f"{r['us_per_step']:10.2f} {r['ratio_vs_jaxnav']:16.2f}"
+        )
     print(f"\nfixed cost of one jaxnav.run_filter call (T = {N_SHORT}: call - jit)")
     for o in overheads:
-        print(f"{o['filter']:6s} {o['model']:5s} call {o['call_us']:8.1f} us  "
-              f"jit {o['jit_us']:8.1f} us  overhead {o['overhead_us']:8.1f} us")
+        print(
+            f"{o['filter']:6s} {o['model']:5s} call {o['call_us']:8.1f} us  "
+            f"jit {o['jit_us']:8.1f} us  overhead {o['overhead_us']:8.1f} us"
+        )
     elapsed = time.perf_counter() - t_start
     print(f"total {elapsed:.1f} s")
 
     out = dict(
-        benchmark="bench_generic", date=datetime.datetime.now().isoformat(timespec="seconds"),
-        machine=dict(processor=platform.processor(), cpu_model=cpu_model(),
-                     platform=platform.platform(),
-                     cpu_count=os.cpu_count(), python=platform.python_version(),
-                     jax=jax.__version__, jaxnav=jaxnav.__version__,
-                     devices=[str(d) for d in jax.devices()],
-                     openblas_num_threads=os.environ.get("OPENBLAS_NUM_THREADS")),
-        settings=dict(T=args.T, T_filterpy=args.T_filterpy, repeats=args.repeats,
-                      min_time_s=args.min_time_s,
-                      n_batch=N_BATCH, alpha=ALPHA, beta=BETA, kappa=KAPPA, quick=args.quick),
-        results=rows, call_overhead=overheads, checks=checks, elapsed_s=elapsed)
+        benchmark="bench_generic",
+        date=datetime.datetime.now().isoformat(timespec="seconds"),
+        machine=dict(
+            processor=platform.processor(),
+            cpu_model=cpu_model(),
+            platform=platform.platform(),
+            cpu_count=os.cpu_count(),
+            python=platform.python_version(),
+            jax=jax.__version__,
+            jaxnav=jaxnav.__version__,
+            devices=[str(d) for d in jax.devices()],
+            openblas_num_threads=os.environ.get("OPENBLAS_NUM_THREADS"),
+        ),
+        settings=dict(
+            T=args.T,
+            T_filterpy=args.T_filterpy,
+            repeats=args.repeats,
+            min_time_s=args.min_time_s,
+            n_batch=N_BATCH,
+            alpha=ALPHA,
+            beta=BETA,
+            kappa=KAPPA,
+            quick=args.quick,
+        ),
+        results=rows,
+        call_overhead=overheads,
+        checks=checks,
+        elapsed_s=elapsed,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
     print(f"wrote {args.out}")

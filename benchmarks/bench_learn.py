@@ -67,21 +67,42 @@ def machine() -> dict:
                 break
     except OSError:
         pass
-    return dict(cpu=cpu, cores=os.cpu_count(), platform=platform.platform(),
-                python=platform.python_version(), jax=jax.__version__,
-                backend=jax.default_backend(), load_avg_1min=os.getloadavg()[0])
+    return dict(
+        cpu=cpu,
+        cores=os.cpu_count(),
+        platform=platform.platform(),
+        python=platform.python_version(),
+        jax=jax.__version__,
+        backend=jax.default_backend(),
+        load_avg_1min=os.getloadavg()[0],
+    )
 
 
 def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
     traj = ins.scenario("circle")
     spec = ins.imu_preset("adis16405-calibrated")
     truth = ins.simulate_truth(traj, imu_rate, duration=duration)
-    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=1.0,
-                              lever_arm=LEVER, rtk_std=RTK_STD, truth=truth)
+    ds = ins.simulate_dataset(
+        jr.key(seed),
+        traj,
+        spec,
+        imu_rate=imu_rate,
+        gnss_rate=1.0,
+        lever_arm=LEVER,
+        rtk_std=RTK_STD,
+        truth=truth,
+    )
     t = np.asarray(truth.t)
-    steps = build_steps(t[1:], np.asarray(ds.imu.dtheta), np.asarray(ds.imu.dvel), np.diff(t),
-                        np.asarray(ds.rtk.t), np.asarray(ds.rtk.pos), np.asarray(ds.rtk.std),
-                        ref=np.asarray(truth.pos[0]))
+    steps = build_steps(
+        t[1:],
+        np.asarray(ds.imu.dtheta),
+        np.asarray(ds.imu.dvel),
+        np.diff(t),
+        np.asarray(ds.rtk.t),
+        np.asarray(ds.rtk.pos),
+        np.asarray(ds.rtk.std),
+        ref=np.asarray(truth.pos[0]),
+    )
     x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
     P0 = initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
     data = (nav.InsNoiseModel(LEVER, steps.ref), learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
@@ -113,8 +134,9 @@ def gradient_case(filter_name: str, chunk: int | None, duration: float, repeats:
     for name, fn in (("forward", fwd), ("value_and_grad", vg)):
         ma = fn.lower(params, data).compile().memory_analysis()
         mem[name] = None if ma is None else int(ma.temp_size_in_bytes)
-    out = dict(filter=filter_name, chunk=chunk, steps=int(steps.t.shape[0]), duration_s=duration,
-               temp_bytes=mem)
+    out = dict(
+        filter=filter_name, chunk=chunk, steps=int(steps.t.shape[0]), duration_s=duration, temp_bytes=mem
+    )
     if chunk is None and mem["value_and_grad"] and mem["value_and_grad"] > 12e9:
         out["skipped_run"] = "temporary memory above 12 GB"
         return out
@@ -129,8 +151,16 @@ def gradient(duration: float, repeats: int, filters=("ackf",)) -> list:
     rows = []
     for f in filters:
         for chunk in (200, None):
-            cmd = [sys.executable, __file__, "--case", f"{f}:{chunk}", "--duration", str(duration),
-                   "--repeats", str(repeats)]
+            cmd = [
+                sys.executable,
+                __file__,
+                "--case",
+                f"{f}:{chunk}",
+                "--duration",
+                str(duration),
+                "--repeats",
+                str(repeats),
+            ]
             res = subprocess.run(cmd, capture_output=True, text=True)
             if res.returncode != 0:
                 rows.append(dict(filter=f, chunk=chunk, error=res.stderr[-2000:]))
@@ -171,21 +201,29 @@ def identifiability(duration: float, filter_name: str = "ackf", seeds=(0,)) -> d
             vals = np.asarray(vals)
             x = np.log(factors)
             i = int(np.clip(np.nanargmin(vals), 1, len(x) - 2))
-            a, b, _ = np.polyfit(x[i - 1:i + 2], vals[i - 1:i + 2], 2)
+            a, b, _ = np.polyfit(x[i - 1 : i + 2], vals[i - 1 : i + 2], 2)
             at_edge = int(np.nanargmin(vals)) in (0, len(x) - 1)
             ml = float(np.exp(-b / (2 * a))) if a > 0 else float("nan")
             se = float(1 / np.sqrt(2 * a)) if a > 0 else float("inf")
             prof = [float(v - np.nanmin(vals)) for v in vals]
-            out[g].append(dict(seed=seed, ml_factor=ml, se_log=se, at_grid_edge=at_edge,
-                               interval95=profile_interval(factors, prof),
-                               loss_range=float(np.nanmax(vals) - np.nanmin(vals)),
-                               profile=prof))
+            out[g].append(
+                dict(
+                    seed=seed,
+                    ml_factor=ml,
+                    se_log=se,
+                    at_grid_edge=at_edge,
+                    interval95=profile_interval(factors, prof),
+                    loss_range=float(np.nanmax(vals) - np.nanmin(vals)),
+                    profile=prof,
+                )
+            )
             print(g, seed, f"ML factor {ml:.3f}  se(log) {se:.3f}  edge {at_edge}", flush=True)
     return dict(filter=filter_name, duration_s=duration, factors=[float(f) for f in factors], groups=out)
 
 
-def adam(duration: float, filter_name: str = "ackf", steps: int = 40, lr: float = 0.2,
-         groups=("gnssstd", "vrw")) -> dict:
+def adam(
+    duration: float, filter_name: str = "ackf", steps: int = 40, lr: float = 0.2, groups=("gnssstd", "vrw")
+) -> dict:
     """Adam from a start 4x too large, one group at a time (tune_ins, as `jaxnav tune`)."""
     spec, nav_steps, data = problem(duration, seed=0)
     seq = data[1]
@@ -193,16 +231,39 @@ def adam(duration: float, filter_name: str = "ackf", steps: int = 40, lr: float 
     for g in groups:
         vals = learn.constrain(nav.ins_params(spec, RTK_STD))
         start = {k: (4.0 * v if k == g else v) for k, v in vals.items()}
-        s_spec = ins.ImuErrorSpec(arw=start["arw"], vrw=start["vrw"], gb_std=start["gbstd"],
-                                  ab_std=start["abstd"], gs_std=start["gsstd"], as_std=start["asstd"],
-                                  corr_time=start["corrtime"])
+        s_spec = ins.ImuErrorSpec(
+            arw=start["arw"],
+            vrw=start["vrw"],
+            gb_std=start["gbstd"],
+            ab_std=start["abstd"],
+            gs_std=start["gsstd"],
+            as_std=start["asstd"],
+            corr_time=start["corrtime"],
+        )
         t0 = time.perf_counter()
-        res = nav.tune_ins(nav_steps, seq.m0, seq.P0, LEVER, s_spec, start["gnssstd"], (g,),
-                             make_filter(filter_name), n_steps=steps, learning_rate=lr, progress=False)
+        res = nav.tune_ins(
+            nav_steps,
+            seq.m0,
+            seq.P0,
+            LEVER,
+            s_spec,
+            start["gnssstd"],
+            (g,),
+            make_filter(filter_name),
+            n_steps=steps,
+            learning_rate=lr,
+            progress=False,
+        )
         ratio = np.asarray(res.values[g]) / np.asarray(vals[g])
-        rows[g] = dict(learned_over_true=np.atleast_1d(ratio).tolist(), steps=steps, lr=lr,
-                       loss_initial=float(res.loss_history[0]), loss_final=float(res.loss_history[-1]),
-                       wall_s=time.perf_counter() - t0, rejected=res.rejected)
+        rows[g] = dict(
+            learned_over_true=np.atleast_1d(ratio).tolist(),
+            steps=steps,
+            lr=lr,
+            loss_initial=float(res.loss_history[0]),
+            loss_final=float(res.loss_history[-1]),
+            wall_s=time.perf_counter() - t0,
+            rejected=res.rejected,
+        )
         print(g, json.dumps(rows[g]), flush=True)
     return dict(filter=filter_name, duration_s=duration, runs=rows)
 
@@ -214,23 +275,51 @@ def tune_drive() -> dict:
     root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "tuned.yaml"
-        cmd = [sys.executable, "-m", "jaxnav", "tune",
-               str(root / "examples" / "rtklibexplorer_drive" / "config.yaml"),
-               "--params", "arw,vrw,gbstd,abstd", "--out", str(out)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "jaxnav",
+            "tune",
+            str(root / "examples" / "rtklibexplorer_drive" / "config.yaml"),
+            "--params",
+            "arw,vrw,gbstd,abstd",
+            "--out",
+            str(out),
+        ]
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, cwd=root,
-                       env=dict(os.environ, PYTHONPATH=str(root)))
+        subprocess.run(
+            cmd, check=True, stdout=subprocess.DEVNULL, cwd=root, env=dict(os.environ, PYTHONPATH=str(root))
+        )
         wall = time.perf_counter() - t0
         report = json.loads(out.with_suffix(".json").read_text())
-    keep = ("filter", "method", "window_s", "filter_steps", "updates", "iterations", "evaluations",
-            "points_per_evaluation", "converged", "compiles", "loss_initial", "loss_final",
-            "nis_mean_initial", "nis_mean_final", "initial", "learned", "seconds")
+    keep = (
+        "filter",
+        "method",
+        "window_s",
+        "filter_steps",
+        "updates",
+        "iterations",
+        "evaluations",
+        "points_per_evaluation",
+        "converged",
+        "compiles",
+        "loss_initial",
+        "loss_final",
+        "nis_mean_initial",
+        "nis_mean_final",
+        "initial",
+        "learned",
+        "seconds",
+    )
     row = {k: report[k] for k in keep}
     row["wall_s"] = wall
     row["ci95"] = {k: v["ci95"] for k, v in report["uncertainty"]["per_param"].items()}
     row["uncertainty_note"] = report["uncertainty"]["note"]
-    print("tune", json.dumps(dict(wall_s=wall, iterations=row["iterations"],
-                                  evaluations=row["evaluations"])), flush=True)
+    print(
+        "tune",
+        json.dumps(dict(wall_s=wall, iterations=row["iterations"], evaluations=row["evaluations"])),
+        flush=True,
+    )
     return row
 
 
@@ -247,16 +336,18 @@ def main():
     args = ap.parse_args()
     if args.case:
         f, chunk = args.case.split(":")
-        print(json.dumps(gradient_case(f, None if chunk == "None" else int(chunk), args.duration,
-                                       args.repeats)))
+        print(
+            json.dumps(gradient_case(f, None if chunk == "None" else int(chunk), args.duration, args.repeats))
+        )
         return
     duration = 60.0 if args.quick else args.duration
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     results["machine"] = machine()
     results["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
     if args.only in (None, "gradient"):
-        results["gradient"] = gradient(duration, 2 if args.quick else args.repeats,
-                                       filters=tuple(args.filters.split(",")))
+        results["gradient"] = gradient(
+            duration, 2 if args.quick else args.repeats, filters=tuple(args.filters.split(","))
+        )
     if args.only in (None, "identifiability"):
         results["identifiability"] = identifiability(duration, seeds=tuple(range(args.seeds)))
     if args.only in (None, "adam"):

@@ -79,7 +79,6 @@ TARGET_S = 240.0  # issue #15: 4 minutes on this 2-core CPU (it was 10 minutes)
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_mc.json"
 
 
-
 def _study_devices(text):
     """``--study-devices``: ``auto``, ``cli`` or a positive device count."""
     if text in ("auto", "cli"):
@@ -131,8 +130,13 @@ def compiled_mc(name, setup, batch, devices):
     ca = comp.cost_analysis()
     ca = ca[0] if isinstance(ca, list) else ca
     n_steps = int(prob.truth.t.shape[0]) - 1 - prob.k0
-    info = dict(lower_s=t1 - t0, compile_s=t2 - t1, steps=n_steps, n_updates=n_updates,
-                xla_flops_whole_fn_raw=float(ca.get("flops", float("nan"))))
+    info = dict(
+        lower_s=t1 - t0,
+        compile_s=t2 - t1,
+        steps=n_steps,
+        n_updates=n_updates,
+        xla_flops_whole_fn_raw=float(ca.get("flops", float("nan"))),
+    )
 
     def call():
         jax.block_until_ready(comp(seeds, truth, params))
@@ -157,9 +161,14 @@ def _cost(fn, *xs):
         lapack += batch * (n**3 / 3.0 if target.group(2) == "potrf" else n**2 * math.prod(shapes[0][-2:]) / n)
     targets = set(re.findall(r'custom_call_target="([^"]+)"', txt))
     others = sorted(t for t in targets if not re.match(r"lapack_d(potrf|trsm)", t))
-    return dict(flops=float(ca.get("flops", 0.0)), transcendentals=float(ca.get("transcendentals", 0.0)),
-                lapack_flops=lapack, lapack_calls=sorted(targets - set(others)),
-                while_loops=len(re.findall(r"\bwhile\(", txt)), uncounted_custom_calls=others)
+    return dict(
+        flops=float(ca.get("flops", 0.0)),
+        transcendentals=float(ca.get("transcendentals", 0.0)),
+        lapack_flops=lapack,
+        lapack_calls=sorted(targets - set(others)),
+        while_loops=len(re.findall(r"\bwhile\(", txt)),
+        uncounted_custom_calls=others,
+    )
 
 
 def step_flops(name, batch=8):
@@ -184,9 +193,11 @@ def step_flops(name, batch=8):
     zs = jnp.zeros((batch, 3))
     parts = {}
     for k in (0, 1, iters) if iterative else (1,):
-        model = eqx.tree_at(lambda mo: mo.space, prob.model,
-                            InsSpace(position_mean=space.position_mean, quat_mean=space.quat_mean,
-                                     quat_iterations=k))
+        model = eqx.tree_at(
+            lambda mo: mo.space,
+            prob.model,
+            InsSpace(position_mean=space.position_mean, quat_mean=space.quat_mean, quat_iterations=k),
+        )
 
         def pred(m, P, u, model=model):
             return filt.predict(model, m, P, u)[:2]
@@ -196,11 +207,19 @@ def step_flops(name, batch=8):
             obs = model.observations[0]  # the RTK position fix (Eqs. 7-8)
             return filt.update(model, obs, mp, Pp, cache, z, obs.R)[:2]
 
-        parts[k] = dict(predict=_cost(jax.vmap(pred), ms, Ps, us),
-                        predict_update=_cost(jax.vmap(full), ms, Ps, us, zs))
-    out = dict(batch=batch, quat_mean=space.quat_mean, quat_iterations=iters if iterative else None,
-               loops_removed=all(parts[k][w]["while_loops"] == 0 for k in ((0, 1) if iterative else (1,))
-                                 for w in ("predict", "predict_update")))
+        parts[k] = dict(
+            predict=_cost(jax.vmap(pred), ms, Ps, us), predict_update=_cost(jax.vmap(full), ms, Ps, us, zs)
+        )
+    out = dict(
+        batch=batch,
+        quat_mean=space.quat_mean,
+        quat_iterations=iters if iterative else None,
+        loops_removed=all(
+            parts[k][w]["while_loops"] == 0
+            for k in ((0, 1) if iterative else (1,))
+            for w in ("predict", "predict_update")
+        ),
+    )
     for what in ("predict", "predict_update"):
         cn = parts[iters][what]
         c0, c1 = (parts[0][what], parts[1][what]) if iterative else (cn, cn)  # no loop: body 0
@@ -208,11 +227,14 @@ def step_flops(name, batch=8):
         out[what] = dict(
             xla_flops_raw=cn["flops"] / batch,
             flops=(c0["flops"] + iters * body + cn["lapack_flops"]) / batch,
-            lapack_flops=cn["lapack_flops"] / batch, lapack_calls=cn["lapack_calls"],
+            lapack_flops=cn["lapack_flops"] / batch,
+            lapack_calls=cn["lapack_calls"],
             quat_loop_body_flops=body / batch,
-            transcendentals=(c0["transcendentals"]
-                             + iters * (c1["transcendentals"] - c0["transcendentals"])) / batch,
-            while_loops=cn["while_loops"], uncounted_custom_calls=cn["uncounted_custom_calls"])
+            transcendentals=(c0["transcendentals"] + iters * (c1["transcendentals"] - c0["transcendentals"]))
+            / batch,
+            while_loops=cn["while_loops"],
+            uncounted_custom_calls=cn["uncounted_custom_calls"],
+        )
     frac = setup.gnss_rate / setup.imu_rate
     upd = {k: out["predict_update"][k] - out["predict"][k] for k in ("flops", "transcendentals")}
     out["update"] = upd
@@ -231,8 +253,14 @@ def matmul_rate(n=1024, repeats=7):
     f = jax.jit(lambda a, b: a @ b)
     t_jax, _ = timed(lambda: f(ja, jb).block_until_ready(), repeats, 1.0)
     t_np, _ = timed(lambda: A @ B, repeats, 1.0)
-    return dict(n=n, dtype="float64", jax_gflops=flops / t_jax / 1e9, numpy_gflops=flops / t_np / 1e9,
-                peak_gflops=max(flops / t_jax, flops / t_np) / 1e9, **stamp())
+    return dict(
+        n=n,
+        dtype="float64",
+        jax_gflops=flops / t_jax / 1e9,
+        numpy_gflops=flops / t_np / 1e9,
+        peak_gflops=max(flops / t_jax, flops / t_np) / 1e9,
+        **stamp(),
+    )
 
 
 # ---- parts ------------------------------------------------------------------------------------
@@ -246,19 +274,33 @@ def sweep(args, flops, peak):
             med, times = timed(call, args.repeats, args.min_time_s)
             run_steps = batch * info["steps"]
             us = 1e6 * med / run_steps
-            row = dict(filter=name, batch=batch, duration_s=setup.duration, **info,
-                       run_steps_per_call=run_steps, median_s=med, n_timed=len(times),
-                       us_per_run_step=us, run_steps_per_s=run_steps / med)
+            row = dict(
+                filter=name,
+                batch=batch,
+                duration_s=setup.duration,
+                **info,
+                run_steps_per_call=run_steps,
+                median_s=med,
+                n_timed=len(times),
+                us_per_run_step=us,
+                run_steps_per_s=run_steps / med,
+            )
             f = flops.get(name)
             if f:
                 row["gflops"] = f["flops_per_run_step"] / us / 1e3
                 row["fraction_of_matmul"] = row["gflops"] / peak if peak else None
             rows.append(row)
-            print(f"  {name:5s} B={batch:5d} {setup.duration:5.1f} s  lower {info['lower_s']:5.1f} s  "
-                  f"compile {info['compile_s']:5.1f} s  {us:9.2f} us/run-step  "
-                  f"{run_steps / med:10.0f} run-steps/s"
-                  + (f"  {row['gflops']:.3f} GFLOP/s ({100 * row['fraction_of_matmul']:.2f}% of matmul)"
-                     if f and peak else ""), flush=True)
+            print(
+                f"  {name:5s} B={batch:5d} {setup.duration:5.1f} s  lower {info['lower_s']:5.1f} s  "
+                f"compile {info['compile_s']:5.1f} s  {us:9.2f} us/run-step  "
+                f"{run_steps / med:10.0f} run-steps/s"
+                + (
+                    f"  {row['gflops']:.3f} GFLOP/s ({100 * row['fraction_of_matmul']:.2f}% of matmul)"
+                    if f and peak
+                    else ""
+                ),
+                flush=True,
+            )
     return rows
 
 
@@ -278,9 +320,10 @@ def run_worker(argv, n_devices, timeout=None):
     sys.stderr.write(out.stderr[-2000:] if out.returncode else "")
     lines = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
     if out.returncode or not lines:
-        raise RuntimeError(f"worker {argv} failed (rc {out.returncode}):\n{out.stdout[-2000:]}\n"
-                           f"{out.stderr[-3000:]}")
-    return json.loads(lines[-1][len("RESULT "):])
+        raise RuntimeError(
+            f"worker {argv} failed (rc {out.returncode}):\n{out.stdout[-2000:]}\n{out.stderr[-3000:]}"
+        )
+    return json.loads(lines[-1][len("RESULT ") :])
 
 
 def worker_scaling(args):
@@ -295,8 +338,11 @@ def worker_scaling(args):
         for nd in (1, 2):
             call, info = compiled_mc(name, setup, args.scaling_batch, devs[:nd])
             med, _ = timed(call, args.repeats, args.min_time_s)
-            res[f"{nd}_device"] = dict(median_s=med, compile_s=info["compile_s"],
-                                       us_per_run_step=1e6 * med / (args.scaling_batch * info["steps"]))
+            res[f"{nd}_device"] = dict(
+                median_s=med,
+                compile_s=info["compile_s"],
+                us_per_run_step=1e6 * med / (args.scaling_batch * info["steps"]),
+            )
         res["ratio_1_over_2"] = res["1_device"]["median_s"] / res["2_device"]["median_s"]
         out[name] = res
     return dict(batch=args.scaling_batch, duration_s=setup.duration, filters=out)
@@ -310,18 +356,28 @@ def worker_study(args):
     t0 = time.perf_counter()
     res = run_mc(setup, ("ackf",), runs=args.study_runs, chunk=args.study_chunk, progress=False)
     cold = time.perf_counter() - t0
-    out = dict(runs=args.study_runs, chunk=res.info["chunk"], devices=res.info["devices"],
-               steps_per_run=res.info["steps_per_run"], run_steps=res.info["run_steps"],
-               end_to_end_s=cold, run_mc_wall_s=res.info["wall_s"],
-               diverged=int((~res.per_filter["ackf"].healthy).sum()))
+    out = dict(
+        runs=args.study_runs,
+        chunk=res.info["chunk"],
+        devices=res.info["devices"],
+        steps_per_run=res.info["steps_per_run"],
+        run_steps=res.info["run_steps"],
+        end_to_end_s=cold,
+        run_mc_wall_s=res.info["wall_s"],
+        diverged=int((~res.per_filter["ackf"].healthy).sum()),
+    )
     if args.study_runs < STUDY_RUNS:
         t0 = time.perf_counter()
         run_mc(setup, ("ackf",), runs=args.study_runs, chunk=args.study_chunk, progress=False)
         warm = time.perf_counter() - t0
         fixed = max(cold - warm, 0.0)
-        out |= dict(warm_s=warm, fixed_s=fixed, extrapolated=True,
-                    extrapolated_1000_s=fixed + warm * STUDY_RUNS / args.study_runs,
-                    us_per_run_step_warm=1e6 * warm / res.info["run_steps"])
+        out |= dict(
+            warm_s=warm,
+            fixed_s=fixed,
+            extrapolated=True,
+            extrapolated_1000_s=fixed + warm * STUDY_RUNS / args.study_runs,
+            us_per_run_step_warm=1e6 * warm / res.info["run_steps"],
+        )
     else:
         out |= dict(extrapolated=False, us_per_run_step_end_to_end=1e6 * cold / res.info["run_steps"])
     return out
@@ -342,12 +398,20 @@ def main():
     ap.add_argument("--study", action="store_true", help="time the 400 s circle ACKF study")
     ap.add_argument("--study-runs", type=int, default=STUDY_RUNS)
     ap.add_argument("--study-chunk", type=int, default=None, help="runs per chunk (run_mc's default)")
-    ap.add_argument("--study-devices", default="cli", type=_study_devices,
-                    help="forced CPU devices for the study: a count, 'cli' (default: what `jaxnav "
-                    "mc --runs STUDY_RUNS` takes, jaxnav.cli._cpu_devices_for) or 'auto' (2 if "
-                    "the scaling run says so, else 1)")
-    ap.add_argument("--out", type=Path, default=None,
-                    help=f"JSON path (default {RESULTS.name} in results/; with --quick, in the temp dir)")
+    ap.add_argument(
+        "--study-devices",
+        default="cli",
+        type=_study_devices,
+        help="forced CPU devices for the study: a count, 'cli' (default: what `jaxnav "
+        "mc --runs STUDY_RUNS` takes, jaxnav.cli._cpu_devices_for) or 'auto' (2 if "
+        "the scaling run says so, else 1)",
+    )
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help=f"JSON path (default {RESULTS.name} in results/; with --quick, in the temp dir)",
+    )
     ap.add_argument("--worker", choices=("scaling", "study"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     args.filters = tuple(s.strip() for s in args.filters.split(",") if s.strip())
@@ -365,44 +429,83 @@ def main():
 
     old = json.loads(args.out.read_text()) if args.out.exists() else {}
     out = dict(old, benchmark="bench_mc", **stamp())
-    out["machine"] = dict(cpu_model=cpu_model(), cpu_count=os.cpu_count(), platform=platform.platform(),
-                          python=platform.python_version(), jax=jax.__version__, jaxnav=jaxnav.__version__,
-                          devices=[str(d) for d in jax.devices()])
-    print(f"{out['machine']['cpu_model']}, {os.cpu_count()} cores, JAX {jax.__version__}; "
-          f"load average {out['load_average']}", flush=True)
+    out["machine"] = dict(
+        cpu_model=cpu_model(),
+        cpu_count=os.cpu_count(),
+        platform=platform.platform(),
+        python=platform.python_version(),
+        jax=jax.__version__,
+        jaxnav=jaxnav.__version__,
+        devices=[str(d) for d in jax.devices()],
+    )
+    print(
+        f"{out['machine']['cpu_model']}, {os.cpu_count()} cores, JAX {jax.__version__}; "
+        f"load average {out['load_average']}",
+        flush=True,
+    )
     t_start = time.perf_counter()
 
     mm = matmul_rate(repeats=3 if args.quick else 7)
     out["matmul"] = mm
-    print(f"dense f64 matmul 1024: JAX {mm['jax_gflops']:.1f} GFLOP/s, "
-          f"NumPy {mm['numpy_gflops']:.1f} GFLOP/s", flush=True)
+    print(
+        f"dense f64 matmul 1024: JAX {mm['jax_gflops']:.1f} GFLOP/s, NumPy {mm['numpy_gflops']:.1f} GFLOP/s",
+        flush=True,
+    )
 
     if not args.no_sweep:
         flops = {}
         for name in args.filters:
             flops[name] = step_flops(name)
             f = flops[name]
-            print(f"  {name:5s} {f['flops_per_run_step'] / 1e3:8.1f} kflop/run-step (predict "
-                  f"{f['predict']['flops'] / 1e3:.1f} k, of which LAPACK "
-                  f"{f['predict']['lapack_flops'] / 1e3:.1f} k; update {f['update']['flops'] / 1e3:.1f} k "
-                  f"every {1 / f['updates_per_step']:.0f} steps); "
-                  f"{f['transcendentals_per_run_step']:.0f} transcendentals", flush=True)
+            print(
+                f"  {name:5s} {f['flops_per_run_step'] / 1e3:8.1f} kflop/run-step (predict "
+                f"{f['predict']['flops'] / 1e3:.1f} k, of which LAPACK "
+                f"{f['predict']['lapack_flops'] / 1e3:.1f} k; update {f['update']['flops'] / 1e3:.1f} k "
+                f"every {1 / f['updates_per_step']:.0f} steps); "
+                f"{f['transcendentals_per_run_step']:.0f} transcendentals",
+                flush=True,
+            )
         out["flops"] = dict(flops, **stamp())
-        out["sweep"] = dict(settings=dict(filters=args.filters, batches=args.batches, duration=args.duration,
-                                          run_steps=args.run_steps, repeats=args.repeats,
-                                          min_time_s=args.min_time_s, quick=args.quick),
-                            rows=sweep(args, flops, mm["peak_gflops"]), **stamp())
+        out["sweep"] = dict(
+            settings=dict(
+                filters=args.filters,
+                batches=args.batches,
+                duration=args.duration,
+                run_steps=args.run_steps,
+                repeats=args.repeats,
+                min_time_s=args.min_time_s,
+                quick=args.quick,
+            ),
+            rows=sweep(args, flops, mm["peak_gflops"]),
+            **stamp(),
+        )
         if not args.no_scaling:
-            argv = ["--worker", "scaling", "--filters", ",".join(args.filters), "--duration",
-                    str(args.duration), "--run-steps", str(args.run_steps), "--repeats", str(args.repeats),
-                    "--min-time-s", str(args.min_time_s), "--scaling-batch", str(args.scaling_batch)]
+            argv = [
+                "--worker",
+                "scaling",
+                "--filters",
+                ",".join(args.filters),
+                "--duration",
+                str(args.duration),
+                "--run-steps",
+                str(args.run_steps),
+                "--repeats",
+                str(args.repeats),
+                "--min-time-s",
+                str(args.min_time_s),
+                "--scaling-batch",
+                str(args.scaling_batch),
+            ]
             sc = run_worker(argv, 2)
             out["scaling"] = dict(sc, **stamp())
             for name, r in sc["filters"].items():
-                print(f"  scaling {name:5s} B={sc['batch']}: 1 device "
-                      f"{r['1_device']['us_per_run_step']:.2f}, 2 devices "
-                      f"{r['2_device']['us_per_run_step']:.2f} us/run-step; "
-                      f"ratio {r['ratio_1_over_2']:.2f}", flush=True)
+                print(
+                    f"  scaling {name:5s} B={sc['batch']}: 1 device "
+                    f"{r['1_device']['us_per_run_step']:.2f}, 2 devices "
+                    f"{r['2_device']['us_per_run_step']:.2f} us/run-step; "
+                    f"ratio {r['ratio_1_over_2']:.2f}",
+                    flush=True,
+                )
 
     if args.study:
         nd = args.study_devices if isinstance(args.study_devices, int) else None
@@ -422,9 +525,12 @@ def main():
         t = st["extrapolated_1000_s"] if st["extrapolated"] else st["end_to_end_s"]
         out["study"]["meets_target"] = t < TARGET_S
         label = f"EXTRAPOLATED from {st['runs']} runs" if st["extrapolated"] else "measured"
-        print(f"study: ACKF, 400 s circle, {st['runs']} runs on {nd} device(s), chunk {st['chunk']}: "
-              f"{st['end_to_end_s']:.1f} s end to end; 1000 runs: {t:.0f} s ({label}); target "
-              f"{TARGET_S:.0f} s: {'met' if t < TARGET_S else 'NOT met'}", flush=True)
+        print(
+            f"study: ACKF, 400 s circle, {st['runs']} runs on {nd} device(s), chunk {st['chunk']}: "
+            f"{st['end_to_end_s']:.1f} s end to end; 1000 runs: {t:.0f} s ({label}); target "
+            f"{TARGET_S:.0f} s: {'met' if t < TARGET_S else 'NOT met'}",
+            flush=True,
+        )
 
     out["elapsed_s"] = time.perf_counter() - t_start
     out["load_average_end"] = load_average()

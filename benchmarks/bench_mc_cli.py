@@ -68,7 +68,6 @@ SCENARIO = "circle"
 FILTER = "ackf"
 
 
-
 def numpy_blas():
     """NumPy's BLAS (name, version) and the thread-count variables that it reads."""
     try:
@@ -98,16 +97,32 @@ def numpy_inputs():
     tr = prob.truth
     us = imu_samples(tr.dtheta[:3], tr.dvel[:3], jnp.diff(tr.t)[:3])
     k = 1
-    u = ImuStep(dtheta_prev=np.asarray(us.dtheta_prev[k]), dvel_prev=np.asarray(us.dvel_prev[k]),
-                dtheta=np.asarray(us.dtheta[k]), dvel=np.asarray(us.dvel[k]), dt=float(us.dt[k]))
+    u = ImuStep(
+        dtheta_prev=np.asarray(us.dtheta_prev[k]),
+        dvel_prev=np.asarray(us.dvel_prev[k]),
+        dtheta=np.asarray(us.dtheta[k]),
+        dvel=np.asarray(us.dvel[k]),
+        dt=float(us.dt[k]),
+    )
     npf = NumpyAckf(np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time))
     return npf, np.asarray(prob.x0), np.asarray(P0), u, preset
 
 
 # ---- the CLI side -----------------------------------------------------------------------------
 def cli_command(runs, out_dir, duration=None):
-    cmd = [sys.executable, "-m", "jaxnav", "mc", SCENARIO, "--filters", FILTER, "--runs", str(runs),
-           "--out", str(out_dir)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "jaxnav",
+        "mc",
+        SCENARIO,
+        "--filters",
+        FILTER,
+        "--runs",
+        str(runs),
+        "--out",
+        str(out_dir),
+    ]
     if duration is not None:
         cmd += ["--duration", str(duration)]
     return cmd
@@ -131,8 +146,13 @@ def run_cli(runs, cache_dir, duration, timeout):
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
         wall = time.perf_counter() - t0
         cpu = _children_cpu_s() - cpu0
-        row = dict(wall_s=wall, cpu_s=cpu, rc=proc.returncode, load_average_before=load0,
-                   command=" ".join("TMP" if c == str(out_dir) else c for c in ["python", *cmd[1:]]))
+        row = dict(
+            wall_s=wall,
+            cpu_s=cpu,
+            rc=proc.returncode,
+            load_average_before=load0,
+            command=" ".join("TMP" if c == str(out_dir) else c for c in ["python", *cmd[1:]]),
+        )
         if proc.returncode:
             row["stderr_tail"] = proc.stderr[-3000:]
             row["stdout_tail"] = proc.stdout[-2000:]
@@ -141,11 +161,19 @@ def run_cli(runs, cache_dir, duration, timeout):
     info = meta["info"]
     n_runs, steps = len(meta["seeds"]), int(info["steps_per_run"])
     lines = proc.stdout.splitlines()
-    row |= dict(runs=n_runs, steps_per_run=steps, run_steps=n_runs * steps,
-                us_per_run_step=1e6 * wall / (n_runs * steps), run_mc_wall_s=info.get("wall_s"),
-                chunk=info.get("chunk"), devices=info.get("devices"), jaxnav=meta.get("jaxnav"),
-                duration_s=meta["setup"].get("duration"), preset=meta["setup"].get("preset"),
-                printed=lines[0] if lines else "")
+    row |= dict(
+        runs=n_runs,
+        steps_per_run=steps,
+        run_steps=n_runs * steps,
+        us_per_run_step=1e6 * wall / (n_runs * steps),
+        run_mc_wall_s=info.get("wall_s"),
+        chunk=info.get("chunk"),
+        devices=info.get("devices"),
+        jaxnav=meta.get("jaxnav"),
+        duration_s=meta["setup"].get("duration"),
+        preset=meta["setup"].get("preset"),
+        printed=lines[0] if lines else "",
+    )
     return row
 
 
@@ -156,20 +184,36 @@ def summarise(rows, numpy_us):
     wall = statistics.median(r["wall_s"] for r in ok)
     us = statistics.median(r["us_per_run_step"] for r in ok)
     ratio = numpy_us / us
-    return dict(starts=rows, n=len(ok), failed=len(ok) < len(rows), median_wall_s=wall,
-                median_cpu_s=statistics.median(r["cpu_s"] for r in ok), us_per_run_step=us,
-                ratio_numpy_over_jaxnav=ratio, target_ratio=TARGET_RATIO, meets_target=ratio >= TARGET_RATIO)
+    return dict(
+        starts=rows,
+        n=len(ok),
+        failed=len(ok) < len(rows),
+        median_wall_s=wall,
+        median_cpu_s=statistics.median(r["cpu_s"] for r in ok),
+        us_per_run_step=us,
+        ratio_numpy_over_jaxnav=ratio,
+        target_ratio=TARGET_RATIO,
+        meets_target=ratio >= TARGET_RATIO,
+    )
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=256, help="Monte-Carlo runs of the CLI (default 256)")
     ap.add_argument("--repeats", type=int, default=1, help="CLI processes (per start kind), median")
-    ap.add_argument("--cache", choices=("off", "on"), default="off",
-                    help="persistent compile cache of the CLI (JAXNAV_CACHE_DIR); on: first and "
-                    "second start reported separately")
-    ap.add_argument("--duration", type=float, default=None,
-                    help="--duration of the CLI [s] (default: the scenario's, 400 s; the issue's figure)")
+    ap.add_argument(
+        "--cache",
+        choices=("off", "on"),
+        default="off",
+        help="persistent compile cache of the CLI (JAXNAV_CACHE_DIR); on: first and "
+        "second start reported separately",
+    )
+    ap.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="--duration of the CLI [s] (default: the scenario's, 400 s; the issue's figure)",
+    )
     ap.add_argument("--numpy-calls", type=int, default=200, help="timed NumPy predicts (>= 50)")
     ap.add_argument("--timeout", type=float, default=3600.0, help="per CLI process [s]")
     ap.add_argument("--out", type=Path, default=RESULTS, help=f"JSON path (default results/{RESULTS.name})")
@@ -184,42 +228,65 @@ def main():
     import jaxnav
 
     out = dict(benchmark="bench_mc_cli", **stamp())
-    out["machine"] = dict(cpu_model=cpu_model(), cpu_count=os.cpu_count(), platform=platform.platform(),
-                          python=platform.python_version(), numpy=np.__version__, numpy_blas=numpy_blas(),
-                          jax=jax.__version__,
-                          jaxnav=jaxnav.__version__, devices=[str(d) for d in jax.devices()])
-    out["settings"] = dict(scenario=SCENARIO, filter=FILTER, runs=args.runs, repeats=args.repeats,
-                           cache=args.cache, duration=args.duration, numpy_calls=args.numpy_calls)
-    print(f"{out['machine']['cpu_model']}, {os.cpu_count()} cores, NumPy {np.__version__}, JAX "
-          f"{jax.__version__}, devices {out['machine']['devices']}; load average {out['load_average']}",
-          flush=True)
+    out["machine"] = dict(
+        cpu_model=cpu_model(),
+        cpu_count=os.cpu_count(),
+        platform=platform.platform(),
+        python=platform.python_version(),
+        numpy=np.__version__,
+        numpy_blas=numpy_blas(),
+        jax=jax.__version__,
+        jaxnav=jaxnav.__version__,
+        devices=[str(d) for d in jax.devices()],
+    )
+    out["settings"] = dict(
+        scenario=SCENARIO,
+        filter=FILTER,
+        runs=args.runs,
+        repeats=args.repeats,
+        cache=args.cache,
+        duration=args.duration,
+        numpy_calls=args.numpy_calls,
+    )
+    print(
+        f"{out['machine']['cpu_model']}, {os.cpu_count()} cores, NumPy {np.__version__}, JAX "
+        f"{jax.__version__}, devices {out['machine']['devices']}; load average {out['load_average']}",
+        flush=True,
+    )
     t_start = time.perf_counter()
 
     npf, m, P, u, preset = numpy_inputs()
     load0 = load_average()
     t = time_predict(npf, m, P, u, calls=args.numpy_calls)
     out["numpy"] = dict(t, preset=preset, load_average_before=load0, **stamp())
-    print(f"NumPy ACKF predict (78 points): median {t['median_us']:.1f} us (min {t['min_us']:.1f}, "
-          f"p90 {t['p90_us']:.1f}; {t['calls']} calls); load average {out['numpy']['load_average']}",
-          flush=True)
+    print(
+        f"NumPy ACKF predict (78 points): median {t['median_us']:.1f} us (min {t['min_us']:.1f}, "
+        f"p90 {t['p90_us']:.1f}; {t['calls']} calls); load average {out['numpy']['load_average']}",
+        flush=True,
+    )
 
     def show(label, s):
         if s.get("failed") and "us_per_run_step" not in s:
             print(f"  {label}: FAILED (rc {[r['rc'] for r in s['starts']]})", flush=True)
             return
         r0 = next(r for r in s["starts"] if r["rc"] == 0)
-        print(f"  {label}: {r0['runs']} runs x {r0['steps_per_run']} steps on {len(r0['devices'])} "
-              f"device(s): median wall {s['median_wall_s']:.1f} s (CPU {s['median_cpu_s']:.1f} s) = "
-              f"{s['us_per_run_step']:.3f} us/run-step; NumPy / jaxnav = {s['ratio_numpy_over_jaxnav']:.1f} "
-              f"(target {TARGET_RATIO:.0f}: {'met' if s['meets_target'] else 'NOT met'})", flush=True)
+        print(
+            f"  {label}: {r0['runs']} runs x {r0['steps_per_run']} steps on {len(r0['devices'])} "
+            f"device(s): median wall {s['median_wall_s']:.1f} s (CPU {s['median_cpu_s']:.1f} s) = "
+            f"{s['us_per_run_step']:.3f} us/run-step; NumPy / jaxnav = {s['ratio_numpy_over_jaxnav']:.1f} "
+            f"(target {TARGET_RATIO:.0f}: {'met' if s['meets_target'] else 'NOT met'})",
+            flush=True,
+        )
 
     numpy_us = t["median_us"]
     if args.cache == "off":
         rows = []
         for i in range(args.repeats):
             rows.append(run_cli(args.runs, None, args.duration, args.timeout))
-            print(f"  start {i + 1}/{args.repeats}: {rows[-1]['wall_s']:.1f} s (rc {rows[-1]['rc']})",
-                  flush=True)
+            print(
+                f"  start {i + 1}/{args.repeats}: {rows[-1]['wall_s']:.1f} s (rc {rows[-1]['rc']})",
+                flush=True,
+            )
         out["cli"] = dict(cache="off", no_cache=summarise(rows, numpy_us), **stamp())
         show("cache off", out["cli"]["no_cache"])
     else:
@@ -228,11 +295,17 @@ def main():
             with tempfile.TemporaryDirectory(prefix="bench_mc_cli_cache_") as cache:
                 first.append(run_cli(args.runs, cache, args.duration, args.timeout))
                 second.append(run_cli(args.runs, cache, args.duration, args.timeout))
-            print(f"  repeat {i + 1}/{args.repeats}: first start {first[-1]['wall_s']:.1f} s (rc "
-                  f"{first[-1]['rc']}), second start {second[-1]['wall_s']:.1f} s (rc {second[-1]['rc']})",
-                  flush=True)
-        out["cli"] = dict(cache="on", first_start=summarise(first, numpy_us),
-                          second_start=summarise(second, numpy_us), **stamp())
+            print(
+                f"  repeat {i + 1}/{args.repeats}: first start {first[-1]['wall_s']:.1f} s (rc "
+                f"{first[-1]['rc']}), second start {second[-1]['wall_s']:.1f} s (rc {second[-1]['rc']})",
+                flush=True,
+            )
+        out["cli"] = dict(
+            cache="on",
+            first_start=summarise(first, numpy_us),
+            second_start=summarise(second, numpy_us),
+            **stamp(),
+        )
         show("first start (empty cache)", out["cli"]["first_start"])
         show("second start (cache filled)", out["cli"]["second_start"])
     for part in ("no_cache", "first_start", "second_start"):

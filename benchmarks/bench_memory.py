@@ -41,9 +41,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=3600.0)
     ap.add_argument("--rate", type=float, default=200.0)
     ap.add_argument("--filters", default="ekf,ackf")
-    ap.add_argument("--smooth", action="store_true",
-                    help="jaxnav run --smooth (also the RTS smoother; default out "
-                    "results/bench_memory_smooth.json)")
+    ap.add_argument(
+        "--smooth",
+        action="store_true",
+        help="jaxnav run --smooth (also the RTS smoother; default out results/bench_memory_smooth.json)",
+    )
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     if args.out is None:
@@ -53,32 +55,62 @@ def main() -> None:
     data = Path(tempfile.gettempdir()) / f"jaxnav_bench_memory_{args.duration:g}s_{args.rate:g}hz"
     if not (data / "config.yaml").exists():
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "jaxnav", "simulate", "circle", "--out", str(data),
-                        "--duration", str(args.duration), "--imu-rate", str(args.rate)], check=True,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "jaxnav",
+                "simulate",
+                "circle",
+                "--out",
+                str(data),
+                "--duration",
+                str(args.duration),
+                "--imu-rate",
+                str(args.rate),
+            ],
+            check=True,
+            stdout=subprocess.DEVNULL,
+        )
         print(f"simulated {args.duration:g} s at {args.rate:g} Hz in {time.perf_counter() - t0:.0f} s")
     rows = []
     for name in args.filters.split(","):
         t0 = time.perf_counter()
-        code = ("import resource, sys; from jaxnav.cli import main; "
-                f"rc = main(['run', {str(data / 'config.yaml')!r}, '--filter', {name!r}{extra}]); "
-                "print('PEAK_KIB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
-                "file=sys.stderr); sys.exit(rc)")
-        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                              env=dict(os.environ, JAXNAV_CACHE_DIR="off"))
+        code = (
+            "import resource, sys; from jaxnav.cli import main; "
+            f"rc = main(['run', {str(data / 'config.yaml')!r}, '--filter', {name!r}{extra}]); "
+            "print('PEAK_KIB', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+            "file=sys.stderr); sys.exit(rc)"
+        )
+        proc = subprocess.run(
+            [sys.executable, "-c", code],
+            capture_output=True,
+            text=True,
+            env=dict(os.environ, JAXNAV_CACHE_DIR="off"),
+        )
         wall = time.perf_counter() - t0
         peak = int(proc.stderr.rsplit("PEAK_KIB", 1)[1].split()[0]) if "PEAK_KIB" in proc.stderr else 0
-        summary = json.loads(proc.stdout[proc.stdout.index("{"):]) if proc.returncode in (0, 3) else {}
-        row = dict(filter=name, smooth=args.smooth, status=proc.returncode, wall_s=round(wall, 1),
-                   peak_rss_mb=round(peak / 1024, 1),
-                   imu_samples=summary.get("imu_samples"), fixes_used=summary.get("fixes_used"))
+        summary = json.loads(proc.stdout[proc.stdout.index("{") :]) if proc.returncode in (0, 3) else {}
+        row = dict(
+            filter=name,
+            smooth=args.smooth,
+            status=proc.returncode,
+            wall_s=round(wall, 1),
+            peak_rss_mb=round(peak / 1024, 1),
+            imu_samples=summary.get("imu_samples"),
+            fixes_used=summary.get("fixes_used"),
+        )
         rows.append(row)
         print(row, proc.stderr[-500:] if proc.returncode not in (0, 3) else "")
-    result = dict(machine=dict(cpu=cpu_model(), cores=os.cpu_count(), python=platform.python_version()),
-                  duration_s=args.duration, rate_hz=args.rate, date=time.strftime("%Y-%m-%dT%H:%M"),
-                  note="one fresh process per filter, wall time and peak RSS (ru_maxrss) of that "
-                       "process, compilation and reading the files included",
-                  rows=rows)
+    result = dict(
+        machine=dict(cpu=cpu_model(), cores=os.cpu_count(), python=platform.python_version()),
+        duration_s=args.duration,
+        rate_hz=args.rate,
+        date=time.strftime("%Y-%m-%dT%H:%M"),
+        note="one fresh process per filter, wall time and peak RSS (ru_maxrss) of that "
+        "process, compilation and reading the files included",
+        rows=rows,
+    )
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {args.out}")

@@ -47,8 +47,9 @@ def model4():
     A = jnp.asarray(0.98 * A / np.max(np.abs(np.linalg.eigvals(A))))  # stable over T steps
     B = jnp.asarray(rng.standard_normal((4, 2)))
     H = jnp.asarray(rng.standard_normal((2, 4)))
-    model = jaxnav.Model(lambda x, w, u: A @ x + B @ w, lambda x: H @ x, np.diag([0.1, 0.05]),
-                         np.diag([0.3, 0.2]))
+    model = jaxnav.Model(
+        lambda x, w, u: A @ x + B @ w, lambda x: H @ x, np.diag([0.1, 0.05]), np.diag([0.3, 0.2])
+    )
     return model, jnp.zeros(4), 0.5 * jnp.eye(4)
 
 
@@ -62,6 +63,7 @@ def loop_fn(filt, model, m0, P0, T):
         e = r.mean - sim.truth
         nees = jnp.einsum("ti,ti->t", e, jnp.linalg.solve(r.cov, e[..., None])[..., 0])
         return jnp.sum(e**2, axis=0), nees, jnp.sum(r.nis), r.log_likelihood, r.health
+
     return one
 
 
@@ -92,8 +94,12 @@ def main():
         t0 = time.perf_counter()
         res = jaxnav.run_model_mc({name: filt}, model, m0, P0, T, N, chunk=a.chunk)
         compile_s = time.perf_counter() - t0
-        mc_s = timed(lambda filt=filt, name=name: jaxnav.run_model_mc(
-            {name: filt}, model, m0, P0, T, N, chunk=a.chunk), a.repeats)
+        mc_s = timed(
+            lambda filt=filt, name=name: jaxnav.run_model_mc(
+                {name: filt}, model, m0, P0, T, N, chunk=a.chunk
+            ),
+            a.repeats,
+        )
         one = loop_fn(filt, model, m0, P0, T)
         jax.block_until_ready(one(0))
         out = [one(s) for s in range(N)]
@@ -103,22 +109,42 @@ def main():
 
         def run_loop(one=one):
             jax.block_until_ready([one(s) for s in range(N)])
+
         loop_s = timed(run_loop, a.repeats)
-        rows[name] = dict(mc_s=mc_s, loop_s=loop_s, compile_s=compile_s - mc_s,
-                          mc_us_per_run_step=1e6 * mc_s / (N * T),
-                          loop_us_per_run_step=1e6 * loop_s / (N * T), ratio=loop_s / mc_s,
-                          chunk=res.info["chunk"])
+        rows[name] = dict(
+            mc_s=mc_s,
+            loop_s=loop_s,
+            compile_s=compile_s - mc_s,
+            mc_us_per_run_step=1e6 * mc_s / (N * T),
+            loop_us_per_run_step=1e6 * loop_s / (N * T),
+            ratio=loop_s / mc_s,
+            chunk=res.info["chunk"],
+        )
         r = rows[name]
-        print(f"{name:5s} run_model_mc {r['mc_us_per_run_step']:7.3f} us/run-step   loop of jitted "
-              f"run_filter {r['loop_us_per_run_step']:7.3f} us/run-step   ratio {r['ratio']:.2f}   "
-              f"(chunk {r['chunk']}, compile ~{r['compile_s']:.1f} s)")
-    info = dict(benchmark="bench_model_mc", steps=T, runs=N, repeats=a.repeats,
-                machine=cpu_model(), cpus=os.cpu_count(), platform=platform.platform(),
-                jax=jax.__version__, devices=[str(d) for d in jax.devices()],
-                date=datetime.datetime.now().isoformat(timespec="seconds"),
-                loadavg_start=load0, loadavg_end=os.getloadavg(), results=rows)
-    print(f"machine: {info['machine']} ({info['cpus']} CPUs), load average {load0[0]:.2f} -> "
-          f"{info['loadavg_end'][0]:.2f}, T = {T}, N = {N}")
+        print(
+            f"{name:5s} run_model_mc {r['mc_us_per_run_step']:7.3f} us/run-step   loop of jitted "
+            f"run_filter {r['loop_us_per_run_step']:7.3f} us/run-step   ratio {r['ratio']:.2f}   "
+            f"(chunk {r['chunk']}, compile ~{r['compile_s']:.1f} s)"
+        )
+    info = dict(
+        benchmark="bench_model_mc",
+        steps=T,
+        runs=N,
+        repeats=a.repeats,
+        machine=cpu_model(),
+        cpus=os.cpu_count(),
+        platform=platform.platform(),
+        jax=jax.__version__,
+        devices=[str(d) for d in jax.devices()],
+        date=datetime.datetime.now().isoformat(timespec="seconds"),
+        loadavg_start=load0,
+        loadavg_end=os.getloadavg(),
+        results=rows,
+    )
+    print(
+        f"machine: {info['machine']} ({info['cpus']} CPUs), load average {load0[0]:.2f} -> "
+        f"{info['loadavg_end'][0]:.2f}, T = {T}, N = {N}"
+    )
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     Path(a.out).write_text(json.dumps(info, indent=2))
 

@@ -86,8 +86,14 @@ def last_fix_hold(cfg, windows) -> list[float | None]:
             out.append(None)
             continue
         j = before[-1]
-        n, e, _ = pymap3d.geodetic2ned(np.degrees(g.lat_rad[j]), np.degrees(g.lon_rad[j]), g.h[j],
-                                       np.degrees(g.lat_rad[k]), np.degrees(g.lon_rad[k]), g.h[k])
+        n, e, _ = pymap3d.geodetic2ned(
+            np.degrees(g.lat_rad[j]),
+            np.degrees(g.lon_rad[j]),
+            g.h[j],
+            np.degrees(g.lat_rad[k]),
+            np.degrees(g.lon_rad[k]),
+            g.h[k],
+        )
         out.append(float(np.hypot(n, e)))
     return out
 
@@ -96,26 +102,33 @@ def _score(cfg, nav: Path) -> dict:
     ev = evaluate(cfg, nav)
     ends = [w["horizontal_end"] for w in ev.outage_windows]
     sg = ev.sigma or {}
-    return dict(settled_rms=ev.aided_settled["horizontal"]["rms"],
-                end_median=float(np.median(ends)), end_rms=float(np.sqrt(np.mean(np.square(ends)))),
-                end_max=float(np.max(ends)), ends=ends,
-                ratio_end=[w.get("ratio_end") for w in ev.outage_windows],
-                sigma_end=[w.get("sigma_horizontal_end") for w in ev.outage_windows],
-                nees_end=sg.get("outage_end", {}).get("nees"),
-                ratio_outage=sg.get("outage", {}).get("horizontal"),
-                ratio_aided=sg.get("aided_settled", {}).get("horizontal"),
-                failed_checks=[c.name for c in ev.failed],
-                max_in_outage=float(max(w["horizontal_max"] for w in ev.outage_windows)),
-                windows=[[w["start"], w["end"]] for w in ev.outage_windows])
+    return dict(
+        settled_rms=ev.aided_settled["horizontal"]["rms"],
+        end_median=float(np.median(ends)),
+        end_rms=float(np.sqrt(np.mean(np.square(ends)))),
+        end_max=float(np.max(ends)),
+        ends=ends,
+        ratio_end=[w.get("ratio_end") for w in ev.outage_windows],
+        sigma_end=[w.get("sigma_horizontal_end") for w in ev.outage_windows],
+        nees_end=sg.get("outage_end", {}).get("nees"),
+        ratio_outage=sg.get("outage", {}).get("horizontal"),
+        ratio_aided=sg.get("aided_settled", {}).get("horizontal"),
+        failed_checks=[c.name for c in ev.failed],
+        max_in_outage=float(max(w["horizontal_max"] for w in ev.outage_windows)),
+        windows=[[w["start"], w["end"]] for w in ev.outage_windows],
+    )
 
 
 def one(cfg, filt: str | None, smooth: bool, out: Path) -> dict:
     cfg = cfg.replace(outputpath=out)
     t0 = time.time()
     rep = run_config(cfg, filter_name=filt, plots=False, progress=False, smooth_run=smooth)
-    res = dict(seconds=time.time() - t0, nis_mean=rep.summary()["nis_mean"],
-               run_failed_checks=[c.name for c in rep.failed])
-    for name in (("navresult", "smoothed") if smooth else ("navresult",)):
+    res = dict(
+        seconds=time.time() - t0,
+        nis_mean=rep.summary()["nis_mean"],
+        run_failed_checks=[c.name for c in rep.failed],
+    )
+    for name in ("navresult", "smoothed") if smooth else ("navresult",):
         res[name] = _score(cfg, out / f"{name}.nav")
     res["last_fix_hold"] = last_fix_hold(cfg, evaluate(cfg, out / "navresult.nav").outage_windows)
     return res
@@ -140,17 +153,18 @@ def drive_rows(quick: bool, tmp: Path) -> list:
                     cases.append(("ekf", "all (example)", AIDS["all (example)"], sched, length))
     rows = []
     for i, (filt, aid, keys, (start, period), length) in enumerate(cases):
-        cfg = base.replace(isuseoutage=True, outagetime=start, outageperiod=period,
-                           outagelen=length, **keys)
+        cfg = base.replace(isuseoutage=True, outagetime=start, outageperiod=period, outagelen=length, **keys)
         r = one(cfg, filt, True, tmp / f"drive{i}")
-        rows.append(dict(log="drive", filter=filt, aids=aid, start=start, period=period,
-                         length=length, **r))
+        rows.append(dict(log="drive", filter=filt, aids=aid, start=start, period=period, length=length, **r))
         f, s = r["navresult"], r["smoothed"]
-        print(f"drive {filt:5} {aid:14} {start:.0f}/{period:.0f}/{length:.0f}: forward median "
-              f"{f['end_median']:.2f} (RMS {f['end_rms']:.2f}, max {f['end_max']:.2f}) m, ratio "
-              f"median {_med(f['ratio_end']):.2f}; smoothed median {s['end_median']:.2f} (max in "
-              f"outage {s['max_in_outage']:.2f}) m; hold median {_med(r['last_fix_hold']):.2f} m; "
-              f"NIS {r['nis_mean']:.2f}, {r['seconds']:.0f} s", flush=True)
+        print(
+            f"drive {filt:5} {aid:14} {start:.0f}/{period:.0f}/{length:.0f}: forward median "
+            f"{f['end_median']:.2f} (RMS {f['end_rms']:.2f}, max {f['end_max']:.2f}) m, ratio "
+            f"median {_med(f['ratio_end']):.2f}; smoothed median {s['end_median']:.2f} (max in "
+            f"outage {s['max_in_outage']:.2f}) m; hold median {_med(r['last_fix_hold']):.2f} m; "
+            f"NIS {r['nis_mean']:.2f}, {r['seconds']:.0f} s",
+            flush=True,
+        )
     return rows
 
 
@@ -158,45 +172,63 @@ def walk_rows(quick: bool, tmp: Path) -> list:
     base = nio.load_config(WALK)
     rows = []
     for v, (keys, noise) in WALK_VARIANTS.items():
-        if quick and v not in ("example", "arw 2.28 (publisher factor 1)", "arw 1.0",
-                               "default alignment window"):
+        if quick and v not in (
+            "example",
+            "arw 2.28 (publisher factor 1)",
+            "arw 1.0",
+            "default alignment window",
+        ):
             continue
         cfg0 = base.replace(imunoise=base.imunoise.replace(**noise), **keys)
         per = []
         for s in WALK_WINDOWS:
-            cfg = cfg0.replace(isuseoutage=True, outagetime=s, outagelen=WALK_LENGTH,
-                               outageperiod=1000.0)
+            cfg = cfg0.replace(isuseoutage=True, outagetime=s, outagelen=WALK_LENGTH, outageperiod=1000.0)
             per.append(one(cfg, None, v == "example", tmp / f"walk_{len(rows)}_{s:.0f}"))
         fw = [p["navresult"] for p in per]
         ends = [f["ends"][0] for f in fw]
-        row = dict(log="walk", variant=v, keys=keys, imunoise=noise, length=WALK_LENGTH,
-                   windows=[[s, s + WALK_LENGTH] for s in WALK_WINDOWS], ends=ends,
-                   end_median=float(np.median(ends)), end_max=float(np.max(ends)),
-                   ratio_end=[f["ratio_end"][0] for f in fw],
-                   nees_end=[f["nees_end"][0] for f in fw],
-                   ratio_outage_median=[f["ratio_outage"]["median"] for f in fw],
-                   failed_checks=[f["failed_checks"] for f in fw],
-                   last_fix_hold=[p["last_fix_hold"][0] for p in per],
-                   nis_mean=[p["nis_mean"] for p in per],
-                   seconds=float(sum(p["seconds"] for p in per)))
+        row = dict(
+            log="walk",
+            variant=v,
+            keys=keys,
+            imunoise=noise,
+            length=WALK_LENGTH,
+            windows=[[s, s + WALK_LENGTH] for s in WALK_WINDOWS],
+            ends=ends,
+            end_median=float(np.median(ends)),
+            end_max=float(np.max(ends)),
+            ratio_end=[f["ratio_end"][0] for f in fw],
+            nees_end=[f["nees_end"][0] for f in fw],
+            ratio_outage_median=[f["ratio_outage"]["median"] for f in fw],
+            failed_checks=[f["failed_checks"] for f in fw],
+            last_fix_hold=[p["last_fix_hold"][0] for p in per],
+            nis_mean=[p["nis_mean"] for p in per],
+            seconds=float(sum(p["seconds"] for p in per)),
+        )
         if "smoothed" in per[0]:
             sm = [p["smoothed"] for p in per]
             row["smoothed_max_in_outage"] = [s_["max_in_outage"] for s_ in sm]
             row["smoothed_ratio_outage_median"] = [s_["ratio_outage"]["median"] for s_ in sm]
         row["ratio_end_median"] = _med(row["ratio_end"])
         rows.append(row)
-        print(f"walk {v:34}: forward median {row['end_median']:.2f} m (windows "
-              + ", ".join(f"{e:.1f}" for e in ends) + "), error/sigma at the end "
-              + ", ".join(f"{x:.2f}" for x in row["ratio_end"])
-              + f"; hold {', '.join(f'{x:.1f}' for x in row['last_fix_hold'])} m; NIS "
-              f"{np.mean(row['nis_mean']):.2f}; {row['seconds']:.0f} s", flush=True)
+        print(
+            f"walk {v:34}: forward median {row['end_median']:.2f} m (windows "
+            + ", ".join(f"{e:.1f}" for e in ends)
+            + "), error/sigma at the end "
+            + ", ".join(f"{x:.2f}" for x in row["ratio_end"])
+            + f"; hold {', '.join(f'{x:.1f}' for x in row['last_fix_hold'])} m; NIS "
+            f"{np.mean(row['nis_mean']):.2f}; {row['seconds']:.0f} s",
+            flush=True,
+        )
     return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true",
-                    help="the drive's example aids on the first schedule; four walk variants")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="the drive's example aids on the first schedule; four walk variants",
+    )
     ap.add_argument("--only", choices=("drive", "walk"), help="one log only")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "bench_real_data.json")
     args = ap.parse_args()
@@ -207,36 +239,46 @@ def main() -> None:
     if args.only != "drive":
         rows += walk_rows(args.quick, tmp)
     cpu = cpu_model() or platform.processor() or "unknown"
-    doc = dict(machine=dict(cpu=cpu, cores=2, platform=platform.platform()),
-               examples=dict(drive=str(EXAMPLE.relative_to(HERE.parent)),
-                             walk=str(WALK.relative_to(HERE.parent))),
-               quick=args.quick, publisher_ekf="not computed: GNSS_IMU.py is not available here",
-               rows=rows)
+    doc = dict(
+        machine=dict(cpu=cpu, cores=2, platform=platform.platform()),
+        examples=dict(drive=str(EXAMPLE.relative_to(HERE.parent)), walk=str(WALK.relative_to(HERE.parent))),
+        quick=args.quick,
+        publisher_ekf="not computed: GNSS_IMU.py is not available here",
+        rows=rows,
+    )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(doc, indent=2) + "\n")
     drive = [r for r in rows if r["log"] == "drive"]
     if drive:
-        print("\n| filter | aids | outages (start/period/length s) | forward end median / RMS / max [m] "
-              "| error / 1-sigma at the ends (median) | smoothed end median / max in outage [m] "
-              "| last-fix hold median [m] | NIS |")
+        print(
+            "\n| filter | aids | outages (start/period/length s) | forward end median / RMS / max [m] "
+            "| error / 1-sigma at the ends (median) | smoothed end median / max in outage [m] "
+            "| last-fix hold median [m] | NIS |"
+        )
         print("|---|---|---|---|---|---|---|---|")
         for r in drive:
             f, s = r["navresult"], r["smoothed"]
-            print(f"| {r['filter'].upper()} | {r['aids']} | {r['start']:.0f}/{r['period']:.0f}/"
-                  f"{r['length']:.0f} | {f['end_median']:.2f} / {f['end_rms']:.2f} / "
-                  f"{f['end_max']:.2f} | {_med(f['ratio_end']):.2f} | {s['end_median']:.2f} / "
-                  f"{s['max_in_outage']:.2f} | {_med(r['last_fix_hold']):.2f} | "
-                  f"{r['nis_mean']:.2f} |")
+            print(
+                f"| {r['filter'].upper()} | {r['aids']} | {r['start']:.0f}/{r['period']:.0f}/"
+                f"{r['length']:.0f} | {f['end_median']:.2f} / {f['end_rms']:.2f} / "
+                f"{f['end_max']:.2f} | {_med(f['ratio_end']):.2f} | {s['end_median']:.2f} / "
+                f"{s['max_in_outage']:.2f} | {_med(r['last_fix_hold']):.2f} | "
+                f"{r['nis_mean']:.2f} |"
+            )
     walk = [r for r in rows if r["log"] == "walk"]
     if walk:
-        print("\n| walk variant | forward end per window [m] | median [m] | error / 1-sigma at the "
-              "ends | last-fix hold [m] | mean NIS |")
+        print(
+            "\n| walk variant | forward end per window [m] | median [m] | error / 1-sigma at the "
+            "ends | last-fix hold [m] | mean NIS |"
+        )
         print("|---|---|---|---|---|---|")
         for r in walk:
-            print(f"| {r['variant']} | {', '.join(f'{e:.1f}' for e in r['ends'])} | "
-                  f"{r['end_median']:.2f} | {', '.join(f'{x:.2f}' for x in r['ratio_end'])} | "
-                  f"{', '.join(f'{x:.1f}' for x in r['last_fix_hold'])} | "
-                  f"{np.mean(r['nis_mean']):.2f} |")
+            print(
+                f"| {r['variant']} | {', '.join(f'{e:.1f}' for e in r['ends'])} | "
+                f"{r['end_median']:.2f} | {', '.join(f'{x:.2f}' for x in r['ratio_end'])} | "
+                f"{', '.join(f'{x:.1f}' for x in r['last_fix_hold'])} | "
+                f"{np.mean(r['nis_mean']):.2f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -39,10 +39,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _machine import cpu_model, stamp, write_results  # noqa: E402
 
-HEADER0 = ("ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
-           "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)")
-HEADER1 = ("command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
-           "vz_body (m/s),command duration (s),GPS visibility")
+HEADER0 = (
+    "ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
+    "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)"
+)
+HEADER1 = (
+    "command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
+    "vz_body (m/s),command duration (s),GPS visibility"
+)
 
 
 def motion_file(path: Path, seconds: float) -> Path:
@@ -52,9 +56,14 @@ def motion_file(path: Path, seconds: float) -> Path:
     t, k = 60.0, 0
     while t < seconds - 60.0:
         speed = 8.0 + 4.0 * (k % 3)
-        block = [(5, 0, 0, 0, speed, 0, 0, 25.0, 1), (3, 90.0 if k % 2 else -70.0, 0, 0, 0, 0, 0, 25.0, 1),
-                 (1, 0, 0, 0, 0, 0, 0, 20.0, int(k % 4 != 3)), (1, 0.5, 0, 0, 0, 0, 0, 10.0, 1),
-                 (5, 0, 3, 0, speed, 0, 0, 10.0, 1), (5, 0, -3, 0, speed, 0, 0, 10.0, 1)]
+        block = [
+            (5, 0, 0, 0, speed, 0, 0, 25.0, 1),
+            (3, 90.0 if k % 2 else -70.0, 0, 0, 0, 0, 0, 25.0, 1),
+            (1, 0, 0, 0, 0, 0, 0, 20.0, int(k % 4 != 3)),
+            (1, 0.5, 0, 0, 0, 0, 0, 10.0, 1),
+            (5, 0, 3, 0, speed, 0, 0, 10.0, 1),
+            (5, 0, -3, 0, speed, 0, 0, 10.0, 1),
+        ]
         rows += block
         t += sum(b[7] for b in block)
         k += 1
@@ -71,11 +80,21 @@ A, E2, W_IE = 6378137.0, 6.69437999014e-3, 7.2921151467e-5
 
 
 def _dcm(att):  # C_b^n of [yaw, pitch, roll]
-    cy, sy, cp, sp, cr, sr = (math.cos(att[0]), math.sin(att[0]), math.cos(att[1]),
-                              math.sin(att[1]), math.cos(att[2]), math.sin(att[2]))
-    return np.array([[cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy],
-                     [cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy],
-                     [-sp, sr * cp, cr * cp]])
+    cy, sy, cp, sp, cr, sr = (
+        math.cos(att[0]),
+        math.sin(att[0]),
+        math.cos(att[1]),
+        math.sin(att[1]),
+        math.cos(att[2]),
+        math.sin(att[2]),
+    )
+    return np.array(
+        [
+            [cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy],
+            [cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy],
+            [-sp, sr * cp, cr * cp],
+        ]
+    )
 
 
 def _gravity(lat, h):  # WGS-84 normal gravity (Somigliana) with the free-air term
@@ -114,8 +133,7 @@ def numpy_loop(path: Path, rate: float, mobility=(1.0, 0.5, 2.0), seed=0) -> dic
                 vel_dot = np.clip((filt - vel) / dt, -max_acc, max_acc)
                 acc = np.clip(5.0 * (att_com - att) - 10.0 * att_dot, -max_dw, max_dw)
                 att_dot = np.clip(att_dot + acc * dt, -max_w, max_w)
-                complete = (np.linalg.norm(att - att_com) < 1e-4
-                            and np.linalg.norm(vel - vel_com) < 1e-4)
+                complete = np.linalg.norm(att - att_com) < 1e-4 and np.linalg.norm(vel - vel_com) < 1e-4
             # ideal IMU (calc_true_sensor_output)
             C = _dcm(att)
             v_n = C @ vel
@@ -125,9 +143,13 @@ def numpy_loop(path: Path, rate: float, mobility=(1.0, 0.5, 2.0), seed=0) -> dic
             w_en = np.array([v_n[1] / rn, -v_n[0] / rm, -v_n[1] * sl / cl / rn])
             w_ie = np.array([W_IE * cl, 0.0, -W_IE * sl])
             sh, ch = math.sin(att[0]), math.cos(att[0])
-            w_nb = np.array([-sh * att_dot[1] + C[0, 0] * att_dot[2],
-                             ch * att_dot[1] + C[1, 0] * att_dot[2],
-                             att_dot[0] + C[2, 0] * att_dot[2]])
+            w_nb = np.array(
+                [
+                    -sh * att_dot[1] + C[0, 0] * att_dot[2],
+                    ch * att_dot[1] + C[1, 0] * att_dot[2],
+                    att_dot[0] + C[2, 0] * att_dot[2],
+                ]
+            )
             gyro = C.T @ (w_nb + w_en + w_ie)
             f = vel_dot + np.cross(C.T @ w_ie + gyro, vel) - C.T @ np.array([0, 0, _gravity(pos[0], pos[2])])
             imu[k, :3], imu[k, 3:] = gyro, f
@@ -177,9 +199,10 @@ def main():
 
     work = Path(tempfile.mkdtemp(prefix="bench_simulate_"))
     path = motion_file(work / "drive.csv", args.seconds)
-    res = dict(machine=dict(cpu=cpu_model(), cores=os.cpu_count(), **stamp()),
-               file=dict(seconds=args.seconds, rate_hz=args.rate,
-                         commands=len(path.read_text().splitlines()) - 3))
+    res = dict(
+        machine=dict(cpu=cpu_model(), cores=os.cpu_count(), **stamp()),
+        file=dict(seconds=args.seconds, rate_hz=args.rate, commands=len(path.read_text().splitlines()) - 3),
+    )
 
     t0 = time.perf_counter()
     ref = numpy_loop(path, args.rate)
@@ -188,19 +211,25 @@ def main():
 
     for sem in ("jaxnav", "gnss-ins-sim"):
         t0 = time.perf_counter()
-        s = simulate_to_files(str(path), work / f"out_{sem}_0", imu_rate=args.rate,
-                              motion_semantics=sem, seed=0)
+        s = simulate_to_files(
+            str(path), work / f"out_{sem}_0", imu_rate=args.rate, motion_semantics=sem, seed=0
+        )
         first = time.perf_counter() - t0
         later = []
         for r in range(args.repeats):
             t0 = time.perf_counter()
-            s = simulate_to_files(str(path), work / f"out_{sem}_{r + 1}", imu_rate=args.rate,
-                                  motion_semantics=sem, seed=r + 1)
+            s = simulate_to_files(
+                str(path), work / f"out_{sem}_{r + 1}", imu_rate=args.rate, motion_semantics=sem, seed=r + 1
+            )
             later.append(time.perf_counter() - t0)
         sec = s["duration"]
-        res[sem] = dict(seconds=sec, first_call_s=first, later_s=later,
-                        ms_per_s=1e3 * statistics.median(later) / sec,
-                        compile_s=first - statistics.median(later))
+        res[sem] = dict(
+            seconds=sec,
+            first_call_s=first,
+            later_s=later,
+            ms_per_s=1e3 * statistics.median(later) / sec,
+            compile_s=first - statistics.median(later),
+        )
         if sem == "gnss-ins-sim":  # the same rules: the same number of steps as the NumPy loop
             res[sem]["steps_minus_numpy_steps"] = int(round(sec * args.rate)) - ref["steps"]
 
@@ -223,16 +252,31 @@ def main():
         d = ins.simulate_sensor_draws(jr.split(jr.key(r + 1), args.runs), truth, spec, imu_rate=args.rate)
         jax.block_until_ready(d[0].dtheta)
         mc.append(time.perf_counter() - t0)
-    res["jaxnav_parts"] = dict(truth_ms_per_s=1e3 * statistics.median(times) / traj.duration,
-                               mc_draws=args.runs,
-                               mc_ms_per_s_per_draw=1e3 * statistics.median(mc) / traj.duration / args.runs)
+    res["jaxnav_parts"] = dict(
+        truth_ms_per_s=1e3 * statistics.median(times) / traj.duration,
+        mc_draws=args.runs,
+        mc_ms_per_s_per_draw=1e3 * statistics.median(mc) / traj.duration / args.runs,
+    )
 
     if not args.skip_cli:
         env = dict(os.environ, JAXNAV_CACHE_DIR="off")
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "jaxnav", "simulate", str(path), "--out",
-                        str(work / "cli"), "--imu-rate", f"{args.rate:g}"], check=True, env=env,
-                       stdout=subprocess.DEVNULL)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "jaxnav",
+                "simulate",
+                str(path),
+                "--out",
+                str(work / "cli"),
+                "--imu-rate",
+                f"{args.rate:g}",
+            ],
+            check=True,
+            env=env,
+            stdout=subprocess.DEVNULL,
+        )
         wall = time.perf_counter() - t0
         res["cli"] = dict(wall_s=wall, ms_per_s=1e3 * wall / res["jaxnav"]["seconds"])
     res["ratio_numpy_over_jaxnav"] = res["numpy"]["ms_per_s"] / res["jaxnav"]["ms_per_s"]

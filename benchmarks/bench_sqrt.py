@@ -58,8 +58,11 @@ def speed(T: int, rounds: int) -> dict:
     model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R)
 
     def compiled(f):
-        g = jax.jit(lambda z: jaxnav.run_filter(f, model, NONADD_M0, NONADD_P0, z, has_z=has_z,
-                                                throw=False).log_likelihood)
+        g = jax.jit(
+            lambda z: (
+                jaxnav.run_filter(f, model, NONADD_M0, NONADD_P0, z, has_z=has_z, throw=False).log_likelihood
+            )
+        )
         g(zs).block_until_ready()
         return g
 
@@ -89,19 +92,26 @@ def float32() -> dict:
         cov, sq = PAIRS[name]
         with jax.enable_x64(False):
             Aj, Hj = jnp.asarray(A, f32), jnp.asarray(H, f32)
-            model = jaxnav.Model(lambda x, w, u, Aj=Aj: Aj @ x + w, lambda x, Hj=Hj: Hj @ x,
-                                 Q.astype(f32), R.astype(f32), additive_noise=True)
+            model = jaxnav.Model(
+                lambda x, w, u, Aj=Aj: Aj @ x + w,
+                lambda x, Hj=Hj: Hj @ x,
+                Q.astype(f32),
+                R.astype(f32),
+                additive_noise=True,
+            )
             args = (model, np.zeros(2, f32), P0.astype(f32), zs.astype(f32))
             b = jaxnav.run_filter(cov, *args, throw=False)
             a = jaxnav.run_filter(sq, *args, throw=False)
         hb, ha = np.asarray(b.health), np.asarray(a.health)
         err = (np.asarray(a.mean, np.float64) - means) / np.sqrt(np.diagonal(covs, axis1=1, axis2=2))
         out[name] = dict(
-            steps=len(zs), covariance_unhealthy_steps=int(np.sum(hb != 0)),
+            steps=len(zs),
+            covariance_unhealthy_steps=int(np.sum(hb != 0)),
             covariance_first_unhealthy=int(np.argmax(hb != 0)) if np.any(hb != 0) else None,
             square_root_unhealthy_steps=int(np.sum(ha != 0)),
             square_root_max_mean_error_in_std=float(np.max(np.abs(err))),
-            square_root_loglik_rel_error=abs(float(a.log_likelihood) - ll) / abs(ll))
+            square_root_loglik_rel_error=abs(float(a.log_likelihood) - ll) / abs(ll),
+        )
     return out
 
 
@@ -111,8 +121,9 @@ def main():
     ap.add_argument("--rounds", type=int, default=21)
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results" / "bench_sqrt.json")
     a = ap.parse_args()
-    res = dict(machine=cpu_model(), **stamp(), T=a.T, rounds=a.rounds, speed=speed(a.T, a.rounds),
-               float32=float32())
+    res = dict(
+        machine=cpu_model(), **stamp(), T=a.T, rounds=a.rounds, speed=speed(a.T, a.rounds), float32=float32()
+    )
     res["load_average_after"] = stamp()["load_average"]
     write_results(a.out, res, show=res)
 

@@ -58,22 +58,46 @@ def main() -> None:
         _mc._compiled.cache_clear()
         jax.clear_caches()
         t0 = time.perf_counter()
-        res = run_mc(with_params(setup, yaw_error_deg=float(v)), (args.filter,), runs=args.runs,
-                     progress=False)
+        res = run_mc(
+            with_params(setup, yaw_error_deg=float(v)), (args.filter,), runs=args.runs, progress=False
+        )
         t_sep.append(time.perf_counter() - t0)
         a = res.per_filter[args.filter].sq_err_sum
         b = point.per_filter[args.filter].sq_err_sum
         max_rel = max(max_rel, float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))))
     total_sep = float(sum(t_sep))
-    out = dict(stamp(), cpu=cpu_model(), devices=args.devices, filter=args.filter, runs=args.runs,
-               duration_s=args.duration, points=args.points, sweep_s=t_sweep,
-               sweep_compiles=sw.info["compiles"], separate_s=total_sep,
-               separate_each_s=[float(t) for t in t_sep], ratio_separate_over_sweep=total_sep / t_sweep,
-               max_rel_difference=max_rel, setup=dataclasses.asdict(setup))
+    out = dict(
+        stamp(),
+        cpu=cpu_model(),
+        devices=args.devices,
+        filter=args.filter,
+        runs=args.runs,
+        duration_s=args.duration,
+        points=args.points,
+        sweep_s=t_sweep,
+        sweep_compiles=sw.info["compiles"],
+        separate_s=total_sep,
+        separate_each_s=[float(t) for t in t_sep],
+        ratio_separate_over_sweep=total_sep / t_sweep,
+        max_rel_difference=max_rel,
+        setup=dataclasses.asdict(setup),
+    )
     assert max_rel < 1e-9, max_rel
-    write_results(HERE / "results" / "bench_sweep.json", out,
-                  show={k: out[k] for k in ("sweep_s", "separate_s", "ratio_separate_over_sweep",
-                                            "sweep_compiles", "max_rel_difference", "load_average")})
+    write_results(
+        HERE / "results" / "bench_sweep.json",
+        out,
+        show={
+            k: out[k]
+            for k in (
+                "sweep_s",
+                "separate_s",
+                "ratio_separate_over_sweep",
+                "sweep_compiles",
+                "max_rel_difference",
+                "load_average",
+            )
+        },
+    )
 
 
 if __name__ == "__main__":

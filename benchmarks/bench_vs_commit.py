@@ -47,8 +47,9 @@ RESULTS = ROOT / "benchmarks" / "results" / "bench_vs_commit.json"
 def _extract_base(commit: str, into: Path) -> str:
     """``jaxnav/`` of ``commit`` as the package ``jaxnav_base`` under ``into``; returns the full
     commit hash."""
-    full = subprocess.run(["git", "-C", str(ROOT), "rev-parse", commit], check=True, capture_output=True,
-                          text=True).stdout.strip()
+    full = subprocess.run(
+        ["git", "-C", str(ROOT), "rev-parse", commit], check=True, capture_output=True, text=True
+    ).stdout.strip()
     archive = into / "base.tar"
     subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), full, "jaxnav"], check=True)
     with tarfile.open(archive) as tar:
@@ -69,8 +70,12 @@ def _build(pkgname: str, name: str, chunk: int, duration: float, devs):
 
 
 def main() -> None:
-    args = _ab.cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=lambda ap: ap.add_argument(
-        "--base", required=True, help="the commit to compare with"))
+    args = _ab.cli(
+        __doc__.split("\n")[0],
+        "ackf",
+        RESULTS,
+        extra=lambda ap: ap.add_argument("--base", required=True, help="the commit to compare with"),
+    )
     import jax
     from _machine import cpu_model, load_average, stamp, write_results
 
@@ -82,12 +87,17 @@ def main() -> None:
     import jaxnav  # noqa: F401  (float64)
 
     devs = tuple(jax.devices())
-    print(f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {args.duration:g} s; base "
-          f"{base[:10]}; load average {load_average()}", flush=True)
+    print(
+        f"{cpu_model()}, {len(devs)} CPU device(s), {args.chunk} runs x {args.duration:g} s; base "
+        f"{base[:10]}; load average {load_average()}",
+        flush=True,
+    )
     rows = []
     for name in [s.strip() for s in args.filters.split(",") if s.strip()]:
-        built = {v: _build(pkg, name, args.chunk, args.duration, devs)
-                 for v, pkg in (("this", "jaxnav"), ("base", "jaxnav_base"))}
+        built = {
+            v: _build(pkg, name, args.chunk, args.duration, devs)
+            for v, pkg in (("this", "jaxnav"), ("base", "jaxnav_base"))
+        }
         outs = {v: jax.block_until_ready(b[0](*b[1])) for v, b in built.items()}
         times = {v: [] for v in built}
         for _ in range(args.repeats):
@@ -96,23 +106,45 @@ def main() -> None:
                 jax.block_until_ready(comp(*a))
                 times[v].append(time.perf_counter() - t0)
         diff, rel = _ab.metric_differences(outs["this"], outs["base"])
-        row = dict(filter=name, max_abs_metric_difference=diff,
-                   max_rel_metric_difference=max(rel.values()), rel_metric_difference=rel)
+        row = dict(
+            filter=name,
+            max_abs_metric_difference=diff,
+            max_rel_metric_difference=max(rel.values()),
+            rel_metric_difference=rel,
+        )
         for v, (_, _, run_steps, build_s) in built.items():
-            row[v] = dict(lower_compile_s=build_s, n=len(times[v]),
-                          median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,
-                          min_us_per_run_step=1e6 * min(times[v]) / run_steps)
+            row[v] = dict(
+                lower_compile_s=build_s,
+                n=len(times[v]),
+                median_us_per_run_step=1e6 * statistics.median(times[v]) / run_steps,
+                min_us_per_run_step=1e6 * min(times[v]) / run_steps,
+            )
         row["speed_up"] = row["base"]["median_us_per_run_step"] / row["this"]["median_us_per_run_step"]
         rows.append(row)
-        print(f"  {name:5s} " + "  ".join(
-            f"{v} {row[v]['median_us_per_run_step']:6.2f} us/run-step "
-            f"(min {row[v]['min_us_per_run_step']:.2f}; "
-            f"lower + compile {row[v]['lower_compile_s']:.1f} s)" for v in built)
+        print(
+            f"  {name:5s} "
+            + "  ".join(
+                f"{v} {row[v]['median_us_per_run_step']:6.2f} us/run-step "
+                f"(min {row[v]['min_us_per_run_step']:.2f}; "
+                f"lower + compile {row[v]['lower_compile_s']:.1f} s)"
+                for v in built
+            )
             + f"  speed-up x{row['speed_up']:.3f}; max metric difference {diff:.1e} (relative "
-            f"{row['max_rel_metric_difference']:.1e})", flush=True)
+            f"{row['max_rel_metric_difference']:.1e})",
+            flush=True,
+        )
     settings = vars(args) | {"out": str(args.out), "base_commit": base}
-    write_results(args.out, dict(benchmark="bench_vs_commit", **stamp(), machine=cpu_model(),
-                                 settings=settings, devices=[str(d) for d in devs], rows=rows))
+    write_results(
+        args.out,
+        dict(
+            benchmark="bench_vs_commit",
+            **stamp(),
+            machine=cpu_model(),
+            settings=settings,
+            devices=[str(d) for d in devs],
+            rows=rows,
+        ),
+    )
     tmp.cleanup()
 
 

@@ -33,8 +33,12 @@ def main() -> None:
     imu = nio.read_imu_text(root / "imu.txt")
 
     def imu_file(name, dth=None, dv=None):
-        nio.write_imu_text(root / f"{name}.txt", nio.ImuData(
-            t=imu.t, dtheta=imu.dtheta if dth is None else dth, dvel=imu.dvel if dv is None else dv))
+        nio.write_imu_text(
+            root / f"{name}.txt",
+            nio.ImuData(
+                t=imu.t, dtheta=imu.dtheta if dth is None else dth, dvel=imu.dvel if dv is None else dv
+            ),
+        )
         return dict(imupath=root / f"{name}.txt")
 
     dead, stuck = imu.dtheta.copy(), imu.dtheta.copy()
@@ -54,14 +58,18 @@ def main() -> None:
     for name, (changes, gnss) in cases.items():
         cfg = base.replace(outputpath=root / name, **changes)
         try:
-            rep = pipeline.run_config(cfg, gnss=gnss, truth_path=root / "truth.nav", plots=False,
-                                      progress=False)
+            rep = pipeline.run_config(
+                cfg, gnss=gnss, truth_path=root / "truth.nav", plots=False, progress=False
+            )
         except FloatingPointError as exc:
             out["cases"][name] = dict(exit=4, error=str(exc))
             print(name, 4, flush=True)
             continue
-        row = dict(exit=3 if rep.failed else 0, failed=[c.name for c in rep.failed],
-                   checks={c.name: c.value for c in rep.checks})
+        row = dict(
+            exit=3 if rep.failed else 0,
+            failed=[c.name for c in rep.failed],
+            checks={c.name: c.value for c in rep.checks},
+        )
         if rep.truth is not None:
             row["rmse_after_30s"] = rep.truth.rmse_after_30s
         out["cases"][name] = row

@@ -34,8 +34,17 @@ from tests.reference.np_ins_ackf import (  # noqa: E402
     retract,
 )
 
-__all__ = ["ImuStep", "NumpyAckf", "ackf_predict", "cubature_points", "difference", "mean", "process",
-           "retract", "time_predict"]
+__all__ = [
+    "ImuStep",
+    "NumpyAckf",
+    "ackf_predict",
+    "cubature_points",
+    "difference",
+    "mean",
+    "process",
+    "retract",
+    "time_predict",
+]
 
 
 def time_predict(npf: NumpyAckf, m, P, u: ImuStep, calls: int = 200, warmup: int = 5) -> dict:
@@ -51,7 +60,14 @@ def time_predict(npf: NumpyAckf, m, P, u: ImuStep, calls: int = 200, warmup: int
         npf.predict(m, P, u)
         times.append(time.perf_counter() - t0)
     us = sorted(1e6 * t for t in times)
-    return dict(median_us=statistics.median(us), min_us=us[0], p10_us=us[len(us) // 10],
-                p90_us=us[(9 * len(us)) // 10], calls=calls, warmup=warmup,
-                position_mean=npf.position_mean, quat_iterations=npf.quat_iterations,
-                points=int(npf.points[0].shape[0]))
+    return dict(
+        median_us=statistics.median(us),
+        min_us=us[0],
+        p10_us=us[len(us) // 10],
+        p90_us=us[(9 * len(us)) // 10],
+        calls=calls,
+        warmup=warmup,
+        position_mean=npf.position_mean,
+        quat_iterations=npf.quat_iterations,
+        points=int(npf.points[0].shape[0]),
+    )

@@ -49,8 +49,11 @@ GROUPS = (
     ("jit_kernels", r"^\[JIT\]"),
     ("ynnpack_dot", r"\tynn::dot_"),
     ("ynnpack_other", r"\t(ynn|slinky)::"),
-    ("allocator", r"^libc[.-].*\t(_int_malloc|_int_free|malloc|free|cfree|unlink_chunk|"
-                  r"malloc_consolidate|_int_realloc|realloc|calloc)"),
+    (
+        "allocator",
+        r"^libc[.-].*\t(_int_malloc|_int_free|malloc|free|cfree|unlink_chunk|"
+        r"malloc_consolidate|_int_realloc|realloc|calloc)",
+    ),
     ("copies", r"^libc[.-].*\t__(memmove|memcpy|memset)"),
     ("xla_runtime", r"^libjax_common"),
     ("lapack_blas", r"(openblas|_lapack|cython_lapack|cython_blas|liblapack|libblas)"),
@@ -95,8 +98,10 @@ def _groups(report: str) -> tuple[dict, list]:
         counts[group] += n
         rows.append((n, dso, sym, group))
     total = max(sum(counts.values()), 1)
-    top = [dict(percent=100 * n / total, dso=dso, symbol=sym[:120], group=g)
-           for n, dso, sym, g in sorted(rows, key=lambda r: -r[0])[:25]]
+    top = [
+        dict(percent=100 * n / total, dso=dso, symbol=sym[:120], group=g)
+        for n, dso, sym, g in sorted(rows, key=lambda r: -r[0])[:25]
+    ]
     return {g: 100 * c / total for g, c in counts.items()}, top
 
 
@@ -117,8 +122,19 @@ def main() -> None:
         raise SystemExit("profile_perf.py: `perf` is not on the PATH (Linux perf tools are needed).")
     from _machine import cpu_model, load_average, stamp, write_results
 
-    cmd = [sys.executable, __file__, "--child", "--filter", args.filter, "--chunk", str(args.chunk),
-           "--devices", str(args.devices), "--duration", str(args.duration)]
+    cmd = [
+        sys.executable,
+        __file__,
+        "--child",
+        "--filter",
+        args.filter,
+        "--chunk",
+        str(args.chunk),
+        "--devices",
+        str(args.devices),
+        "--duration",
+        str(args.duration),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     calls, n_steps = [], None
     try:
@@ -136,29 +152,73 @@ def main() -> None:
         load = load_average()
         with tempfile.TemporaryDirectory() as tmp:
             data = os.path.join(tmp, "perf.data")
-            rec = subprocess.run([perf, "record", "-F", "999", "-p", str(proc.pid), "-o", data, "--",
-                                  "sleep", str(args.seconds)], capture_output=True, text=True)
+            rec = subprocess.run(
+                [
+                    perf,
+                    "record",
+                    "-F",
+                    "999",
+                    "-p",
+                    str(proc.pid),
+                    "-o",
+                    data,
+                    "--",
+                    "sleep",
+                    str(args.seconds),
+                ],
+                capture_output=True,
+                text=True,
+            )
             if rec.returncode != 0 or not os.path.exists(data):
-                raise SystemExit("profile_perf.py: `perf record` failed (permission? see "
-                                 f"/proc/sys/kernel/perf_event_paranoid):\n{rec.stderr[-1500:]}")
-            rep = subprocess.run([perf, "report", "-i", data, "--no-children", "-F", "sample,dso,sym",
-                                  "-g", "none", "-t", "\t"],
-                                 capture_output=True, text=True, check=True).stdout
+                raise SystemExit(
+                    "profile_perf.py: `perf record` failed (permission? see "
+                    f"/proc/sys/kernel/perf_event_paranoid):\n{rec.stderr[-1500:]}"
+                )
+            rep = subprocess.run(
+                [
+                    perf,
+                    "report",
+                    "-i",
+                    data,
+                    "--no-children",
+                    "-F",
+                    "sample,dso,sym",
+                    "-g",
+                    "none",
+                    "-t",
+                    "\t",
+                ],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
     finally:
         proc.kill()
         proc.wait()
     shares, top = _groups(rep)
     run_steps = args.chunk * n_steps
     us = [1e6 * c / run_steps for c in calls]
-    print(f"{cpu_model()}, {args.devices} CPU devices, {args.chunk} runs x {n_steps} steps, "
-          f"{args.filter}; load average {load}; {len(calls)} calls while sampled"
-          + (f", median {sorted(us)[len(us) // 2]:.2f} us/run-step" if us else ""))
+    print(
+        f"{cpu_model()}, {args.devices} CPU devices, {args.chunk} runs x {n_steps} steps, "
+        f"{args.filter}; load average {load}; {len(calls)} calls while sampled"
+        + (f", median {sorted(us)[len(us) // 2]:.2f} us/run-step" if us else "")
+    )
     for g, pct in sorted(shares.items(), key=lambda kv: -kv[1]):
         print(f"  {g:14s} {pct:5.1f}%")
-    write_results(args.out, dict(benchmark="profile_perf", **stamp(), machine=cpu_model(),
-                                 settings=vars(args) | {"out": str(args.out)}, steps_per_run=n_steps,
-                                 load_average_start=load, us_per_run_step_while_sampled=us,
-                                 shares_percent=shares, top_symbols=top))
+    write_results(
+        args.out,
+        dict(
+            benchmark="profile_perf",
+            **stamp(),
+            machine=cpu_model(),
+            settings=vars(args) | {"out": str(args.out)},
+            steps_per_run=n_steps,
+            load_average_start=load,
+            us_per_run_step_while_sampled=us,
+            shares_percent=shares,
+            top_symbols=top,
+        ),
+    )
 
 
 if __name__ == "__main__":

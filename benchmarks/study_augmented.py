@@ -95,9 +95,12 @@ def _label(axis: str, point: dict) -> str:
     return f"{point['att_std_deg' if axis == 'heading_sigma' else 'yaw_error_deg']:g} deg"
 
 
-AXIS_TITLES = {"heading_error": "true yaw error (attitude sigma 30 deg)",
-               "heading_sigma": "attitude sigma = yaw error", "imu_grade": "IMU noise and bias x",
-               "gnss_rate": "RTK rate"}
+AXIS_TITLES = {
+    "heading_error": "true yaw error (attitude sigma 30 deg)",
+    "heading_sigma": "attitude sigma = yaw error",
+    "imu_grade": "IMU noise and bias x",
+    "gnss_rate": "RTK rate",
+}
 
 
 def report(out: dict) -> str:
@@ -111,17 +114,34 @@ def report(out: dict) -> str:
             if axis == "setup":
                 continue
             took = f"{res['wall_s'] / 60:.0f} min, load {res.get('load_average')}"
-            lines += [f"**{scen}, {AXIS_TITLES[axis]}** ({took})",
-                      "", "| " + " | ".join([AXIS_TITLES[axis], *[n.upper() for n in FILTERS],
-                                             "ACKF − CKF", "AUKF − UKF", "ACKF − EKF",
-                                             "pos EKF / CKF / ACKF [m]", "NEES9 EKF / CKF / ACKF"]) + " |",
-                      "|" + "---|" * (len(FILTERS) + 6)]
+            lines += [
+                f"**{scen}, {AXIS_TITLES[axis]}** ({took})",
+                "",
+                "| "
+                + " | ".join(
+                    [
+                        AXIS_TITLES[axis],
+                        *[n.upper() for n in FILTERS],
+                        "ACKF − CKF",
+                        "AUKF − UKF",
+                        "ACKF − EKF",
+                        "pos EKF / CKF / ACKF [m]",
+                        "NEES9 EKF / CKF / ACKF",
+                    ]
+                )
+                + " |",
+                "|" + "---|" * (len(FILTERS) + 6),
+            ]
             for point, s in zip(res["points"], res["summary"]):
-                cells = [_label(axis, point), *[fmt(s[n]["yaw_deg"]) for n in FILTERS],
-                         fmt(s["ackf"]["yaw_minus_twin"], "+", 3), fmt(s["aukf"]["yaw_minus_twin"], "+", 3),
-                         fmt(s["ackf"]["yaw_minus_ekf"], "+", 3),
-                         " / ".join(f"{s[n]['position_m'][0]:.3f}" for n in ("ekf", "ckf", "ackf")),
-                         " / ".join(f"{s[n]['nees9']:.3g}" for n in ("ekf", "ckf", "ackf"))]
+                cells = [
+                    _label(axis, point),
+                    *[fmt(s[n]["yaw_deg"]) for n in FILTERS],
+                    fmt(s["ackf"]["yaw_minus_twin"], "+", 3),
+                    fmt(s["aukf"]["yaw_minus_twin"], "+", 3),
+                    fmt(s["ackf"]["yaw_minus_ekf"], "+", 3),
+                    " / ".join(f"{s[n]['position_m'][0]:.3f}" for n in ("ekf", "ckf", "ackf")),
+                    " / ".join(f"{s[n]['nees9']:.3g}" for n in ("ekf", "ckf", "ackf")),
+                ]
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
     return "\n".join(lines)
@@ -136,11 +156,17 @@ def main() -> None:
     ap.add_argument("--devices", type=int, default=2 * (os.cpu_count() or 1))
     ap.add_argument("--quick", action="store_true", help="4 seeds, 40 s: a smoke run")
     ap.add_argument("--out", type=Path, default=HERE / "results" / "augmented_study.json")
-    ap.add_argument("--fresh", action="store_true",
-                    help="start a new results file (default: merge the axes run now into an existing one "
-                         "of the same runs and duration)")
-    ap.add_argument("--report", action="store_true",
-                    help="print the Markdown tables of the results file and stop (nothing is run)")
+    ap.add_argument(
+        "--fresh",
+        action="store_true",
+        help="start a new results file (default: merge the axes run now into an existing one "
+        "of the same runs and duration)",
+    )
+    ap.add_argument(
+        "--report",
+        action="store_true",
+        help="print the Markdown tables of the results file and stop (nothing is run)",
+    )
     args = ap.parse_args()
     if args.report:
         print(report(json.loads(args.out.read_text())))
@@ -162,10 +188,15 @@ def main() -> None:
     out = dict(stamp(), runs=args.runs, duration_s=args.duration, filters=list(FILTERS), results={})
     if args.out.exists() and not args.fresh:
         old = json.loads(args.out.read_text())
-        if (old.get("runs"), old.get("duration_s"), old.get("filters")) != (args.runs, args.duration,
-                                                                          list(FILTERS)):
-            sys.exit(f"{args.out} holds runs={old.get('runs')}, duration={old.get('duration_s')} s: "
-                     "pass --fresh to replace it, or --out for a new file")
+        if (old.get("runs"), old.get("duration_s"), old.get("filters")) != (
+            args.runs,
+            args.duration,
+            list(FILTERS),
+        ):
+            sys.exit(
+                f"{args.out} holds runs={old.get('runs')}, duration={old.get('duration_s')} s: "
+                "pass --fresh to replace it, or --out for a new file"
+            )
         out["results"] = old["results"]  # the axes not run now are kept as they were
     t_all = time.perf_counter()
     for scen in args.scenarios.split(","):
@@ -175,21 +206,32 @@ def main() -> None:
             spec = axes()[axis]
             t0 = time.perf_counter()
             if axis == "gnss_rate":
-                results = [run_mc(dataclasses.replace(base, gnss_rate=r), FILTERS, runs=args.runs,
-                                  progress=False) for r in spec]
+                results = [
+                    run_mc(dataclasses.replace(base, gnss_rate=r), FILTERS, runs=args.runs, progress=False)
+                    for r in spec
+                ]
                 points = [{"gnss_rate": r} for r in spec]
             else:
                 sw = run_sweep(base, spec, FILTERS, runs=args.runs, progress=False)
                 results, points = list(sw.results), spec
             wall = time.perf_counter() - t0
-            out["results"][scen][axis] = dict(stamp(), machine=cpu_model(), devices=args.devices,
-                                              points=points, wall_s=wall,
-                                              summary=[point_summary(r) for r in results])
-            print(f"{scen} {axis}: {len(points)} points x {args.runs} runs x {len(FILTERS)} filters "
-                  f"in {wall:.0f} s", flush=True)
+            out["results"][scen][axis] = dict(
+                stamp(),
+                machine=cpu_model(),
+                devices=args.devices,
+                points=points,
+                wall_s=wall,
+                summary=[point_summary(r) for r in results],
+            )
+            print(
+                f"{scen} {axis}: {len(points)} points x {args.runs} runs x {len(FILTERS)} filters "
+                f"in {wall:.0f} s",
+                flush=True,
+            )
             for p, s in zip(points, out["results"][scen][axis]["summary"]):
-                cells = "  ".join(f"{n}: yaw {s[n]['yaw_deg'][0]:.3f}+-{s[n]['yaw_deg'][1]:.3f}"
-                                  for n in FILTERS)
+                cells = "  ".join(
+                    f"{n}: yaw {s[n]['yaw_deg'][0]:.3f}+-{s[n]['yaw_deg'][1]:.3f}" for n in FILTERS
+                )
                 print(f"   {p}: {cells}", flush=True)
             write_results(args.out, out)  # partial results survive an interruption
     write_results(args.out, out)

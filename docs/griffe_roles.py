@@ -22,7 +22,7 @@ _CODE = re.compile(r"(`+)(.+?)\1", re.S)
 def _escape_brackets(text: str) -> str:
     out, last = [], 0
     for m in _CODE.finditer(text):
-        out.append(_BRACKET.sub(r"\\[\1\\]", text[last:m.start()]))
+        out.append(_BRACKET.sub(r"\\[\1\\]", text[last : m.start()]))
         out.append(m.group(0))
         last = m.end()
     out.append(_BRACKET.sub(r"\\[\1\\]", text[last:]))

@@ -39,8 +39,11 @@ def on_files(files, config):
 def public_names(module_name: str) -> list[str]:
     """The public symbols of a jaxnav package, in the order its ``__init__`` defines them."""
     module = importlib.import_module(module_name)
-    return [name for name, value in vars(module).items()
-            if not name.startswith("_") and not isinstance(value, types.ModuleType)]
+    return [
+        name
+        for name, value in vars(module).items()
+        if not name.startswith("_") and not isinstance(value, types.ModuleType)
+    ]
 
 
 def _api_block(match: re.Match) -> str:

@@ -39,11 +39,21 @@ PAGES = (
     ("home.png", "", 1280, 900, "document.querySelector('.md-nav__link') !== null"),
     ("api_jaxnav.png", "reference/jaxnav/", 1280, 1000, "document.querySelector('.doc-heading') !== null"),
     # a notebook rendered with its committed outputs (mkdocs-jupyter, not executed)
-    ("notebook_03.png", "notebooks/03_monte_carlo/", 1280, 1000,
-     "document.querySelectorAll('.jp-OutputArea img, .jp-RenderedImage img').length > 0"),
+    (
+        "notebook_03.png",
+        "notebooks/03_monte_carlo/",
+        1280,
+        1000,
+        "document.querySelectorAll('.jp-OutputArea img, .jp-RenderedImage img').length > 0",
+    ),
     # material's search runs in a web worker that first builds its index from search_index.json
-    ("search_run_mc.png", "?q=run_mc", 1280, 800,
-     "document.querySelectorAll('.md-search-result__item').length > 0"),
+    (
+        "search_run_mc.png",
+        "?q=run_mc",
+        1280,
+        800,
+        "document.querySelectorAll('.md-search-result__item').length > 0",
+    ),
 )
 
 
@@ -75,9 +85,20 @@ def check_site(site: Path) -> None:
 
 async def _cdp_page(chromium: str, profile: str):
     """Start headless Chromium with the DevTools protocol; return (process, page websocket URL)."""
-    proc = subprocess.Popen([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                             "--remote-debugging-port=0", f"--user-data-dir={profile}", "about:blank"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            chromium,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--remote-debugging-port=0",
+            f"--user-data-dir={profile}",
+            "about:blank",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     port_file = Path(profile) / "DevToolsActivePort"
     for _ in range(600):
         if port_file.exists() and port_file.read_text().strip():
@@ -113,8 +134,13 @@ async def _render_all(chromium: str, port: int, out: Path, timeout: float = 120.
                             return msg.get("result", {})
 
                 for name, path, width, height, ready in PAGES:
-                    await call("Emulation.setDeviceMetricsOverride", width=width, height=height,
-                               deviceScaleFactor=1, mobile=False)
+                    await call(
+                        "Emulation.setDeviceMetricsOverride",
+                        width=width,
+                        height=height,
+                        deviceScaleFactor=1,
+                        mobile=False,
+                    )
                     await call("Page.navigate", url=f"http://127.0.0.1:{port}/{path}")
                     t0 = time.monotonic()
                     while True:
@@ -123,15 +149,18 @@ async def _render_all(chromium: str, port: int, out: Path, timeout: float = 120.
                         if r.get("result", {}).get("value") is True:
                             break
                         if time.monotonic() - t0 > timeout:
-                            sys.exit(f"screenshots: {path or 'home'}: {ready!r} not true "
-                                     f"after {timeout:.0f} s")
+                            sys.exit(
+                                f"screenshots: {path or 'home'}: {ready!r} not true after {timeout:.0f} s"
+                            )
                         await asyncio.sleep(0.5)
                     await asyncio.sleep(0.5)  # fonts and the last layout
                     shot = await call("Page.captureScreenshot", format="png")
                     png = out / name
                     png.write_bytes(base64.b64decode(shot["data"]))
-                    print(f"{png} ({png.stat().st_size // 1024} kB; ready after "
-                          f"{time.monotonic() - t0:.1f} s)", flush=True)
+                    print(
+                        f"{png} ({png.stat().st_size // 1024} kB; ready after {time.monotonic() - t0:.1f} s)",
+                        flush=True,
+                    )
         finally:
             proc.terminate()
             proc.wait(timeout=30)
@@ -144,8 +173,11 @@ def main() -> None:
     ap.add_argument("--no-build", action="store_true", help="use the site already built in --site")
     args = ap.parse_args()
     if not args.no_build:
-        subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(args.site)],
-                       cwd=ROOT, check=True)
+        subprocess.run(
+            [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(args.site)],
+            cwd=ROOT,
+            check=True,
+        )
     check_site(args.site)
 
     port = _free_port()

@@ -77,8 +77,7 @@ def _per_matrix_on_cpu(kernel, tangent_kernel=None):
 
     @per_matrix.def_vmap
     def _batched(axis_size, in_batched, *args):
-        args = tuple(a if b else jnp.broadcast_to(a, (axis_size, *a.shape))
-                     for a, b in zip(args, in_batched))
+        args = tuple(a if b else jnp.broadcast_to(a, (axis_size, *a.shape)) for a, b in zip(args, in_batched))
         batched = jax.vmap(kernel)
         if not _PER_MATRIX_ON_CPU:
             return batched(*args), True
@@ -103,8 +102,7 @@ def _potrf_lower(P):
 
 
 _lapack_cholesky = _per_matrix_on_cpu(_potrf_lower, jnp.linalg.cholesky)
-_lapack_solve_lower = _per_matrix_on_cpu(
-    lambda L, B: jax.scipy.linalg.solve_triangular(L, B, lower=True))
+_lapack_solve_lower = _per_matrix_on_cpu(lambda L, B: jax.scipy.linalg.solve_triangular(L, B, lower=True))
 
 
 # Up to this size the factorisation is written out (Cholesky-Crout by columns): elementwise

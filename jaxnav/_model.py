@@ -78,20 +78,23 @@ class Observation(eqx.Module):
             raise ValueError(f"`jaxnav.Observation(h=...)` must be callable h(x); got {self.h!r}.")
         _check_square("jaxnav.Observation(R=...)", self.R)
         if self.gate is not None and not (isinstance(self.gate, float) and 0.0 < self.gate < 1.0):
-            raise ValueError(f"`jaxnav.Observation(gate=...)` must be a probability in (0, 1) or "
-                             f"None; got {self.gate!r}.")
-        if self.gate_reset is not None and not (isinstance(self.gate_reset, int)
-                                                and self.gate_reset >= 1):
-            raise ValueError(f"`jaxnav.Observation(gate_reset=...)` must be an integer >= 1 or "
-                             f"None; got {self.gate_reset!r}.")
+            raise ValueError(
+                f"`jaxnav.Observation(gate=...)` must be a probability in (0, 1) or None; got {self.gate!r}."
+            )
+        if self.gate_reset is not None and not (isinstance(self.gate_reset, int) and self.gate_reset >= 1):
+            raise ValueError(
+                f"`jaxnav.Observation(gate_reset=...)` must be an integer >= 1 or "
+                f"None; got {self.gate_reset!r}."
+            )
 
     def bind(self, u: Any) -> Observation:
         """This observation with the step input ``u`` fixed: ``h(x) = self.h(x, u)`` (itself
         if ``h`` takes no input)."""
         if not self.uses_input:
             return self
-        return Observation(_WithInput(self.h, u), self.R, name=self.name, gate=self.gate,
-                           gate_reset=self.gate_reset)
+        return Observation(
+            _WithInput(self.h, u), self.R, name=self.name, gate=self.gate, gate_reset=self.gate_reset
+        )
 
     def gate_threshold(self) -> float | None:
         """The NIS above which a measurement is rejected (``None``: no gating)."""
@@ -158,9 +161,17 @@ class Model(eqx.Module):
     noise_scope: tuple = eqx.field(static=True)
     extra_observations: tuple
 
-    def __init__(self, f: Callable, h: Callable | None = None, Q: Any = None, R: Any = None,
-                 space: AbstractStateSpace = Euclidean(), additive_noise: bool = False,
-                 noise_scope: tuple = (), observations: tuple | list = ()):
+    def __init__(
+        self,
+        f: Callable,
+        h: Callable | None = None,
+        Q: Any = None,
+        R: Any = None,
+        space: AbstractStateSpace = Euclidean(),
+        additive_noise: bool = False,
+        noise_scope: tuple = (),
+        observations: tuple | list = (),
+    ):
         if Q is None:
             raise ValueError("`jaxnav.Model(Q=...)` is required: the process-noise covariance (q, q).")
         if (h is None) != (R is None):
@@ -184,24 +195,28 @@ class Model(eqx.Module):
             _check_square("jaxnav.Model(R=...)", self.R)
         bad = [o for o in self.extra_observations if not isinstance(o, Observation)]
         if bad:
-            raise ValueError("`jaxnav.Model(observations=...)` must be jaxnav.Observation objects; "
-                             f"got {bad[0]!r}.")
+            raise ValueError(
+                f"`jaxnav.Model(observations=...)` must be jaxnav.Observation objects; got {bad[0]!r}."
+            )
         if self.h is None and not self.extra_observations:
             raise ValueError("`jaxnav.Model` needs an observation: h and R, or observations=(...).")
         q = self.Q.shape[0]
         ok = isinstance(self.noise_scope, tuple) and all(
-            isinstance(blk, tuple) and len(blk) == 4
+            isinstance(blk, tuple)
+            and len(blk) == 4
             and all(isinstance(i, int) and not isinstance(i, bool) for i in blk)
-            and 0 <= blk[0] < blk[1] <= q and 0 <= blk[2] < blk[3] for blk in self.noise_scope)
+            and 0 <= blk[0] < blk[1] <= q
+            and 0 <= blk[2] < blk[3]
+            for blk in self.noise_scope
+        )
         if not ok:
             raise ValueError(
                 "`jaxnav.Model(noise_scope=...)` must be a tuple of (a, b, c, e) integer tuples with "
                 f"0 <= a < b <= {q} (noise components) and 0 <= c < e (state components); "
-                f"got {self.noise_scope!r}.")
-        if not isinstance(self.space, AbstractStateSpace):
-            raise ValueError(
-                f"`jaxnav.Model(space=...)` must be an AbstractStateSpace; got {self.space!r}."
+                f"got {self.noise_scope!r}."
             )
+        if not isinstance(self.space, AbstractStateSpace):
+            raise ValueError(f"`jaxnav.Model(space=...)` must be an AbstractStateSpace; got {self.space!r}.")
 
     @property
     def observations(self) -> tuple[Observation, ...]:

@@ -62,8 +62,9 @@ class AbstractStateSpace(eqx.Module):
         """:meth:`mean` of the points given as columns."""
         return self.mean(X.T, w)
 
-    def mean_difference_columns(self, X: Float[Array, "n N"],
-                                w: Float[Array, " N"]) -> tuple[Float[Array, " n"], Float[Array, "d N"]]:
+    def mean_difference_columns(
+        self, X: Float[Array, "n N"], w: Float[Array, " N"]
+    ) -> tuple[Float[Array, " n"], Float[Array, "d N"]]:
         """``(m, dX)``: :meth:`mean_columns` and the points' :meth:`difference_columns` from it,
         as the sigma-point filters' predict needs them. A space may override it to share work
         between the two (the INS space takes its attitude deviations from the mean's own

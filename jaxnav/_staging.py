@@ -66,8 +66,7 @@ def _all_of_vmap(axis_size, in_batched, pred):
 
 
 def _poison(shape):
-    return jnp.full(shape.shape, jnp.nan if jnp.issubdtype(shape.dtype, jnp.inexact) else 0,
-                    shape.dtype)
+    return jnp.full(shape.shape, jnp.nan if jnp.issubdtype(shape.dtype, jnp.inexact) else 0, shape.dtype)
 
 
 def stage(fn, *args):
@@ -82,5 +81,6 @@ def stage(fn, *args):
     leaf = jnp.asarray(jax.tree_util.tree_leaves(args)[0])
     jfn = jax.jit(fn)  # traced once: the shapes below and the branch share jit's trace cache
     out = jax.eval_shape(jfn, *args)
-    return jax.lax.cond(_true(jax.lax.stop_gradient(leaf)), jfn,
-                        lambda *_: jax.tree_util.tree_map(_poison, out), *args)
+    return jax.lax.cond(
+        _true(jax.lax.stop_gradient(leaf)), jfn, lambda *_: jax.tree_util.tree_map(_poison, out), *args
+    )

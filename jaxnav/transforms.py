@@ -100,9 +100,7 @@ class Cubature5(AbstractGaussianRule):
         pairs = list(itertools.combinations(range(n), 2))
         s_plus = np.array([eye[i] + eye[j] for i, j in pairs]).reshape(-1, n) / math.sqrt(2.0)
         s_minus = np.array([eye[i] - eye[j] for i, j in pairs]).reshape(-1, n) / math.sqrt(2.0)
-        X = r * np.concatenate(
-            [np.zeros((1, n)), eye, -eye, s_plus, -s_plus, s_minus, -s_minus], axis=0
-        )
+        X = r * np.concatenate([np.zeros((1, n)), eye, -eye, s_plus, -s_plus, s_minus, -s_minus], axis=0)
         n_pair = 4 * len(pairs)
         w = np.concatenate(
             [
@@ -138,8 +136,7 @@ class Unscented(AbstractGaussianRule):
         for name in ("beta", "kappa"):
             if not isinstance(getattr(self, name), (int, float)):
                 raise ValueError(
-                    f"`jaxnav.Unscented({name}=...)` must be a Python float; "
-                    f"got {getattr(self, name)!r}."
+                    f"`jaxnav.Unscented({name}=...)` must be a Python float; got {getattr(self, name)!r}."
                 )
 
     @property

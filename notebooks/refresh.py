@@ -44,11 +44,19 @@ def notebooks(names: list[str]) -> list[Path]:
         if path.suffix == ".ipynb" and path.exists():
             out.append(path.resolve())
             continue
-        hits = [p for p in every if p.stem == name or p.name == name or p.stem.startswith(name + "_")
-                or (name.isdigit() and p.stem.split("_")[0] == name.zfill(2))]
+        hits = [
+            p
+            for p in every
+            if p.stem == name
+            or p.name == name
+            or p.stem.startswith(name + "_")
+            or (name.isdigit() and p.stem.split("_")[0] == name.zfill(2))
+        ]
         if len(hits) != 1:
-            raise SystemExit(f"refresh.py: {name!r} matches {len(hits)} notebooks in {HERE}: "
-                             + ", ".join(p.name for p in hits or every))
+            raise SystemExit(
+                f"refresh.py: {name!r} matches {len(hits)} notebooks in {HERE}: "
+                + ", ".join(p.name for p in hits or every)
+            )
         out.append(hits[0])
     return out
 
@@ -66,7 +74,8 @@ def execute(path: Path, timeout: float, quick: bool = False):
     metadata = nbformat.from_dict(dict(nb.metadata))  # kept: the kernel would add its versions
     os.environ[QUICK_ENV] = "1" if quick else "0"
     os.environ["PYTHONPATH"] = os.pathsep.join(
-        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+        [str(ROOT)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    )
     seconds = {}
     started = {}
 
@@ -76,9 +85,15 @@ def execute(path: Path, timeout: float, quick: bool = False):
     def on_done(cell, cell_index, execute_reply):
         seconds[cell_index] = time.perf_counter() - started.get(cell_index, time.perf_counter())
 
-    client = NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
-                            resources={"metadata": {"path": str(path.parent)}},
-                            on_cell_start=on_start, on_cell_executed=on_done)
+    client = NotebookClient(
+        nb,
+        timeout=timeout,
+        kernel_name="python3",
+        record_timing=False,
+        resources={"metadata": {"path": str(path.parent)}},
+        on_cell_start=on_start,
+        on_cell_executed=on_done,
+    )
     client.execute()
     nb.metadata = metadata
     strip_volatile(nb)
@@ -111,8 +126,11 @@ def main(argv=None) -> int:
             return 1
         write_atomic(nb, path)
         slow = ", ".join(f"cell {i} {s:.0f} s" for i, s in sorted(seconds.items()) if s >= 5.0)
-        print(f"{path.name}: {time.perf_counter() - t0:.0f} s, {path.stat().st_size / 1e3:.0f} kB written"
-              + (f" (slowest: {slow})" if slow else ""), flush=True)
+        print(
+            f"{path.name}: {time.perf_counter() - t0:.0f} s, {path.stat().st_size / 1e3:.0f} kB written"
+            + (f" (slowest: {slow})" if slow else ""),
+            flush=True,
+        )
     return 0
 
 

@@ -11,8 +11,9 @@ from pathlib import Path
 os.environ["JAXNAV_CACHE_DIR"] = "off"
 from jaxnav.cli import switched_off  # noqa: E402  (imports jax: its settings are applied below)
 
-_TEST_CACHE = os.environ.get("JAXNAV_TEST_CACHE_DIR",
-                             str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-cache"))
+_TEST_CACHE = os.environ.get(
+    "JAXNAV_TEST_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax-cache")
+)
 if not switched_off(_TEST_CACHE):
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _TEST_CACHE)
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
@@ -23,8 +24,12 @@ import jax  # noqa: E402
 import jax.random as jr  # noqa: E402
 import pytest  # noqa: E402
 
-for _var, _typ in (("JAX_COMPILATION_CACHE_DIR", str), ("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", float),
-                   ("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", int), ("JAX_COMPILATION_CACHE_MAX_SIZE", int)):
+for _var, _typ in (
+    ("JAX_COMPILATION_CACHE_DIR", str),
+    ("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", float),
+    ("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", int),
+    ("JAX_COMPILATION_CACHE_MAX_SIZE", int),
+):
     if os.environ.get(_var):  # jax may have been imported (and read its variables) before this file
         jax.config.update(_var.lower(), _typ(os.environ[_var]))
 jax.config.update("jax_enable_x64", True)
@@ -49,21 +54,44 @@ def getkey():
 # hands out files in this order, so the long ones start early and the short ones fill the end
 # instead of one worker idling while the other finishes a long file. The order within a file is
 # kept (a stable sort). One table for the default run, one for `pytest -m slow`.
-_COST = {"tests/test_filters_jax_transforms.py": 170, "tests/test_filters_smoother.py": 96,
-         "tests/test_ins_model.py": 84, "tests/test_pipeline_reliability.py": 40,
-         "tests/test_filters_observations.py": 73, "tests/test_cli.py": 69,
-         "tests/test_filters_linear.py": 67, "tests/test_cli_ins.py": 57, "tests/test_ins_space.py": 55,
-         "tests/test_filters_gating.py": 52, "notebooks/04_noise_learning.ipynb": 49,
-         "tests/test_filters_nonadditive.py": 49, "tests/test_filters_filterpy.py": 47,
-         "tests/test_learn.py": 45, "tests/test_transforms.py": 44, "notebooks/05_real_data.ipynb": 44,
-         "tests/test_model_mc.py": 38, "tests/test_nav_heading.py": 32, "tests/test_ins_strapdown.py": 32,
-         "tests/test_pipeline.py": 31, "notebooks/06_when_augmented_pays.ipynb": 29,
-         "notebooks/03_monte_carlo.ipynb": 29, "tests/test_realdata.py": 28,
-         "notebooks/02_paper_reproduction.ipynb": 24}
-_COST_SLOW = {"tests/test_mc.py": 341, "tests/test_nav.py": 248, "tests/test_ins_aids.py": 233,
-              "tests/test_cli_reproduce.py": 174, "tests/test_learn.py": 144, "tests/test_motion.py": 134,
-              "tests/test_mc_distributed.py": 85, "tests/test_sweep.py": 75,
-              "tests/test_pipeline_reliability.py": 56, "tests/test_cli_ins.py": 38}
+_COST = {
+    "tests/test_filters_jax_transforms.py": 170,
+    "tests/test_filters_smoother.py": 96,
+    "tests/test_ins_model.py": 84,
+    "tests/test_pipeline_reliability.py": 40,
+    "tests/test_filters_observations.py": 73,
+    "tests/test_cli.py": 69,
+    "tests/test_filters_linear.py": 67,
+    "tests/test_cli_ins.py": 57,
+    "tests/test_ins_space.py": 55,
+    "tests/test_filters_gating.py": 52,
+    "notebooks/04_noise_learning.ipynb": 49,
+    "tests/test_filters_nonadditive.py": 49,
+    "tests/test_filters_filterpy.py": 47,
+    "tests/test_learn.py": 45,
+    "tests/test_transforms.py": 44,
+    "notebooks/05_real_data.ipynb": 44,
+    "tests/test_model_mc.py": 38,
+    "tests/test_nav_heading.py": 32,
+    "tests/test_ins_strapdown.py": 32,
+    "tests/test_pipeline.py": 31,
+    "notebooks/06_when_augmented_pays.ipynb": 29,
+    "notebooks/03_monte_carlo.ipynb": 29,
+    "tests/test_realdata.py": 28,
+    "notebooks/02_paper_reproduction.ipynb": 24,
+}
+_COST_SLOW = {
+    "tests/test_mc.py": 341,
+    "tests/test_nav.py": 248,
+    "tests/test_ins_aids.py": 233,
+    "tests/test_cli_reproduce.py": 174,
+    "tests/test_learn.py": 144,
+    "tests/test_motion.py": 134,
+    "tests/test_mc_distributed.py": 85,
+    "tests/test_sweep.py": 75,
+    "tests/test_pipeline_reliability.py": 56,
+    "tests/test_cli_ins.py": 38,
+}
 
 
 def pytest_collection_modifyitems(config, items):
@@ -84,9 +112,11 @@ if _TALLY:
     import jax.monitoring
 
     _tally = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "n": 0}
-    _events = {"/jax/core/compile/jaxpr_trace_duration": "trace",
-               "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
-               "/jax/core/compile/backend_compile_duration": "compile"}
+    _events = {
+        "/jax/core/compile/jaxpr_trace_duration": "trace",
+        "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
+        "/jax/core/compile/backend_compile_duration": "compile",
+    }
 
     def _on_duration(event, secs, **_):
         key = _events.get(event)
@@ -101,7 +131,11 @@ if _TALLY:
         before, t0, c0 = dict(_tally), time.perf_counter(), time.process_time()
         yield
         row = {k: round(_tally[k] - before[k], 3) for k in _tally}
-        row.update(test=item.nodeid, wall=round(time.perf_counter() - t0, 3),
-                   cpu=round(time.process_time() - c0, 3), pid=os.getpid())
+        row.update(
+            test=item.nodeid,
+            wall=round(time.perf_counter() - t0, 3),
+            cpu=round(time.process_time() - c0, 3),
+            pid=os.getpid(),
+        )
         with open(_TALLY, "a") as fh:
             fh.write(json.dumps(row) + "\n")

@@ -22,13 +22,21 @@ FILTERS = {
     "ekf": (jaxnav.EKF(), None, False),
     "ckf": (jaxnav.CKF(), ref.cubature_points, False),
     "ackf": (jaxnav.CKF(augmented=True), ref.cubature_points, True),
-    "ukf": (jaxnav.UKF(alpha=1.0, beta=2.0, kappa=0.5),
-            functools.partial(ref.unscented_points, alpha=1.0, beta=2.0, kappa=0.5), False),
-    "aukf": (jaxnav.UKF(alpha=1.0, beta=2.0, kappa=0.5, augmented=True),
-             functools.partial(ref.unscented_points, alpha=1.0, beta=2.0, kappa=0.5), True),
-    "ukf_small_alpha": (jaxnav.UKF(alpha=0.5, beta=2.0, kappa=0.0),
-                        functools.partial(ref.unscented_points, alpha=0.5, beta=2.0, kappa=0.0),
-                        False),
+    "ukf": (
+        jaxnav.UKF(alpha=1.0, beta=2.0, kappa=0.5),
+        functools.partial(ref.unscented_points, alpha=1.0, beta=2.0, kappa=0.5),
+        False,
+    ),
+    "aukf": (
+        jaxnav.UKF(alpha=1.0, beta=2.0, kappa=0.5, augmented=True),
+        functools.partial(ref.unscented_points, alpha=1.0, beta=2.0, kappa=0.5),
+        True,
+    ),
+    "ukf_small_alpha": (
+        jaxnav.UKF(alpha=0.5, beta=2.0, kappa=0.0),
+        functools.partial(ref.unscented_points, alpha=0.5, beta=2.0, kappa=0.0),
+        False,
+    ),
     "ckf5": (jaxnav.CKF5(), ref.cubature5_points, False),
     "ackf5": (jaxnav.CKF5(augmented=True), ref.cubature5_points, True),
 }
@@ -69,16 +77,23 @@ def nonadditive_f_np(x, w, u):
     px, py, s, th = x
     om = 0.3 + w[1]
     s_new = s + DT * w[0]
-    return np.array([px + DT * s * np.cos(th), py + DT * s * np.sin(th), s_new,
-                     th + DT * om + 0.5 * DT * s * w[1]])
+    return np.array(
+        [px + DT * s * np.cos(th), py + DT * s * np.sin(th), s_new, th + DT * om + 0.5 * DT * s * w[1]]
+    )
 
 
 def nonadditive_f(x, w, u):
     del u
     px, py, s, th = x
     om = 0.3 + w[1]
-    return jnp.stack([px + DT * s * jnp.cos(th), py + DT * s * jnp.sin(th), s + DT * w[0],
-                      th + DT * om + 0.5 * DT * s * w[1]])
+    return jnp.stack(
+        [
+            px + DT * s * jnp.cos(th),
+            py + DT * s * jnp.sin(th),
+            s + DT * w[0],
+            th + DT * om + 0.5 * DT * s * w[1],
+        ]
+    )
 
 
 def range_bearing_np(x):
@@ -94,9 +109,14 @@ def nonadditive_jacobians():
 
     def F(x, u):
         _, _, s, th = x
-        return np.array([[1, 0, DT * np.cos(th), -DT * s * np.sin(th)],
-                         [0, 1, DT * np.sin(th), DT * s * np.cos(th)],
-                         [0, 0, 1, 0], [0, 0, 0, 1.0]])
+        return np.array(
+            [
+                [1, 0, DT * np.cos(th), -DT * s * np.sin(th)],
+                [0, 1, DT * np.sin(th), DT * s * np.cos(th)],
+                [0, 0, 1, 0],
+                [0, 0, 0, 1.0],
+            ]
+        )
 
     def G(x, u):
         s = x[2]

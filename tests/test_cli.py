@@ -36,6 +36,7 @@ def test_run_default_study_small(capsys):
 
 
 def test_entry_point_module_runs():
-    proc = subprocess.run([sys.executable, "-m", "jaxnav", "--version"], capture_output=True,
-                          text=True, check=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jaxnav", "--version"], capture_output=True, text=True, check=True
+    )
     assert proc.stdout.startswith("jaxnav ")

@@ -10,8 +10,12 @@ from jaxnav import io as nio
 @pytest.fixture(scope="module")
 def uav_files(tmp_path_factory):
     out = tmp_path_factory.mktemp("uav")
-    assert cli.main(["simulate", "uav", "--out", str(out), "--imu", "perfect",
-                      "--duration", "125", "--seed", "3"]) == 0
+    assert (
+        cli.main(
+            ["simulate", "uav", "--out", str(out), "--imu", "perfect", "--duration", "125", "--seed", "3"]
+        )
+        == 0
+    )
     return out
 
 
@@ -36,16 +40,19 @@ def test_pure_ins_from_config_120s(uav_files):
     i = int(np.argmin(np.abs(nav.t - (truth.t[0] + 120.0))))
     j = int(np.argmin(np.abs(truth.t - nav.t[i])))
     assert abs(nav.t[i] - truth.t[j]) < 1e-6
-    err = ins.ned_offset(np.array([nav.lat_rad[i], nav.lon_rad[i], nav.h[i]]),
-                         np.array([truth.lat_rad[j], truth.lon_rad[j], truth.h[j]]))
+    err = ins.ned_offset(
+        np.array([nav.lat_rad[i], nav.lon_rad[i], nav.h[i]]),
+        np.array([truth.lat_rad[j], truth.lon_rad[j], truth.h[j]]),
+    )
     assert float(np.linalg.norm(err)) < 0.1
 
 
 @pytest.mark.slow
 def test_same_seed_same_files_and_different_seed_differs(tmp_path):
     for name, seed in (("a", 1), ("b", 1), ("c", 2)):
-        cli.main(["simulate", "static", "--out", str(tmp_path / name), "--duration", "5",
-                   "--seed", str(seed)])
+        cli.main(
+            ["simulate", "static", "--out", str(tmp_path / name), "--duration", "5", "--seed", str(seed)]
+        )
     a, b, c = ((tmp_path / n / "imu.txt").read_text() for n in "abc")
     assert a == b and a != c
 
@@ -56,8 +63,9 @@ def test_run_errors_are_clear(tmp_path, capsys):
 
 
 def test_config_without_gnsspath_runs_pure_ins(uav_files, tmp_path):
-    cfg = nio.load_config(uav_files / "config.yaml").replace(gnsspath=None, outputpath=tmp_path / "out",
-                                                               endtime=float(432000 + 10))
+    cfg = nio.load_config(uav_files / "config.yaml").replace(
+        gnsspath=None, outputpath=tmp_path / "out", endtime=float(432000 + 10)
+    )
     nio.write_config(tmp_path / "nognss.yaml", cfg)
     assert "gnsspath" not in (tmp_path / "nognss.yaml").read_text()
     assert cli.main(["run", str(tmp_path / "nognss.yaml")]) == 0

@@ -18,8 +18,12 @@ def _row(text, name):
 @pytest.mark.slow
 def test_reproduce_table1_prints_the_engine_numbers(tmp_path, capsys):
     out = tmp_path / "t1"
-    assert main(["reproduce", "table1", "--runs", "2", "--duration", "40", "--filters", "ekf",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            ["reproduce", "table1", "--runs", "2", "--duration", "40", "--filters", "ekf", "--out", str(out)]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     res = nav.run_mc(nav.StudySetup(duration=40.0), ("ekf",), runs=2)
     s = nav.summarise_mc(res)["ekf"]
@@ -38,8 +42,23 @@ def test_reproduce_table1_prints_the_engine_numbers(tmp_path, capsys):
 @pytest.mark.slow
 def test_reproduce_flight_prints_rmse_after_30s(tmp_path, capsys):
     out = tmp_path / "fl"
-    assert main(["reproduce", "flight", "--case", "shu", "--filters", "ekf", "--duration", "45",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "flight",
+                "--case",
+                "shu",
+                "--filters",
+                "ekf",
+                "--duration",
+                "45",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     ref = nav.reproduce_flight("shu", filters=("ekf",), duration=45.0).results["ekf"]
     vals = _row(text, "EKF")  # roll [p], pitch [p], yaw [p], position [p], velocity [p]
@@ -63,8 +82,25 @@ def test_reproduce_rejects_unknown_filters(capsys):
 def test_reproduce_flight_runs_prints_mean_and_interval(tmp_path, capsys):
     """``--runs``: the Monte-Carlo table; seed 0's row of it is the single-run study's RMSE."""
     out = tmp_path / "flmc"
-    assert main(["reproduce", "flight", "--case", "shu", "--filters", "ekf", "--duration", "45",
-                 "--runs", "2", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "reproduce",
+                "flight",
+                "--case",
+                "shu",
+                "--filters",
+                "ekf",
+                "--duration",
+                "45",
+                "--runs",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     rep = nav.reproduce_flight_mc("shu", runs=2, filters=("ekf",), duration=45.0)
     vals = _row(text, "EKF")  # mean, ci, [paper] per column

@@ -68,8 +68,9 @@ def _reexports(package: str) -> list[str]:
         if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets):
             return list(ast.literal_eval(node.value))
         if isinstance(node, ast.ImportFrom) and node.level >= 1:
-            names += [a.asname for a in node.names if a.asname and a.asname == a.name
-                      and not a.name.startswith("_")]
+            names += [
+                a.asname for a in node.names if a.asname and a.asname == a.name and not a.name.startswith("_")
+            ]
     return names
 
 
@@ -78,8 +79,12 @@ def test_reference_lists_every_reexport(package):
     listed = _hooks().public_names(package)
     expected = _reexports(package)
     assert expected, f"{package}: no re-exports found"
-    assert set(listed) >= set(expected), f"{package}: missing from the reference: {set(expected) - set(listed)}"
-    page = (ROOT / "docs" / "reference" / f"{package.removeprefix('jaxnav.') if '.' in package else package}.md")
+    assert set(listed) >= set(expected), (
+        f"{package}: missing from the reference: {set(expected) - set(listed)}"
+    )
+    page = (
+        ROOT / "docs" / "reference" / f"{package.removeprefix('jaxnav.') if '.' in package else package}.md"
+    )
     assert f"<!-- api: {package} -->" in page.read_text()
 
 

@@ -42,8 +42,10 @@ def circle(tmp_path_factory):
 def _variant(root, name, dtheta=lambda x: x, dvel=lambda x: x):
     """A copy of the flight's IMU file with the increments transformed."""
     imu = nio.read_imu_text(root / "imu.txt")
-    nio.write_imu_text(root / f"{name}.txt", nio.ImuData(t=imu.t, dtheta=dtheta(imu.dtheta.copy()),
-                                                         dvel=dvel(imu.dvel.copy())))
+    nio.write_imu_text(
+        root / f"{name}.txt",
+        nio.ImuData(t=imu.t, dtheta=dtheta(imu.dtheta.copy()), dvel=dvel(imu.dvel.copy())),
+    )
     return root / f"{name}.txt"
 
 
@@ -60,8 +62,11 @@ def _zero_z(d):
 FAULTS = {  # name: (IMU file transform, the check that must fail, words its message must hold)
     "accel_in_g": (dict(dvel=lambda d: d / G), "specific_force", ("accelerometer", "in g instead")),
     "gyro_in_deg": (dict(dtheta=np.degrees), "gyro_at_rest", ("gyro", "deg/s")),
-    "mount_roll_90": (dict(dtheta=lambda d: d @ ROLL90.T, dvel=lambda d: d @ ROLL90.T),
-                      "tilt_at_rest", ("mounting", "imumount")),
+    "mount_roll_90": (
+        dict(dtheta=lambda d: d @ ROLL90.T, dvel=lambda d: d @ ROLL90.T),
+        "tilt_at_rest",
+        ("mounting", "imumount"),
+    ),
 }
 
 
@@ -100,8 +105,9 @@ def test_specific_force_is_the_gravity_at_rest_in_the_files_units(rest):
     """Accelerometer in g: the check's value is g / 9.80665 of the clean one (units are a
     factor, exactly)."""
     clean = _by_name(_checks.imu_checks(_problem(rest)))["specific_force"].value
-    in_g = _by_name(_checks.imu_checks(_problem(rest, imupath=_variant(
-        rest, "accel_in_g", **FAULTS["accel_in_g"][0]))))["specific_force"].value
+    in_g = _by_name(
+        _checks.imu_checks(_problem(rest, imupath=_variant(rest, "accel_in_g", **FAULTS["accel_in_g"][0])))
+    )["specific_force"].value
     assert in_g == pytest.approx(clean / G, rel=1e-9)
 
 
@@ -115,30 +121,49 @@ def _true_solution(root, problem):
     mean[:, 3:6] = truth.vel_ned[idx]
     mean[:, 6:10] = q
     e = np.zeros(0)
-    return _run.NavSolution(t=problem.window.t, mean=mean, sigma=None, cov_nav=None, fix_t=e,
-                            fix_nis=e, fix_rejected=np.zeros(0, bool))
+    return _run.NavSolution(
+        t=problem.window.t,
+        mean=mean,
+        sigma=None,
+        cov_nav=None,
+        fix_t=e,
+        fix_nis=e,
+        fix_rejected=np.zeros(0, bool),
+    )
 
 
-@pytest.mark.parametrize("fault, gain, words", [
-    ("clean", (0.95, 1.05), ()),
-    ("z_gyro_dead", (-0.3, 0.3), ("z gyro", "stuck or dead")),
-    ("z_gyro_stuck", (-0.3, 0.3), ("z gyro", "stuck or dead")),
-    ("gyro_in_deg", (0.95 * 57.3, 1.05 * 57.3), ("deg/s",)),
-    ("z_gyro_flipped", (-1.3, -0.7), ("sign",)),
-])
+@pytest.mark.parametrize(
+    "fault, gain, words",
+    [
+        ("clean", (0.95, 1.05), ()),
+        ("z_gyro_dead", (-0.3, 0.3), ("z gyro", "stuck or dead")),
+        ("z_gyro_stuck", (-0.3, 0.3), ("z gyro", "stuck or dead")),
+        ("gyro_in_deg", (0.95 * 57.3, 1.05 * 57.3), ("deg/s",)),
+        ("z_gyro_flipped", (-1.3, -0.7), ("sign",)),
+    ],
+)
 def test_yaw_rate_against_the_gnss_course(circle, fault, gain, words):
     """The gain of the gyro heading change over the GNSS course change (the fixes' positions
     differenced): 1 on clean data, about 0 with the z gyro dead (0) or stuck (at 0.01 rad/s,
     a tenth of the turn rate), 57.3 with the gyro in degrees, -1 with the z axis flipped. (Stuck
     at the value of a constant turn it would be right, and pass.)"""
-    edits = {"clean": lambda d: d, "z_gyro_dead": _zero_z,
-             "z_gyro_stuck": lambda d: np.column_stack([d[:, :2], np.full(len(d), 0.01 * 0.02)]),
-             "gyro_in_deg": np.degrees,
-             "z_gyro_flipped": lambda d: d * np.array([1.0, 1.0, -1.0])}
+    edits = {
+        "clean": lambda d: d,
+        "z_gyro_dead": _zero_z,
+        "z_gyro_stuck": lambda d: np.column_stack([d[:, :2], np.full(len(d), 0.01 * 0.02)]),
+        "gyro_in_deg": np.degrees,
+        "z_gyro_flipped": lambda d: d * np.array([1.0, 1.0, -1.0]),
+    }
     problem = _problem(circle, imupath=_variant(circle, fault, dtheta=edits[fault]))
-    checks = _by_name(_checks.sensor_checks(problem, _true_solution(circle, problem),
-                                            nis_factor=_run.NIS_FACTOR,
-                                            max_rejected=_run.MAX_REJECTED, min_fixes=10))
+    checks = _by_name(
+        _checks.sensor_checks(
+            problem,
+            _true_solution(circle, problem),
+            nis_factor=_run.NIS_FACTOR,
+            max_rejected=_run.MAX_REJECTED,
+            min_fixes=10,
+        )
+    )
     yaw = checks["yaw_rate"]
     assert gain[0] <= yaw.value <= gain[1], yaw
     assert yaw.ok == (fault == "clean")
@@ -148,9 +173,15 @@ def test_yaw_rate_against_the_gnss_course(circle, fault, gain, words):
 def _with_fixes(problem, nis, rejected):
     """A "solution" with the given per-fix NIS and gate decisions (the rest unused)."""
     t = problem.window.t[:: max(1, len(problem.window.t) // len(nis))][: len(nis)]
-    return _run.NavSolution(t=problem.window.t, mean=np.zeros((len(problem.window.t), 22)),
-                            sigma=None, cov_nav=None, fix_t=t, fix_nis=np.asarray(nis, float),
-                            fix_rejected=np.asarray(rejected, bool))
+    return _run.NavSolution(
+        t=problem.window.t,
+        mean=np.zeros((len(problem.window.t), 22)),
+        sigma=None,
+        cov_nav=None,
+        fix_t=t,
+        fix_nis=np.asarray(nis, float),
+        fix_rejected=np.asarray(rejected, bool),
+    )
 
 
 def test_nis_and_rejections_each_just_under_their_limits_fail_together(circle):
@@ -180,11 +211,13 @@ def test_nis_and_rejections_each_just_under_their_limits_fail_together(circle):
 def test_nees_against_the_truth():
     """NEES 1022 (the flipped lever arm of issue 39) fails, naming the lever arm; 9 passes."""
     rmse = dict(position_m=1.14, velocity_mps=0.05, attitude_deg=0.3)
-    bad = _checks.truth_checks(_run.TruthComparison(err=np.zeros((1, 9)), rmse_after_30s=rmse,
-                                                    nees9_mean_after_30s=1022.0))
+    bad = _checks.truth_checks(
+        _run.TruthComparison(err=np.zeros((1, 9)), rmse_after_30s=rmse, nees9_mean_after_30s=1022.0)
+    )
     assert [c.ok for c in bad] == [False] and "lever arm" in bad[0].message
-    good = _checks.truth_checks(_run.TruthComparison(err=np.zeros((1, 9)), rmse_after_30s=rmse,
-                                                     nees9_mean_after_30s=9.0))
+    good = _checks.truth_checks(
+        _run.TruthComparison(err=np.zeros((1, 9)), rmse_after_30s=rmse, nees9_mean_after_30s=9.0)
+    )
     assert [c.ok for c in good] == [True]
 
 
@@ -203,12 +236,12 @@ def test_pure_ins_with_the_accelerometer_in_g_exits_3(rest, capsys):
 
 def test_a_failed_filter_names_the_imu_fault(rest, monkeypatch):
     """When the filter fails numerically (exit 4), the IMU-only checks say why."""
+
     def boom(*args, **kwargs):
         raise FloatingPointError("the ekf filter failed at t = 1.000 s")
 
     monkeypatch.setattr(_run, "solve", boom)
     imu = _variant(rest, "gyro_in_deg", **FAULTS["gyro_in_deg"][0])
-    cfg = nio.load_config(rest / "config.yaml").replace(imupath=imu, outputpath=rest / "fpe",
-                                                       filter="ekf")
+    cfg = nio.load_config(rest / "config.yaml").replace(imupath=imu, outputpath=rest / "fpe", filter="ekf")
     with pytest.raises(FloatingPointError, match="failed at t = 1.000 s.*deg/s"):
         pipeline.run_config(cfg, plots=False)

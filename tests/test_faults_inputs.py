@@ -53,8 +53,7 @@ def test_wrong_imudatarate_names_both(flight, capsys):
 
 def test_imudatarate_within_tolerance_passes(flight):
     """2% off (a clock) is accepted; 10% off is not."""
-    imu = nio.ImuData(t=432000 + np.arange(1, 101) * 0.02, dtheta=np.zeros((100, 3)),
-                      dvel=np.zeros((100, 3)))
+    imu = nio.ImuData(t=432000 + np.arange(1, 101) * 0.02, dtheta=np.zeros((100, 3)), dvel=np.zeros((100, 3)))
     base = nio.load_config(flight / "config.yaml")
     for rate, ok in ((51.0, True), (49.0, True), (55.5, False), (45.0, False)):
         si = base.replace(imudatarate=rate).si()
@@ -80,21 +79,37 @@ def test_week_jump_is_capped_whatever_imugapmax(flight, capsys):
 
 def test_gnss_and_imu_times_must_overlap(flight, capsys):
     g = nio.read_gnss_text(flight / "gnss.txt")
-    nio.write_gnss_text(flight / "gnss_later.txt", nio.GnssData(
-        t=g.t + 3600.0, lat_rad=g.lat_rad, lon_rad=g.lon_rad, h=g.h, std_ned=g.std_ned))
+    nio.write_gnss_text(
+        flight / "gnss_later.txt",
+        nio.GnssData(t=g.t + 3600.0, lat_rad=g.lat_rad, lon_rad=g.lon_rad, h=g.h, std_ned=g.std_ned),
+    )
     err = _refused(_config(flight, "later", gnsspath=flight / "gnss_later.txt"), capsys)
     assert "do not overlap" in err and "gnss_later.txt" in err and "imu.txt" in err
 
 
-@pytest.mark.parametrize("initpos, key", [((95.0, 112.9, 50.0), "latitude 95"),
-                                          ((28.2, 400.0, 50.0), "longitude 400"),
-                                          ((28.2, 112.9, -5e5), "height -500000")])
+@pytest.mark.parametrize(
+    "initpos, key",
+    [
+        ((95.0, 112.9, 50.0), "latitude 95"),
+        ((28.2, 400.0, 50.0), "longitude 400"),
+        ((28.2, 112.9, -5e5), "height -500000"),
+    ],
+)
 def test_initpos_out_of_range_names_the_key(flight, capsys, initpos, key):
     """Latitude 95 deg: today exit 4, "the ekf filter failed"."""
     cfg = nio.load_config(flight / "config.yaml").replace(outputpath=flight / "bad_init")
-    text = (flight / "config.yaml").read_text().replace(
-        next(line for line in (flight / "config.yaml").read_text().splitlines()
-             if line.startswith("initpos:")), f"initpos: {list(initpos)}")
+    text = (
+        (flight / "config.yaml")
+        .read_text()
+        .replace(
+            next(
+                line
+                for line in (flight / "config.yaml").read_text().splitlines()
+                if line.startswith("initpos:")
+            ),
+            f"initpos: {list(initpos)}",
+        )
+    )
     path = flight / "bad_init.yaml"
     path.write_text(text.replace('outputpath: "output"', f'outputpath: "{cfg.outputpath}"'))
     err = _refused(path, capsys)
@@ -110,8 +125,10 @@ def test_initpos_far_from_the_fixes_names_the_key(flight, capsys):
 
 def test_swapped_lat_lon_in_gnss_text_names_the_line(flight, capsys):
     g = nio.read_gnss_text(flight / "gnss.txt")
-    nio.write_gnss_text(flight / "gnss_swap.txt", nio.GnssData(
-        t=g.t, lat_rad=g.lon_rad, lon_rad=g.lat_rad, h=g.h, std_ned=g.std_ned))
+    nio.write_gnss_text(
+        flight / "gnss_swap.txt",
+        nio.GnssData(t=g.t, lat_rad=g.lon_rad, lon_rad=g.lat_rad, h=g.h, std_ned=g.std_ned),
+    )
     err = _refused(_config(flight, "swap", gnsspath=flight / "gnss_swap.txt"), capsys)
     assert "gnss_swap.txt line 1, column 2 (latitude)" in err and "112.9" in err
 
@@ -137,6 +154,7 @@ def test_truth_out_of_range_names_the_line(flight, capsys):
 
 
 # ---- the real drive: RTKLIB .pos weeks, TIMETAG start, swapped coordinates --------------------
+
 
 @pytest.fixture(scope="module")
 def drive(tmp_path_factory):
@@ -165,11 +183,14 @@ def _edit_pos(root, name, edit):
 
 def test_pos_of_another_week_is_refused(drive, capsys):
     """The .pos shifted by +7 days (same seconds of week): today the same answer, exit 0."""
+
     def later(tok):
         y, m, d = (int(v) for v in tok[0].split("/"))
         import datetime
+
         day = datetime.date(y, m, d) + datetime.timedelta(days=7)
         return [day.strftime("%Y/%m/%d")] + tok[1:]
+
     pos = _edit_pos(drive, "week.pos", later)
     err = _refused(_drive_config(drive, "week", gnsspath=pos), capsys)
     assert "week.pos is in GPS week 2375" in err and "week 2374" in err and "imu_1934.csv.tag" in err
@@ -195,14 +216,21 @@ def test_a_pos_that_crosses_into_the_next_week_is_moved_to_the_imus_week(drive):
     """IMU (TIMETAG) from 604700 s of week 2374, GNSS from 0 s of week 2375: the GNSS times go
     to 604800 s + their seconds of the next week, and the spans overlap."""
     si = nio.load_config(drive / "config.yaml").si()
-    imu = nio.ImuData(t=604700.0 + 0.02 * np.arange(1, 10001), dtheta=np.zeros((10000, 3)),
-                      dvel=np.zeros((10000, 3)))
+    imu = nio.ImuData(
+        t=604700.0 + 0.02 * np.arange(1, 10001), dtheta=np.zeros((10000, 3)), dvel=np.zeros((10000, 3))
+    )
     t = np.arange(0.0, 50.0)
-    g = nio.GnssData(t=t, lat_rad=np.full(50, 0.7), lon_rad=np.full(50, -1.8), h=np.zeros(50),
-                     std_ned=np.full((50, 3), 0.01))
+    g = nio.GnssData(
+        t=t,
+        lat_rad=np.full(50, 0.7),
+        lon_rad=np.full(50, -1.8),
+        h=np.zeros(50),
+        std_ned=np.full((50, 3), 0.01),
+    )
     ones = np.ones(50, bool)
-    ep = _data.GnssEpochs(gnss=g, q=np.ones(50, np.int64), selected=ones, used=ones,
-                          in_outage=~ones, held=~ones, week=2375)
+    ep = _data.GnssEpochs(
+        gnss=g, q=np.ones(50, np.int64), selected=ones, used=ones, in_outage=~ones, held=~ones, week=2375
+    )
     moved = _data.check_overlap(si, imu, ep, imu_week=2374)
     np.testing.assert_array_equal(moved.gnss.t, t + 604800.0)
     assert moved.week == 2374

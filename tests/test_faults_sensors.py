@@ -33,12 +33,16 @@ def _run(root, name, capsys, *, truth=True, dtheta=None, dvel=None, **changes):
     (exit status, stderr, summary)."""
     if dtheta is not None or dvel is not None:
         imu = nio.read_imu_text(root / "imu.txt")
-        nio.write_imu_text(root / f"{name}.txt", nio.ImuData(
-            t=imu.t, dtheta=imu.dtheta if dtheta is None else dtheta(imu.dtheta.copy()),
-            dvel=imu.dvel if dvel is None else dvel(imu.dvel.copy())))
+        nio.write_imu_text(
+            root / f"{name}.txt",
+            nio.ImuData(
+                t=imu.t,
+                dtheta=imu.dtheta if dtheta is None else dtheta(imu.dtheta.copy()),
+                dvel=imu.dvel if dvel is None else dvel(imu.dvel.copy()),
+            ),
+        )
         changes["imupath"] = root / f"{name}.txt"
-    cfg = nio.load_config(root / "config.yaml").replace(outputpath=root / name, filter="ekf",
-                                                         **changes)
+    cfg = nio.load_config(root / "config.yaml").replace(outputpath=root / name, filter="ekf", **changes)
     nio.write_config(root / f"{name}.yaml", cfg)
     args = ["run", str(root / f"{name}.yaml")] + (["--truth", str(root / "truth.nav")] if truth else [])
     status = cli.main(args)
@@ -51,8 +55,14 @@ def test_clean_flight_passes_every_check(flight, capsys):
     status, err, summary = _run(flight, "clean", capsys)
     assert status == 0, err
     assert summary["failed_checks"] == []
-    assert {"specific_force", "gyro_at_rest", "tilt_at_rest", "yaw_rate", "nis_and_rejections",
-            "nees"} <= set(summary["checks"])
+    assert {
+        "specific_force",
+        "gyro_at_rest",
+        "tilt_at_rest",
+        "yaw_rate",
+        "nis_and_rejections",
+        "nees",
+    } <= set(summary["checks"])
     assert summary["checks"]["yaw_rate"]["value"] == pytest.approx(1.0, abs=0.05)
 
 
@@ -90,8 +100,9 @@ def test_lever_arm_sign_flipped_fails_against_the_truth(flight, capsys):
 
 
 def test_imu_rolled_by_90_deg_fails_in_summary(flight, capsys):
-    status, err, summary = _run(flight, "roll90", capsys, dtheta=lambda d: d @ ROLL90.T,
-                                dvel=lambda d: d @ ROLL90.T)
+    status, err, summary = _run(
+        flight, "roll90", capsys, dtheta=lambda d: d @ ROLL90.T, dvel=lambda d: d @ ROLL90.T
+    )
     assert status == 3, err
     assert "tilt_at_rest" in summary["failed_checks"] and "imumount" in err
 
@@ -134,8 +145,9 @@ def test_real_drive_passes_every_check(drive, capsys):
     status, err, summary = _drive(drive, "clean", capsys)
     assert status == 0, err
     assert summary["failed_checks"] == []
-    assert {"specific_force", "gyro_at_rest", "tilt_at_rest", "yaw_rate",
-            "nis_and_rejections"} <= set(summary["checks"])
+    assert {"specific_force", "gyro_at_rest", "tilt_at_rest", "yaw_rate", "nis_and_rejections"} <= set(
+        summary["checks"]
+    )
 
 
 def test_real_drive_mounting_rolled_by_90_deg_fails(drive, capsys):

@@ -18,13 +18,25 @@ P0 = np.diag([0.5, 0.5, 0.2, 0.2])
 
 
 def a_np(x):
-    return np.array([x[0] + DT * x[2], x[1] + DT * x[3],
-                     x[2] - DT * np.sin(x[0]), x[3] - DT * 0.5 * x[2] * x[3] / (1 + x[2] ** 2)])
+    return np.array(
+        [
+            x[0] + DT * x[2],
+            x[1] + DT * x[3],
+            x[2] - DT * np.sin(x[0]),
+            x[3] - DT * 0.5 * x[2] * x[3] / (1 + x[2] ** 2),
+        ]
+    )
 
 
 def a_jnp(x):
-    return jnp.stack([x[0] + DT * x[2], x[1] + DT * x[3],
-                      x[2] - DT * jnp.sin(x[0]), x[3] - DT * 0.5 * x[2] * x[3] / (1 + x[2] ** 2)])
+    return jnp.stack(
+        [
+            x[0] + DT * x[2],
+            x[1] + DT * x[3],
+            x[2] - DT * jnp.sin(x[0]),
+            x[3] - DT * 0.5 * x[2] * x[3] / (1 + x[2] ** 2),
+        ]
+    )
 
 
 def h_np(x):
@@ -95,9 +107,11 @@ def test_additive_noise_flag_changes_nothing_but_the_work(filt):
     flagged = jaxnav.Model(lambda x, w, u: a_jnp(x) + w, h_jnp, Q, R, additive_noise=True)
     r1 = jaxnav.run_filter(filt, MODEL, M0, P0, zs)
     r2 = jaxnav.run_filter(filt, flagged, M0, P0, zs)
-    tree_allclose((r1.mean, r1.cov, r1.log_likelihood), (r2.mean, r2.cov, r2.log_likelihood),
-                  rtol=1e-12, atol=1e-12)
-    bad = jaxnav.Model(lambda x, w, u: a_jnp(x) + jnp.concatenate([w, w]), h_jnp, Q[:2, :2], R,
-                       additive_noise=True)
+    tree_allclose(
+        (r1.mean, r1.cov, r1.log_likelihood), (r2.mean, r2.cov, r2.log_likelihood), rtol=1e-12, atol=1e-12
+    )
+    bad = jaxnav.Model(
+        lambda x, w, u: a_jnp(x) + jnp.concatenate([w, w]), h_jnp, Q[:2, :2], R, additive_noise=True
+    )
     with pytest.raises(ValueError, match=r"additive_noise=True\)` needs Q of the tangent size \(4, 4\)"):
         jaxnav.run_filter(filt, bad, M0, P0, zs)

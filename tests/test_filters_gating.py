@@ -51,13 +51,18 @@ def test_gate_equals_brute_force_reference(name, reset):
     gate = 0.999
     obs = jaxnav.Observation(lambda x: H @ x, p["R"], gate=gate, gate_reset=reset)
     model = jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + B @ w, Q=p["Q"], observations=(obs,))
-    filt = {"ekf": jaxnav.EKF(), "ckf": jaxnav.CKF(), "ackf": jaxnav.CKF(augmented=True),
-            "ukf": jaxnav.UKF()}[name]
+    filt = {
+        "ekf": jaxnav.EKF(),
+        "ckf": jaxnav.CKF(),
+        "ackf": jaxnav.CKF(augmented=True),
+        "ukf": jaxnav.UKF(),
+    }[name]
     m0, P0 = np.zeros(3), np.eye(3)
     res = jaxnav.run_filter(filt, model, m0, P0, (zs,), us, (has_z,))
     thr = stats.chi2.ppf(gate, 2)
-    ref_m, ref_rej = _gated_kf(p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs, has_z,
-                               p["Bu"], us, thr, reset)
+    ref_m, ref_rej = _gated_kf(
+        p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs, has_z, p["Bu"], us, thr, reset
+    )
     np.testing.assert_array_equal(np.asarray(res.rejected[0]), ref_rej)
     assert ref_rej.sum() >= 3  # the outliers are there and caught
     tree_allclose(res.mean, ref_m, rtol=1e-9, atol=1e-9)
@@ -80,8 +85,7 @@ def test_recovers_after_a_true_jump():
     rej = np.asarray(res.rejected[0])
     np.testing.assert_array_equal(np.flatnonzero(rej), [k_jump, k_jump + 1, k_jump + 2])
     assert abs(float(res.mean[-1, 0]) - 5.0) < 0.05
-    locked = jaxnav.run_filter(jaxnav.EKF(), _jump_model(0.9999, None), np.zeros(1), np.eye(1) * 0.01,
-                               (zs,))
+    locked = jaxnav.run_filter(jaxnav.EKF(), _jump_model(0.9999, None), np.zeros(1), np.eye(1) * 0.01, (zs,))
     assert np.all(np.asarray(locked.rejected[0])[k_jump:]) and abs(float(locked.mean[-1, 0])) < 0.05
 
 
@@ -94,8 +98,9 @@ def test_accepts_after_a_long_outage():
     has[-1] = True
     zs = np.zeros((T, 1))
     zs[-1] = 0.5  # 0.5 m after 395 steps of a random walk with sigma 0.01 per step (0.2 m)
-    res = jaxnav.run_filter(jaxnav.CKF(), _jump_model(0.999, None), np.zeros(1), np.eye(1) * 0.01,
-                            (zs,), has_z=(has,))
+    res = jaxnav.run_filter(
+        jaxnav.CKF(), _jump_model(0.999, None), np.zeros(1), np.eye(1) * 0.01, (zs,), has_z=(has,)
+    )
     assert not np.asarray(res.rejected[0]).any()
     assert float(res.mean[-1, 0]) > 0.3
 

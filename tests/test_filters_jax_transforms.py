@@ -32,10 +32,13 @@ def test_jit_equals_no_jit(name):
     filt = FILTERS[name][0]
     zs, has_z = nonadditive_data(T=30)
     eager = jaxnav.run_filter(filt, _model(), NONADD_M0, NONADD_P0, zs, has_z=has_z)
-    jitted = jax.jit(lambda z: jaxnav.run_filter(filt, _model(), NONADD_M0, NONADD_P0, z,
-                                                 has_z=has_z))(zs)
-    tree_allclose((eager.mean, eager.cov, eager.log_likelihood),
-                  (jitted.mean, jitted.cov, jitted.log_likelihood), rtol=1e-12, atol=1e-12)
+    jitted = jax.jit(lambda z: jaxnav.run_filter(filt, _model(), NONADD_M0, NONADD_P0, z, has_z=has_z))(zs)
+    tree_allclose(
+        (eager.mean, eager.cov, eager.log_likelihood),
+        (jitted.mean, jitted.cov, jitted.log_likelihood),
+        rtol=1e-12,
+        atol=1e-12,
+    )
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -52,16 +55,19 @@ def test_vmap_equals_loop(name):
     batched = jax.vmap(run)(zs, m0s)
     for i in range(4):
         single = run(zs[i], m0s[i])
-        tree_allclose((batched.mean[i], batched.cov[i], batched.log_likelihood[i]),
-                      (single.mean, single.cov, single.log_likelihood), rtol=1e-12, atol=1e-12)
+        tree_allclose(
+            (batched.mean[i], batched.cov[i], batched.log_likelihood[i]),
+            (single.mean, single.cov, single.log_likelihood),
+            rtol=1e-12,
+            atol=1e-12,
+        )
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_gradient_matches_central_differences(name):
     filt = FILTERS[name][0]
     zs, has_z = nonadditive_data(T=30)
-    theta0 = jnp.log(jnp.concatenate([jnp.diag(jnp.asarray(NONADD_Q)),
-                                      jnp.diag(jnp.asarray(NONADD_R))]))
+    theta0 = jnp.log(jnp.concatenate([jnp.diag(jnp.asarray(NONADD_Q)), jnp.diag(jnp.asarray(NONADD_R))]))
 
     def loglik(theta):
         model = _model(theta[:2], theta[2:])
@@ -69,8 +75,7 @@ def test_gradient_matches_central_differences(name):
 
     grad = jax.grad(loglik)(theta0)
     eps = 1e-5
-    fd = np.array([(loglik(theta0 + eps * e) - loglik(theta0 - eps * e)) / (2 * eps)
-                   for e in np.eye(4)])
+    fd = np.array([(loglik(theta0 + eps * e) - loglik(theta0 - eps * e)) / (2 * eps) for e in np.eye(4)])
     np.testing.assert_allclose(np.asarray(grad), fd, rtol=1e-6, atol=1e-6)
     assert np.all(np.abs(fd) > 1e-3)  # every parameter matters: the comparison is not vacuous
 
@@ -82,8 +87,9 @@ def test_gradient_with_respect_to_full_Q_matrix():
     filt = jaxnav.CKF(augmented=True)
 
     def loglik(Q, R):
-        return jaxnav.run_filter(filt, jaxnav.Model(nonadditive_f, range_bearing, Q, R),
-                                 NONADD_M0, NONADD_P0, zs, has_z=has_z).log_likelihood
+        return jaxnav.run_filter(
+            filt, jaxnav.Model(nonadditive_f, range_bearing, Q, R), NONADD_M0, NONADD_P0, zs, has_z=has_z
+        ).log_likelihood
 
     gQ, gR = jax.grad(loglik, argnums=(0, 1))(jnp.asarray(NONADD_Q), jnp.asarray(NONADD_R))
     h = 1e-6

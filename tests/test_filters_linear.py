@@ -20,8 +20,9 @@ def test_linear_model_equals_exact_kalman_filter(name, seed):
     m0, P0 = np.full(n, 0.3), np.diag(np.linspace(1.0, 2.0, n))
     res = jaxnav.run_filter(FILTERS[name][0], model, m0, P0, zs, us, has_z)
 
-    means, covs, ll = ref.run_kf(p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs,
-                                 has_z, B=p["Bu"], us=us)
+    means, covs, ll = ref.run_kf(
+        p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs, has_z, B=p["Bu"], us=us
+    )
     tree_allclose(res.mean, means, rtol=1e-10, atol=1e-10)
     tree_allclose(res.cov, covs, rtol=1e-10, atol=1e-10)
     assert abs(float(res.log_likelihood) - ll) < 1e-10 * max(1.0, abs(ll))
@@ -74,8 +75,17 @@ def test_time_varying_R_equals_reference():
         res = jaxnav.run_filter(filt, model, m0, P0, zs, us, has_z, Rs=Rs)
         mk, Pk, ll = m0, P0, 0.0
         for k in range(T):
-            mk, Pk, dll = ref.kf_step(mk, Pk, zs[k] if has_z[k] else None, us[k], p["A"], p["Bu"],
-                                      p["B"] @ p["Q"] @ p["B"].T, p["H"], Rs[k])
+            mk, Pk, dll = ref.kf_step(
+                mk,
+                Pk,
+                zs[k] if has_z[k] else None,
+                us[k],
+                p["A"],
+                p["Bu"],
+                p["B"] @ p["Q"] @ p["B"].T,
+                p["H"],
+                Rs[k],
+            )
             ll += dll
             tree_allclose(res.mean[k], mk, rtol=1e-10, atol=1e-10)
         assert abs(float(res.log_likelihood) - ll) < 1e-9

@@ -32,10 +32,12 @@ def _reference(name, zs, has_z):
     F, G, H = nonadditive_jacobians()
     args = (NONADD_Q, NONADD_R)
     if rule is None:
-        return ref.run_ekf(nonadditive_f_np, range_bearing_np, *args, F, G, H, NONADD_M0,
-                           NONADD_P0, zs, None, has_z)
-    return ref.run_sigma(rule, augmented, nonadditive_f_np, range_bearing_np, *args, G,
-                         NONADD_M0, NONADD_P0, zs, None, has_z)
+        return ref.run_ekf(
+            nonadditive_f_np, range_bearing_np, *args, F, G, H, NONADD_M0, NONADD_P0, zs, None, has_z
+        )
+    return ref.run_sigma(
+        rule, augmented, nonadditive_f_np, range_bearing_np, *args, G, NONADD_M0, NONADD_P0, zs, None, has_z
+    )
 
 
 @pytest.mark.parametrize("name", list(FILTERS))
@@ -76,8 +78,9 @@ def test_augmented_reuses_points_in_update():
 
 
 # In one step w[0] moves only the speed x[2] and w[1] only the heading x[3] (a true scope).
-SCOPED = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R,
-                      noise_scope=((0, 1, 2, 3), (1, 2, 3, 4)))
+SCOPED = jaxnav.Model(
+    nonadditive_f, range_bearing, NONADD_Q, NONADD_R, noise_scope=((0, 1, 2, 3), (1, 2, 3, 4))
+)
 
 
 @pytest.mark.parametrize("name", ["ackf", "aukf", "ackf5", "ekf", "ckf", "ukf"])
@@ -111,8 +114,7 @@ def test_process_jacobians_match_jacfwd(model, state):
     m = jnp.asarray(NONADD_M0) + jnp.array([0.3, -0.2, 0.4, 0.1])
     f0, F, G = jax.jit(lambda m: _process_jacobians(model, m, None, state=state, noise=True))(m)
     J = jax.jacfwd(lambda v: nonadditive_f(m + v[:4], v[4:], None))(jnp.zeros(6))
-    np.testing.assert_allclose(np.asarray(f0), np.asarray(nonadditive_f(m, jnp.zeros(2), None)),
-                               rtol=1e-15)
+    np.testing.assert_allclose(np.asarray(f0), np.asarray(nonadditive_f(m, jnp.zeros(2), None)), rtol=1e-15)
     np.testing.assert_allclose(np.asarray(G), np.asarray(J[:, 4:]), rtol=1e-13, atol=1e-15)
     F_cf, G_cf, _ = nonadditive_jacobians()
     np.testing.assert_allclose(np.asarray(G), G_cf(np.asarray(m), None), rtol=1e-12, atol=1e-15)
@@ -140,7 +142,9 @@ class _WithColumns(_WithPoints):
         return jax.vmap(nonadditive_f, in_axes=(1, 1, None), out_axes=1)(X, W, u)
 
 
-@pytest.mark.parametrize("f", [nonadditive_f, _WithPoints(), _WithColumns()], ids=["plain", "points", "columns"])
+@pytest.mark.parametrize(
+    "f", [nonadditive_f, _WithPoints(), _WithColumns()], ids=["plain", "points", "columns"]
+)
 def test_propagate_columns_is_f_at_each_column(f):
     """``Model.propagate_columns`` (the sigma-point filters' call) is ``f`` at each column of the
     points, whichever form the process provides (``columns``, ``points`` or none); and the

@@ -73,10 +73,17 @@ def test_single_observation_forms_agree():
     one-entry tuples give the same filter."""
     zs, has_z = nonadditive_data(T=30)
     filt = jaxnav.CKF(augmented=True)
-    a = jaxnav.run_filter(filt, jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R),
-                          NONADD_M0, NONADD_P0, zs, has_z=has_z)
-    model_b = jaxnav.Model(nonadditive_f, Q=NONADD_Q,
-                           observations=(jaxnav.Observation(range_bearing, NONADD_R),))
+    a = jaxnav.run_filter(
+        filt,
+        jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R),
+        NONADD_M0,
+        NONADD_P0,
+        zs,
+        has_z=has_z,
+    )
+    model_b = jaxnav.Model(
+        nonadditive_f, Q=NONADD_Q, observations=(jaxnav.Observation(range_bearing, NONADD_R),)
+    )
     b = jaxnav.run_filter(filt, model_b, NONADD_M0, NONADD_P0, (zs,), has_z=(has_z,))
     tree_allclose(a.mean, b.mean, rtol=0, atol=0)
     tree_allclose(a.innovation, b.innovation[0], rtol=0, atol=0)
@@ -90,8 +97,13 @@ def test_augmented_second_update_draws_fresh_points():
     filt = jaxnav.CKF(augmented=True)
     h2 = lambda x: jnp.stack([x[2] * jnp.cos(x[3])])  # noqa: E731  (a speed-like sensor)
     R2 = np.array([[0.05**2]])
-    model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R,
-                         observations=(jaxnav.Observation(h2, R2, name="speed"),))
+    model = jaxnav.Model(
+        nonadditive_f,
+        range_bearing,
+        NONADD_Q,
+        NONADD_R,
+        observations=(jaxnav.Observation(h2, R2, name="speed"),),
+    )
     obs1, obs2 = model.observations
     m, P = jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0)
     z1, z2 = jnp.array([11.0, -0.4]), jnp.array([4.8])
@@ -121,9 +133,14 @@ def test_augmented_second_update_draws_fresh_points():
 def test_multi_observation_errors_name_the_entry():
     p, zs, us, has1, has2 = _two_sensor_linear()
     H = jnp.asarray(p["H"])
-    model = jaxnav.Model(lambda x, w, u: x + jnp.asarray(p["B"]) @ w, Q=p["Q"],
-                         observations=(jaxnav.Observation(lambda x: H[:2] @ x, p["R"][:2, :2]),
-                                       jaxnav.Observation(lambda x: H[2:] @ x, p["R"][2:, 2:], "b")))
+    model = jaxnav.Model(
+        lambda x, w, u: x + jnp.asarray(p["B"]) @ w,
+        Q=p["Q"],
+        observations=(
+            jaxnav.Observation(lambda x: H[:2] @ x, p["R"][:2, :2]),
+            jaxnav.Observation(lambda x: H[2:] @ x, p["R"][2:, 2:], "b"),
+        ),
+    )
     m0, P0 = np.zeros(3), np.eye(3)
     with pytest.raises(ValueError, match="the model has 2 observations; pass zs, has_z"):
         jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, zs[:, :2])
@@ -131,10 +148,15 @@ def test_multi_observation_errors_name_the_entry():
         jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, (zs[:, :2], zs[:, :2]))
     bad = zs[:, 2:].copy()
     bad[0] = np.nan
-    with pytest.raises(ValueError, match=r"zs\[1\]=...\)` has non-finite entries on steps where "
-                       r"`has_z\[1\]` is True"):
+    with pytest.raises(
+        ValueError,
+        match=r"zs\[1\]=...\)` has non-finite entries on steps where "
+        r"`has_z\[1\]` is True",
+    ):
         jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, (zs[:, :2], bad), has_z=(has1, np.ones(45, bool)))
-    res = jaxnav.run_filter(jaxnav.EKF(), model, m0, P0, (zs[:, :2], bad), has_z=(has1, has2 & (np.arange(45) > 0)))
+    res = jaxnav.run_filter(
+        jaxnav.EKF(), model, m0, P0, (zs[:, :2], bad), has_z=(has1, has2 & (np.arange(45) > 0))
+    )
     assert bool(res.ok)
 
 
@@ -148,9 +170,21 @@ def test_save_every_and_accumulate_match_the_full_run():
     m0, P0 = jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0)
     zc = jnp.where(jnp.asarray(has_z)[:, None], jnp.asarray(zs), 0.0)
     sq = lambda acc, out, a: acc + jnp.sum(out.mean**2) * a  # noqa: E731
-    res = jax.jit(lambda z: filter_scan(
-        filt, model, m0, P0, z, None, jnp.asarray(has_z), aux=jnp.ones(47),
-        save=Save(fn=lambda out, a: out.mean, every=5), accumulate=sq, acc0=jnp.zeros(())))(zc)
+    res = jax.jit(
+        lambda z: filter_scan(
+            filt,
+            model,
+            m0,
+            P0,
+            z,
+            None,
+            jnp.asarray(has_z),
+            aux=jnp.ones(47),
+            save=Save(fn=lambda out, a: out.mean, every=5),
+            accumulate=sq,
+            acc0=jnp.zeros(()),
+        )
+    )(zc)
     keep = list(range(4, 47, 5)) + [46]
     tree_allclose(res.saved, full.mean[np.array(keep)], rtol=1e-12, atol=1e-12)
     tree_allclose(res.acc, jnp.sum(full.mean**2), rtol=1e-12, atol=1e-12)
@@ -175,9 +209,18 @@ def test_save_every_traces_the_step_once():
             return nonadditive_f(x, w, u)
 
         model = jaxnav.Model(f, range_bearing, NONADD_Q, NONADD_R)
-        jax.jit(lambda z: filter_scan(filt, model, jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0), z,
-                                      None, jnp.asarray(has_z), save=Save(fn=lambda out, a: out.mean,
-                                                                          every=every))).lower(zc)
+        jax.jit(
+            lambda z: filter_scan(
+                filt,
+                model,
+                jnp.asarray(NONADD_M0),
+                jnp.asarray(NONADD_P0),
+                z,
+                None,
+                jnp.asarray(has_z),
+                save=Save(fn=lambda out, a: out.mean, every=every),
+            )
+        ).lower(zc)
         return len(calls)
 
     assert traces(1) >= 1
@@ -194,8 +237,17 @@ def test_checkpointed_scan_same_value_and_gradient(checkpoint):
     @jax.jit
     def ll(r):
         model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, jnp.diag(r**2))
-        return filter_scan(filt, model, jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0), zc, None,
-                           jnp.asarray(has_z), save=None, checkpoint=checkpoint).log_likelihood
+        return filter_scan(
+            filt,
+            model,
+            jnp.asarray(NONADD_M0),
+            jnp.asarray(NONADD_P0),
+            zc,
+            None,
+            jnp.asarray(has_z),
+            save=None,
+            checkpoint=checkpoint,
+        ).log_likelihood
 
     r0 = jnp.sqrt(jnp.diag(jnp.asarray(NONADD_R)))
     v, g = jax.value_and_grad(ll)(r0)
@@ -216,13 +268,25 @@ def test_learning_loss_accepts_several_observations():
     A, B, Bu, H = (jnp.asarray(p[k]) for k in ("A", "B", "Bu", "H"))
 
     def model_fn(v):
-        return jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + B @ w, Q=p["Q"], observations=(
-            jaxnav.Observation(lambda x: H[:2] @ x, jnp.diag(v["r"] ** 2)),
-            jaxnav.Observation(lambda x: H[2:] @ x, p["R"][2:, 2:])))
+        return jaxnav.Model(
+            lambda x, w, u: A @ x + Bu @ u + B @ w,
+            Q=p["Q"],
+            observations=(
+                jaxnav.Observation(lambda x: H[:2] @ x, jnp.diag(v["r"] ** 2)),
+                jaxnav.Observation(lambda x: H[2:] @ x, p["R"][2:, 2:]),
+            ),
+        )
 
     params = {"r": learn.Positive.of(jnp.array([0.4, 0.5]))}
     seq = learn.Sequence(np.zeros(3), np.eye(3), (zs[:, :2], zs[:, 2:]), us, (has1, has2))
     nll = learn.negative_log_likelihood(params, model_fn, jaxnav.CKF(augmented=True), seq, chunk_size=10)
-    res = jaxnav.run_filter(jaxnav.CKF(augmented=True), model_fn({"r": jnp.array([0.4, 0.5])}),
-                            np.zeros(3), np.eye(3), (zs[:, :2], zs[:, 2:]), us, (has1, has2))
+    res = jaxnav.run_filter(
+        jaxnav.CKF(augmented=True),
+        model_fn({"r": jnp.array([0.4, 0.5])}),
+        np.zeros(3),
+        np.eye(3),
+        (zs[:, :2], zs[:, 2:]),
+        us,
+        (has1, has2),
+    )
     tree_allclose(nll, -res.log_likelihood, rtol=1e-11, atol=1e-11)

@@ -92,22 +92,23 @@ def test_numpy_rts_equals_the_batch_posterior():
         mean.append(x)
         for i in range(k + 1):
             C = Ak[k + 1] @ P0 @ Ak[i + 1].T + sum(Ak[k - j] @ Qx @ Ak[i - j].T for j in range(i + 1))
-            cov[n * k:n * k + n, n * i:n * i + n] = C
-            cov[n * i:n * i + n, n * k:n * k + n] = C.T
+            cov[n * k : n * k + n, n * i : n * i + n] = C
+            cov[n * i : n * i + n, n * k : n * k + n] = C.T
     mean = np.concatenate(mean)
     rows = [k for k in range(T) if has[k]]
     Hs = np.zeros((2 * len(rows), n * T))
     for r, k in enumerate(rows):
-        Hs[2 * r:2 * r + 2, n * k:n * k + n] = H
+        Hs[2 * r : 2 * r + 2, n * k : n * k + n] = H
     z = np.concatenate([zs[k] - D @ us[k] for k in rows])
     S = Hs @ cov @ Hs.T + np.kron(np.eye(len(rows)), R)
     K = cov @ Hs.T @ np.linalg.inv(S)
     post_m = mean + K @ (z - Hs @ mean)
     post_P = cov - K @ S @ K.T
     for k in range(T):
-        np.testing.assert_allclose(ms[k], post_m[n * k:n * k + n], rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(Ps[k], post_P[n * k:n * k + n, n * k:n * k + n], rtol=1e-10,
-                                   atol=1e-10)
+        np.testing.assert_allclose(ms[k], post_m[n * k : n * k + n], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            Ps[k], post_P[n * k : n * k + n, n * k : n * k + n], rtol=1e-10, atol=1e-10
+        )
 
 
 # ---- linear-Gaussian models: every filter is the exact RTS smoother ----------------------
@@ -132,32 +133,62 @@ def _additive_problem(T=17):
         z1[k] = H1 @ x + rng.multivariate_normal(np.zeros(2), R1)
         z2[k] = H2 @ x + D2 @ us[k] + np.sqrt(Rs2[k, 0]) * rng.standard_normal(1)
     has1 = rng.uniform(size=T) > 0.3
-    has2 = (np.arange(T) % 3 == 1)
+    has2 = np.arange(T) % 3 == 1
     has1[-1] = False  # the last step only predicts (smoothed = filtered there)
-    return dict(A=A, Bu=Bu, Q=Q, H1=H1, R1=R1, H2=H2, D2=D2, R2=R2, us=us, z1=z1, z2=z2,
-                has1=has1, has2=has2, Rs2=Rs2, m0=np.array([0.2, -0.1, 0.4]),
-                P0=np.diag([1.0, 0.5, 2.0]))
+    return dict(
+        A=A,
+        Bu=Bu,
+        Q=Q,
+        H1=H1,
+        R1=R1,
+        H2=H2,
+        D2=D2,
+        R2=R2,
+        us=us,
+        z1=z1,
+        z2=z2,
+        has1=has1,
+        has2=has2,
+        Rs2=Rs2,
+        m0=np.array([0.2, -0.1, 0.4]),
+        P0=np.diag([1.0, 0.5, 2.0]),
+    )
 
 
 def _additive_model(p):
     A, Bu, H1, H2, D2 = (jnp.asarray(p[k]) for k in ("A", "Bu", "H1", "H2", "D2"))
     o1 = jaxnav.Observation(lambda x: H1 @ x, p["R1"], name="pair")
-    o2 = jaxnav.Observation(lambda x, u: H2 @ x + D2 @ u, p["R2"], name="with_input",
-                            uses_input=True)
-    return jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + w, Q=p["Q"], observations=(o1, o2),
-                        additive_noise=True)
+    o2 = jaxnav.Observation(lambda x, u: H2 @ x + D2 @ u, p["R2"], name="with_input", uses_input=True)
+    return jaxnav.Model(
+        lambda x, w, u: A @ x + Bu @ u + w, Q=p["Q"], observations=(o1, o2), additive_noise=True
+    )
 
 
 @pytest.mark.parametrize("name", SEVEN)
 def test_linear_additive_equals_exact_rts(name):
     p = _additive_problem()
-    res = jaxnav.rts_smoother(FILTERS[name][0], _additive_model(p), p["m0"], p["P0"],
-                              (p["z1"], p["z2"]), p["us"], (p["has1"], p["has2"]),
-                              Rs=(None, p["Rs2"]))
-    ms, Ps, mf, Pf, ll = np_rts(p["A"], p["Bu"], p["Q"],
-                                [(p["H1"], np.zeros((2, 1)), p["R1"]), (p["H2"], p["D2"], p["R2"])],
-                                p["m0"], p["P0"], [p["z1"], p["z2"]], p["us"], [p["has1"], p["has2"]],
-                                [None, p["Rs2"]])
+    res = jaxnav.rts_smoother(
+        FILTERS[name][0],
+        _additive_model(p),
+        p["m0"],
+        p["P0"],
+        (p["z1"], p["z2"]),
+        p["us"],
+        (p["has1"], p["has2"]),
+        Rs=(None, p["Rs2"]),
+    )
+    ms, Ps, mf, Pf, ll = np_rts(
+        p["A"],
+        p["Bu"],
+        p["Q"],
+        [(p["H1"], np.zeros((2, 1)), p["R1"]), (p["H2"], p["D2"], p["R2"])],
+        p["m0"],
+        p["P0"],
+        [p["z1"], p["z2"]],
+        p["us"],
+        [p["has1"], p["has2"]],
+        [None, p["Rs2"]],
+    )
     tree_allclose(res.smoothed.mean, ms, rtol=1e-10, atol=1e-10)
     tree_allclose(res.smoothed.cov, Ps, rtol=1e-10, atol=1e-10)
     tree_allclose(res.filtered.mean, mf, rtol=1e-10, atol=1e-10)
@@ -180,8 +211,18 @@ def test_linear_nonadditive_equals_exact_rts(name):
     model = jaxnav.Model(lambda x, w, u: A @ x + Bu @ u + B @ w, lambda x: H @ x, p["Q"], p["R"])
     m0, P0 = np.full(3, 0.3), np.diag([1.0, 1.5, 2.0])
     res = jaxnav.rts_smoother(FILTERS[name][0], model, m0, P0, zs, us, has_z)
-    ms, Ps, _, _, ll = np_rts(p["A"], p["Bu"], p["B"] @ p["Q"] @ p["B"].T,
-                              [(p["H"], np.zeros((2, 1)), p["R"])], m0, P0, [zs], us, [has_z], [None])
+    ms, Ps, _, _, ll = np_rts(
+        p["A"],
+        p["Bu"],
+        p["B"] @ p["Q"] @ p["B"].T,
+        [(p["H"], np.zeros((2, 1)), p["R"])],
+        m0,
+        P0,
+        [zs],
+        us,
+        [has_z],
+        [None],
+    )
     tree_allclose(res.smoothed.mean, ms, rtol=1e-10, atol=1e-10)
     tree_allclose(res.smoothed.cov, Ps, rtol=1e-10, atol=1e-10)
     assert abs(float(res.log_likelihood) - ll) < 1e-10 * abs(ll)
@@ -196,8 +237,7 @@ def test_smoothing_predict_is_predict_plus_the_cross_covariance(name):
     filt, rule, augmented = FILTERS[name]
     model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R)
     m, P = jnp.asarray(NONADD_M0), jnp.asarray(NONADD_P0)
-    both = jax.jit(lambda m, P: (filt.predict(model, m, P, None),
-                                 filt.smoothing_predict(model, m, P, None)))
+    both = jax.jit(lambda m, P: (filt.predict(model, m, P, None), filt.smoothing_predict(model, m, P, None)))
     (m_p, P_p, _, ok), (m_s, P_s, C, ok_s) = both(m, P)
     np.testing.assert_array_equal(m_s, m_p)
     np.testing.assert_array_equal(P_s, P_p)
@@ -264,7 +304,7 @@ def test_blocks_equal_the_full_smoother(name):
         assert rej[4] and rej[5] and not rej[6]  # rejections, then a forced acceptance
         tree_allclose(full.filtered.mean, run.mean, rtol=1e-12, atol=1e-12)
         tree_allclose(full.filtered.cov, run.cov, rtol=1e-12, atol=1e-12)
-    for B in ([5, 6] if name == "ackf" else [1, 23]):
+    for B in [5, 6] if name == "ackf" else [1, 23]:
         res = jaxnav.rts_smoother(filt, *args, block=B, **kw)
         tree_allclose(res.smoothed, full.smoothed, rtol=1e-12, atol=1e-12)
         tree_allclose(res.filtered, full.filtered, rtol=1e-12, atol=1e-12)
@@ -309,10 +349,12 @@ def test_gradient_matches_finite_differences(name, block):
     wts = jnp.asarray(rng.standard_normal((T, 4)))
 
     def loss(theta):
-        model = jaxnav.Model(nonadditive_f, range_bearing, jnp.exp(theta[0]) * NONADD_Q,
-                             jnp.exp(theta[1]) * NONADD_R)
-        res = jaxnav.rts_smoother(FILTERS[name][0], model, NONADD_M0, NONADD_P0, zs,
-                                  has_z=has_z, block=block, throw=False)
+        model = jaxnav.Model(
+            nonadditive_f, range_bearing, jnp.exp(theta[0]) * NONADD_Q, jnp.exp(theta[1]) * NONADD_R
+        )
+        res = jaxnav.rts_smoother(
+            FILTERS[name][0], model, NONADD_M0, NONADD_P0, zs, has_z=has_z, block=block, throw=False
+        )
         var = jnp.diagonal(res.smoothed.cov, axis1=1, axis2=2)
         return jnp.sum(wts * res.smoothed.mean) + jnp.sum(var)
 
@@ -342,8 +384,11 @@ def test_smoothing_beats_filtering_on_a_nonlinear_model():
             zs[i, k] = range_bearing_np(x) + rng.multivariate_normal(np.zeros(2), 16 * NONADD_R)
     model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, 16 * NONADD_R)
     for filt in (jaxnav.EKF(), jaxnav.UKF(augmented=True)):
-        run = jax.jit(jax.vmap(lambda z, filt=filt: jaxnav.rts_smoother(
-            filt, model, NONADD_M0, NONADD_P0, z, throw=False)))
+        run = jax.jit(
+            jax.vmap(
+                lambda z, filt=filt: jaxnav.rts_smoother(filt, model, NONADD_M0, NONADD_P0, z, throw=False)
+            )
+        )
         res = run(jnp.asarray(zs))
         assert np.all(np.asarray(res.health) == 0)
         err_f = np.asarray(res.filtered.mean)[..., :2] - truth[..., :2]
@@ -387,10 +432,21 @@ def test_ekf_smoother_on_a_manifold_is_the_angle_smoother():
 
     model = jaxnav.Model(f, lambda x: jnp.arctan2(x[1:], x[:1]), [[q]], [[r]], space=Circle())
     th0, P0 = 0.05, np.array([[0.3]])
-    res = jaxnav.rts_smoother(jaxnav.EKF(), model, np.array([np.cos(th0), np.sin(th0)]), P0, zs,
-                              us, has_z, block=6)
-    ms, Ps, _, _, _ = np_rts(np.eye(1), np.eye(1), np.array([[q]]), [(np.eye(1), np.zeros((1, 1)),
-                             np.array([[r]]))], np.array([th0]), P0, [zs], us, [has_z], [None])
+    res = jaxnav.rts_smoother(
+        jaxnav.EKF(), model, np.array([np.cos(th0), np.sin(th0)]), P0, zs, us, has_z, block=6
+    )
+    ms, Ps, _, _, _ = np_rts(
+        np.eye(1),
+        np.eye(1),
+        np.array([[q]]),
+        [(np.eye(1), np.zeros((1, 1)), np.array([[r]]))],
+        np.array([th0]),
+        P0,
+        [zs],
+        us,
+        [has_z],
+        [None],
+    )
     mean = np.asarray(res.smoothed.mean)
     tree_allclose(np.arctan2(mean[:, 1], mean[:, 0]), ms[:, 0], rtol=1e-10, atol=1e-10)
     tree_allclose(res.smoothed.cov, Ps, rtol=1e-10, atol=1e-10)
@@ -400,10 +456,11 @@ def test_ekf_smoother_on_a_manifold_is_the_angle_smoother():
 # ---- input validation ----------------------------------------------------------------------
 def test_bad_arguments_are_refused():
     model = jaxnav.Model(nonadditive_f, range_bearing, NONADD_Q, NONADD_R)
-    call = functools.partial(jaxnav.rts_smoother, jaxnav.EKF(), model, NONADD_M0, NONADD_P0,
-                             np.zeros((6, 2)))
+    call = functools.partial(jaxnav.rts_smoother, jaxnav.EKF(), model, NONADD_M0, NONADD_P0, np.zeros((6, 2)))
     for bad in (0, -3, True):
-        with pytest.raises(ValueError, match=r"rts_smoother\(block=\.\.\.\)` must be None or an integer >= 1"):
+        with pytest.raises(
+            ValueError, match=r"rts_smoother\(block=\.\.\.\)` must be None or an integer >= 1"
+        ):
             call(block=bad)
     for bad in (0, False):
         with pytest.raises(ValueError, match=r"rts_smoother\(every=\.\.\.\)` must be an integer >= 1"):

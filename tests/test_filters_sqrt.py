@@ -31,8 +31,10 @@ PAIRS = {
     "ackf": (jaxnav.CKF(augmented=True, sqrt=True), jaxnav.CKF(augmented=True)),
     "ukf": (jaxnav.UKF(kappa=0.5, sqrt=True), jaxnav.UKF(kappa=0.5)),
     "ukf_small_alpha": (jaxnav.UKF(alpha=0.5, sqrt=True), jaxnav.UKF(alpha=0.5)),
-    "aukf_small_alpha": (jaxnav.UKF(alpha=0.5, augmented=True, sqrt=True),
-                         jaxnav.UKF(alpha=0.5, augmented=True)),
+    "aukf_small_alpha": (
+        jaxnav.UKF(alpha=0.5, augmented=True, sqrt=True),
+        jaxnav.UKF(alpha=0.5, augmented=True),
+    ),
     "ckf5": (jaxnav.CKF5(sqrt=True), jaxnav.CKF5()),
     "ackf5": (jaxnav.CKF5(augmented=True, sqrt=True), jaxnav.CKF5(augmented=True)),
 }
@@ -81,8 +83,9 @@ def test_linear_model_equals_exact_kalman_filter(name):
     assert filt.carries_factor()
     assert _negative_weights(filt, 5, 2) == (name in NEGATIVE)
     res = jaxnav.run_filter(filt, model, m0, P0, zs, us, has_z)
-    means, covs, ll = ref.run_kf(p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs,
-                                 has_z, B=p["Bu"], us=us)
+    means, covs, ll = ref.run_kf(
+        p["A"], p["B"] @ p["Q"] @ p["B"].T, p["H"], p["R"], m0, P0, zs, has_z, B=p["Bu"], us=us
+    )
     tree_allclose(res.mean, means, rtol=1e-10, atol=1e-10)
     tree_allclose(res.cov, covs, rtol=1e-10, atol=1e-10)
     assert abs(float(res.log_likelihood) - ll) < 1e-10 * max(1.0, abs(ll))
@@ -99,16 +102,20 @@ def _nonadd_model(Q=NONADD_Q, R=NONADD_R):
 _DEFAULT = ["ekf", *NEGATIVE]
 
 
-@pytest.mark.parametrize("name", [n if n in _DEFAULT else pytest.param(n, marks=pytest.mark.slow)
-                                  for n in PAIRS])
+@pytest.mark.parametrize(
+    "name", [n if n in _DEFAULT else pytest.param(n, marks=pytest.mark.slow) for n in PAIRS]
+)
 def test_equals_covariance_form_on_a_nonlinear_model(name):
     sq, cov = PAIRS[name]
     zs, has_z = nonadditive_data(T=50)
     a = jaxnav.run_filter(sq, _nonadd_model(), NONADD_M0, NONADD_P0, zs, has_z=has_z)
     b = jaxnav.run_filter(cov, _nonadd_model(), NONADD_M0, NONADD_P0, zs, has_z=has_z)
-    tree_allclose((a.mean, a.cov, a.pred_mean, a.pred_cov, a.innovation, a.innovation_cov, a.nis),
-                  (b.mean, b.cov, b.pred_mean, b.pred_cov, b.innovation, b.innovation_cov, b.nis),
-                  rtol=1e-10, atol=1e-12)
+    tree_allclose(
+        (a.mean, a.cov, a.pred_mean, a.pred_cov, a.innovation, a.innovation_cov, a.nis),
+        (b.mean, b.cov, b.pred_mean, b.pred_cov, b.innovation, b.innovation_cov, b.nis),
+        rtol=1e-10,
+        atol=1e-12,
+    )
     assert abs(float(a.log_likelihood - b.log_likelihood)) < 1e-10 * abs(float(b.log_likelihood))
     assert bool(a.ok)
 
@@ -121,8 +128,9 @@ def test_jit_vmap_and_gradient():
 
     def loglik(log_q0, z):
         Q = jnp.diag(jnp.stack([jnp.exp(log_q0), jnp.asarray(NONADD_Q[1, 1])]))
-        return jaxnav.run_filter(filt, _nonadd_model(Q=Q), NONADD_M0, NONADD_P0, z, has_z=has_z,
-                                 throw=False).log_likelihood
+        return jaxnav.run_filter(
+            filt, _nonadd_model(Q=Q), NONADD_M0, NONADD_P0, z, has_z=has_z, throw=False
+        ).log_likelihood
 
     x0 = jnp.log(jnp.asarray(NONADD_Q[0, 0]))
     eager = [float(loglik(x0, z)) for z in batch]
@@ -136,11 +144,16 @@ def test_jit_vmap_and_gradient():
 
 
 # ---- smoother ----------------------------------------------------------------------------
-@pytest.mark.parametrize("name, block", [
-    ("ukf_small_alpha", 7), ("ekf", None),
-    pytest.param("ukf_small_alpha", None, marks=pytest.mark.slow),
-    pytest.param("ackf", 7, marks=pytest.mark.slow),
-    pytest.param("ackf5", None, marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "name, block",
+    [
+        ("ukf_small_alpha", 7),
+        ("ekf", None),
+        pytest.param("ukf_small_alpha", None, marks=pytest.mark.slow),
+        pytest.param("ackf", 7, marks=pytest.mark.slow),
+        pytest.param("ackf5", None, marks=pytest.mark.slow),
+    ],
+)
 def test_square_root_smoother_equals_the_covariance_form(name, block):
     """The square-root RTS smoother (factor recursion, negative weights by downdates) against
     the covariance-form smoother, unblocked and blocked."""
@@ -149,9 +162,12 @@ def test_square_root_smoother_equals_the_covariance_form(name, block):
     args = (_nonadd_model(), NONADD_M0, NONADD_P0, zs)
     a = jaxnav.rts_smoother(sq, *args, has_z=has_z, block=block)
     b = jaxnav.rts_smoother(cov, *args, has_z=has_z, block=block)
-    tree_allclose((a.smoothed.mean, a.smoothed.cov, a.filtered.cov, a.log_likelihood),
-                  (b.smoothed.mean, b.smoothed.cov, b.filtered.cov, b.log_likelihood),
-                  rtol=1e-10, atol=1e-12)
+    tree_allclose(
+        (a.smoothed.mean, a.smoothed.cov, a.filtered.cov, a.log_likelihood),
+        (b.smoothed.mean, b.smoothed.cov, b.filtered.cov, b.log_likelihood),
+        rtol=1e-10,
+        atol=1e-12,
+    )
     assert bool(a.ok)
     assert float(jnp.max(jnp.abs(b.smoothed.cov - b.filtered.cov))) > 1e-2  # smoothing matters
 
@@ -174,8 +190,9 @@ def test_registry_names_and_carry_conversions():
     P = jnp.asarray([[2.0, 0.3], [0.3, 1.0]])
     L = f.carry_from_cov(P)
     np.testing.assert_allclose(np.asarray(L), np.linalg.cholesky(np.asarray(P)), rtol=1e-14)
-    np.testing.assert_allclose(np.asarray(f.cov_from_carry(f.scale_carry(L, 3.0))),
-                               3.0 * np.asarray(P), rtol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(f.cov_from_carry(f.scale_carry(L, 3.0))), 3.0 * np.asarray(P), rtol=1e-14
+    )
 
 
 # ---- float32 on an ill-conditioned model -------------------------------------------------
@@ -194,17 +211,20 @@ def _ill_conditioned(T=50):
     return A, H, Q, R, np.diag([1e6, 1e6]), np.array(zs)
 
 
-@pytest.mark.parametrize("sq, cov", [(jaxnav.SqrtEKF(), jaxnav.EKF()),
-                                     (jaxnav.CKF(augmented=True, sqrt=True),
-                                      jaxnav.CKF(augmented=True))], ids=["ekf", "ackf"])
+@pytest.mark.parametrize(
+    "sq, cov",
+    [(jaxnav.SqrtEKF(), jaxnav.EKF()), (jaxnav.CKF(augmented=True, sqrt=True), jaxnav.CKF(augmented=True))],
+    ids=["ekf", "ackf"],
+)
 def test_float32_square_root_stays_healthy_where_the_covariance_form_fails(sq, cov):
     A, H, Q, R, P0, zs = _ill_conditioned()
     means, covs, ll = ref.run_kf(A, Q, H, R, np.zeros(2), P0, zs, np.ones(len(zs), bool))
     f32 = np.float32
     with jax.enable_x64(False):
         Aj, Hj = jnp.asarray(A, f32), jnp.asarray(H, f32)
-        model = jaxnav.Model(lambda x, w, u: Aj @ x + w, lambda x: Hj @ x, Q.astype(f32),
-                             R.astype(f32), additive_noise=True)
+        model = jaxnav.Model(
+            lambda x, w, u: Aj @ x + w, lambda x: Hj @ x, Q.astype(f32), R.astype(f32), additive_noise=True
+        )
         args = (model, np.zeros(2, f32), P0.astype(f32), zs.astype(f32))
         a = jaxnav.run_filter(sq, *args, throw=False)
         b = jaxnav.run_filter(cov, *args, throw=False)
@@ -228,8 +248,9 @@ def test_gate_reset_inflation_equals_the_covariance_form():
     a = jaxnav.run_filter(jaxnav.CKF(sqrt=True), model, np.zeros(2), P0, (zs,))
     b = jaxnav.run_filter(jaxnav.CKF(), model, np.zeros(2), P0, (zs,))
     np.testing.assert_array_equal(np.flatnonzero(np.asarray(a.rejected[0])), [10, 11, 12])
-    tree_allclose((a.mean, a.cov, a.log_likelihood), (b.mean, b.cov, b.log_likelihood),
-                  rtol=1e-10, atol=1e-12)
+    tree_allclose(
+        (a.mean, a.cov, a.log_likelihood), (b.mean, b.cov, b.log_likelihood), rtol=1e-10, atol=1e-12
+    )
     assert abs(float(a.mean[-1, 0]) - 5.0) < 0.05
 
 
@@ -237,13 +258,17 @@ def test_gate_reset_inflation_equals_the_covariance_form():
 def test_monte_carlo_engine_by_name_equals_the_covariance_form():
     """``run_model_mc`` with a square-root registry name: the NEES / NIS it accumulates from the
     kept covariances (``L L^T``) and its recorded steps equal the covariance form's."""
-    res = jaxnav.run_model_mc(["ackf", "srackf"], _nonadd_model(), NONADD_M0, NONADD_P0, T=30,
-                              runs=3, record_every=5)
+    res = jaxnav.run_model_mc(
+        ["ackf", "srackf"], _nonadd_model(), NONADD_M0, NONADD_P0, T=30, runs=3, record_every=5
+    )
     a, b = res.per_filter["srackf"], res.per_filter["ackf"]
     assert np.all(a.healthy)
-    tree_allclose((a.sq_err_sum, a.nees, a.nees_sum, a.nis_sum, a.log_likelihood),
-                  (b.sq_err_sum, b.nees, b.nees_sum, b.nis_sum, b.log_likelihood),
-                  rtol=1e-9, atol=1e-12)
+    tree_allclose(
+        (a.sq_err_sum, a.nees, a.nees_sum, a.nis_sum, a.log_likelihood),
+        (b.sq_err_sum, b.nees, b.nees_sum, b.nis_sum, b.log_likelihood),
+        rtol=1e-9,
+        atol=1e-12,
+    )
 
 
 def test_float32_square_root_smoother_stays_healthy():
@@ -258,10 +283,16 @@ def test_float32_square_root_smoother_stays_healthy():
 
     def smooth(filt, dtype):
         Aj, Hj = jnp.asarray(A, dtype), jnp.asarray(H, dtype)
-        model = jaxnav.Model(lambda x, w, u: Aj @ x + w, lambda x: Hj @ x, Q.astype(dtype),
-                             R.astype(dtype), additive_noise=True)
-        return jaxnav.rts_smoother(filt, model, np.zeros(2, dtype), P0.astype(dtype),
-                                   zs.astype(dtype), throw=False)
+        model = jaxnav.Model(
+            lambda x, w, u: Aj @ x + w,
+            lambda x: Hj @ x,
+            Q.astype(dtype),
+            R.astype(dtype),
+            additive_noise=True,
+        )
+        return jaxnav.rts_smoother(
+            filt, model, np.zeros(2, dtype), P0.astype(dtype), zs.astype(dtype), throw=False
+        )
 
     ref64 = smooth(jaxnav.EKF(), np.float64)
     with jax.enable_x64(False):

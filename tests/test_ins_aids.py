@@ -18,8 +18,7 @@ from jaxnav.ins import STATE
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "rtklibexplorer_drive"
 
 
-def _state(euler=(0.1, -0.05, 2.0), vel=(8.0, -3.0, 0.2), bg=(1e-3, -2e-3, 5e-4),
-           sg=(2e-3, -1e-3, 3e-3)):
+def _state(euler=(0.1, -0.05, 2.0), vel=(8.0, -3.0, 0.2), bg=(1e-3, -2e-3, 5e-4), sg=(2e-3, -1e-3, 3e-3)):
     pos = np.array([np.radians(40.1), np.radians(-105.1), 1600.0])
     q = np.asarray(ins.quat_from_euler(jnp.asarray(euler)))
     return jnp.asarray(np.concatenate([pos, vel, q, bg, np.zeros(3), sg, np.zeros(3)]))
@@ -31,16 +30,22 @@ def _sample(omega_true, x, dt=0.02):
     bg, sg = np.asarray(x[STATE.gyro_bias]), np.asarray(x[STATE.gyro_scale])
     dth = ((1 + sg) * np.asarray(omega_true) + bg) * dt
     z = jnp.zeros(3)
-    return ins.ImuSample(dtheta_prev=jnp.asarray(dth), dvel_prev=z, dtheta=jnp.asarray(dth),
-                         dvel=z, dt=jnp.asarray(dt))
+    return ins.ImuSample(
+        dtheta_prev=jnp.asarray(dth), dvel_prev=z, dtheta=jnp.asarray(dth), dvel=z, dt=jnp.asarray(dt)
+    )
 
 
 def test_body_rate_inverts_the_gyro_error_model():
     x = _state()
     w = np.array([0.3, -0.2, 0.5])
     np.testing.assert_allclose(ins.body_rate(x, _sample(w, x)), w, rtol=1e-12)
-    zero = ins.ImuSample(dtheta_prev=jnp.zeros(3), dvel_prev=jnp.zeros(3), dtheta=jnp.ones(3),
-                         dvel=jnp.zeros(3), dt=jnp.asarray(0.0))
+    zero = ins.ImuSample(
+        dtheta_prev=jnp.zeros(3),
+        dvel_prev=jnp.zeros(3),
+        dtheta=jnp.ones(3),
+        dvel=jnp.zeros(3),
+        dt=jnp.asarray(0.0),
+    )
     assert np.all(np.asarray(ins.body_rate(x, zero)) == 0.0)  # a padding step: no NaN
     g = jax.grad(lambda a: ins.body_rate(a, zero).sum())(x)
     assert np.all(np.isfinite(g))
@@ -63,8 +68,12 @@ def test_gnss_velocity_is_the_time_derivative_of_the_antenna_position():
         # C_b^e(t) = exp(-[w_ie]t) C_b^e(0) exp([w_ib] t): Earth-fixed frame, inertial body rate.
         from scipy.spatial.transform import Rotation
 
-        C_be = (Rotation.from_rotvec(-w_ie_e * tau).as_matrix() @ C_ne @ C_bn
-                @ Rotation.from_rotvec(w_ib * tau).as_matrix())
+        C_be = (
+            Rotation.from_rotvec(-w_ie_e * tau).as_matrix()
+            @ C_ne
+            @ C_bn
+            @ Rotation.from_rotvec(w_ib * tau).as_matrix()
+        )
         return v_e * tau + C_be @ lever  # minus r0 (it cancels; keeps the difference exact)
 
     eps = 1e-4
@@ -89,11 +98,17 @@ def test_nhc_is_the_body_velocity_of_the_vehicle_point():
     q = np.asarray(x[STATE.quat])
     v_straight = C_bn @ np.array([10.0, 0.0, 0.0])
     x2 = x.at[STATE.vel].set(jnp.asarray(v_straight))
-    still = ins.ImuSample(dtheta_prev=jnp.zeros(3), dvel_prev=jnp.zeros(3),
-                          dtheta=(jnp.asarray(x[STATE.gyro_bias])
-                                  + (1 + x[STATE.gyro_scale]) * (C_bn.T @ np.asarray(
-                                      ins.omega_ie_n(x[0])))) * 0.02,
-                          dvel=jnp.zeros(3), dt=jnp.asarray(0.02))
+    still = ins.ImuSample(
+        dtheta_prev=jnp.zeros(3),
+        dvel_prev=jnp.zeros(3),
+        dtheta=(
+            jnp.asarray(x[STATE.gyro_bias])
+            + (1 + x[STATE.gyro_scale]) * (C_bn.T @ np.asarray(ins.omega_ie_n(x[0])))
+        )
+        * 0.02,
+        dvel=jnp.zeros(3),
+        dt=jnp.asarray(0.02),
+    )
     plain = ins.NhcObservation(C_bv=jnp.eye(3), lever_arm=jnp.zeros(3))
     np.testing.assert_allclose(np.asarray(plain(x2, still)), 0.0, atol=1e-12)
     assert q.shape == (4,)
@@ -117,7 +132,7 @@ def test_glrt_statistic_matches_a_brute_force_window():
     got = ins.standstill_statistic(f, w, W, 0.1, 0.01, g)
     for k in range(n):
         lo = min(max(k - W // 2, 0), n - W)
-        fk, wk = f[lo:lo + W], w[lo:lo + W]
+        fk, wk = f[lo : lo + W], w[lo : lo + W]
         u = fk.mean(axis=0) / np.linalg.norm(fk.mean(axis=0))
         ref = np.mean(np.sum((fk - g * u) ** 2, axis=1) / 0.1**2 + np.sum(wk**2, axis=1) / 0.01**2)
         assert got[k] == pytest.approx(ref, rel=1e-9)
@@ -132,9 +147,18 @@ def test_detector_finds_a_standstill_and_trims_its_ends():
     rest = (t > 5.0) & (t <= 11.0)
     f = np.where(rest[:, None], 0.03, 1.0) * rng.standard_normal((len(t), 3)) + [0, 0, -9.8]
     w = np.where(rest[:, None], 1e-3, 0.2) * rng.standard_normal((len(t), 3))
-    still = ins.detect_standstill(t, w * dt, f * dt, np.full(len(t), dt), window_s=0.5,
-                                  sigma_a=0.05, sigma_w=np.radians(0.2), threshold=15.0, g=9.8,
-                                  min_duration=1.0)
+    still = ins.detect_standstill(
+        t,
+        w * dt,
+        f * dt,
+        np.full(len(t), dt),
+        window_s=0.5,
+        sigma_a=0.05,
+        sigma_w=np.radians(0.2),
+        threshold=15.0,
+        g=9.8,
+        min_duration=1.0,
+    )
     runs = pipeline.standstill_intervals(t, still)
     assert len(runs) == 1
     a, b = runs[0]
@@ -151,11 +175,15 @@ def test_drive_aids_and_smoother(tmp_path, capsys):
     from jaxnav import cli
 
     base = nio.load_config(EXAMPLE / "config.yaml").replace(
-        filter="ekf", endtime=243480.0, isuseoutage=True, outagetime=243400.0, outagelen=20.0,
-        outageperiod=1000.0)
+        filter="ekf",
+        endtime=243480.0,
+        isuseoutage=True,
+        outagetime=243400.0,
+        outagelen=20.0,
+        outageperiod=1000.0,
+    )
     ends = {}
-    for name, cfg in (("aids", base),
-                      ("none", base.replace(gnssvel=False, zupt=False, nhc=False))):
+    for name, cfg in (("aids", base), ("none", base.replace(gnssvel=False, zupt=False, nhc=False))):
         cfg = cfg.replace(outputpath=tmp_path / name)
         if name == "aids":
             path = tmp_path / "aids.yaml"
@@ -221,11 +249,21 @@ def test_kfgins_gnss_text_velocity_block_feeds_the_velocity_aid(tmp_path):
     n = 5
     vel = np.column_stack([np.arange(n), -np.arange(n), np.full(n, 0.1)]).astype(float)
     vstd = np.full((n, 3), 0.07)
-    g = nio.GnssData(t=100.0 + np.arange(n), lat_rad=np.full(n, 0.7), lon_rad=np.full(n, -1.8),
-                     h=np.full(n, 1600.0), std_ned=np.full((n, 3), 0.02), vel_ned=vel, vel_std=vstd)
+    g = nio.GnssData(
+        t=100.0 + np.arange(n),
+        lat_rad=np.full(n, 0.7),
+        lon_rad=np.full(n, -1.8),
+        h=np.full(n, 1600.0),
+        std_ned=np.full((n, 3), 0.02),
+        vel_ned=vel,
+        vel_std=vstd,
+    )
     nio.write_gnss_text(tmp_path / "gnss.txt", g)
-    si = nio.load_config(EXAMPLE / "config.yaml").replace(
-        gnssformat="kfgins", gnssdecimate=None, gnssfloat=None, gnsspath=tmp_path / "gnss.txt").si()
+    si = (
+        nio.load_config(EXAMPLE / "config.yaml")
+        .replace(gnssformat="kfgins", gnssdecimate=None, gnssfloat=None, gnsspath=tmp_path / "gnss.txt")
+        .si()
+    )
     fixes = pipeline.fixes_used(pipeline.read_gnss(si), si)
     np.testing.assert_allclose(fixes.vel, vel)
     t = 99.0 + 0.5 * np.arange(1, 12)
@@ -233,8 +271,13 @@ def test_kfgins_gnss_text_velocity_block_feeds_the_velocity_aid(tmp_path):
     steps = build_steps(t, z3, z3, np.full(len(t), 0.5), fixes.t, fixes.pos, fixes.std)
     window = pipeline.ImuWindow(t=t, dtheta=z3, dvel=z3, dt=np.full(len(t), 0.5))
     for override, want in ((None, 0.07), ((0.3, 0.3, 0.3), 0.3)):
-        s2 = dataclasses.replace(si, gnssvel=True, zupt=False, nhc=False,
-                                 gnssvelstd=None if override is None else np.array(override))
+        s2 = dataclasses.replace(
+            si,
+            gnssvel=True,
+            zupt=False,
+            nhc=False,
+            gnssvelstd=None if override is None else np.array(override),
+        )
         out, plan = pipeline.plan_aids(s2, window, steps, fixes, np.zeros(3), 9.8)
         (aid,) = out.aids
         k = np.flatnonzero(np.asarray(aid.has_z))

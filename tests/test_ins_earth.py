@@ -60,8 +60,10 @@ def test_earth_and_transport_rate():
     np.testing.assert_allclose(np.linalg.norm(w), ins.OMEGA_IE, rtol=1e-15)
     v = jnp.array([10.0, 20.0, -1.0])
     rm, rn = ins.radii(lat)
-    np.testing.assert_allclose(np.asarray(ins.omega_en_n(lat, h, v)),
-                               [20.0 / (rn + h), -10.0 / (rm + h), -20.0 * np.tan(lat) / (rn + h)])
+    np.testing.assert_allclose(
+        np.asarray(ins.omega_en_n(lat, h, v)),
+        [20.0 / (rn + h), -10.0 / (rm + h), -20.0 * np.tan(lat) / (rn + h)],
+    )
 
 
 def test_ned_frame_and_offsets():

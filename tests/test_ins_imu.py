@@ -12,8 +12,9 @@ from jaxnav import ins
 
 
 def test_spec_sheet_unit_conversions():
-    spec = ins.ImuErrorSpec.from_kfgins(arw=1.0, vrw=1.0, gbstd=1.0, abstd=1.0, gsstd=1.0,
-                                        asstd=1.0, corrtime=1.0)
+    spec = ins.ImuErrorSpec.from_kfgins(
+        arw=1.0, vrw=1.0, gbstd=1.0, abstd=1.0, gsstd=1.0, asstd=1.0, corrtime=1.0
+    )
     np.testing.assert_allclose(np.asarray(spec.arw), math.pi / 180 / 60)  # rad/sqrt(s)
     np.testing.assert_allclose(np.asarray(spec.vrw), 1 / 60)  # m/s/sqrt(s)
     np.testing.assert_allclose(np.asarray(spec.gb_std), math.pi / 180 / 3600)  # rad/s
@@ -41,11 +42,11 @@ def test_adis16405_preset_matches_paper_table2():
 def test_gauss_markov_variance_and_autocorrelation():
     """Stationary variance sigma^2 and autocorrelation exp(-tau/T) of the simulated biases."""
     T, sigma, dt, n = 20.0, 0.01, 0.1, 400
-    spec = ins.ImuErrorSpec(arw=0.0, vrw=0.0, gb_std=sigma, ab_std=0.0, gs_std=0.0, as_std=0.0,
-                            corr_time=T)
+    spec = ins.ImuErrorSpec(arw=0.0, vrw=0.0, gb_std=sigma, ab_std=0.0, gs_std=0.0, as_std=0.0, corr_time=T)
     zeros = jnp.zeros((n, 3))
     sim = jax.vmap(lambda k: ins.simulate_imu_errors(k, spec, zeros, zeros, jnp.full(n, dt)))(
-        jr.split(jr.key(0), 2000))
+        jr.split(jr.key(0), 2000)
+    )
     b = np.asarray(sim.gyro_bias[:, :, 0])  # (runs, n)
     var = b.var(axis=0)
     assert abs(var.mean() / sigma**2 - 1) < 0.05
@@ -55,8 +56,17 @@ def test_gauss_markov_variance_and_autocorrelation():
 
 
 def test_measurement_equation_and_white_noise_level():
-    spec = ins.ImuErrorSpec(arw=1e-3, vrw=2e-3, gb_std=0.0, ab_std=0.0, gs_std=0.0, as_std=0.0,
-                            corr_time=100.0, gb_turn_on=0.01, gs_turn_on=1e-3)
+    spec = ins.ImuErrorSpec(
+        arw=1e-3,
+        vrw=2e-3,
+        gb_std=0.0,
+        ab_std=0.0,
+        gs_std=0.0,
+        as_std=0.0,
+        corr_time=100.0,
+        gb_turn_on=0.01,
+        gs_turn_on=1e-3,
+    )
     n, dt = 20000, 0.02
     dth = jnp.tile(jnp.array([0.01, -0.02, 0.005]), (n, 1))
     sim = ins.simulate_imu_errors(jr.key(3), spec, dth, jnp.zeros((n, 3)), jnp.full(n, dt))

@@ -19,31 +19,39 @@ def test_process_compensates_simulated_errors_exactly():
     """With the true sensor errors in the state and no white noise, f(x, 0, u) recovers the
     ideal navigation from the corrupted increments (errors held constant: long T)."""
     truth = _truth()
-    spec = ins.ImuErrorSpec(arw=0.0, vrw=0.0, gb_std=0.0, ab_std=0.0, gs_std=0.0, as_std=0.0,
-                            corr_time=1e12, gb_turn_on=0.01, ab_turn_on=0.05, gs_turn_on=1e-3,
-                            as_turn_on=5e-4)
+    spec = ins.ImuErrorSpec(
+        arw=0.0,
+        vrw=0.0,
+        gb_std=0.0,
+        ab_std=0.0,
+        gs_std=0.0,
+        as_std=0.0,
+        corr_time=1e12,
+        gb_turn_on=0.01,
+        ab_turn_on=0.05,
+        gs_turn_on=1e-3,
+        as_turn_on=5e-4,
+    )
     dt = jnp.diff(truth.t)
     sim = ins.simulate_imu_errors(jr.key(0), spec, truth.dtheta, truth.dvel, dt)
-    errs = jnp.concatenate([sim.gyro_bias[0], sim.accel_bias[0], sim.gyro_scale[0],
-                            sim.accel_scale[0]])
+    errs = jnp.concatenate([sim.gyro_bias[0], sim.accel_bias[0], sim.gyro_scale[0], sim.accel_scale[0]])
     x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], errs])
     xs = ins.ins_propagate(ins.InsProcess(corr_time=jnp.full(4, 1e12)), x0, sim.dtheta, sim.dvel, dt)
-    ideal = ins.mechanize(ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), truth.dtheta,
-                          truth.dvel, dt)
+    ideal = ins.mechanize(
+        ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), truth.dtheta, truth.dvel, dt
+    )
     np.testing.assert_allclose(np.asarray(xs[:, 3:6]), np.asarray(ideal.vel), atol=1e-8)
     dp = jax.vmap(ins.ned_offset)(xs[:, :3], ideal.pos)
     assert float(jnp.max(jnp.abs(dp))) < 1e-6
     # ... and uncompensated, the same errors are far from negligible.
-    raw = ins.mechanize(ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), sim.dtheta,
-                        sim.dvel, dt)
+    raw = ins.mechanize(ins.NavState(truth.pos[0], truth.vel[0], truth.quat[0]), sim.dtheta, sim.dvel, dt)
     assert float(jnp.max(jnp.abs(raw.vel - ideal.vel))) > 1.0
 
 
 def test_noise_enters_non_additively():
     """df/dw depends on the state (scale factors, attitude): the noise is not additive."""
     truth = _truth()
-    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
-                                                                jnp.diff(truth.t)))
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel, jnp.diff(truth.t)))
     f = ins.InsProcess(corr_time=jnp.full(4, 3600.0))
     x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100], jnp.zeros(12)])
     # one compiled program for both states (eagerly, each primitive of the process compiles alone)
@@ -55,20 +63,24 @@ def test_noise_enters_non_additively():
     assert float(jnp.max(jnp.abs(G1[3:6] - G2[3:6]))) > 1e-4
     # The Gauss-Markov drivers enter with gain sqrt(1 - phi^2).
     phi = np.exp(-0.02 / 3600.0)
-    np.testing.assert_allclose(np.asarray(G1[10:22, 6:18]), np.sqrt(1 - phi**2) * np.eye(12),
-                               rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(G1[10:22, 6:18]), np.sqrt(1 - phi**2) * np.eye(12), rtol=1e-12)
 
 
 def test_declared_noise_scope_holds():
     """``nav.ins_model`` declares that the Gauss-Markov drivers w[6:18] change only the error
     states x[10:22] (which lets the augmented filters skip the strapdown at those points)."""
     truth = _truth()
-    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
-                                                                jnp.diff(truth.t)))
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel, jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
     assert model.noise_scope == ((6, 18, 10, 22),)
-    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
-                         jnp.asarray(np.random.default_rng(1).normal(size=12)) * 1e-3])
+    x = jnp.concatenate(
+        [
+            truth.pos[100],
+            truth.vel[100],
+            truth.quat[100],
+            jnp.asarray(np.random.default_rng(1).normal(size=12)) * 1e-3,
+        ]
+    )
     w = jnp.asarray(np.random.default_rng(2).normal(size=18))
     y, y0 = model.f(x, w, u), model.f(x, w.at[6:18].set(0.0), u)
     np.testing.assert_array_equal(np.asarray(y[:10]), np.asarray(y0[:10]))
@@ -83,24 +95,33 @@ def test_process_jacobians_on_the_manifold_match_jacfwd():
     from jaxnav.filters._filters import _process_jacobians
 
     truth = _truth()
-    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
-                                                                jnp.diff(truth.t)))
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel, jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
-    m = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
-                         jnp.asarray(np.random.default_rng(3).normal(size=12)) * 1e-3])
+    m = jnp.concatenate(
+        [
+            truth.pos[100],
+            truth.vel[100],
+            truth.quat[100],
+            jnp.asarray(np.random.default_rng(3).normal(size=12)) * 1e-3,
+        ]
+    )
     sp = model.space
     f0_ref = model.f(m, jnp.zeros(18), u)
-    J = jax.jacfwd(lambda v: sp.difference(model.f(sp.retract(m, v[:21]), v[21:], u), f0_ref))(
-        jnp.zeros(39))
+    J = jax.jacfwd(lambda v: sp.difference(model.f(sp.retract(m, v[:21]), v[21:], u), f0_ref))(jnp.zeros(39))
     assert float(jnp.max(jnp.abs(J[:9, 27:]))) == 0.0  # what the scope declares
     for state in (True, False):
         f0, F, G = jax.jit(lambda m, u, s=state: _process_jacobians(model, m, u, s, True))(m, u)
         np.testing.assert_allclose(np.asarray(f0), np.asarray(f0_ref), rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(np.asarray(G), np.asarray(J[:, 21:]), rtol=1e-10,
-                                   atol=1e-12 * float(jnp.max(jnp.abs(J[:, 21:]))))
+        np.testing.assert_allclose(
+            np.asarray(G), np.asarray(J[:, 21:]), rtol=1e-10, atol=1e-12 * float(jnp.max(jnp.abs(J[:, 21:])))
+        )
         if state:
-            np.testing.assert_allclose(np.asarray(F), np.asarray(J[:, :21]), rtol=1e-10,
-                                       atol=1e-12 * float(jnp.max(jnp.abs(J[:, :21]))))
+            np.testing.assert_allclose(
+                np.asarray(F),
+                np.asarray(J[:, :21]),
+                rtol=1e-10,
+                atol=1e-12 * float(jnp.max(jnp.abs(J[:, :21]))),
+            )
 
 
 def test_rtk_observation_lever_arm_against_ecef():

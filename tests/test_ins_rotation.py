@@ -9,8 +9,9 @@ import jaxnav  # noqa: F401
 from jaxnav import ins
 
 rng = np.random.default_rng(0)
-EULERS = np.column_stack([rng.uniform(-np.pi, np.pi, 50), rng.uniform(-1.5, 1.5, 50),
-                          rng.uniform(-np.pi, np.pi, 50)])
+EULERS = np.column_stack(
+    [rng.uniform(-np.pi, np.pi, 50), rng.uniform(-1.5, 1.5, 50), rng.uniform(-np.pi, np.pi, 50)]
+)
 
 
 def test_euler_dcm_quat_round_trips():
@@ -33,8 +34,11 @@ def test_conventions():
     np.testing.assert_allclose(C @ [1, 0, 0], [0, 0, -1], atol=1e-15)
     # Hamilton product composes like DCMs: C(p q) = C(p) C(q).
     p, q = ins.quat_from_euler(jnp.asarray(EULERS[0])), ins.quat_from_euler(jnp.asarray(EULERS[1]))
-    np.testing.assert_allclose(np.asarray(ins.dcm_from_quat(ins.quat_mul(p, q))),
-                               np.asarray(ins.dcm_from_quat(p) @ ins.dcm_from_quat(q)), atol=1e-14)
+    np.testing.assert_allclose(
+        np.asarray(ins.dcm_from_quat(ins.quat_mul(p, q))),
+        np.asarray(ins.dcm_from_quat(p) @ ins.dcm_from_quat(q)),
+        atol=1e-14,
+    )
     v = jnp.array([0.3, -1.0, 2.0])
     qv = jnp.concatenate([jnp.zeros(1), v])
     rotated = ins.quat_mul(ins.quat_mul(p, qv), ins.quat_conj(p))[1:]
@@ -47,12 +51,13 @@ def test_rotvec_exp_log(scale):
     phi = scale * phi / jnp.linalg.norm(phi)
     q = ins.rotvec_to_quat(phi)
     assert abs(float(jnp.linalg.norm(q)) - 1.0) < 1e-15
-    np.testing.assert_allclose(np.asarray(ins.quat_to_rotvec(q)), np.asarray(phi), rtol=1e-12,
-                               atol=1e-20)
+    np.testing.assert_allclose(np.asarray(ins.quat_to_rotvec(q)), np.asarray(phi), rtol=1e-12, atol=1e-20)
     # exp(phi) is the DCM exp([phi x]).
     import scipy.linalg
-    np.testing.assert_allclose(np.asarray(ins.dcm_from_quat(q)),
-                               scipy.linalg.expm(np.asarray(ins.skew(phi))), atol=1e-14)
+
+    np.testing.assert_allclose(
+        np.asarray(ins.dcm_from_quat(q)), scipy.linalg.expm(np.asarray(ins.skew(phi))), atol=1e-14
+    )
 
 
 def test_gradients_finite_at_identity_and_gimbal_lock():
@@ -68,8 +73,13 @@ def test_gradients_finite_at_identity_and_gimbal_lock():
 
 
 def test_quat_from_dcm_every_branch():
-    for q in [np.array([1.0, 0, 0, 0]), np.array([0, 1.0, 0, 0]), np.array([0, 0, 1.0, 0]),
-              np.array([0, 0, 0, 1.0]), np.array([0.01, 0.7, -0.7, 0.14])]:
+    for q in [
+        np.array([1.0, 0, 0, 0]),
+        np.array([0, 1.0, 0, 0]),
+        np.array([0, 0, 1.0, 0]),
+        np.array([0, 0, 0, 1.0]),
+        np.array([0.01, 0.7, -0.7, 0.14]),
+    ]:
         q = q / np.linalg.norm(q)
         C = ins.dcm_from_quat(jnp.asarray(q))
         back = np.asarray(ins.quat_from_dcm(C))

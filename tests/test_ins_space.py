@@ -24,20 +24,21 @@ def test_retract_difference_round_trip():
     for i in range(10):
         x = _state(jr.key(i))
         dx = jr.normal(jr.key(100 + i), (21,)) * jnp.concatenate(
-            [jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.3), jnp.full(12, 1e-3)])
+            [jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.3), jnp.full(12, 1e-3)]
+        )
         y = SPACE.retract(x, dx)
         assert abs(float(jnp.linalg.norm(y[6:10])) - 1.0) < 1e-14
         np.testing.assert_allclose(np.asarray(SPACE.difference(y, x)), np.asarray(dx), atol=1e-10)
-        np.testing.assert_allclose(np.asarray(SPACE.retract(x, SPACE.difference(y, x))),
-                                   np.asarray(y), atol=1e-12)
+        np.testing.assert_allclose(
+            np.asarray(SPACE.retract(x, SPACE.difference(y, x))), np.asarray(y), atol=1e-12
+        )
     assert SPACE.tangent_dim(22) == 21
 
 
 def test_position_step_is_metres_in_ned():
     x = _state(jr.key(0))
     y = SPACE.retract(x, jnp.zeros(21).at[0:3].set(jnp.array([3.0, -4.0, 2.0])))
-    np.testing.assert_allclose(np.asarray(ins.ned_offset(y[0:3], x[0:3])), [3.0, -4.0, 2.0],
-                               atol=1e-9)
+    np.testing.assert_allclose(np.asarray(ins.ned_offset(y[0:3], x[0:3])), [3.0, -4.0, 2.0], atol=1e-9)
 
 
 def test_quaternion_mean_recovers_known_mean():
@@ -57,7 +58,8 @@ def test_quaternion_mean_satisfies_fixed_point():
     (below the paper's 1e-7 threshold, with the default fixed iteration count, for a 0.5 rad
     spread; convergence is linear)."""
     Q = jax.vmap(lambda k: ins.quat_from_euler(jr.uniform(k, (3,), minval=-0.5, maxval=0.5)))(
-        jr.split(jr.key(1), 9))
+        jr.split(jr.key(1), 9)
+    )
     w = jnp.asarray(np.random.default_rng(0).dirichlet(np.ones(9)))
     qm = ins.quaternion_mean(Q, w)
     phis = jax.vmap(lambda q: ins.quat_to_rotvec(ins.quat_mul(q, ins.quat_conj(qm))))(Q)
@@ -81,8 +83,7 @@ def _points(key, n=30, att_spread=0.5, skew=0.3):
     Dirichlet draw (positive) or cubature-like with a negative one."""
     k = jr.split(key, 3)
     x = _state(k[0])
-    scale = jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, att_spread),
-                             jnp.full(12, 1e-3)])
+    scale = jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, att_spread), jnp.full(12, 1e-3)])
     e = jr.normal(k[1], (n, 21))
     dx = (e + skew * (e**2 - 1.0)) * scale[None, :]
     X = jax.vmap(SPACE.retract, in_axes=(None, 0))(x, dx)
@@ -158,7 +159,9 @@ def test_mean_difference_columns_takes_the_attitude_from_the_mean_logs(monkeypat
     X, w = sets[1]
     it = ins.InsSpace(quat_mean="iterative")
     m, dX = it.mean_difference_columns(X.T, w)
-    np.testing.assert_array_equal(np.asarray(dX), np.asarray(it.difference_columns(X.T, it.mean_columns(X.T, w))))
+    np.testing.assert_array_equal(
+        np.asarray(dX), np.asarray(it.difference_columns(X.T, it.mean_columns(X.T, w)))
+    )
     Z = jr.normal(jr.key(21), (5, 30))
     m, dZ = jaxnav.Euclidean().mean_difference_columns(Z, w)
     np.testing.assert_allclose(np.asarray(m), np.asarray(Z @ w), rtol=1e-14)
@@ -223,20 +226,27 @@ def test_column_forms_equal_the_point_forms():
     dX = jr.normal(jr.key(8), (40, 21)) * scale[None, :]
     Y = SPACE.retract_points(x, dX)
     w = jnp.asarray(np.random.default_rng(1).dirichlet(np.ones(40)))
-    np.testing.assert_array_equal(np.asarray(jax.jit(SPACE.retract_columns)(x, dX.T)),
-                                  np.asarray(jax.jit(SPACE.retract_points)(x, dX)).T)
-    np.testing.assert_array_equal(np.asarray(jax.jit(SPACE.difference_columns)(Y.T, x)),
-                                  np.asarray(jax.jit(SPACE.difference_points)(Y, x)).T)
-    np.testing.assert_allclose(np.asarray(SPACE.mean_columns(Y.T, w)), np.asarray(SPACE.mean(Y, w)),
-                               rtol=1e-15, atol=1e-15)
+    np.testing.assert_array_equal(
+        np.asarray(jax.jit(SPACE.retract_columns)(x, dX.T)),
+        np.asarray(jax.jit(SPACE.retract_points)(x, dX)).T,
+    )
+    np.testing.assert_array_equal(
+        np.asarray(jax.jit(SPACE.difference_columns)(Y.T, x)),
+        np.asarray(jax.jit(SPACE.difference_points)(Y, x)).T,
+    )
+    np.testing.assert_allclose(
+        np.asarray(SPACE.mean_columns(Y.T, w)), np.asarray(SPACE.mean(Y, w)), rtol=1e-15, atol=1e-15
+    )
     for space in (jaxnav.Euclidean(), _PerPoint()):
         Z = jr.normal(jr.key(9), (7, 5))
         z = jr.normal(jr.key(10), (5,))
         v = jnp.asarray(np.random.default_rng(2).dirichlet(np.ones(7)))
-        np.testing.assert_allclose(np.asarray(space.retract_columns(z, Z.T)), np.asarray(z[:, None] + Z.T),
-                                   rtol=1e-15)
-        np.testing.assert_allclose(np.asarray(space.difference_columns(Z.T, z)),
-                                   np.asarray(Z.T - z[:, None]), rtol=1e-15)
+        np.testing.assert_allclose(
+            np.asarray(space.retract_columns(z, Z.T)), np.asarray(z[:, None] + Z.T), rtol=1e-15
+        )
+        np.testing.assert_allclose(
+            np.asarray(space.difference_columns(Z.T, z)), np.asarray(Z.T - z[:, None]), rtol=1e-15
+        )
         np.testing.assert_allclose(np.asarray(space.mean_columns(Z.T, v)), np.asarray(v @ Z), rtol=1e-14)
 
 
@@ -265,7 +275,9 @@ def test_sensor_errors_are_a_flat_factor():
     np.testing.assert_allclose(np.asarray(m2[10:]), np.asarray(w @ X2[:, 10:]), rtol=1e-13, atol=1e-17)
     d, d2 = SPACE.difference_points(X, x), SPACE.difference_points(X2, x)
     np.testing.assert_array_equal(np.asarray(d2[:, :9]), np.asarray(d[:, :9]))
-    np.testing.assert_allclose(np.asarray(d2[:, 9:]), np.asarray(X2[:, 10:] - x[None, 10:]), rtol=1e-13, atol=1e-17)
+    np.testing.assert_allclose(
+        np.asarray(d2[:, 9:]), np.asarray(X2[:, 10:] - x[None, 10:]), rtol=1e-13, atol=1e-17
+    )
     dx = jnp.zeros(21).at[9:].set(s[0])
     r = SPACE.retract(x, dx)
     np.testing.assert_array_equal(np.asarray(r[:10]), np.asarray(x[:10]))
@@ -279,8 +291,9 @@ class _Opaque(ins.InsSpace):
         return None
 
 
-@pytest.mark.parametrize("filt", [jaxnav.CKF(augmented=True), jaxnav.UKF(augmented=True)],
-                         ids=["ackf", "aukf"])
+@pytest.mark.parametrize(
+    "filt", [jaxnav.CKF(augmented=True), jaxnav.UKF(augmented=True)], ids=["ackf", "aukf"]
+)
 def test_merged_noise_block_points_give_the_general_moments(filt):
     """The augmented filters' 24 Gauss-Markov noise points enter the mean and the deviations as
     one point (``euclidean_slice``): the predicted mean and covariance, and the update that
@@ -288,14 +301,16 @@ def test_merged_noise_block_points_give_the_general_moments(filt):
     latitude ulp is 7e-10 m; a covariance entry is compared with its own scale)."""
     from jaxnav import nav
 
-    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)  # as test_ins_model: one compiled simulation
-    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
-                                                                jnp.diff(truth.t)))
+    truth = ins.simulate_truth(
+        ins.scenario("uav"), 50.0, duration=80.0
+    )  # as test_ins_model: one compiled simulation
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel, jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
     general = eqx.tree_at(lambda m: m.space, model, _Opaque())
     rng = np.random.default_rng(3)
-    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
-                         jnp.asarray(rng.normal(size=12)) * 1e-3])
+    x = jnp.concatenate(
+        [truth.pos[100], truth.vel[100], truth.quat[100], jnp.asarray(rng.normal(size=12)) * 1e-3]
+    )
     A = rng.normal(size=(21, 21)) * 0.05
     P = jnp.asarray(A @ A.T + np.diag(np.r_[np.full(9, 1.0), np.full(12, 1e-6)]))
 
@@ -311,8 +326,9 @@ def test_merged_noise_block_points_give_the_general_moments(filt):
     close_cov(a[1], b[1], 1e-9)
     obs = model.observations[0]
     z = obs.h(b[0]) + jnp.array([0.1, -0.2, 0.05])
-    ua, ub = (update(mod, mod.observations[0], p[0], p[1], p[2], z, obs.R)
-              for mod, p in ((model, a), (general, b)))
+    ua, ub = (
+        update(mod, mod.observations[0], p[0], p[1], p[2], z, obs.R) for mod, p in ((model, a), (general, b))
+    )
     np.testing.assert_allclose(np.asarray(ua[0]), np.asarray(ub[0]), rtol=1e-14, atol=1e-15)
     close_cov(ua[1], ub[1], 1e-9)
     # the two models take the two paths (merged with the promise, general without)
@@ -330,13 +346,15 @@ def test_ackf_points_padded_to_56_columns_give_the_unpadded_moments():
     from jaxnav.filters import _filters
     from jaxnav.ins import InsProcess
 
-    truth = ins.simulate_truth(ins.scenario("uav"), 50.0, duration=80.0)  # as test_ins_model: one compiled simulation
-    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel,
-                                                                jnp.diff(truth.t)))
+    truth = ins.simulate_truth(
+        ins.scenario("uav"), 50.0, duration=80.0
+    )  # as test_ins_model: one compiled simulation
+    u = jax.tree_util.tree_map(lambda a: a[100], ins.imu_samples(truth.dtheta, truth.dvel, jnp.diff(truth.t)))
     model = nav.ins_model(ins.imu_preset("adis16405"), (0.2, -0.1, -0.5), truth.pos[100])
     rng = np.random.default_rng(5)
-    x = jnp.concatenate([truth.pos[100], truth.vel[100], truth.quat[100],
-                         jnp.asarray(rng.normal(size=12)) * 1e-3])
+    x = jnp.concatenate(
+        [truth.pos[100], truth.vel[100], truth.quat[100], jnp.asarray(rng.normal(size=12)) * 1e-3]
+    )
     A = rng.normal(size=(21, 21)) * 0.05
     P = jnp.asarray(A @ A.T + np.diag(np.r_[np.full(9, 1.0), np.full(12, 1e-6)]))
     filt = jaxnav.CKF(augmented=True)
@@ -350,8 +368,10 @@ def test_ackf_points_padded_to_56_columns_give_the_unpadded_moments():
             seen.append(X.shape[1])
             return columns(self, X, W, u)
 
-        with mock.patch.object(_filters, "_PAD_MAX", pad_max), \
-                mock.patch.object(InsProcess, "columns", recording):
+        with (
+            mock.patch.object(_filters, "_PAD_MAX", pad_max),
+            mock.patch.object(InsProcess, "columns", recording),
+        ):
             p = filt.predict(model, x, P, u)
             z = obs.h(p[0]) + jnp.array([0.1, -0.2, 0.05])
             out[pad_max] = p[:2] + filt.update(model, obs, p[0], p[1], p[2], z, obs.R)[:2]

@@ -82,6 +82,7 @@ def test_coning_small_angle_agreement():
     """For a pure coning motion at small angle, the coning-compensated rotation vector matches
     the exact rotation to third order, the uncompensated sum does not."""
     a, w, dt = 1e-3, 2 * np.pi * 5, 0.01  # half-cone angle, coning rate, interval
+
     # omega(t) for q(t) = exp(a [0, cos wt, sin wt]) (small a): rates ~ a w [0, -sin, cos]
     def q_of(t):
         return ins.rotvec_to_quat(jnp.array([0.0, a * jnp.cos(w * t), a * jnp.sin(w * t)]))
@@ -118,9 +119,11 @@ def test_local_earth_equals_the_exact_terms_near_its_centre():
                 np.testing.assert_allclose(approx, exact, rtol=tol, atol=1e-300)
     e = ins.earth_terms(jnp.asarray(0.6), jnp.asarray(250.0))
     rm, rn = ins.radii(jnp.asarray(0.6))
-    np.testing.assert_allclose([e.inv_rm_h, e.inv_rn_h, e.g],
-                               [1 / (rm + 250.0), 1 / (rn + 250.0), ins.gravity(jnp.asarray(0.6), 250.0)],
-                               rtol=1e-15)
+    np.testing.assert_allclose(
+        [e.inv_rm_h, e.inv_rn_h, e.g],
+        [1 / (rm + 250.0), 1 / (rn + 250.0), ins.gravity(jnp.asarray(0.6), 250.0)],
+        rtol=1e-15,
+    )
 
 
 def test_process_at_points_equals_the_process_per_point():
@@ -133,15 +136,21 @@ def test_process_at_points_equals_the_process_per_point():
     for spread_m in (5.0, 2000.0):
         n = 40
         pos = np.array([0.6, 2.0, 300.0]) + rng.normal(size=(n, 3)) * np.array(
-            [spread_m / 6.4e6, spread_m / 6.4e6, spread_m])
+            [spread_m / 6.4e6, spread_m / 6.4e6, spread_m]
+        )
         q = rng.normal(size=(n, 4))
         q /= np.linalg.norm(q, axis=1, keepdims=True)
-        X = jnp.asarray(np.concatenate([pos, 20 * rng.normal(size=(n, 3)), q,
-                                        1e-3 * rng.normal(size=(n, 12))], axis=1))
+        X = jnp.asarray(
+            np.concatenate([pos, 20 * rng.normal(size=(n, 3)), q, 1e-3 * rng.normal(size=(n, 12))], axis=1)
+        )
         W = jnp.asarray(rng.normal(size=(n, 18)) * 1e-3)
-        u = ins.ImuSample(dtheta_prev=jnp.array([0.01, -0.02, 0.03]), dvel_prev=jnp.array([0.1, 0.0, -0.2]),
-                          dtheta=jnp.array([0.012, -0.018, 0.031]), dvel=jnp.array([0.12, 0.01, -0.19]),
-                          dt=jnp.asarray(0.02))
+        u = ins.ImuSample(
+            dtheta_prev=jnp.array([0.01, -0.02, 0.03]),
+            dvel_prev=jnp.array([0.1, 0.0, -0.2]),
+            dtheta=jnp.array([0.012, -0.018, 0.031]),
+            dvel=jnp.array([0.12, 0.01, -0.19]),
+            dt=jnp.asarray(0.02),
+        )
         got = np.asarray(proc.points(X, W, u))
         # the columns form, which the sigma-point filters call, is the same arithmetic
         np.testing.assert_array_equal(np.asarray(proc.columns(X.T, W.T, u)).T, got)
@@ -159,8 +168,9 @@ def test_strapdown_rows_takes_tuples_arrays_and_rows_of_a_larger_array_alike():
     rng = np.random.default_rng(4)
     n = 9
     X = np.zeros((10, n))
-    X[:3] = (np.array([0.6, 2.0, 300.0])[:, None]
-             + rng.normal(size=(3, n)) * np.array([1e-6, 1e-6, 5.0])[:, None])
+    X[:3] = (
+        np.array([0.6, 2.0, 300.0])[:, None] + rng.normal(size=(3, n)) * np.array([1e-6, 1e-6, 5.0])[:, None]
+    )
     X[3:6] = 20 * rng.normal(size=(3, n))
     q = rng.normal(size=(4, n))
     X[6:] = q / np.linalg.norm(q, axis=0)
@@ -168,16 +178,23 @@ def test_strapdown_rows_takes_tuples_arrays_and_rows_of_a_larger_array_alike():
     inc = [jnp.asarray(rng.normal(size=(3, n)) * s) for s in (0.01, 0.1, 0.01, 0.1)]
     dt = jnp.asarray(0.02)
     earth = ins.local_earth(jnp.asarray(0.6), jnp.asarray(300.0))  # scalar terms: one point only
-    as_tuples = ins.strapdown_rows(*(tuple(X[i] for i in range(a, b)) for a, b in ((0, 3), (3, 6), (6, 10))),
-                                   *(tuple(v) for v in inc), dt, earth)
+    as_tuples = ins.strapdown_rows(
+        *(tuple(X[i] for i in range(a, b)) for a, b in ((0, 3), (3, 6), (6, 10))),
+        *(tuple(v) for v in inc),
+        dt,
+        earth,
+    )
     as_arrays = ins.strapdown_rows(X[0:3], X[3:6], X[6:10], *inc, dt, earth)
-    as_rows_of = ins.strapdown_rows(ins.RowsOf(X, 0, 3), ins.RowsOf(X, 3, 3), ins.RowsOf(X, 6, 4), *inc, dt,
-                                    earth)
+    as_rows_of = ins.strapdown_rows(
+        ins.RowsOf(X, 0, 3), ins.RowsOf(X, 3, 3), ins.RowsOf(X, 6, 4), *inc, dt, earth
+    )
     flat = lambda out: np.stack([np.asarray(c) for part in out for c in part])  # noqa: E731
     np.testing.assert_array_equal(flat(as_arrays), flat(as_tuples))
     np.testing.assert_array_equal(flat(as_rows_of), flat(as_tuples))
     for i in range(n):
-        nav = ins.strapdown_step(ins.NavState(X[:3, i], X[3:6, i], X[6:, i]), *(v[:, i] for v in inc), dt,
-                                  earth)
-        np.testing.assert_allclose(np.concatenate([nav.pos, nav.vel, nav.quat]), flat(as_tuples)[:, i],
-                                   rtol=1e-15, atol=1e-17)
+        nav = ins.strapdown_step(
+            ins.NavState(X[:3, i], X[3:6, i], X[6:, i]), *(v[:, i] for v in inc), dt, earth
+        )
+        np.testing.assert_allclose(
+            np.concatenate([nav.pos, nav.vel, nav.quat]), flat(as_tuples)[:, i], rtol=1e-15, atol=1e-17
+        )

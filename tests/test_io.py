@@ -41,14 +41,18 @@ def _same(a, b, fields, rtol=1e-14):
 
 def test_imu_text_round_trip_and_hand_written(tmp_path):
     rng = np.random.default_rng(0)
-    imu = io.ImuData(t=_times(rng, 200), dtheta=rng.normal(0, 1e-4, (200, 3)),
-                     dvel=rng.normal(0, 5e-2, (200, 3)))
+    imu = io.ImuData(
+        t=_times(rng, 200), dtheta=rng.normal(0, 1e-4, (200, 3)), dvel=rng.normal(0, 5e-2, (200, 3))
+    )
     back = io.read_imu_text(io.write_imu_text(tmp_path / "imu.txt", imu))
     np.testing.assert_allclose(back.t, imu.t, rtol=0, atol=1e-9)
     _same(back, imu, ("dtheta", "dvel"))
     # Extra (odometer) column, commas and tabs (KF-GINS splits on ", \t"), comment, blank line.
-    p = _write(tmp_path / "imu.txt", "# comment\n100.005, 1e-5, -2e-5, 3e-5, 0.01, -0.02, -0.049,"
-               " 12.5\n\n100.010\t1e-5 -2e-5 3e-5 0.01 -0.02 -0.049 12.5\n")
+    p = _write(
+        tmp_path / "imu.txt",
+        "# comment\n100.005, 1e-5, -2e-5, 3e-5, 0.01, -0.02, -0.049,"
+        " 12.5\n\n100.010\t1e-5 -2e-5 3e-5 0.01 -0.02 -0.049 12.5\n",
+    )
     imu = io.read_imu_text(p)
     np.testing.assert_array_equal(imu.t, [100.005, 100.010])
     np.testing.assert_array_equal(imu.dtheta[1], [1e-5, -2e-5, 3e-5])
@@ -60,9 +64,14 @@ def test_gnss_text_round_trip(tmp_path, velocity):
     rng = np.random.default_rng(1)
     n = 50
     vel = dict(vel_ned=rng.normal(0, 10, (n, 3)), vel_std=rng.uniform(0, 0.1, (n, 3)))
-    gnss = io.GnssData(t=_times(rng, n, 1.0), lat_rad=rng.uniform(-1.5, 1.5, n),
-                       lon_rad=rng.uniform(-3.1, 3.1, n), h=rng.uniform(-100, 5000, n),
-                       std_ned=rng.uniform(0, 5, (n, 3)), **(vel if velocity else {}))
+    gnss = io.GnssData(
+        t=_times(rng, n, 1.0),
+        lat_rad=rng.uniform(-1.5, 1.5, n),
+        lon_rad=rng.uniform(-3.1, 3.1, n),
+        h=rng.uniform(-100, 5000, n),
+        std_ned=rng.uniform(0, 5, (n, 3)),
+        **(vel if velocity else {}),
+    )
     p = io.write_gnss_text(tmp_path / "gnss.txt", gnss)
     assert len(p.read_text().splitlines()[0].split()) == (13 if velocity else 7)
     back = io.read_gnss_text(p)
@@ -77,17 +86,24 @@ def test_gnss_text_13_columns_layout_of_kfgins_loader(tmp_path):
     # GnssFileLoader: time(1) + blh(3) + vel NED(3) + pos std(3) + vel std(3)
     g = io.read_gnss_text(_write(tmp_path / "g.txt", "10 30 114 20 1 2 3 .1 .2 .3 .01 .02 .03\n"))
     assert g.lat_rad[0] == 30 * D2R and g.lon_rad[0] == 114 * D2R and g.h[0] == 20
-    np.testing.assert_array_equal(np.c_[g.vel_ned, g.std_ned, g.vel_std][0],
-                                  [1, 2, 3, 0.1, 0.2, 0.3, 0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(
+        np.c_[g.vel_ned, g.std_ned, g.vel_std][0], [1, 2, 3, 0.1, 0.2, 0.3, 0.01, 0.02, 0.03]
+    )
 
 
 def test_nav_round_trip_yaw_written_in_0_360(tmp_path):
     rng = np.random.default_rng(2)
     n = 40
     euler = rng.uniform(-np.pi, np.pi, (n, 3)) * [1, 0.5, 1]
-    nav = io.NavData(week=np.full(n, 2374), t=_times(rng, n, 0.01),
-                     lat_rad=rng.uniform(-1.5, 1.5, n), lon_rad=rng.uniform(-3.1, 3.1, n),
-                     h=rng.uniform(0, 100, n), vel_ned=rng.normal(0, 5, (n, 3)), euler_rad=euler)
+    nav = io.NavData(
+        week=np.full(n, 2374),
+        t=_times(rng, n, 0.01),
+        lat_rad=rng.uniform(-1.5, 1.5, n),
+        lon_rad=rng.uniform(-3.1, 3.1, n),
+        h=rng.uniform(0, 100, n),
+        vel_ned=rng.normal(0, 5, (n, 3)),
+        euler_rad=euler,
+    )
     p = io.write_nav(tmp_path / "r.nav", nav)
     yaw_file = np.loadtxt(p)[:, 10]
     assert yaw_file.min() >= 0 and yaw_file.max() < 360 and yaw_file.min() < 180
@@ -106,49 +122,86 @@ def test_nav_round_trip_yaw_written_in_0_360(tmp_path):
 def test_imu_error_and_state_std_units_and_round_trip(tmp_path):
     # 3600 deg/h = 1 deg/s; 1e5 mGal = 1 m/s^2; 1e6 ppm = 1; 1 deg = pi/180 rad.
     err = io.read_imu_error(_write(tmp_path / "e.txt", "10 3600 0 0 1e5 0 0 1e6 0 0 0 0 500\n"))
-    np.testing.assert_allclose(np.c_[err.gyr_bias, err.acc_bias, err.gyr_scale, err.acc_scale],
-                               [[D2R, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 5e-4]], rtol=1e-15)
+    np.testing.assert_allclose(
+        np.c_[err.gyr_bias, err.acc_bias, err.gyr_scale, err.acc_scale],
+        [[D2R, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 5e-4]],
+        rtol=1e-15,
+    )
     row = [10] + [0.5] * 6 + [1] * 3 + [36] * 3 + [100] * 3 + [1] * 6
     std = io.read_state_std(_write(tmp_path / "s.txt", " ".join(map(str, row)) + "\n"))
-    np.testing.assert_allclose(np.c_[std.att, std.gyr_bias, std.acc_bias, std.acc_scale][0],
-                               [D2R] * 3 + [36 * D2R / 3600] * 3 + [1e-3] * 3 + [1e-6] * 3)
+    np.testing.assert_allclose(
+        np.c_[std.att, std.gyr_bias, std.acc_bias, std.acc_scale][0],
+        [D2R] * 3 + [36 * D2R / 3600] * 3 + [1e-3] * 3 + [1e-6] * 3,
+    )
     rng = np.random.default_rng(3)
     t = _times(rng, 30)
     a = lambda scale: rng.normal(0, scale, (30, 3))  # noqa: E731
-    err = io.ImuErrorData(t=t, gyr_bias=a(1e-5), acc_bias=a(1e-3), gyr_scale=a(1e-3),
-                          acc_scale=a(1e-3))
-    _same(io.read_imu_error(io.write_imu_error(tmp_path / "e.txt", err)), err,
-          ("gyr_bias", "acc_bias", "gyr_scale", "acc_scale"), rtol=1e-13)
-    std = io.StateStdData(t=t, pos=a(1), vel=a(0.1), att=a(0.01), gyr_bias=a(1e-5),
-                          acc_bias=a(1e-3), gyr_scale=a(1e-3), acc_scale=a(1e-3))
+    err = io.ImuErrorData(t=t, gyr_bias=a(1e-5), acc_bias=a(1e-3), gyr_scale=a(1e-3), acc_scale=a(1e-3))
+    _same(
+        io.read_imu_error(io.write_imu_error(tmp_path / "e.txt", err)),
+        err,
+        ("gyr_bias", "acc_bias", "gyr_scale", "acc_scale"),
+        rtol=1e-13,
+    )
+    std = io.StateStdData(
+        t=t,
+        pos=a(1),
+        vel=a(0.1),
+        att=a(0.01),
+        gyr_bias=a(1e-5),
+        acc_bias=a(1e-3),
+        gyr_scale=a(1e-3),
+        acc_scale=a(1e-3),
+    )
     back = io.read_state_std(io.write_state_std(tmp_path / "s.txt", std))
     assert np.loadtxt(tmp_path / "s.txt").shape == (30, 22)
-    _same(back, std, ("pos", "vel", "att", "gyr_bias", "acc_bias", "gyr_scale", "acc_scale"),
-          rtol=1e-13)
+    _same(back, std, ("pos", "vel", "att", "gyr_bias", "acc_bias", "gyr_scale", "acc_scale"), rtol=1e-13)
 
 
 _IMU_LINE = "{t} 1e-5 2e-5 3e-5 0.01 0.02 0.03\n"
 
 
-@pytest.mark.parametrize("reader, text, message", [
-    (io.read_imu_text, "".join(_IMU_LINE.format(t=k) for k in range(16)) + _IMU_LINE.format(
-        t=16).replace("3e-5", "abc"), "line 17, column 4 (dtheta_z): expected a number, got 'abc'"),
-    (io.read_imu_text, "1 2 3 4 5 6\n", "line 1: expected at least 7 columns, got 6"),
-    (io.read_imu_text, _IMU_LINE.format(t=2) + _IMU_LINE.format(t=1), "line 2, column 1 (SOW): "
-     "time 1.0 s is not after 2.0 s on line 1; time stamps must increase strictly"),
-    (io.read_imu_text, "1 2 3 nan 5 6 7\n",
-     "line 1, column 4 (dtheta_z): expected a finite number, got 'nan'"),
-    (io.read_imu_text, "# only a comment\n\n", ": no data lines"),
-    (io.read_gnss_text, "1 30 114 20 1 1\n", "line 1: expected 7 or 13 columns, got 6"),
-    (io.read_gnss_text, "1 30 114 20 1 1 1\n2 30 114 20 1 1 1\n3 30 114 20 1\n",
-     "line 3: expected 7 columns like line 1, got 5"),
-    (io.read_gnss_text, "1 30 114 20 1 1 1\n2 30 1_14 20 1 1 1\n",
-     "line 2, column 3 (lon): expected a number, got '1_14'"),
-    (io.read_nav, "0.5 10 30 114 20 1 2 3 1 -2 -90\n",
-     "line 1, column 1 (week): expected a whole GPS week number, got '0.5'"),
-    (io.read_imu_error, "1 2 3\n", "line 1: expected 13 columns, got 3"),
-    (io.read_state_std, " ".join(["1"] * 21) + "\n", "line 1: expected 22 columns, got 21"),
-])
+@pytest.mark.parametrize(
+    "reader, text, message",
+    [
+        (
+            io.read_imu_text,
+            "".join(_IMU_LINE.format(t=k) for k in range(16)) + _IMU_LINE.format(t=16).replace("3e-5", "abc"),
+            "line 17, column 4 (dtheta_z): expected a number, got 'abc'",
+        ),
+        (io.read_imu_text, "1 2 3 4 5 6\n", "line 1: expected at least 7 columns, got 6"),
+        (
+            io.read_imu_text,
+            _IMU_LINE.format(t=2) + _IMU_LINE.format(t=1),
+            "line 2, column 1 (SOW): "
+            "time 1.0 s is not after 2.0 s on line 1; time stamps must increase strictly",
+        ),
+        (
+            io.read_imu_text,
+            "1 2 3 nan 5 6 7\n",
+            "line 1, column 4 (dtheta_z): expected a finite number, got 'nan'",
+        ),
+        (io.read_imu_text, "# only a comment\n\n", ": no data lines"),
+        (io.read_gnss_text, "1 30 114 20 1 1\n", "line 1: expected 7 or 13 columns, got 6"),
+        (
+            io.read_gnss_text,
+            "1 30 114 20 1 1 1\n2 30 114 20 1 1 1\n3 30 114 20 1\n",
+            "line 3: expected 7 columns like line 1, got 5",
+        ),
+        (
+            io.read_gnss_text,
+            "1 30 114 20 1 1 1\n2 30 1_14 20 1 1 1\n",
+            "line 2, column 3 (lon): expected a number, got '1_14'",
+        ),
+        (
+            io.read_nav,
+            "0.5 10 30 114 20 1 2 3 1 -2 -90\n",
+            "line 1, column 1 (week): expected a whole GPS week number, got '0.5'",
+        ),
+        (io.read_imu_error, "1 2 3\n", "line 1: expected 13 columns, got 3"),
+        (io.read_state_std, " ".join(["1"] * 21) + "\n", "line 1: expected 22 columns, got 21"),
+    ],
+)
 def test_text_errors_name_file_line_column(tmp_path, reader, text, message):
     p = _write(tmp_path / "f.txt", text)
     with _raises(ValueError, f"{p}{'' if message.startswith(':') else ' '}{message}"):
@@ -261,10 +314,19 @@ def test_config_defaults_paths_and_si(cfg_path):
     # 1 deg/sqrt(h) = pi/180/60 rad/sqrt(s); 1 m/s/sqrt(h) = 1/60 m/s/sqrt(s); 1 deg/h =
     # pi/180/3600 rad/s; 1 mGal = 1e-5 m/s^2; 1 ppm = 1e-6; 1000 ppm = 1e-3; 1 h = 3600 s.
     np.testing.assert_allclose(
-        [si.arw[0], si.vrw[0], si.gbstd[0], si.initbgstd[0], si.abstd[0], si.gsstd[0],
-         si.asstd[2], si.corrtime],
-        [math.pi / 180 / 60, 1 / 60, math.pi / 180 / 3600, math.pi / 180 / 3600, 1e-5, 1e-6,
-         1e-3, 3600.0], rtol=1e-15)
+        [
+            si.arw[0],
+            si.vrw[0],
+            si.gbstd[0],
+            si.initbgstd[0],
+            si.abstd[0],
+            si.gsstd[0],
+            si.asstd[2],
+            si.corrtime,
+        ],
+        [math.pi / 180 / 60, 1 / 60, math.pi / 180 / 3600, math.pi / 180 / 3600, 1e-5, 1e-6, 1e-3, 3600.0],
+        rtol=1e-15,
+    )
     assert si.endtime == math.inf and si.starttime == T0
     np.testing.assert_allclose(si.initpos, [30.4447873701 * D2R, 114.4718632047 * D2R, 20.899])
     np.testing.assert_allclose(si.initatt[2], 185.70235133 * D2R)
@@ -273,8 +335,15 @@ def test_config_defaults_paths_and_si(cfg_path):
 
 def test_config_round_trip(cfg_path, tmp_path):
     cfg = io.load_config(cfg_path).replace(
-        filter="ukf", gnssstd=(0.02, 0.02, 0.05), isuseoutage=True, outagetime=456400.0,
-        outagelen=60.0, outageperiod=180.0, imudatarate=100.5, endtime=457000.25)
+        filter="ukf",
+        gnssstd=(0.02, 0.02, 0.05),
+        isuseoutage=True,
+        outagetime=456400.0,
+        outagelen=60.0,
+        outageperiod=180.0,
+        imudatarate=100.5,
+        endtime=457000.25,
+    )
     cfg = cfg.replace(imunoise=cfg.imunoise.replace(corrtime=1e-7))
     same = tmp_path / "cfg" / "copy.yaml"
     assert io.load_config(io.write_config(same, cfg)) == cfg
@@ -285,29 +354,53 @@ def test_config_round_trip(cfg_path, tmp_path):
     assert plain["imunoise"]["corrtime"] == 1e-7 and plain["imudatarate"] == 100.5
 
 
-@pytest.mark.parametrize("replace, append, message", [
-    ({"initpos: [ 30.4447873701, 114.4718632047, 20.899 ]": "initpos: [1, 2]"}, "",
-     "key 'initpos' must be a list of 3 numbers [lat deg, lon deg, h m]; got [1, 2]"),
-    ({"antlever: [ 0.136, -0.301, -0.184 ]\n": ""}, "",
-     "missing required key 'antlever' (a list of 3 numbers [forward, right, down m]"),
-    ({}, "foo: 1\nbar: 2\n", "unknown key(s) 'foo', 'bar'; valid keys: imupath, gnsspath,"),
-    ({"  corrtime: 1.0": "  corrtime: 1.0\n  gyrnoise: 2"}, "",
-     "unknown key(s) 'imunoise.gyrnoise'; valid keys under 'imunoise': arw, vrw,"),
-    ({"  corrtime: 1.0": "  corrtime: -1.0"}, "",
-     "key 'imunoise.corrtime' must be a positive number [h]; got -1.0"),
-    ({"  arw: [1, 0.003, 0.003]": "  arw: 0.003"}, "",
-     "key 'imunoise.arw' must be a list of 3 non-negative numbers [deg/sqrt(h)]; got 0.003"),
-    ({}, "filter: kf\n", "key 'filter' must be one of ekf, ckf, ackf, ukf, aukf"),
-    ({"imudatalen: 7": "imudatalen: 6"}, "", "key 'imudatalen' must be a whole number >= 7"),
-    ({"endtime: -1": "endtime: 456000"}, "",
-     "key 'endtime' must be -1 (to the end) or not before starttime (456300); got 456000"),
-    ({}, "isuseoutage: true\noutagelen: 60\noutageperiod: 30\n",
-     "key 'outageperiod' must be longer than outagelen (60 s) when isuseoutage is true; got 30"),
-    ({}, "isuseoutage: yes please\n", "key 'isuseoutage' must be true or false"),
-    ({"imupath: \"data/Leador-A15.txt\"": "imupath: 5"}, "", "key 'imupath' must be a path"),
-    ({}, "starttime: 1\n", "invalid YAML: duplicate key 'starttime'"),
-    ({"initvel: [ 0.0, 0.0, 0.0 ]": "initvel: [ 0.0, 0.0"}, "", "invalid YAML: "),
-])
+@pytest.mark.parametrize(
+    "replace, append, message",
+    [
+        (
+            {"initpos: [ 30.4447873701, 114.4718632047, 20.899 ]": "initpos: [1, 2]"},
+            "",
+            "key 'initpos' must be a list of 3 numbers [lat deg, lon deg, h m]; got [1, 2]",
+        ),
+        (
+            {"antlever: [ 0.136, -0.301, -0.184 ]\n": ""},
+            "",
+            "missing required key 'antlever' (a list of 3 numbers [forward, right, down m]",
+        ),
+        ({}, "foo: 1\nbar: 2\n", "unknown key(s) 'foo', 'bar'; valid keys: imupath, gnsspath,"),
+        (
+            {"  corrtime: 1.0": "  corrtime: 1.0\n  gyrnoise: 2"},
+            "",
+            "unknown key(s) 'imunoise.gyrnoise'; valid keys under 'imunoise': arw, vrw,",
+        ),
+        (
+            {"  corrtime: 1.0": "  corrtime: -1.0"},
+            "",
+            "key 'imunoise.corrtime' must be a positive number [h]; got -1.0",
+        ),
+        (
+            {"  arw: [1, 0.003, 0.003]": "  arw: 0.003"},
+            "",
+            "key 'imunoise.arw' must be a list of 3 non-negative numbers [deg/sqrt(h)]; got 0.003",
+        ),
+        ({}, "filter: kf\n", "key 'filter' must be one of ekf, ckf, ackf, ukf, aukf"),
+        ({"imudatalen: 7": "imudatalen: 6"}, "", "key 'imudatalen' must be a whole number >= 7"),
+        (
+            {"endtime: -1": "endtime: 456000"},
+            "",
+            "key 'endtime' must be -1 (to the end) or not before starttime (456300); got 456000",
+        ),
+        (
+            {},
+            "isuseoutage: true\noutagelen: 60\noutageperiod: 30\n",
+            "key 'outageperiod' must be longer than outagelen (60 s) when isuseoutage is true; got 30",
+        ),
+        ({}, "isuseoutage: yes please\n", "key 'isuseoutage' must be true or false"),
+        ({'imupath: "data/Leador-A15.txt"': "imupath: 5"}, "", "key 'imupath' must be a path"),
+        ({}, "starttime: 1\n", "invalid YAML: duplicate key 'starttime'"),
+        ({"initvel: [ 0.0, 0.0, 0.0 ]": "initvel: [ 0.0, 0.0"}, "", "invalid YAML: "),
+    ],
+)
 def test_config_errors(cfg_path, replace, append, message):
     text = KF_GINS_YAML
     for old, new in replace.items():
@@ -320,14 +413,17 @@ def test_config_errors(cfg_path, replace, append, message):
 # ---------------------------------------------------------------- RTKLIB .pos
 
 
-@pytest.mark.parametrize("date, week, sow", [
-    ((1980, 1, 6), 0, 0.0),  # the GPS epoch
-    ((2019, 4, 7), 2048, 0.0),  # second week-number rollover (1024 * 2)
-    ((2025, 7, 6), 2374, 0.0),  # Sunday: 2019-04-07 + 2282 days = + 326 weeks
-    ((2025, 7, 8, 19, 34, 18.499), 2374, 2 * 86400 + 19 * 3600 + 34 * 60 + 18.499),
-    ((2025, 7, 12, 23, 59, 59.5), 2374, 604799.5),
-    ((2025, 7, 13), 2375, 0.0),
-])
+@pytest.mark.parametrize(
+    "date, week, sow",
+    [
+        ((1980, 1, 6), 0, 0.0),  # the GPS epoch
+        ((2019, 4, 7), 2048, 0.0),  # second week-number rollover (1024 * 2)
+        ((2025, 7, 6), 2374, 0.0),  # Sunday: 2019-04-07 + 2282 days = + 326 weeks
+        ((2025, 7, 8, 19, 34, 18.499), 2374, 2 * 86400 + 19 * 3600 + 34 * 60 + 18.499),
+        ((2025, 7, 12, 23, 59, 59.5), 2374, 604799.5),
+        ((2025, 7, 13), 2375, 0.0),
+    ],
+)
 def test_gpst_to_week_sow(date, week, sow):
     assert io.gpst_to_week_sow(*date) == (week, pytest.approx(sow, abs=1e-9))
 
@@ -337,8 +433,9 @@ def test_read_rtklib_pos_real_slice():
     assert len(pos) == 19 and set(pos.week) == {2374} and set(pos.q) == {1}
     assert pos.t[0] == pytest.approx(2 * 86400 + 19 * 3600 + 34 * 60 + 18.499, abs=1e-9)
     np.testing.assert_allclose(np.diff(pos.t), 0.25, atol=1e-9)
-    np.testing.assert_allclose(np.degrees([pos.lat_rad[0], pos.lon_rad[0]]),
-                               [40.0966268, -105.1474483], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.degrees([pos.lat_rad[0], pos.lon_rad[0]]), [40.0966268, -105.1474483], rtol=0, atol=1e-12
+    )
     assert pos.h[0] == 1601.474 and pos.ns[0] == 21
     np.testing.assert_allclose(pos.std_ned[0], [0.0098995, 0.0098995, 0.01])
     np.testing.assert_allclose(pos.vel_ned[0], [0.01, -0.002, -0.009])  # vu = +0.009 up
@@ -347,8 +444,9 @@ def test_read_rtklib_pos_real_slice():
 
 def test_rtklib_week_sow_form_matches_calendar(tmp_path):
     lines = (DATA / "gnss_1934_sf_head.pos").read_text().splitlines()
-    week_form = [lines[0]] + [f"2374 {243258.499 + 0.25 * k:.3f} " + ln.split(None, 2)[2]
-                              for k, ln in enumerate(lines[1:])]
+    week_form = [lines[0]] + [
+        f"2374 {243258.499 + 0.25 * k:.3f} " + ln.split(None, 2)[2] for k, ln in enumerate(lines[1:])
+    ]
     a = io.read_rtklib_pos(DATA / "gnss_1934_sf_head.pos")
     b = io.read_rtklib_pos(_write(tmp_path / "w.pos", "\n".join(week_form) + "\n"))
     np.testing.assert_allclose(b.t, a.t, atol=1e-9)
@@ -370,20 +468,35 @@ def test_select_fixed_and_write_gnss_text(tmp_path):
     assert len(io.pos_to_gnss(pos).t) == 16
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda ls: ls[:3] + ["2025/07/32 19:34:19.000" + ls[3][23:]] + ls[4:],
-     "line 4, column 1 (GPST date): expected a date YYYY/MM/DD, got '2025/07/32'"),
-    (lambda ls: ls[:3] + [ls[3].replace("19:34:18.999", "19:34:6x")],
-     "line 4, column 2 (GPST time): expected a time HH:MM:SS.sss, got '19:34:6x'"),
-    (lambda ls: ls[:3] + [ls[3].replace(" 21.0000000 ", " abc ")],
-     "line 4, column 7 (ns): expected a number, got 'abc'"),
-    (lambda ls: ls[:3] + [ls[3].replace(" 1.0000000 21", " 1.5 21")],
-     "line 4, column 6 (Q): expected a whole number, got '1.5'"),
-    (lambda ls: [ls[0].replace("GPST", "UTC ")] + ls[1:],
-     "line 1: time system 'UTC' is not supported; expected GPST"),
-    (lambda ls: ls[:2] + [ls[1]],
-     "line 3, column 1 (GPST): time 243258.499 s is not after 243258.499 s on line 2"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (
+            lambda ls: ls[:3] + ["2025/07/32 19:34:19.000" + ls[3][23:]] + ls[4:],
+            "line 4, column 1 (GPST date): expected a date YYYY/MM/DD, got '2025/07/32'",
+        ),
+        (
+            lambda ls: ls[:3] + [ls[3].replace("19:34:18.999", "19:34:6x")],
+            "line 4, column 2 (GPST time): expected a time HH:MM:SS.sss, got '19:34:6x'",
+        ),
+        (
+            lambda ls: ls[:3] + [ls[3].replace(" 21.0000000 ", " abc ")],
+            "line 4, column 7 (ns): expected a number, got 'abc'",
+        ),
+        (
+            lambda ls: ls[:3] + [ls[3].replace(" 1.0000000 21", " 1.5 21")],
+            "line 4, column 6 (Q): expected a whole number, got '1.5'",
+        ),
+        (
+            lambda ls: [ls[0].replace("GPST", "UTC ")] + ls[1:],
+            "line 1: time system 'UTC' is not supported; expected GPST",
+        ),
+        (
+            lambda ls: ls[:2] + [ls[1]],
+            "line 3, column 1 (GPST): time 243258.499 s is not after 243258.499 s on line 2",
+        ),
+    ],
+)
 def test_rtklib_errors(tmp_path, edit, message):
     lines = (DATA / "gnss_1934_sf_head.pos").read_text().splitlines()
     p = _write(tmp_path / "bad.pos", "\n".join(edit(lines)) + "\n")
@@ -395,8 +508,12 @@ def test_rtklib_errors(tmp_path, edit, message):
 def test_real_drive_files():
     pos = io.read_rtklib_pos(REAL / "gnss_1934_sf.pos")
     assert len(pos) == 2197 and len(io.select_fixed(pos)) == 2189
-    imu = io.read_imu_csv(REAL / "imu_1934.csv", dict(ax=0, ay=1, az=2, gx=3, gy=4, gz=5, t=6),
-                          dict(gyro="deg/s", accel="g", time="ms"), skip_bad_edges=True)
+    imu = io.read_imu_csv(
+        REAL / "imu_1934.csv",
+        dict(ax=0, ay=1, az=2, gx=3, gy=4, gz=5, t=6),
+        dict(gyro="deg/s", accel="g", time="ms"),
+        skip_bad_edges=True,
+    )
     assert len(imu) > 54000 and 0.008 <= np.median(np.diff(imu.t)) <= 0.011
     az = imu.dvel[1:101, 2] / np.diff(imu.t[:101])  # dvel[k] is over (t[k-1], t[k]]
     assert np.median(az) == pytest.approx(9.8, rel=0.05)  # +1 g on z at rest
@@ -420,8 +537,9 @@ def test_csv_constant_rates_to_increments(tmp_path):
 def test_csv_trapezoid_exact_for_linear_rates_and_header_names(tmp_path):
     t = np.array([0.0, 0.01, 0.025, 0.03, 0.05])  # uneven steps
     w, a = 0.3 * t + 0.1, -2.0 * t
-    body = "".join(f"{tk!r};{wk!r};0;0;{ak!r};0;0;x\n"
-                   for tk, wk, ak in zip(t.tolist(), w.tolist(), a.tolist()))
+    body = "".join(
+        f"{tk!r};{wk!r};0;0;{ak!r};0;0;x\n" for tk, wk, ak in zip(t.tolist(), w.tolist(), a.tolist())
+    )
     p = _write(tmp_path / "h.csv", "time;wx;wy;wz;fx;fy;fz;note\n" + body)
     cols = dict(t="time", gx="wx", gy="wy", gz="wz", ax="fx", ay="fy", az="fz")
     imu = io.read_imu_csv(p, cols, delimiter=";")

@@ -9,8 +9,20 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "jaxnav"
 
 # Layer of each top-level module or package of jaxnav (docs/design.md, "Layers").
-LAYER = {"transforms": 1, "_linalg": 1, "_units": 1, "_model": 2, "_spaces": 2, "filters": 3,
-         "learn": 4, "ins": 5, "nav": 6, "io": 7, "pipeline": 8, "cli": 9}
+LAYER = {
+    "transforms": 1,
+    "_linalg": 1,
+    "_units": 1,
+    "_model": 2,
+    "_spaces": 2,
+    "filters": 3,
+    "learn": 4,
+    "ins": 5,
+    "nav": 6,
+    "io": 7,
+    "pipeline": 8,
+    "cli": 9,
+}
 # io is pure NumPy: of the library above it, it uses only the filter registry's names. A
 # trajectory from a KF-GINS .nav truth (ins/_motion.py) reads the file with io's reader, lazily
 # inside load_nav_trajectory, so that the one .nav parser serves everything (docs/design.md).
@@ -30,7 +42,7 @@ def _imports(path: Path) -> set[str]:
     for node in ast.walk(tree):
         mods = []
         if isinstance(node, ast.ImportFrom):
-            base = pkg[:len(pkg) - (node.level - 1)] if node.level else []
+            base = pkg[: len(pkg) - (node.level - 1)] if node.level else []
             if node.module:
                 mods.append(base + node.module.split("."))
             else:
@@ -47,8 +59,7 @@ FILES = [p for p in ROOT.rglob("*.py") if _unit(p) in LAYER]
 @pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(ROOT)))
 def test_imports_respect_the_layers(path):
     me = _unit(path)
-    bad = [u for u in _imports(path) if u != me and LAYER[u] > LAYER[me]
-           and (me, u) not in ALLOWED_EXTRA]
+    bad = [u for u in _imports(path) if u != me and LAYER[u] > LAYER[me] and (me, u) not in ALLOWED_EXTRA]
     assert not bad, f"{path.relative_to(ROOT)} (layer {LAYER[me]}) imports {bad}"
 
 

@@ -24,8 +24,9 @@ DT = 0.1
 def _f(x, w, u):
     del u
     # A damped pendulum whose noise gain depends on the state (non-additive noise).
-    return jnp.stack([x[0] + DT * x[1],
-                      x[1] - DT * (jnp.sin(x[0]) + 0.3 * x[1]) + w[0] * (1.0 + 0.5 * jnp.sin(x[0]) ** 2)])
+    return jnp.stack(
+        [x[0] + DT * x[1], x[1] - DT * (jnp.sin(x[0]) + 0.3 * x[1]) + w[0] * (1.0 + 0.5 * jnp.sin(x[0]) ** 2)]
+    )
 
 
 def _h(x):
@@ -65,8 +66,7 @@ def _params(q=0.08, r=0.2):
 def test_loss_is_run_filter_likelihood(generic, filt):
     """The chunked, checkpointed scan gives run_filter's log-likelihood (independent scan)."""
     p = _params()
-    ref = jaxnav.run_filter(filt, _model_fn(learn.constrain(p)), M0, P0, generic.zs,
-                            has_z=generic.has_z)
+    ref = jaxnav.run_filter(filt, _model_fn(learn.constrain(p)), M0, P0, generic.zs, has_z=generic.has_z)
     for chunk in (None, 7):  # 120 steps: 17 chunks of 7 and a remainder of 1
         nll = learn.negative_log_likelihood(p, _model_fn, filt, generic, chunk_size=chunk)
         np.testing.assert_allclose(float(nll), -float(ref.log_likelihood), rtol=1e-12)
@@ -84,6 +84,7 @@ def test_gradient_matches_central_differences(generic):
     grad = eqx.filter_grad(learn.negative_log_likelihood)(p, _model_fn, filt, generic, chunk_size=16)
     eps = 1e-5
     for name in ("q", "r"):
+
         def at(delta, name=name):
             raw = p[name].raw + delta
             q = eqx.tree_at(lambda t: t[name].raw, p, raw)
@@ -118,7 +119,8 @@ def test_fit_trains_only_the_chosen_subset_and_recovers_r():
     p0 = _params(q=0.05, r=1.2)  # r starts 4x too large, q at the truth and fixed
     res = learn.fit(loss, p0, seq, trainable=learn.trainable_mask(p0, ["r"]), steps=60, progress=False)
     assert res.params["q"].raw is p0["q"].raw or np.array_equal(
-        np.asarray(res.params["q"].raw).view(np.uint8), np.asarray(p0["q"].raw).view(np.uint8))
+        np.asarray(res.params["q"].raw).view(np.uint8), np.asarray(p0["q"].raw).view(np.uint8)
+    )
     assert res.params["q"].transform == "log" and res.params["r"].transform == "softplus"
     hist = np.asarray(res.loss_history)
     assert hist.shape == (61,) and hist[-1] < hist[0] and res.rejected == 0
@@ -157,12 +159,26 @@ def _ins_run(duration, imu_rate, gnss_rate, seed=0):
     traj = ins.scenario("circle")
     spec = ins.imu_preset("adis16405-calibrated")
     truth = ins.simulate_truth(traj, imu_rate, duration=duration)
-    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=gnss_rate,
-                              lever_arm=(0.2, -0.1, -0.5), truth=truth)
+    ds = ins.simulate_dataset(
+        jr.key(seed),
+        traj,
+        spec,
+        imu_rate=imu_rate,
+        gnss_rate=gnss_rate,
+        lever_arm=(0.2, -0.1, -0.5),
+        truth=truth,
+    )
     t = np.asarray(truth.t)
-    steps = build_steps(t[1:], np.asarray(ds.imu.dtheta), np.asarray(ds.imu.dvel), np.diff(t),
-                        np.asarray(ds.rtk.t), np.asarray(ds.rtk.pos), np.asarray(ds.rtk.std),
-                        ref=np.asarray(truth.pos[0]))
+    steps = build_steps(
+        t[1:],
+        np.asarray(ds.imu.dtheta),
+        np.asarray(ds.imu.dvel),
+        np.diff(t),
+        np.asarray(ds.rtk.t),
+        np.asarray(ds.rtk.pos),
+        np.asarray(ds.rtk.std),
+        ref=np.asarray(truth.pos[0]),
+    )
     x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
     P0_ins = initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
     return spec, steps, x0, P0_ins
@@ -179,13 +195,15 @@ def test_ins_gradient_matches_central_differences():
     noise = nav.InsNoiseModel((0.2, -0.1, -0.5), steps.ref)
     filt = make_filter("ackf")
     f = eqx.filter_jit(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))
-    grad = eqx.filter_grad(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))(params)
+    grad = eqx.filter_grad(lambda p: learn.negative_log_likelihood(p, noise, filt, data, chunk_size=None))(
+        params
+    )
     # The loss is -run_filter's log-likelihood of the same model (an independent scan).
-    ref = jaxnav.run_filter(filt, noise(learn.constrain(params)), x0, P0_ins, steps.zs, steps.us,
-                            steps.has_z)
+    ref = jaxnav.run_filter(filt, noise(learn.constrain(params)), x0, P0_ins, steps.zs, steps.us, steps.has_z)
     np.testing.assert_allclose(float(f(params)), -float(ref.log_likelihood), rtol=1e-10)
     eps = 1e-3  # central differences: truncation ~eps^2 relative, round-off ~1e-7 / eps absolute
     for name, i in (("gnssstd", 0), ("gnssstd", 2), ("vrw", 0), ("arw", 2)):
+
         def at(delta, name=name, i=i):
             return float(f(eqx.tree_at(lambda t: t[name].raw, params, params[name].raw.at[i].add(delta))))
 
@@ -196,8 +214,12 @@ def test_ins_gradient_matches_central_differences():
 
 def _scale_gnss_std(path, factor):
     gnss = nio.read_gnss_text(path)
-    nio.write_gnss_text(path, nio.GnssData(t=gnss.t, lat_rad=gnss.lat_rad, lon_rad=gnss.lon_rad,
-                                           h=gnss.h, std_ned=gnss.std_ned * factor))
+    nio.write_gnss_text(
+        path,
+        nio.GnssData(
+            t=gnss.t, lat_rad=gnss.lat_rad, lon_rad=gnss.lon_rad, h=gnss.h, std_ned=gnss.std_ned * factor
+        ),
+    )
 
 
 @pytest.mark.slow
@@ -214,8 +236,7 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     simulate_to_files("circle", tmp_path, seed=2, imu_rate=20.0, gnss_rate=2.0, duration=60.0)
     _scale_gnss_std(tmp_path / "gnss.txt", 4.0)
     cfg_path, out = tmp_path / "config.yaml", tmp_path / "tuned.yaml"
-    assert cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--window", "0",
-                     "--out", str(out)]) == 0
+    assert cli.main(["tune", str(cfg_path), "--params", "gnssstd", "--window", "0", "--out", str(out)]) == 0
     printed = json.loads(capsys.readouterr().out)
     report = json.loads(out.with_suffix(".json").read_text())
     learned = np.asarray(report["learned"]["gnssstd"])
@@ -246,8 +267,12 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
     assert str(tuned.outputpath) == str(cfg.outputpath) + "_tuned"  # not over the untuned run
     rmse = {}
     for name, c in (("wrong", cfg), ("tuned", tuned)):
-        s = run_config(c.replace(outputpath=tmp_path / name), filter_name="ekf",
-                       truth_path=tmp_path / "truth.nav", plots=False)
+        s = run_config(
+            c.replace(outputpath=tmp_path / name),
+            filter_name="ekf",
+            truth_path=tmp_path / "truth.nav",
+            plots=False,
+        )
         rmse[name] = s.truth.rmse_after_30s["position_m"]
     assert rmse["tuned"] <= rmse["wrong"], rmse
     # Unknown names: a clear error, nothing written.
@@ -260,8 +285,9 @@ def test_tune_cli_recovers_gnss_std_from_4x_wrong(tmp_path, capsys):
 def _static_model(v):
     # x[0] constant and measured, x[1] a random walk no measurement sees.
     f = lambda x, w, u: x + jnp.stack([1e-9 * w[0], w[1]])  # noqa: E731
-    return jaxnav.Model(f, lambda x: x[:1], Q=jnp.diag(jnp.concatenate([v["q0"], v["q1"]]) ** 2),
-                        R=jnp.diag(v["r"] ** 2))
+    return jaxnav.Model(
+        f, lambda x: x[:1], Q=jnp.diag(jnp.concatenate([v["q0"], v["q1"]]) ** 2), R=jnp.diag(v["r"] ** 2)
+    )
 
 
 def test_lbfgs_standard_error_matches_fisher_information():
@@ -272,10 +298,15 @@ def test_lbfgs_standard_error_matches_fisher_information():
     T, r_true = 400, 0.3
     z = r_true * np.random.default_rng(3).standard_normal((T, 1))
     seq = learn.Sequence(jnp.zeros(2), jnp.diag(jnp.array([1e-14, 1.0])), z)
-    params = {"q0": learn.Positive.of([1.0]), "q1": learn.Positive.of([0.1]),
-              "r": learn.Positive.of([1.0])}
-    fit = learn.fit_lbfgs(_static_model, jaxnav.EKF(), params, seq,
-                          trainable=learn.trainable_mask(params, ("q1", "r")), progress=False)
+    params = {"q0": learn.Positive.of([1.0]), "q1": learn.Positive.of([0.1]), "r": learn.Positive.of([1.0])}
+    fit = learn.fit_lbfgs(
+        _static_model,
+        jaxnav.EKF(),
+        params,
+        seq,
+        trainable=learn.trainable_mask(params, ("q1", "r")),
+        progress=False,
+    )
     r_mle = np.sqrt(np.mean(z**2))
     np.testing.assert_allclose(float(fit.values["r"][0]), r_mle, rtol=1e-4)
     assert fit.result.converged and fit.compiles <= 1
@@ -293,8 +324,7 @@ def test_lbfgs_matches_a_grid_minimum(generic):
     of the same loss (refined by a parabola through the three lowest points)."""
     params = {"q": learn.Positive.of([0.05]), "r": learn.Positive.of([1.0])}
     mask = learn.trainable_mask(params, ("r",))
-    fit = learn.fit_lbfgs(_model_fn, jaxnav.EKF(), params, generic, trainable=mask,
-                          progress=False)
+    fit = learn.fit_lbfgs(_model_fn, jaxnav.EKF(), params, generic, trainable=mask, progress=False)
     grid = np.log(0.3) + np.linspace(-0.5, 0.5, 41)
 
     def loss(raw):
@@ -304,7 +334,7 @@ def test_lbfgs_matches_a_grid_minimum(generic):
     vals = np.asarray(eqx.filter_jit(jax.vmap(loss))(jnp.asarray(grid)))
     k = int(np.argmin(vals))
     assert 0 < k < len(grid) - 1
-    c = np.polyfit(grid[k - 1:k + 2], vals[k - 1:k + 2], 2)
+    c = np.polyfit(grid[k - 1 : k + 2], vals[k - 1 : k + 2], 2)
     x_grid = -c[1] / (2 * c[0])
     np.testing.assert_allclose(float(fit.params["r"].raw[0]), x_grid, atol=2e-3)
     assert float(fit.final["loss"]) <= vals.min() + 1e-6
@@ -316,11 +346,19 @@ def test_aid_std_parameters_set_the_aid_observation_r():
     observation; the other aids keep theirs. (On the drive, the loss with ``nhcstd`` and
     ``gnssvelstd`` as parameters at the configured values equals the loss with the per-step
     ``Rs`` to 1e-10: README.)"""
-    spec = ins.ImuErrorSpec(arw=jnp.full(3, 1e-3), vrw=jnp.full(3, 1e-2), gb_std=jnp.full(3, 1e-5),
-                            ab_std=jnp.full(3, 1e-3), gs_std=jnp.full(3, 1e-4),
-                            as_std=jnp.full(3, 1e-4), corr_time=jnp.full(4, 3600.0))
-    obs = (jaxnav.Observation(lambda x: x[3:5], jnp.eye(2), name="nhc"),
-           jaxnav.Observation(lambda x: x[3:6], 7.0 * jnp.eye(3), name="velocity"))
+    spec = ins.ImuErrorSpec(
+        arw=jnp.full(3, 1e-3),
+        vrw=jnp.full(3, 1e-2),
+        gb_std=jnp.full(3, 1e-5),
+        ab_std=jnp.full(3, 1e-3),
+        gs_std=jnp.full(3, 1e-4),
+        as_std=jnp.full(3, 1e-4),
+        corr_time=jnp.full(4, 3600.0),
+    )
+    obs = (
+        jaxnav.Observation(lambda x: x[3:5], jnp.eye(2), name="nhc"),
+        jaxnav.Observation(lambda x: x[3:6], 7.0 * jnp.eye(3), name="velocity"),
+    )
     params = nav.ins_params(spec, (0.1, 0.1, 0.2), aids={"nhcstd": (0.05, 0.2), "zuptstd": 0.3})
     model = nav.InsNoiseModel((0.0, 0.0, 0.0), (0.5, 0.1, 10.0), obs)(learn.constrain(params))
     nhc, vel = model.observations[1:]
@@ -331,4 +369,5 @@ def test_aid_std_parameters_set_the_aid_observation_r():
     with pytest.raises(ValueError, match="unknown aid parameter 'foo'"):
         nav.ins_params(spec, (0.1, 0.1, 0.2), aids={"foo": 1.0})
     from jaxnav.pipeline import parse_params
+
     assert parse_params("nhcstd,gnssvelstd") == ("nhcstd", "gnssvelstd")

@@ -16,8 +16,9 @@ from jaxnav import nav, pipeline
 from jaxnav.cli import main
 
 # A short, well-conditioned study: the calibrated UAV flight from 304 s (40 s).
-SETUP = nav.StudySetup(scenario="uav", preset="adis16405-calibrated", start=304.0, duration=344.0,
-                       burn_in=10.0)
+SETUP = nav.StudySetup(
+    scenario="uav", preset="adis16405-calibrated", start=304.0, duration=344.0, burn_in=10.0
+)
 
 
 @pytest.fixture(scope="module")
@@ -46,13 +47,15 @@ def test_vmapped_runs_equal_the_one_run_loop(mc):
                 np.testing.assert_allclose(rm[key][i], r.rmse[key], rtol=tol[name]["rtol"])
             after = r.t >= SETUP.burn_in
             ma = mc.mean_abs(name)
-            for key, sl, scale in (("position_m", slice(0, 3), 1.0), ("velocity_mps", slice(3, 6), 1.0),
-                                   ("attitude_deg", slice(6, 9), np.degrees(1.0))):
+            for key, sl, scale in (
+                ("position_m", slice(0, 3), 1.0),
+                ("velocity_mps", slice(3, 6), 1.0),
+                ("attitude_deg", slice(6, 9), np.degrees(1.0)),
+            ):
                 ref_abs = scale * np.mean(np.linalg.norm(r.err[after, sl], axis=1))
                 np.testing.assert_allclose(ma[key][i], ref_abs, rtol=tol[name]["rtol"])
             rec = np.isin(np.round(r.t * 50).astype(int), np.round(mc.t_record * 50).astype(int))
-            np.testing.assert_allclose(mc.per_filter[name].err[i], r.err[rec], rtol=0,
-                                       atol=tol[name]["atol"])
+            np.testing.assert_allclose(mc.per_filter[name].err[i], r.err[rec], rtol=0, atol=tol[name]["atol"])
             np.testing.assert_allclose(mc.per_filter[name].sigma[i], r.sigma[rec], rtol=1e-7)
     assert mc.t_record[0] == pytest.approx(1.0) and mc.t_record[-1] == pytest.approx(40.0)
 
@@ -74,8 +77,9 @@ def test_nees_recorded_is_the_quadratic_form():
     whose covariances are all kept)."""
     setup = SETUP  # the module's study: its EKF programs are compiled already
     res = nav.run_mc(setup, ("ekf",), seeds=[2], chunk=1)
-    no_samples = dataclasses.replace(res, per_filter={"ekf": dataclasses.replace(
-        res.per_filter["ekf"], n_after=np.zeros(1, int))})
+    no_samples = dataclasses.replace(
+        res, per_filter={"ekf": dataclasses.replace(res.per_filter["ekf"], n_after=np.zeros(1, int))}
+    )
     assert np.isnan(no_samples.rmse("ekf")["position_m"]).all()  # nothing after the burn-in
     assert np.isnan(no_samples.mean_abs("ekf")["position_m"]).all()
     prob = nav.study_problem(setup)
@@ -84,17 +88,31 @@ def test_nees_recorded_is_the_quadratic_form():
 
     from jaxnav import ins
 
-    ds = ins.simulate_dataset(jr.key(2), ins.scenario("uav"), prob.spec, lever_arm=setup.lever_arm,
-                              rtk_std=setup.rtk_std, truth=prob.truth)
+    ds = ins.simulate_dataset(
+        jr.key(2),
+        ins.scenario("uav"),
+        prob.spec,
+        lever_arm=setup.lever_arm,
+        rtk_std=setup.rtk_std,
+        truth=prob.truth,
+    )
     t = np.asarray(prob.truth.t)
     k0 = prob.k0
     keep = np.asarray(ds.rtk.t) > t[k0] + 1e-9
-    steps = nav.build_steps(t[k0 + 1:], np.asarray(ds.imu.dtheta)[k0:], np.asarray(ds.imu.dvel)[k0:],
-                            np.diff(t)[k0:], np.asarray(ds.rtk.t)[keep], np.asarray(ds.rtk.pos)[keep],
-                            np.asarray(ds.rtk.std)[keep], ref=np.asarray(prob.truth.pos[k0]))
+    steps = nav.build_steps(
+        t[k0 + 1 :],
+        np.asarray(ds.imu.dtheta)[k0:],
+        np.asarray(ds.imu.dvel)[k0:],
+        np.diff(t)[k0:],
+        np.asarray(ds.rtk.t)[keep],
+        np.asarray(ds.rtk.pos)[keep],
+        np.asarray(ds.rtk.std)[keep],
+        ref=np.asarray(prob.truth.pos[k0]),
+    )
     out = nav.run_navigation(nav.make_filter("ekf"), prob.model, prob.x0, prob.P0, steps)
-    truth_nav = np.concatenate([np.asarray(prob.truth.pos), np.asarray(prob.truth.vel),
-                                np.asarray(prob.truth.quat)], axis=1)[k0 + 1:]
+    truth_nav = np.concatenate(
+        [np.asarray(prob.truth.pos), np.asarray(prob.truth.vel), np.asarray(prob.truth.quat)], axis=1
+    )[k0 + 1 :]
     idx = np.arange(49, truth_nav.shape[0], 50)
     err = nav.nav_errors(np.asarray(out.mean)[idx], truth_nav[idx])
     P = np.asarray(out.cov)[idx][:, :9, :9]
@@ -112,10 +130,25 @@ def test_summary_statistics_against_numpy():
     healthy = np.array([True, True, False, True, True, True, True])
     nees = rng.chisquare(9, (N, R))
     ab = rng.uniform(1.0, 5.0, (N, 3))
-    per = nav.McRuns(sq_err_sum=sq, abs_err_sum=ab, n_after=np.full(N, 100), healthy=healthy, nis_sum=rng.uniform(50, 70, N),
-               n_updates=20, err=np.zeros((N, R, 9)), sigma=np.ones((N, R, 9)), nees=nees)
-    res = nav.McResult(setup=nav.StudySetup(burn_in=2.0), seeds=np.arange(N), filters=("ekf",),
-                       t_record=np.arange(1.0, R + 1), per_filter={"ekf": per}, info={})
+    per = nav.McRuns(
+        sq_err_sum=sq,
+        abs_err_sum=ab,
+        n_after=np.full(N, 100),
+        healthy=healthy,
+        nis_sum=rng.uniform(50, 70, N),
+        n_updates=20,
+        err=np.zeros((N, R, 9)),
+        sigma=np.ones((N, R, 9)),
+        nees=nees,
+    )
+    res = nav.McResult(
+        setup=nav.StudySetup(burn_in=2.0),
+        seeds=np.arange(N),
+        filters=("ekf",),
+        t_record=np.arange(1.0, R + 1),
+        per_filter={"ekf": per},
+        info={},
+    )
     row = nav.summarise_mc(res)["ekf"]
     pos = np.sqrt(sq[healthy, 0:3].sum(axis=1) / 100)
     assert row["position_m"]["mean"] == pytest.approx(pos.mean())
@@ -146,11 +179,13 @@ def test_save_load_round_trip_and_cli(tmp_path, mc, capsys):
     assert meta["seeds"] == mc.seeds.tolist() and meta["setup"]["scenario"] == "uav"
     assert meta["summary"]["ekf"]["position_m"]["mean"] == pytest.approx(summary["ekf"]["position_m"]["mean"])
     out = tmp_path / "cli"
-    assert main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "12",
-                 "--out", str(out)]) == 1  # not longer than the 30 s burn-in: no statistics
+    assert (
+        main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "12", "--out", str(out)]) == 1
+    )  # not longer than the 30 s burn-in: no statistics
     assert "burn-in StudySetup.burn_in = 30 s" in capsys.readouterr().err
-    assert main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "32",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["mc", "static", "--filters", "ekf", "--runs", "2", "--duration", "32", "--out", str(out)]) == 0
+    )
     assert {"mc.npz", "mc.json", "mc_errors.png", "mc_nees.png"} <= {p.name for p in out.iterdir()}
     assert "EKF" in capsys.readouterr().out
     assert main(["mc", "static", "--filters", "ekf,kalman", "--runs", "2", "--out", str(out)]) == 1
@@ -200,8 +235,7 @@ def test_sharded_over_two_devices_equals_one_device(tmp_path):
     path = tmp_path / "two.npz"
     code = f"OUT = {str(path)!r}\n" + code
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         timeout=600)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "OK" in out.stdout
     one = nav.run_mc(SETUP, ("ekf",), seeds=[5, 6, 7], chunk=2)  # this process: one device
@@ -234,15 +268,22 @@ def test_mc_commands_split_the_cpu_into_devices_unless_told():
         assert d == max(k for k in span if padded(runs, k) == padded(runs, d))
     assert (_cpu_devices_for(2, 1000), padded(1000, 25), padded(1000, 32)) == (25, 0, 24)
     assert _cpu_devices_for(2, 256) == 32
-    code = ("import os, jax; from jaxnav.cli import _cpu_devices_for_mc; "
-            "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))")
+    code = (
+        "import os, jax; from jaxnav.cli import _cpu_devices_for_mc; "
+        "_cpu_devices_for_mc(); print(len(jax.devices('cpu')), len(os.sched_getaffinity(0)))"
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
     n_dev, n_cores = map(int, out.stdout.split())
     assert n_dev == _cpu_devices_for(n_cores)
-    out = subprocess.run([sys.executable, "-c", code], env=dict(env, JAX_NUM_CPU_DEVICES="1"),
-                         capture_output=True, text=True, timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(env, JAX_NUM_CPU_DEVICES="1"),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.split()[0] == "1"
 

@@ -16,8 +16,9 @@ import pytest
 from jaxnav import nav, pipeline
 
 # What `jaxnav mc static --duration 32` builds (the static scenario's 30 s burn-in).
-SETUP = nav.StudySetup(scenario="static", preset=nav.SCENARIO_DEFAULTS["static"][0], duration=32.0,
-                       q_includes_turn_on=True)
+SETUP = nav.StudySetup(
+    scenario="static", preset=nav.SCENARIO_DEFAULTS["static"][0], duration=32.0, q_includes_turn_on=True
+)
 FILTERS = ("ackf",)  # the filter whose round-off depends on the batch size
 SEEDS = np.arange(3, 8)  # 5 runs: chunks of 3 (one process's share), process 0 runs 3, process 1 runs 2
 
@@ -54,10 +55,18 @@ def _free_port() -> int:
 
 
 def _env(**extra):
-    drop = ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES", "JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES",
-            "JAX_PROCESS_ID")
-    env = {k: v for k, v in os.environ.items() if k not in drop and "_proxy" not in k.lower()
-           and not k.startswith(("SLURM_", "OMPI_", "PMI_"))}
+    drop = (
+        "XLA_FLAGS",
+        "JAX_NUM_CPU_DEVICES",
+        "JAX_COORDINATOR_ADDRESS",
+        "JAX_NUM_PROCESSES",
+        "JAX_PROCESS_ID",
+    )
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in drop and "_proxy" not in k.lower() and not k.startswith(("SLURM_", "OMPI_", "PMI_"))
+    }
     return env | {"JAXNAV_CACHE_DIR": "off"} | extra
 
 
@@ -70,11 +79,21 @@ def test_two_processes_equal_one_process(tmp_path):
     batch size, see tests/test_mc.py.) One device per process (``JAX_NUM_CPU_DEVICES=1``), as
     the reference run here has. A hung coordinator fails the test by its timeout."""
     address = f"127.0.0.1:{_free_port()}"
-    procs = [subprocess.Popen([sys.executable, "-c", WORKER, str(tmp_path), str(i)],
-                              env=_env(JAX_COORDINATOR_ADDRESS=address, JAX_NUM_PROCESSES="2",
-                                       JAX_PROCESS_ID=str(i), JAX_NUM_CPU_DEVICES="1"),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for i in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", WORKER, str(tmp_path), str(i)],
+            env=_env(
+                JAX_COORDINATOR_ADDRESS=address,
+                JAX_NUM_PROCESSES="2",
+                JAX_PROCESS_ID=str(i),
+                JAX_NUM_CPU_DEVICES="1",
+            ),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     try:
         ref = nav.run_mc(SETUP, FILTERS, seeds=SEEDS, chunk=3, devices=jax.devices()[:1])  # meanwhile
         outs = [p.communicate(timeout=300) for p in procs]
@@ -107,21 +126,59 @@ def test_two_processes_equal_one_process(tmp_path):
 def test_missing_coordinator_is_a_clear_error(tmp_path):
     """``--distributed`` with no cluster and no variables, or a malformed one: exit 2, one line;
     a process other than 0 that finds no coordinator: a named error."""
-    out = subprocess.run([sys.executable, "-m", "jaxnav", "mc", "static", "--runs", "2", "--out",
-                          str(tmp_path), "--distributed"], env=_env(), capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jaxnav",
+            "mc",
+            "static",
+            "--runs",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--distributed",
+        ],
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2, out.stderr[-3000:]
     assert "JAX_COORDINATOR_ADDRESS" in out.stderr and "Traceback" not in out.stderr
-    out = subprocess.run([sys.executable, "-m", "jaxnav", "mc", "static", "--runs", "2", "--out",
-                          str(tmp_path), "--distributed"], env=_env(JAX_NUM_PROCESSES="two"),
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jaxnav",
+            "mc",
+            "static",
+            "--runs",
+            "2",
+            "--out",
+            str(tmp_path),
+            "--distributed",
+        ],
+        env=_env(JAX_NUM_PROCESSES="two"),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and "JAX_NUM_PROCESSES must be an integer" in out.stderr
     # Process 1 with no coordinator listening: an error after the timeout, not JAX's abort.
-    code = ("from jaxnav.nav._distributed import DistributedError, initialize\n"
-            "try:\n    initialize(timeout_s=1)\nexcept DistributedError as e:\n    print(e)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                         env=_env(JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{_free_port()}",
-                                  JAX_NUM_PROCESSES="2", JAX_PROCESS_ID="1"))
+    code = (
+        "from jaxnav.nav._distributed import DistributedError, initialize\n"
+        "try:\n    initialize(timeout_s=1)\nexcept DistributedError as e:\n    print(e)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=_env(
+            JAX_COORDINATOR_ADDRESS=f"127.0.0.1:{_free_port()}", JAX_NUM_PROCESSES="2", JAX_PROCESS_ID="1"
+        ),
+    )
     assert out.returncode == 0 and "is process 0 running?" in out.stdout, out.stderr[-3000:]
 
 

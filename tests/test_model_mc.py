@@ -37,8 +37,7 @@ def _nonlinear(two_obs=False):
     """The coordinated turn with non-additive noise of tests/helpers.py (range and bearing);
     with ``two_obs`` also a position fix on its own schedule."""
     obs = (jaxnav.Observation(lambda x: x[:2], 0.2**2 * np.eye(2), name="pos"),) if two_obs else ()
-    model = jaxnav.Model(H.nonadditive_f, H.range_bearing, H.NONADD_Q, H.NONADD_R,
-                         observations=obs)
+    model = jaxnav.Model(H.nonadditive_f, H.range_bearing, H.NONADD_Q, H.NONADD_R, observations=obs)
     return model, jnp.asarray(H.NONADD_M0), jnp.asarray(H.NONADD_P0)
 
 
@@ -52,10 +51,17 @@ def _loop_metrics(filt, model, m0, P0, seeds, us=None, has_z=None):
         nees = np.einsum("ti,ti->t", e, np.linalg.solve(np.asarray(r.cov), e[..., None])[..., 0])
         nis = r.nis if isinstance(r.nis, tuple) else (r.nis,)
         hz = sim.has_z if isinstance(sim.has_z, tuple) else (sim.has_z,)
-        out.append(dict(sq_err_sum=np.sum(e**2, axis=0), nees=nees, nees_sum=nees.sum(),
-                        nis_sum=np.array([np.sum(np.where(h, v, 0.0)) for v, h in zip(nis, hz)]),
-                        nis_count=np.array([int(np.sum(h)) for h in hz]),
-                        log_likelihood=float(r.log_likelihood), healthy=bool(r.ok)))
+        out.append(
+            dict(
+                sq_err_sum=np.sum(e**2, axis=0),
+                nees=nees,
+                nees_sum=nees.sum(),
+                nis_sum=np.array([np.sum(np.where(h, v, 0.0)) for v, h in zip(nis, hz)]),
+                nis_count=np.array([int(np.sum(h)) for h in hz]),
+                log_likelihood=float(r.log_likelihood),
+                healthy=bool(r.ok),
+            )
+        )
     return {k: np.stack([o[k] for o in out]) for k in out[0]}
 
 
@@ -63,8 +69,11 @@ US = jnp.asarray(np.sin(0.3 * np.arange(T)))[:, None]
 CASES = {  # model, its inputs, the filters
     "linear": (_linear, dict(us=US), {"ekf": jaxnav.EKF(), "ackf": jaxnav.CKF(augmented=True)}),
     "nonlinear": (_nonlinear, dict(has_z=jnp.arange(T) % 3 != 1), {"ackf": jaxnav.CKF(augmented=True)}),
-    "two_obs": (lambda: _nonlinear(True), dict(has_z=(jnp.arange(T) % 3 != 1, jnp.arange(T) % 4 == 0)),
-                {"ekf": jaxnav.EKF()}),
+    "two_obs": (
+        lambda: _nonlinear(True),
+        dict(has_z=(jnp.arange(T) % 3 != 1, jnp.arange(T) % 4 == 0)),
+        {"ekf": jaxnav.EKF()},
+    ),
 }
 
 
@@ -116,9 +125,11 @@ def test_exact_kf_nees_lies_in_its_band():
     # below the band (the check has power).
     model2 = jaxnav.Model(model.f, model.h, 4 * model.Q, model.R)
     sims = jax.vmap(lambda k: jaxnav.simulate_model(k, model, m0, P0, T, US))(
-        jax.vmap(jax.random.key)(jnp.arange(200)))
-    bad = jaxnav.run_model_mc("ekf", model2, m0, P0, T, us=US, truth=sims.truth, zs=sims.zs,
-                              chunk=2).summary()["ekf"]
+        jax.vmap(jax.random.key)(jnp.arange(200))
+    )
+    bad = jaxnav.run_model_mc(
+        "ekf", model2, m0, P0, T, us=US, truth=sims.truth, zs=sims.zs, chunk=2
+    ).summary()["ekf"]
     assert bad["nees"]["mean"] < bad["nees"]["band95"][0]
 
 
@@ -129,8 +140,7 @@ def test_supplied_runs_equal_sampled_ones():
     sampled = jaxnav.run_model_mc(["ekf"], model, m0, P0, T, runs, seed, has_z=hz, chunk=2)
     keys = jax.vmap(jax.random.key)(jnp.arange(seed, seed + runs))
     sims = jax.jit(jax.vmap(lambda k: jaxnav.simulate_model(k, model, m0, P0, T, None, hz)))(keys)
-    supplied = jaxnav.run_model_mc(["ekf"], model, m0, P0, T, has_z=hz, truth=sims.truth,
-                                   zs=sims.zs, chunk=2)
+    supplied = jaxnav.run_model_mc(["ekf"], model, m0, P0, T, has_z=hz, truth=sims.truth, zs=sims.zs, chunk=2)
     assert supplied.seeds is None
     for name in ("ekf",):
         a, b = sampled.per_filter[name], supplied.per_filter[name]
@@ -181,16 +191,15 @@ def test_bad_input_gives_clear_errors():
     with pytest.raises(ValueError, match="us="):
         jaxnav.run_model_mc("ekf", model, m0, P0, T, 2, us=jnp.zeros((T + 1, 1)))
     with pytest.raises(ValueError, match=r"truth=.*\(runs, 30, 4\)"):
-        jaxnav.run_model_mc("ekf", model, m0, P0, T, us=us, truth=np.zeros((3, T, 3)),
-                            zs=np.zeros((3, T, 2)))
+        jaxnav.run_model_mc("ekf", model, m0, P0, T, us=us, truth=np.zeros((3, T, 3)), zs=np.zeros((3, T, 2)))
     with pytest.raises(ValueError, match=r"zs=.*\(3, 30, 2\)"):
-        jaxnav.run_model_mc("ekf", model, m0, P0, T, us=us, truth=np.zeros((3, T, 4)),
-                            zs=np.zeros((3, T, 1)))
+        jaxnav.run_model_mc("ekf", model, m0, P0, T, us=us, truth=np.zeros((3, T, 4)), zs=np.zeros((3, T, 1)))
     with pytest.raises(ValueError, match="give both"):
         jaxnav.run_model_mc("ekf", model, m0, P0, T, us=us, truth=np.zeros((3, T, 4)))
     with pytest.raises(ValueError, match="differs"):
-        jaxnav.run_model_mc("ekf", model, m0, P0, T, 2, us=us, truth=np.zeros((3, T, 4)),
-                            zs=np.zeros((3, T, 2)))
+        jaxnav.run_model_mc(
+            "ekf", model, m0, P0, T, 2, us=us, truth=np.zeros((3, T, 4)), zs=np.zeros((3, T, 2))
+        )
     with pytest.raises(ValueError, match="chunk"):
         jaxnav.run_model_mc("ekf", model, m0, P0, T, 2, us=us, chunk=0)
     with pytest.raises(ValueError, match="burn_in"):

@@ -16,10 +16,14 @@ from jaxnav import ins, io
 from jaxnav.cli import main
 from jaxnav.nav import StudySetup, run_mc
 
-HEADER0 = ("ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
-           "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)")
-HEADER1 = ("command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
-           "vz_body (m/s),command duration (s),GPS visibility")
+HEADER0 = (
+    "ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
+    "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)"
+)
+HEADER1 = (
+    "command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
+    "vz_body (m/s),command duration (s),GPS visibility"
+)
 INITIAL = (30.5, 114.3, 20.0, 0.0, 0.0, 0.0, 45.0, 0.0, 0.0)
 # straight from rest, a right turn at constant rate, a climb, a GNSS-blind straight, a banked turn
 COMMANDS = [
@@ -79,8 +83,14 @@ def reference_channels(t, initial=INITIAL, commands=COMMANDS, ramp=1.0):
 
 
 def _dcm(yaw, pitch, roll):
-    cy, sy, cp, sp, cr, sr = (math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch),
-                              math.cos(roll), math.sin(roll))
+    cy, sy, cp, sp, cr, sr = (
+        math.cos(yaw),
+        math.sin(yaw),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(roll),
+        math.sin(roll),
+    )
     Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
     Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
@@ -185,8 +195,9 @@ def test_gnss_visibility_hides_fixes(motion_file, tmp_path):
 
 @pytest.mark.slow
 def test_mc_on_a_motion_definition_uses_only_visible_fixes(motion_file):
-    res = run_mc(StudySetup(scenario=str(motion_file), preset="adis16405-calibrated", burn_in=10.0),
-                 ("ekf",), runs=2)
+    res = run_mc(
+        StudySetup(scenario=str(motion_file), preset="adis16405-calibrated", burn_in=10.0), ("ekf",), runs=2
+    )
     assert res.per_filter["ekf"].n_updates == 50 - 8
     assert res.per_filter["ekf"].healthy.all()
     rm = res.rmse("ekf")["position_m"]
@@ -207,13 +218,16 @@ def test_nav_truth_round_trip(tmp_path):
     assert traj.max_position_gap(truth) < 1e-3
 
 
-@pytest.mark.parametrize("edit, message", [
-    (lambda c: c[:2] + [(6, 0, 0, 0, 0, 0, 0, 5, 1)], "line 6, column 1 (command type)"),
-    (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 0, -5, 1)], "line 5, column 8 (command duration (s))"),
-    (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 0, 5, 2)], "line 5, column 9 (GPS visibility)"),
-    (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 5)], "line 5: expected 9 comma-separated fields"),
-    (lambda c: c[:1] + [(1, "x", 0, 0, 0, 0, 0, 5, 1)], "line 5, column 2 (yaw (deg))"),
-])
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda c: c[:2] + [(6, 0, 0, 0, 0, 0, 0, 5, 1)], "line 6, column 1 (command type)"),
+        (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 0, -5, 1)], "line 5, column 8 (command duration (s))"),
+        (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 0, 5, 2)], "line 5, column 9 (GPS visibility)"),
+        (lambda c: c[:1] + [(1, 0, 0, 0, 0, 0, 5)], "line 5: expected 9 comma-separated fields"),
+        (lambda c: c[:1] + [(1, "x", 0, 0, 0, 0, 0, 5, 1)], "line 5, column 2 (yaw (deg))"),
+    ],
+)
 def test_errors_name_the_line_and_field(tmp_path, edit, message):
     path = write_motion(tmp_path / "bad.csv", commands=edit(list(COMMANDS)))
     with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):

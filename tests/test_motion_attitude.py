@@ -17,18 +17,24 @@ import pytest
 
 from jaxnav import ins
 
-HEADER0 = ("ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
-           "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)")
-HEADER1 = ("command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
-           "vz_body (m/s),command duration (s),GPS visibility")
+HEADER0 = (
+    "ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
+    "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)"
+)
+HEADER1 = (
+    "command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
+    "vz_body (m/s),command duration (s),GPS visibility"
+)
 
-TUMBLE = [(1, 0, 0, 0, 0, 0, 0, 2, 0),
-          (1, 0, 0, 60, 1, 0, 0, 10, 0),   # roll through 600 deg while accelerating
-          (1, 0, 0, 0, 0, 0, 0, 2, 0),
-          (1, 0, 60, 0, 0, 0, 0, 10, 0),   # pitch through +-90 deg, 600 deg in all
-          (1, 0, 0, 0, 0, 0, 0, 2, 0),
-          (1, 60, 0, 0, -1, 0, 0, 10, 0),
-          (1, 0, 0, 0, 0, 0, 0, 2, 0)]
+TUMBLE = [
+    (1, 0, 0, 0, 0, 0, 0, 2, 0),
+    (1, 0, 0, 60, 1, 0, 0, 10, 0),  # roll through 600 deg while accelerating
+    (1, 0, 0, 0, 0, 0, 0, 2, 0),
+    (1, 0, 60, 0, 0, 0, 0, 10, 0),  # pitch through +-90 deg, 600 deg in all
+    (1, 0, 0, 0, 0, 0, 0, 2, 0),
+    (1, 60, 0, 0, -1, 0, 0, 10, 0),
+    (1, 0, 0, 0, 0, 0, 0, 2, 0),
+]
 
 
 def write(path, initial, commands):
@@ -48,8 +54,11 @@ def _pure_ins(traj, rate):
     dp = np.asarray(jax.jit(jax.vmap(ins.ned_offset))(out.pos, truth.pos[1:]))
     dv = np.asarray(out.vel - truth.vel[1:])
     dots = np.abs(np.sum(np.asarray(out.quat) * np.asarray(truth.quat[1:]), axis=1))
-    return (np.max(np.linalg.norm(dp, axis=1)), np.max(np.abs(dv)),
-            np.max(2 * np.arccos(np.clip(dots, 0, 1))))
+    return (
+        np.max(np.linalg.norm(dp, axis=1)),
+        np.max(np.abs(dv)),
+        np.max(2 * np.arccos(np.clip(dots, 0, 1))),
+    )
 
 
 def test_pure_ins_closes_on_a_tumbling_file(tmp_path):
@@ -75,8 +84,7 @@ def test_euler_output_at_the_singularity(pitch):
         e = np.asarray(ins.euler_output(C))
         assert e[0] == 0.0 and abs(abs(math.degrees(e[1])) - 90.0) < 1e-6
         # the output describes the same rotation
-        np.testing.assert_allclose(np.asarray(ins.dcm_from_euler(jnp.asarray(e))), np.asarray(C),
-                                   atol=1e-7)
+        np.testing.assert_allclose(np.asarray(ins.dcm_from_euler(jnp.asarray(e))), np.asarray(C), atol=1e-7)
     # away from it, Groves Eq. 2.23 as before
     C = ins.dcm_from_euler(jnp.radians(jnp.array([30.0, 60.0, 10.0])))
     np.testing.assert_allclose(np.asarray(ins.euler_output(C)), np.asarray(ins.euler_from_dcm(C)))
@@ -85,12 +93,16 @@ def test_euler_output_at_the_singularity(pitch):
 def test_final_rate_completes_inside_the_file(tmp_path):
     """``0to100``: 10 m/s^2 for 10 s after a standstill ends at 100 m/s with zero acceleration
     (the ramp-out lies inside the file); the flag restores the cut at the last duration."""
-    path = write(tmp_path / "0to100.csv", (32, 120, 0, 0, 0, 0, 0, 0, 0),
-                 [(1, 0, 0, 0, 0, 0, 0, 5, 1), (1, 0, 0, 0, 10, 0, 0, 10, 1)])
+    path = write(
+        tmp_path / "0to100.csv",
+        (32, 120, 0, 0, 0, 0, 0, 0, 0),
+        [(1, 0, 0, 0, 0, 0, 0, 5, 1), (1, 0, 0, 0, 10, 0, 0, 10, 1)],
+    )
     traj = ins.load_motion_def(path)
     assert traj.duration == pytest.approx(16.0)
     v, a = jax.jit(lambda tr, t: jax.jvp(tr.vel_ned, (t,), (jnp.ones_like(t),)))(
-        traj, jnp.asarray(traj.duration))
+        traj, jnp.asarray(traj.duration)
+    )
     assert float(jnp.linalg.norm(v)) == pytest.approx(100.0, abs=1e-9)
     assert float(jnp.linalg.norm(a)) < 1e-9
     cut = ins.load_motion_def(path, complete_final_ramp=False)
@@ -114,8 +126,19 @@ def test_windowed_channels_equal_the_full_sum(tmp_path):
     for _ in range(40):
         kind = int(rng.integers(1, 6))
         d = float(rng.choice([0.3, 0.5, 1.0, 2.5, 7.0]))  # some shorter than the ramp
-        cmds.append((kind, round(rng.uniform(-5, 5), 2), round(rng.uniform(-2, 2), 2), 0,
-                     round(rng.uniform(-1, 1), 2), 0, 0, d, 1))
+        cmds.append(
+            (
+                kind,
+                round(rng.uniform(-5, 5), 2),
+                round(rng.uniform(-2, 2), 2),
+                0,
+                round(rng.uniform(-1, 1), 2),
+                0,
+                0,
+                d,
+                1,
+            )
+        )
     traj = ins.load_motion_def(write(tmp_path / "w.csv", (32, 120, 0, 0, 0, 0, 0, 0, 0), cmds))
     assert traj.window >= 2
     t = jnp.linspace(0.0, traj.duration + 2.0, 4001)
@@ -124,6 +147,7 @@ def test_windowed_channels_equal_the_full_sum(tmp_path):
     def both(tr, t):
         def f(s):
             return tr.channels(s), _full_sum(tr, s)
+
         return jax.vmap(f)(t), jax.vmap(jax.jacfwd(f))(t)
 
     (win, full), (dwin, dfull) = both(traj, t)

@@ -16,10 +16,14 @@ from scipy.optimize import brentq
 from jaxnav import ins, io
 from jaxnav.cli import main
 
-HEADER0 = ("ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
-           "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)")
-HEADER1 = ("command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
-           "vz_body (m/s),command duration (s),GPS visibility")
+HEADER0 = (
+    "ini lat (deg),ini lon (deg),ini alt (m),ini vx_body (m/s),ini vy_body (m/s),"
+    "ini vz_body (m/s),ini yaw (deg),ini pitch (deg),ini roll (deg)"
+)
+HEADER1 = (
+    "command type,yaw (deg),pitch (deg),roll (deg),vx_body (m/s),vy_body (m/s),"
+    "vz_body (m/s),command duration (s),GPS visibility"
+)
 
 
 def write(path, initial, commands):
@@ -53,8 +57,7 @@ def reference(initial, commands, rate, mobility=(1.0, 0.5, 2.0)):
                 vel_dot = np.clip((vel_filt - vel) / dt, -max_acc, max_acc)
                 acc = np.clip(5.0 * (att_com - att) - 10.0 * att_dot, -max_dw, max_dw)
                 att_dot = np.clip(att_dot + acc * dt, -max_w, max_w)
-                complete = (np.linalg.norm(att - att_com) < 1e-4
-                            and np.linalg.norm(vel - vel_com) < 1e-4)
+                complete = np.linalg.norm(att - att_com) < 1e-4 and np.linalg.norm(vel - vel_com) < 1e-4
             rec.append((att.copy(), att_dot.copy(), vel.copy(), vel_dot.copy(), i))
             att = att + att_dot * dt
             vel = vel + vel_dot * dt
@@ -69,10 +72,10 @@ def reference(initial, commands, rate, mobility=(1.0, 0.5, 2.0)):
 INI = (32.0, 120.0, 0.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0)
 MIXED = [
     (1, 0, 0, 0, 0, 0, 0, 2, 1),
-    (5, 0, 0, 0, 5, 0, 0, 20, 1),      # to 5 m/s under the acceleration limit
-    (3, 45, 5, 10, 0, 0, 0, 30, 0),    # relative attitude from the reached state
-    (1, 3, 0, 0, 0.2, 0, 0, 4, 1),     # rates (filtered)
-    (4, -30, 0, 0, 2, 0, 0, 1.5, 1),   # cut at its maximum duration
+    (5, 0, 0, 0, 5, 0, 0, 20, 1),  # to 5 m/s under the acceleration limit
+    (3, 45, 5, 10, 0, 0, 0, 30, 0),  # relative attitude from the reached state
+    (1, 3, 0, 0, 0.2, 0, 0, 4, 1),  # rates (filtered)
+    (4, -30, 0, 0, 2, 0, 0, 1.5, 1),  # cut at its maximum duration
     (3, 0, 0, 0, -1, 0, 0, 20, 1),
     (2, 0, 0, 0, 0, 0, 0, 40, 1),
 ]
@@ -101,8 +104,9 @@ def test_steps_match_an_independent_loop_of_the_rules(tmp_path):
     C = np.stack([np.asarray(ins.dcm_from_euler(np.array([r, p, y]))) for y, p, r in a])
     C_truth = np.asarray([np.asarray(ins.dcm_from_quat(q)) for q in np.asarray(truth.quat)])
     np.testing.assert_allclose(C_truth, C, atol=1e-12)
-    np.testing.assert_allclose(np.asarray(truth.vel), np.einsum("kij,kj->ki", C, np.asarray(traj.vel_b)),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.asarray(truth.vel), np.einsum("kij,kj->ki", C, np.asarray(traj.vel_b)), atol=1e-12
+    )
 
 
 def test_rate_command_follows_the_first_order_filter(tmp_path):
@@ -124,8 +128,11 @@ def test_turn_at_a_capped_rate_takes_the_time_the_cap_implies(tmp_path):
     error of (kd / kp) w, then the loop's linear tail x'' = -kp x - kd x' runs until the error is
     below 1e-4 rad: the command's duration is the sum of the three, closed form."""
     w, dw = 0.05, 0.5
-    path = write(tmp_path / "turn.csv", (32, 120, 0, 0, 0, 0, 0, 0, 0),
-                 [(2, 90, 0, 0, 0, 0, 0, 100, 1), (1, 0, 0, 0, 0, 0, 0, 1, 1)])
+    path = write(
+        tmp_path / "turn.csv",
+        (32, 120, 0, 0, 0, 0, 0, 0, 0),
+        [(2, 90, 0, 0, 0, 0, 0, 100, 1), (1, 0, 0, 0, 0, 0, 0, 1, 1)],
+    )
     kp, kd = 5.0, 10.0
     ramp = w / dw
     x0 = kd / kp * w  # error at which braking starts
@@ -136,8 +143,7 @@ def test_turn_at_a_capped_rate_takes_the_time_the_cap_implies(tmp_path):
     tail = brentq(lambda t: A * math.exp(s1 * t) + B * math.exp(s2 * t) - 1e-4, 0.0, 100.0)
     expected = ramp + cruise + tail
     for rate in (100.0, 400.0):  # the loop is stepped by Euler: the gap closes as O(dt)
-        traj = ins.load_motion_def(path, semantics="gnss-ins-sim", imu_rate=rate,
-                                   mobility=(1.0, dw, w))
+        traj = ins.load_motion_def(path, semantics="gnss-ins-sim", imu_rate=rate, mobility=(1.0, dw, w))
         took = np.sum(np.asarray(traj.step_command) == 0) / rate
         assert took == pytest.approx(expected, abs=10.0 / rate), (rate, took, ramp, cruise, tail)
         assert abs(float(traj.att[-1, 0]) - math.pi / 2) < 1e-4
@@ -147,9 +153,11 @@ def test_turn_at_a_capped_rate_takes_the_time_the_cap_implies(tmp_path):
 def test_durations_are_maxima_and_targets_are_relative_to_the_reached_state(tmp_path):
     """A target reached early ends its command (the next starts at once); a target cut at its
     maximum duration leaves the next relative target to start from the state actually reached."""
-    cmds = [(5, 0, 0, 0, 3, 0, 0, 60, 1),    # 3 m/s at 1 m/s^2: reached in well under 60 s
-            (3, 0, 0, 0, 4, 0, 0, 2, 1),     # +4 m/s, cut after 2 s
-            (3, 0, 0, 0, 1, 0, 0, 30, 1)]    # +1 m/s from what was reached
+    cmds = [
+        (5, 0, 0, 0, 3, 0, 0, 60, 1),  # 3 m/s at 1 m/s^2: reached in well under 60 s
+        (3, 0, 0, 0, 4, 0, 0, 2, 1),  # +4 m/s, cut after 2 s
+        (3, 0, 0, 0, 1, 0, 0, 30, 1),
+    ]  # +1 m/s from what was reached
     path = write(tmp_path / "max.csv", INI, cmds)
     traj = ins.load_motion_def(path, semantics="gnss-ins-sim", imu_rate=50.0)
     idx = np.asarray(traj.step_command)
@@ -200,8 +208,21 @@ def test_cli_simulates_with_gnss_ins_sim_semantics(tmp_path, capsys):
     cmds = [(1, 0, 0, 0, 0, 0, 0, 2, 1), (5, 30, 0, 0, 2, 0, 0, 40, 1), (1, 0, 0, 0, 0, 0, 0, 3, 0)]
     path = write(tmp_path / "cli.csv", INI, cmds)
     out = tmp_path / "sim"
-    assert main(["simulate", str(path), "--out", str(out), "--motion-semantics", "gnss-ins-sim",
-                 "--imu-rate", "20"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(path),
+                "--out",
+                str(out),
+                "--motion-semantics",
+                "gnss-ins-sim",
+                "--imu-rate",
+                "20",
+            ]
+        )
+        == 0
+    )
     traj = ins.load_motion_def(path, semantics="gnss-ins-sim", imu_rate=20.0)
     nav = io.read_nav(out / "truth.nav")
     assert len(nav) == traj.att_dot.shape[0] + 1
@@ -209,6 +230,7 @@ def test_cli_simulates_with_gnss_ins_sim_semantics(tmp_path, capsys):
     t = gnss.t - nav.t[0]
     np.testing.assert_array_equal(traj.gnss_visible(t), np.ones(len(t), bool))
     assert np.all(t <= traj.duration - 3.0 + 1e-6)  # none in the last, blind command
-    assert main(["simulate", "circle", "--out", str(tmp_path / "c"),
-                 "--motion-semantics", "gnss-ins-sim"]) == 1
+    assert (
+        main(["simulate", "circle", "--out", str(tmp_path / "c"), "--motion-semantics", "gnss-ins-sim"]) == 1
+    )
     assert "built-in scenario" in capsys.readouterr().err

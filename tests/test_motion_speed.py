@@ -26,10 +26,10 @@ def test_vmapped_sensor_draws_equal_the_per_seed_draws():
     assert imu.dtheta.shape == (3,) + truth.dtheta.shape
     for r in range(3):
         ds = ins.simulate_dataset(keys[r], traj, spec, imu_rate=20.0, gnss_rate=2.0, truth=truth)
-        np.testing.assert_allclose(np.asarray(imu.dtheta[r]), np.asarray(ds.imu.dtheta), rtol=1e-13,
-                                   atol=1e-17)
-        np.testing.assert_allclose(np.asarray(imu.dvel[r]), np.asarray(ds.imu.dvel), rtol=1e-13,
-                                   atol=1e-17)
+        np.testing.assert_allclose(
+            np.asarray(imu.dtheta[r]), np.asarray(ds.imu.dtheta), rtol=1e-13, atol=1e-17
+        )
+        np.testing.assert_allclose(np.asarray(imu.dvel[r]), np.asarray(ds.imu.dvel), rtol=1e-13, atol=1e-17)
         np.testing.assert_allclose(np.asarray(rtk.pos[r]), np.asarray(ds.rtk.pos), rtol=1e-14)
     # different seeds, different draws
     assert not np.allclose(np.asarray(imu.dtheta[0]), np.asarray(imu.dtheta[1]))

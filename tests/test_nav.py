@@ -20,8 +20,13 @@ from jaxnav.nav import (
 @pytest.fixture(scope="module")
 def shu():
     start, (yaw, pitch, roll) = FLIGHT_CASES["shu"]
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 120,
-                       att_error_deg=(roll, pitch, yaw))
+    setup = StudySetup(
+        scenario="uav",
+        preset="adis16405-calibrated",
+        start=start,
+        duration=start + 120,
+        att_error_deg=(roll, pitch, yaw),
+    )
     return run_study(setup, ("ekf", "ckf", "ackf", "ukf", "aukf"), seed=1)
 
 
@@ -51,8 +56,14 @@ def test_large_heading_error_ackf_recovers_within_60s(att_std):
     30 s below 1 deg and |yaw| below 2 deg after 60 s."""
     start, (yaw, pitch, roll) = FLIGHT_CASES["lhu"]  # 33.2 deg yaw error
     assert abs(yaw) >= 30
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=start, duration=start + 90,
-                       att_error_deg=(roll, pitch, yaw), att_std_deg=att_std)
+    setup = StudySetup(
+        scenario="uav",
+        preset="adis16405-calibrated",
+        start=start,
+        duration=start + 90,
+        att_error_deg=(roll, pitch, yaw),
+        att_std_deg=att_std,
+    )
     res = run_study(setup, ("ackf",), seed=2)["ackf"]
     k = np.searchsorted(res.t, 60.0)
     assert np.all(np.abs(np.degrees(res.err[k:, 8])) < 2.0)
@@ -82,8 +93,15 @@ def test_limit_attitude_spread():
 def test_ekf_and_ackf_agree_when_errors_are_tiny():
     # 61 s: the run is cut into the same 60 s chunks as the `shu` fixture's, so it reuses their
     # compiled EKF and ACKF programs
-    setup = StudySetup(scenario="uav", preset="adis16405-calibrated", start=374.0, duration=435.0,
-                       pos_std=0.05, vel_std=0.02, att_std_deg=0.2)
+    setup = StudySetup(
+        scenario="uav",
+        preset="adis16405-calibrated",
+        start=374.0,
+        duration=435.0,
+        pos_std=0.05,
+        vel_std=0.02,
+        att_std_deg=0.2,
+    )
     res = run_study(setup, ("ekf", "ackf"), seed=3)
     d = res["ekf"].err - res["ackf"].err  # same truth: the difference of the estimates
     assert np.max(np.abs(d[:, 0:3])) < 0.02 and np.max(np.abs(np.degrees(d[:, 6:9]))) < 0.1
@@ -92,8 +110,15 @@ def test_ekf_and_ackf_agree_when_errors_are_tiny():
 def test_fix_between_samples_is_applied_at_its_own_time():
     t = np.arange(1, 11) * 0.1
     dt = np.full(10, 0.1)
-    steps = build_steps(t, np.ones((10, 3)), 2 * np.ones((10, 3)), dt, np.array([0.25, 0.5]),
-                        np.zeros((2, 3)), np.full((2, 3), 0.1))
+    steps = build_steps(
+        t,
+        np.ones((10, 3)),
+        2 * np.ones((10, 3)),
+        dt,
+        np.array([0.25, 0.5]),
+        np.zeros((2, 3)),
+        np.full((2, 3), 0.1),
+    )
     ts, has = np.asarray(steps.t), np.asarray(steps.has_z)
     np.testing.assert_allclose(ts[has], [0.25, 0.5])
     np.testing.assert_allclose(np.asarray(steps.us.dt).sum(), 1.0)

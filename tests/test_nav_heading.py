@@ -26,8 +26,7 @@ def test_heading_search_finds_the_true_heading(circle, filter_name):
     truth_yaw = np.radians(cfg.initatt[2])
     wrong = cfg.replace(initatt=(cfg.initatt[0], cfg.initatt[1], cfg.initatt[2] + 150.0))
     p = build_problem(wrong, filter_name=filter_name)
-    x0, P0, s = nav.heading_search(p.filt, p.model, p.x0, p.P0, p.steps, hypotheses=12,
-                                   window_s=20.0)
+    x0, P0, s = nav.heading_search(p.filt, p.model, p.x0, p.P0, p.steps, hypotheses=12, window_s=20.0)
     err = np.degrees(np.angle(np.exp(1j * (s.yaw - truth_yaw))))
     assert abs(err) <= np.degrees(s.yaw_std) + 1e-9, (err, np.degrees(s.yaws), s.log_likelihood)
     ll = np.sort(s.log_likelihood[np.isfinite(s.log_likelihood)])
@@ -42,11 +41,21 @@ def test_heading_search_needs_initalign(tmp_path):
     from pathlib import Path
 
     example = Path(__file__).resolve().parents[1] / "examples" / "rtklibexplorer_drive"
-    text = (example / "config.yaml").read_text().replace("initalign: true", "initalign: false\n"
-                                                         "initpos: [40, -105, 1600]\ninitvel: [0, 0, 0]\n"
-                                                         "initatt: [0, 0, 0]\nalignheading: search")
+    text = (
+        (example / "config.yaml")
+        .read_text()
+        .replace(
+            "initalign: true",
+            "initalign: false\n"
+            "initpos: [40, -105, 1600]\ninitvel: [0, 0, 0]\n"
+            "initatt: [0, 0, 0]\nalignheading: search",
+        )
+    )
     bad = tmp_path / "bad.yaml"
-    bad.write_text(text.replace('imupath: "', f'imupath: "{example}/').replace(
-        'imutag: "', f'imutag: "{example}/').replace('gnsspath: "', f'gnsspath: "{example}/'))
+    bad.write_text(
+        text.replace('imupath: "', f'imupath: "{example}/')
+        .replace('imutag: "', f'imutag: "{example}/')
+        .replace('gnsspath: "', f'gnsspath: "{example}/')
+    )
     with pytest.raises(ValueError, match="'alignheading: search' needs initalign: true"):
         nio.load_config(bad)

@@ -59,7 +59,8 @@ def test_original_stop_blocks_on_a_stuck_heartbeat_and_the_installed_one_returns
     waiter.start()
     waiter.join(1.0)
     assert waiter.is_alive() and ch.is_alive(), (
-        "jupyter_client's HBChannel.stop returned on a stuck heartbeat: the workaround may no longer be needed")
+        "jupyter_client's HBChannel.stop returned on a stuck heartbeat: the workaround may no longer be needed"
+    )
     # the installed stop: returns within its two bounded joins, the thread ended
     t0 = time.monotonic()
     HBChannel.stop(ch)

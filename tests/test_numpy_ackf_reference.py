@@ -47,8 +47,9 @@ def problem():
     us = imu_samples(prob.truth.dtheta[:4], prob.truth.dvel[:4], dt[:4])
     # The paper's forms of the means (ECEF position, iterative quaternion mean), which the NumPy
     # reference implements; the defaults are checked in test_default_means_match_the_reference.
-    paper = eqx.tree_at(lambda mo: mo.space, prob.model,
-                        InsSpace(position_mean="ecef", quat_mean="iterative"))
+    paper = eqx.tree_at(
+        lambda mo: mo.space, prob.model, InsSpace(position_mean="ecef", quat_mean="iterative")
+    )
     predict = jax.jit(lambda m, P, u: filt.predict(paper, m, P, u)[:2])
     npf = ref.NumpyAckf(np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time))
     return prob, P0, us, predict, npf
@@ -59,8 +60,12 @@ def _sample(us, k):
 
 
 def _np_step(u):
-    return ref.ImuStep(*(None if a is None else np.asarray(a) for a in
-                         (u.dtheta_prev, u.dvel_prev, u.dtheta, u.dvel, u.dt, u.noise_scale)))
+    return ref.ImuStep(
+        *(
+            None if a is None else np.asarray(a)
+            for a in (u.dtheta_prev, u.dvel_prev, u.dtheta, u.dvel, u.dt, u.noise_scale)
+        )
+    )
 
 
 def _off_prior(prob, P0):
@@ -107,12 +112,14 @@ def test_default_means_match_the_reference(problem):
     here)."""
     prob, P0, us, _, _ = problem
     filt = make_filter("ackf")
-    npf = ref.NumpyAckf(np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time),
-                        position_mean="chart", quat_iterations=5)
+    npf = ref.NumpyAckf(
+        np.asarray(prob.model.Q), np.asarray(prob.model.f.corr_time), position_mean="chart", quat_iterations=5
+    )
     m, P = _off_prior(prob, P0)
     u = _sample(us, 3)
     m_jx, P_jx = jax.jit(lambda m, P, u: filt.predict(prob.model, m, P, u)[:2])(
-        jnp.asarray(m), jnp.asarray(P), u)
+        jnp.asarray(m), jnp.asarray(P), u
+    )
     _check(*npf.predict(m, P, _np_step(u)), m_jx, P_jx)
 
 
@@ -124,15 +131,18 @@ def test_process_with_noise_scale_and_mean_iterations(problem):
     X, w = npf.points
     chi = ref.retract(m, X[:, :21] @ np.linalg.cholesky(P).T)
     W = X[:, 21:] @ np.linalg.cholesky(npf.Q).T
-    u = eqx.tree_at(lambda s: s.noise_scale, _sample(us, 3), jnp.asarray(2.5),
-                    is_leaf=lambda x: x is None)
+    u = eqx.tree_at(lambda s: s.noise_scale, _sample(us, 3), jnp.asarray(2.5), is_leaf=lambda x: x is None)
     Y = ref.process(chi, W, _np_step(u), npf.corr_time)
 
     @jax.jit  # one compile for the three
     def jaxnav_parts(chi, W, u, Y, w):
-        return (jax.vmap(prob.model.f, in_axes=(0, 0, None))(chi, W, u),
-                {k: InsSpace(position_mean="ecef", quat_mean="iterative", quat_iterations=k).mean(Y, w)
-                 for k in (1, 5)})
+        return (
+            jax.vmap(prob.model.f, in_axes=(0, 0, None))(chi, W, u),
+            {
+                k: InsSpace(position_mean="ecef", quat_mean="iterative", quat_iterations=k).mean(Y, w)
+                for k in (1, 5)
+            },
+        )
 
     Y_jx, means = jaxnav_parts(chi, W, u, Y, w)
     Y_jx = np.asarray(Y_jx)

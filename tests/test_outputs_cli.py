@@ -44,9 +44,16 @@ def data(tmp_path_factory):
     dvel = np.tile([0.0, 0.0, -9.7936 / 50.0], (len(t), 1))
     nio.write_imu_text(root / "imu.txt", nio.ImuData(t=t, dtheta=np.zeros((len(t), 3)), dvel=dvel))
     n = 3
-    nio.write_gnss_text(root / "gnss.txt", nio.GnssData(
-        t=432000.0 + np.arange(n), lat_rad=np.full(n, np.radians(30.5)),
-        lon_rad=np.full(n, np.radians(114.3)), h=np.full(n, 20.0), std_ned=np.full((n, 3), 0.02)))
+    nio.write_gnss_text(
+        root / "gnss.txt",
+        nio.GnssData(
+            t=432000.0 + np.arange(n),
+            lat_rad=np.full(n, np.radians(30.5)),
+            lon_rad=np.full(n, np.radians(114.3)),
+            h=np.full(n, 20.0),
+            std_ned=np.full((n, 3), 0.02),
+        ),
+    )
     (root / "config.yaml").write_text(_CONFIG)
     return root
 
@@ -72,12 +79,12 @@ def _listing(folder):
 
 @pytest.fixture
 def no_computing(monkeypatch):
-    monkeypatch.setattr(pipeline._run, "build_problem",
-                        lambda *a, **k: pytest.fail("computed before refusing"))
+    monkeypatch.setattr(
+        pipeline._run, "build_problem", lambda *a, **k: pytest.fail("computed before refusing")
+    )
 
 
-def test_a_second_run_into_a_locked_folder_is_refused_before_computing(data, tmp_path, capsys,
-                                                                       no_computing):
+def test_a_second_run_into_a_locked_folder_is_refused_before_computing(data, tmp_path, capsys, no_computing):
     """Another process holds the folder's lock (flock on OUTPUTPATH/.jaxnav.lock, as a running
     ``jaxnav run`` does): refused with exit 1, naming the folder, before computing."""
     out = tmp_path / "out"
@@ -94,8 +101,7 @@ def test_a_second_run_into_a_locked_folder_is_refused_before_computing(data, tmp
         assert {k: v for k, v in _listing(out).items() if k != ".jaxnav.lock"} == before
 
 
-def test_an_input_inside_the_output_set_is_refused_before_computing(data, tmp_path, capsys,
-                                                                    no_computing):
+def test_an_input_inside_the_output_set_is_refused_before_computing(data, tmp_path, capsys, no_computing):
     """``--truth OUTPUTPATH/navresult.nav`` (also through a symbolic link), an imupath or
     gnsspath that is an output file, the config file itself among the outputs: exit 1, naming
     the input, nothing computed, nothing changed."""
@@ -120,8 +126,9 @@ def test_an_input_inside_the_output_set_is_refused_before_computing(data, tmp_pa
 
 
 @pytest.mark.parametrize("kind", ["dangling", "loop", "dangling parent"])
-def test_a_broken_symlink_as_outputpath_is_refused_before_computing(data, tmp_path, capsys,
-                                                                    no_computing, kind):
+def test_a_broken_symlink_as_outputpath_is_refused_before_computing(
+    data, tmp_path, capsys, no_computing, kind
+):
     link = tmp_path / "out"
     if kind == "loop":
         link.symlink_to(link)
@@ -131,15 +138,19 @@ def test_a_broken_symlink_as_outputpath_is_refused_before_computing(data, tmp_pa
     cfg = _config(data, tmp_path, out)
     assert cli.main(["run", str(cfg), "--no-gnss"]) == 1
     err = capsys.readouterr().err
-    expected = ("a symbolic link that loops" if kind == "loop" else
-                f"a symbolic link to {tmp_path / 'nowhere'}, which does not exist")
+    expected = (
+        "a symbolic link that loops"
+        if kind == "loop"
+        else f"a symbolic link to {tmp_path / 'nowhere'}, which does not exist"
+    )
     assert f"outputpath {out}" in err and expected in err and "Traceback" not in err, err
     assert not (tmp_path / "nowhere").exists()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_while_computing_exits_with_one_line_and_changes_nothing(
-        data, tmp_path, capsys, monkeypatch, sig):
+    data, tmp_path, capsys, monkeypatch, sig
+):
     """Ctrl-C (SIGINT) or SIGTERM delivered to the process while the filter runs: one line on
     stderr, exit 130 or 143, the earlier set untouched, and a folder that did not exist is not
     made."""

@@ -25,8 +25,12 @@ from jaxnav.pipeline import _outputs
 AIDED = ("navresult.nav", "imuerror.txt", "std.txt", "trajectory.png", "errors.png", "summary.json")
 INS = ("navresult.nav", "summary.json")
 SMOOTHED = AIDED[:-1] + ("smoothed.nav", "smoothed_std.txt", "smoothed_imuerror.txt", "summary.json")
-CASES = {"aided over ins": (INS, AIDED), "ins over aided": (AIDED, INS),
-         "smoothed over aided": (AIDED, SMOOTHED), "into an empty folder": ((), AIDED)}
+CASES = {
+    "aided over ins": (INS, AIDED),
+    "ins over aided": (AIDED, INS),
+    "smoothed over aided": (AIDED, SMOOTHED),
+    "into an empty folder": ((), AIDED),
+}
 
 
 def _content(run, name):
@@ -44,7 +48,7 @@ def _fill(folder, names):
 
 
 def _state(folder):
-    """"old" or "new" if the folder holds exactly that complete set (and no leftovers)."""
+    """ "old" or "new" if the folder holds exactly that complete set (and no leftovers)."""
     entries = {p.name: p.read_bytes() if p.is_file() else "folder" for p in folder.iterdir()}
     for run in ("old", "new"):
         names = CASES_NOW[run]
@@ -134,13 +138,23 @@ def child():
     """``child(folder, new, k, sig)``: the exit status of a child that writes ``new`` (or,
     with ``new=None``, recovers the folder) and gets ``sig`` at its k-th step boundary."""
     root = Path(pipeline.__file__).resolve().parents[2]
-    server = subprocess.Popen([sys.executable, "-c", _SERVER, str(root)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    server = subprocess.Popen(
+        [sys.executable, "-c", _SERVER, str(root)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
 
     def run(folder, new, k, sig, at_rename=False):
-        server.stdin.write(json.dumps(dict(folder=str(folder), new=None if new is None else
-                                           list(new), k=k, sig=int(sig), at_rename=at_rename))
-                           + "\n")
+        server.stdin.write(
+            json.dumps(
+                dict(
+                    folder=str(folder),
+                    new=None if new is None else list(new),
+                    k=k,
+                    sig=int(sig),
+                    at_rename=at_rename,
+                )
+            )
+            + "\n"
+        )
         server.stdin.flush()
         return int(server.stdout.readline())
 
@@ -170,13 +184,21 @@ def _recover(folder):
 
 # The default tier runs three of the eight (an aided set replaced by a pure-INS one: files to
 # remove; a smoothed set over an aided one: names in both); the slow tier all of them.
-_FAST = {("ins over aided", signal.SIGKILL), ("ins over aided", signal.SIGINT),
-         ("smoothed over aided", signal.SIGKILL)}
+_FAST = {
+    ("ins over aided", signal.SIGKILL),
+    ("ins over aided", signal.SIGINT),
+    ("smoothed over aided", signal.SIGKILL),
+}
 
 
-@pytest.mark.parametrize("case, sig", [
-    pytest.param(c, s, marks=() if (c, s) in _FAST else pytest.mark.slow, id=f"{c}-{s.name}")
-    for c in CASES for s in (signal.SIGKILL, signal.SIGINT)])
+@pytest.mark.parametrize(
+    "case, sig",
+    [
+        pytest.param(c, s, marks=() if (c, s) in _FAST else pytest.mark.slow, id=f"{c}-{s.name}")
+        for c in CASES
+        for s in (signal.SIGKILL, signal.SIGINT)
+    ],
+)
 def test_every_step_leaves_the_old_or_the_new_set(tmp_path, child, case, sig):
     old, new = CASES[case]
     CASES_NOW.update(old=old, new=new)
@@ -194,8 +216,11 @@ def test_every_step_leaves_the_old_or_the_new_set(tmp_path, child, case, sig):
             assert status == 130, (k, steps[k - 1], status)
             now = _state(folder)
             assert now in ("old", "new"), (k, steps[k - 1], now)
-            assert now == ("new" if steps[k - 1] in ("committed", "removed the staging folder",
-                                                     "removed the journal") else "old"), k
+            assert now == (
+                "new"
+                if steps[k - 1] in ("committed", "removed the staging folder", "removed the journal")
+                else "old"
+            ), k
         else:
             assert status == -signal.SIGKILL
         _recover(folder)  # the next run into the folder
@@ -228,8 +253,13 @@ def test_a_kill_before_any_rename_leaves_the_old_set(tmp_path, child):
     assert k > len(AIDED) + len(INS)  # every move aside and every placement was a kill point
 
 
-@pytest.mark.parametrize("every", [pytest.param(False, id="two swap steps"),
-                                   pytest.param(True, id="every swap step", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "every",
+    [
+        pytest.param(False, id="two swap steps"),
+        pytest.param(True, id="every swap step", marks=pytest.mark.slow),
+    ],
+)
 def test_a_recovery_killed_at_every_step_is_recovered(tmp_path, child, every):
     """SIGKILL at a step of the swap that leaves a journal (every such step in the slow tier;
     else half way through placing the new files, and just after the commit), then SIGKILL at
@@ -240,8 +270,11 @@ def test_a_recovery_killed_at_every_step_is_recovered(tmp_path, child, every):
     steps = _count_steps(tmp_path, old, new)
     committed = steps.index("committed") + 1
     tried = 0
-    ks = (range(steps.index("wrote the journal") + 1, len(steps)) if every else
-          (steps.index("placed navresult.nav") + 1, committed))
+    ks = (
+        range(steps.index("wrote the journal") + 1, len(steps))
+        if every
+        else (steps.index("placed navresult.nav") + 1, committed)
+    )
     for k in ks:
         folder = tmp_path / f"k{k}"
         _fill(folder, old)

@@ -28,9 +28,13 @@ BUDGET_S = 150.0
 
 def _jaxnav(*args):
     env = dict(os.environ, JAXNAV_CACHE_DIR=os.environ.get("JAX_COMPILATION_CACHE_DIR", "off"))
-    return subprocess.Popen([sys.executable, "-c", "import sys; from jaxnav.cli import main; "
-                             "sys.exit(main())", *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env=env)
+    return subprocess.Popen(
+        [sys.executable, "-c", "import sys; from jaxnav.cli import main; sys.exit(main())", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
 
 
 def _fill_old(folder):
@@ -40,7 +44,7 @@ def _fill_old(folder):
 
 
 def _state(folder):
-    """"old" or "new" for a complete set and nothing else in the folder, else the listing."""
+    """ "old" or "new" for a complete set and nothing else in the folder, else the listing."""
     entries = {p.name: (p.read_bytes() if p.is_file() else None) for p in folder.iterdir()}
     if entries == {n: f"earlier {n}\n".encode() * 100 for n in AIDED}:
         return "old"
@@ -83,7 +87,8 @@ def test_random_interrupts_of_real_runs_never_lose_a_file(data, tmp_path):  # no
             assert status in (-sig, 128 + sig), (status, err)
             if status == 128 + sig:
                 assert "Traceback" not in err and err.strip().splitlines()[-1].startswith(
-                    "jaxnav run: interrupted by"), err
+                    "jaxnav run: interrupted by"
+                ), err
             now = _state(out)
             assert now in ("old", "new"), (trial, sig, now, err)
             if "holds what it held before" in err:
@@ -104,8 +109,10 @@ def test_two_runs_into_one_folder_leave_one_whole_set(data, tmp_path):  # noqa: 
     exits 0 or is refused (exit 1, naming the folder and the lock); the folder holds the whole
     set of one of them (navresult.nav as long as its summary.json says)."""
     out = tmp_path / "out"
-    cfgs = [_config(data, tmp_path, out, name="full.yaml"),
-            _config(data, tmp_path, out, name="half.yaml", endtime=432001.0)]
+    cfgs = [
+        _config(data, tmp_path, out, name="full.yaml"),
+        _config(data, tmp_path, out, name="half.yaml", endtime=432001.0),
+    ]
     refused = 0
     for _ in range(3):
         procs = [_jaxnav("run", str(c), "--no-gnss") for c in cfgs]

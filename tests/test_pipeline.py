@@ -32,7 +32,8 @@ def test_run_reads_each_input_file_once(tmp_path, monkeypatch):
     the RTKLIB .pos are each opened exactly once (alignment, the IMU window, the fixes and the
     outputs all share the one read)."""
     cfg = nio.load_config(EXAMPLE / "config.yaml").replace(
-        filter="ekf", endtime=243320.0, outputpath=tmp_path / "out")
+        filter="ekf", endtime=243320.0, outputpath=tmp_path / "out"
+    )
     opened = _count_opens(monkeypatch)
     report = pipeline.run_config(cfg, plots=False)
     inputs = [cfg.imupath, cfg.imutag, cfg.gnsspath]
@@ -54,8 +55,9 @@ def test_problem_holds_what_a_run_needs(tmp_path):
     si = cfg.si()
     np.testing.assert_allclose(np.asarray(prob.x0)[STATE.pos], si.initpos, rtol=1e-15)
     assert prob.filter_name == "ackf" and 0 < prob.att_scale < 1  # 40 deg > 25.9 deg for the ACKF
-    np.testing.assert_allclose(np.sqrt(np.diag(np.asarray(prob.P0)))[6:9],
-                               prob.att_scale * np.radians(40.0), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.sqrt(np.diag(np.asarray(prob.P0)))[6:9], prob.att_scale * np.radians(40.0), rtol=1e-12
+    )
     assert len(prob.fixes) == int(np.asarray(prob.steps.has_z).sum()) == 5
     np.testing.assert_allclose(np.asarray(prob.model.observations[0].h.lever_arm), cfg.antlever)
     ins_only = pipeline.build_problem(cfg, gnss=False)
@@ -72,11 +74,25 @@ def test_evaluate_uses_the_filters_observation_model():
     lever = np.array([0.4, -0.3, -1.2])
     euler = np.radians([[3.0, -2.0, 40.0], [1.0, 5.0, 200.0]])
     fix = np.array([[0.6, 2.0, 100.0], [0.6000001, 2.0000002, 101.0]])
-    imu = np.array([np.asarray(ins.ned_to_geodetic_offset(
-        -jnp.asarray(np.asarray(ins.dcm_from_euler(jnp.asarray(e))) @ lever), jnp.asarray(f)))
-        for e, f in zip(euler, fix)])
-    nav = nio.NavData(week=np.zeros(2, int), t=np.array([1.0, 2.0]), lat_rad=imu[:, 0],
-                      lon_rad=imu[:, 1], h=imu[:, 2], vel_ned=np.zeros((2, 3)), euler_rad=euler)
+    imu = np.array(
+        [
+            np.asarray(
+                ins.ned_to_geodetic_offset(
+                    -jnp.asarray(np.asarray(ins.dcm_from_euler(jnp.asarray(e))) @ lever), jnp.asarray(f)
+                )
+            )
+            for e, f in zip(euler, fix)
+        ]
+    )
+    nav = nio.NavData(
+        week=np.zeros(2, int),
+        t=np.array([1.0, 2.0]),
+        lat_rad=imu[:, 0],
+        lon_rad=imu[:, 1],
+        h=imu[:, 2],
+        vel_ned=np.zeros((2, 3)),
+        euler_rad=euler,
+    )
     err = pipeline.antenna_errors(nav, np.array([1.0, 2.0]), fix, lever)
     np.testing.assert_allclose(err, 0.0, atol=1e-6)
     moved = pipeline.antenna_errors(nav, np.array([1.0, 2.0]), fix, lever + [1.0, 0, 0])

@@ -76,8 +76,9 @@ def test_outliers_are_rejected_and_listed(flight, capsys):
     bad = np.zeros(len(g), bool)
     bad[[13, 37]] = True  # 2 of 61 fixes
     lat = g.lat_rad + bad * 10.0 / 6.4e6
-    nio.write_gnss_text(root / "gnss_out.txt", nio.GnssData(t=g.t, lat_rad=lat, lon_rad=g.lon_rad,
-                                                            h=g.h, std_ned=g.std_ned))
+    nio.write_gnss_text(
+        root / "gnss_out.txt", nio.GnssData(t=g.t, lat_rad=lat, lon_rad=g.lon_rad, h=g.h, std_ned=g.std_ned)
+    )
     cfg = _write_config(root, "outliers", gnsspath=root / "gnss_out.txt")
     assert cli.main(["run", str(cfg), "--truth", str(root / "truth.nav")]) == 0
     summary = json.loads((root / "outliers" / "summary.json").read_text())
@@ -92,8 +93,14 @@ def test_no_fix_used_fails_loudly(flight, capsys):
     overlap at all are an input error: tests/test_faults_inputs.py.)"""
     root, _ = flight
     t0 = float(nio.read_gnss_text(root / "gnss.txt").t[0])
-    cfg = _write_config(root, "nofix", isuseoutage=True, outagetime=t0 - 1.0,
-                        outagelen=DURATION + 10.0, outageperiod=10 * DURATION)
+    cfg = _write_config(
+        root,
+        "nofix",
+        isuseoutage=True,
+        outagetime=t0 - 1.0,
+        outagelen=DURATION + 10.0,
+        outageperiod=10 * DURATION,
+    )
     assert cli.main(["run", str(cfg)]) == 3
     err = capsys.readouterr().err
     assert "WARNING" in err and "no GNSS fix was used" in err
@@ -105,8 +112,9 @@ def test_no_fix_used_fails_loudly(flight, capsys):
 def test_gyro_in_degrees_fails_loudly(flight, capsys):
     root, _ = flight
     imu = nio.read_imu_text(root / "imu.txt")
-    nio.write_imu_text(root / "imu_deg.txt", nio.ImuData(t=imu.t, dtheta=np.degrees(imu.dtheta),
-                                                         dvel=imu.dvel))
+    nio.write_imu_text(
+        root / "imu_deg.txt", nio.ImuData(t=imu.t, dtheta=np.degrees(imu.dtheta), dvel=imu.dvel)
+    )
     cfg = _write_config(root, "deg", imupath=root / "imu_deg.txt")
     assert cli.main(["run", str(cfg)]) == 3
     err = capsys.readouterr().err
@@ -117,12 +125,12 @@ def test_bad_paths_are_refused_before_computing(flight, capsys, monkeypatch):
     """An output path that is a file, a config path that is a folder, a missing --truth: a
     clear message, exit 1, no traceback, and nothing computed."""
     root, _ = flight
-    monkeypatch.setattr(pipeline._run, "build_problem",
-                        lambda *a, **k: pytest.fail("computed before checking the paths"))
+    monkeypatch.setattr(
+        pipeline._run, "build_problem", lambda *a, **k: pytest.fail("computed before checking the paths")
+    )
     (root / "a_file").write_text("x")
     cfg = _write_config(root, "pathfile")
-    text = (root / "pathfile.yaml").read_text().replace('outputpath: "pathfile"',
-                                                        'outputpath: "a_file"')
+    text = (root / "pathfile.yaml").read_text().replace('outputpath: "pathfile"', 'outputpath: "a_file"')
     (root / "pathfile.yaml").write_text(text)
     assert cli.main(["run", str(cfg)]) == 1
     assert "a_file is a file, not a folder" in capsys.readouterr().err
@@ -204,20 +212,38 @@ def test_bridged_samples_restore_a_constant_rate_exactly(tmp_path):
     np.testing.assert_array_equal(w.noise_scale[~hole], 1.0)
     (gap,) = w.gaps
     assert gap.line == int(np.flatnonzero(~hole & (t > 104.0))[0] - hole.sum() + 1)
-    with pytest.raises(ValueError, match=r"imu.txt line \d+: 0.500 s without IMU data between t = "
-                       r"104.000 and 104.520 s"):
+    with pytest.raises(
+        ValueError,
+        match=r"imu.txt line \d+: 0.500 s without IMU data between t = "
+        r"104.000 and 104.520 s",
+    ):
         pipeline.imu_window(imu, _gap_config(tmp_path, imugapmax=0.4).si())
 
 
 def _gap_config(tmp_path, **changes):
-    return nio.NavConfig(imupath=tmp_path / "imu.txt", outputpath=tmp_path / "out", imudatarate=50.0,
-                         starttime=100.0, initpos=(30.0, 114.0, 20.0), initvel=(0.0, 0.0, 0.0),
-                         initatt=(0.0, 0.0, 0.0), initposstd=(1.0, 1.0, 1.0),
-                         initvelstd=(0.1, 0.1, 0.1), initattstd=(1.0, 1.0, 1.0),
-                         imunoise=nio.ImuNoise(arw=(0.1,) * 3, vrw=(0.1,) * 3, gbstd=(10.0,) * 3,
-                                               abstd=(100.0,) * 3, gsstd=(100.0,) * 3,
-                                               asstd=(100.0,) * 3, corrtime=1.0),
-                         antlever=(0.0, 0.0, 0.0), **changes)
+    return nio.NavConfig(
+        imupath=tmp_path / "imu.txt",
+        outputpath=tmp_path / "out",
+        imudatarate=50.0,
+        starttime=100.0,
+        initpos=(30.0, 114.0, 20.0),
+        initvel=(0.0, 0.0, 0.0),
+        initatt=(0.0, 0.0, 0.0),
+        initposstd=(1.0, 1.0, 1.0),
+        initvelstd=(0.1, 0.1, 0.1),
+        initattstd=(1.0, 1.0, 1.0),
+        imunoise=nio.ImuNoise(
+            arw=(0.1,) * 3,
+            vrw=(0.1,) * 3,
+            gbstd=(10.0,) * 3,
+            abstd=(100.0,) * 3,
+            gsstd=(100.0,) * 3,
+            asstd=(100.0,) * 3,
+            corrtime=1.0,
+        ),
+        antlever=(0.0, 0.0, 0.0),
+        **changes,
+    )
 
 
 @pytest.mark.slow
@@ -235,8 +261,11 @@ def test_heading_stays_consistent_at_a_long_standstill(tmp_path):
     stand = t > 720.0
     ratio = np.abs(rep.truth.err[:, 8]) / yaw_sigma
     assert np.mean(ratio[stand] <= 3.0) >= 0.95
-    nees = np.einsum("si,si->s", rep.truth.err, np.linalg.solve(rep.solution.cov_nav,
-                                                               rep.truth.err[..., None])[..., 0])
+    nees = np.einsum(
+        "si,si->s", rep.truth.err, np.linalg.solve(rep.solution.cov_nav, rep.truth.err[..., None])[..., 0]
+    )
     fly = (t > 30.0) & (t < 690.0)
-    assert 3.0 < nees[fly].mean() < 20.0 and 3.0 < nees[stand].mean() < 20.0, (nees[fly].mean(),
-                                                                                nees[stand].mean())
+    assert 3.0 < nees[fly].mean() < 20.0 and 3.0 < nees[stand].mean() < 20.0, (
+        nees[fly].mean(),
+        nees[stand].mean(),
+    )

@@ -14,9 +14,9 @@ def _pct(rng, n_t, scale):
     """Synthetic :func:`jaxnav.nav.error_percentiles` output: positive, 95th above the median."""
     out = {}
     for j, key in enumerate(GROUPS):
-        med = scale * 10.0 ** -j * np.exp(0.3 * rng.normal(size=n_t))
+        med = scale * 10.0**-j * np.exp(0.3 * rng.normal(size=n_t))
         out[key] = np.vstack([med, med * np.exp(np.abs(0.3 * rng.normal(size=n_t)))])
-        out["sigma_" + key] = scale * 10.0 ** -j * np.exp(0.3 * rng.normal(size=n_t))
+        out["sigma_" + key] = scale * 10.0**-j * np.exp(0.3 * rng.normal(size=n_t))
     return out
 
 
@@ -33,8 +33,11 @@ def _legend_clear_of_axes(fig):
     fig.canvas.draw()
     r = fig.canvas.get_renderer()
     boxes = [leg.get_window_extent(r) for leg in fig.legends]
-    return bool(boxes) and all(ax.get_legend() is None for ax in fig.axes) and not any(
-        b.overlaps(ax.get_window_extent(r)) for b in boxes for ax in fig.axes)
+    return (
+        bool(boxes)
+        and all(ax.get_legend() is None for ax in fig.axes)
+        and not any(b.overlaps(ax.get_window_extent(r)) for b in boxes for ax in fig.axes)
+    )
 
 
 def _close(fig):
@@ -53,8 +56,9 @@ def test_mc_errors_grid_one_column_per_filter_shared_rows(mc_inputs):
             lims = {ax.get_ylim() for ax in axes[row]}
             assert len(lims) == 1  # one y range per row: the columns compare
             lo, hi = lims.pop()
-            ys = np.concatenate([np.ravel(pct[n][key]) for n in FILTERS] + [3 * pct[n]["sigma_" + key]
-                                                                           for n in FILTERS])
+            ys = np.concatenate(
+                [np.ravel(pct[n][key]) for n in FILTERS] + [3 * pct[n]["sigma_" + key] for n in FILTERS]
+            )
             assert lo <= ys.min() and ys.max() <= hi  # every filter's curves fit the shared range
             assert all(ax.get_yscale() == "log" for ax in axes[row])
             for col, name in enumerate(FILTERS):
@@ -110,7 +114,8 @@ def test_comparison_legend_is_outside(mc_inputs):
     fig = _plots._comparison_figure(t, {n: pct[n]["position_m"][0] for n in FILTERS}, "m", "pos")
     try:
         assert [txt.get_text() for txt in fig.legends[0].get_texts()] == [
-            _plots.REGISTRY[n].display for n in FILTERS]
+            _plots.REGISTRY[n].display for n in FILTERS
+        ]
         assert _legend_clear_of_axes(fig)
     finally:
         _close(fig)
@@ -150,8 +155,9 @@ def test_plot_functions_write_pngs(tmp_path, mc_inputs):
     t, pct = mc_inputs
     x = np.array([1.0, 2.0])
     paths = [
-        _plots.plot_mc_errors(tmp_path / "e.png", t, {n: pct[n] for n in FILTERS[:2]}, title="mc",
-                              baseline="ackf"),
+        _plots.plot_mc_errors(
+            tmp_path / "e.png", t, {n: pct[n] for n in FILTERS[:2]}, title="mc", baseline="ackf"
+        ),
         _plots.plot_mc_nees(tmp_path / "n.png", t, {"ekf": np.full(t.size, 9.0)}, {"ekf": (7.0, 11.0)}),
         _plots.plot_sweep(tmp_path / "s.png", x, {"ekf": (x, x - 0.1, x + 0.1)}, "x", "y"),
     ]

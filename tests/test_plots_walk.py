@@ -47,8 +47,20 @@ def test_trajectory_draws_what_it_says(track):
     t, north, east, fix_t = track
     used = fix_t >= t[0]
     held = (np.arange(20.0, 40.0, 0.25), np.sin(np.arange(20.0, 40.0, 0.25) / 10.0))
-    fig = _plots._trajectory_figure(north, east, fix_t[used], np.zeros(used.sum()), "t", None, t,
-                                    [(20.0, 40.0)], [(80.0, 90.0)], None, held, fix_t[used])
+    fig = _plots._trajectory_figure(
+        north,
+        east,
+        fix_t[used],
+        np.zeros(used.sum()),
+        "t",
+        None,
+        t,
+        [(20.0, 40.0)],
+        [(80.0, 90.0)],
+        None,
+        held,
+        fix_t[used],
+    )
     ax = fig.axes[0]
     lines = _by_label(ax)
     coast, aided = lines["solution, coasting (1 outages)"], lines["solution, aided"]

@@ -56,6 +56,7 @@ def _euler_dcm(rpy_deg):
 
 # ---- TIMETAG and the raw CSV ---------------------------------------------------------------
 
+
 def test_timetag_header_by_hand():
     raw = TAG.read_bytes()
     tick_f, time_time = struct.unpack("<II", raw[60:68])
@@ -65,8 +66,7 @@ def test_timetag_header_by_hand():
     # GPST counted like Unix time: the calendar time read as UTC, then GPS week / SOW by days.
     cal = datetime.datetime.fromtimestamp(time_time, datetime.UTC)
     assert (cal.year, cal.month, cal.day, cal.hour, cal.minute) == (2025, 7, 8, 19, 34)
-    week, sow = nio.gpst_to_week_sow(cal.year, cal.month, cal.day, cal.hour, cal.minute,
-                                     cal.second + frac)
+    week, sow = nio.gpst_to_week_sow(cal.year, cal.month, cal.day, cal.hour, cal.minute, cal.second + frac)
     assert tt.week == week == 2374 and tt.sow == pytest.approx(sow, abs=1e-9)
     blocks = np.frombuffer(raw[76:], dtype="<u4").reshape(-1, 2)
     np.testing.assert_array_equal(tt.ticks, blocks[:, 0])
@@ -126,7 +126,7 @@ def test_reader_errors_name_file_line_field(tmp_path):
         nio.read_timetag(part)
     other = tmp_path / "other.tag"  # a tag that spans half the log's ticks
     raw = TAG.read_bytes()
-    other.write_bytes(raw[:76] + raw[76:76 + 8 * 500])
+    other.write_bytes(raw[:76] + raw[76 : 76 + 8 * 500])
     with pytest.raises(ValueError, match="not the tag of this log"):
         nio.read_rtklib_imu_csv(CSV, other)
     with pytest.raises(FileNotFoundError):
@@ -134,6 +134,7 @@ def test_reader_errors_name_file_line_field(tmp_path):
 
 
 # ---- increments and resampling --------------------------------------------------------------
+
 
 def test_resampling_preserves_the_integral():
     rng = np.random.default_rng(0)
@@ -180,6 +181,7 @@ def test_gap_is_an_error():
 
 # ---- alignment ------------------------------------------------------------------------------
 
+
 def test_alignment_recovers_a_known_attitude():
     roll, pitch, yaw = math.radians(3.0), math.radians(-2.0), math.radians(40.0)
     C_bn = _rz(yaw) @ _ry(pitch) @ _rx(roll)
@@ -210,6 +212,7 @@ def test_alignment_recovers_a_known_attitude():
 
 # ---- the example: selection, config, a short run --------------------------------------------
 
+
 def _example(**changes):
     cfg = nio.load_config(EXAMPLE / "config.yaml")
     return cfg.replace(**changes)
@@ -217,7 +220,12 @@ def _example(**changes):
 
 def test_example_config_round_trip(tmp_path):
     cfg = _example()
-    assert (cfg.imuformat, cfg.gnssformat, cfg.gnssdecimate, cfg.imuresample) == ("rtklib-csv", "rtklib-pos", 4, 50.0)
+    assert (cfg.imuformat, cfg.gnssformat, cfg.gnssdecimate, cfg.imuresample) == (
+        "rtklib-csv",
+        "rtklib-pos",
+        4,
+        50.0,
+    )
     assert cfg.imutag == EXAMPLE / "imu_1934.csv.tag"  # relative to the config's folder
     nio.write_config(tmp_path / "c.yaml", cfg)
     assert nio.load_config(tmp_path / "c.yaml") == cfg
@@ -252,11 +260,19 @@ def test_initial_alignment_on_the_drive():
     course = math.degrees(math.atan2(pos.vel_ned[k, 1], pos.vel_ned[k, 0]))
     assert abs((cfg.initatt[2] - course + 180) % 360 - 180) < 5.0
     assert np.linalg.norm(np.subtract(cfg.initvel, pos.vel_ned[k])) < 0.5
-    e, n, u = pymap3d.geodetic2enu(cfg.initpos[0], cfg.initpos[1], cfg.initpos[2],
-                                   math.degrees(pos.lat_rad[k]), math.degrees(pos.lon_rad[k]), pos.h[k])
+    e, n, u = pymap3d.geodetic2enu(
+        cfg.initpos[0],
+        cfg.initpos[1],
+        cfg.initpos[2],
+        math.degrees(pos.lat_rad[k]),
+        math.degrees(pos.lon_rad[k]),
+        pos.h[k],
+    )
     assert math.hypot(e, n) < 2.0 and abs(u) < 0.2  # within 0.5 s of driving at ~3 m/s
     # an outage over the start does not take the initial state's fixes away
-    cut = build_problem(_example(isuseoutage=True, outagetime=243290.0, outagelen=20.0, outageperiod=1000.0)).config
+    cut = build_problem(
+        _example(isuseoutage=True, outagetime=243290.0, outagelen=20.0, outageperiod=1000.0)
+    ).config
     assert (cut.initpos, cut.initvel, cut.initatt) == (cfg.initpos, cfg.initvel, cfg.initatt)
 
 
@@ -264,8 +280,15 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     """100 s of the drive (EKF): within 0.15 m horizontal / 0.10 m vertical RMS of the
     held-back RTK fixes when aided at 1 Hz, and within 5 m 10 s into an outage; the errors
     recomputed here with pymap3d from the files (independent of jaxnav's evaluation)."""
-    cfg = _example(filter="ekf", endtime=243400.0, outputpath=tmp_path, isuseoutage=True,
-                   outagetime=243370.0, outagelen=10.0, outageperiod=1000.0)
+    cfg = _example(
+        filter="ekf",
+        endtime=243400.0,
+        outputpath=tmp_path,
+        isuseoutage=True,
+        outagetime=243370.0,
+        outagelen=10.0,
+        outageperiod=1000.0,
+    )
     start = run_config(cfg, plots=False).problem.si.starttime  # no starttime: when aligned
     res = evaluate(cfg)
     nav = nio.read_nav(tmp_path / "navresult.nav")
@@ -281,7 +304,9 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     near = np.where(w < 0.5, j - 1, j)
     l_n = np.stack([_euler_dcm(np.degrees(e)) @ np.array(cfg.antlever) for e in nav.euler_rad[near]])
     lat, lon, h = pymap3d.ned2geodetic(l_n[:, 0], l_n[:, 1], l_n[:, 2], lat, lon, h)
-    n, e, d = pymap3d.geodetic2ned(lat, lon, h, np.degrees(pos.lat_rad[k]), np.degrees(pos.lon_rad[k]), pos.h[k])
+    n, e, d = pymap3d.geodetic2ned(
+        lat, lon, h, np.degrees(pos.lat_rad[k]), np.degrees(pos.lon_rad[k]), pos.h[k]
+    )
     hor, ver = np.hypot(n, e), np.abs(d)
     np.testing.assert_allclose(res.horizontal, hor, atol=2e-3)
     np.testing.assert_allclose(res.vertical, ver, atol=2e-3)
@@ -296,8 +321,13 @@ def test_short_real_run_against_held_back_fixes(tmp_path):
     assert win["horizontal_end"] == pytest.approx(hor[last], abs=2e-3)
     n_fixed = int(((pos.q == 1) & (pos.t >= nav.t[0]) & (pos.t <= nav.t[-1])).sum())
     frac = np.mod(pos.t - pos.t[0] + 0.5, 1.0) - 0.5  # the 1 Hz grid of the first epoch
-    used = ((pos.q == 1) & (np.abs(frac) < 1e-6) & (pos.t >= nav.t[0]) & (pos.t <= nav.t[-1])
-            & ~((pos.t >= 243370.0) & (pos.t < 243380.0)))
+    used = (
+        (pos.q == 1)
+        & (np.abs(frac) < 1e-6)
+        & (pos.t >= nav.t[0])
+        & (pos.t <= nav.t[-1])
+        & ~((pos.t >= 243370.0) & (pos.t < 243380.0))
+    )
     assert res.held_back_fixes == n_fixed - int(used.sum())
     # the CLI on the same config, written out and read back (paths absolute)
     nio.write_config(tmp_path / "c.yaml", cfg)

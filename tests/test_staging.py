@@ -39,12 +39,19 @@ def test_value_and_derivatives_equal_the_function():
     def loss(f):
         return lambda x: sum(jnp.sum(o**2) for o in f(x))
 
-    np.testing.assert_allclose(np.asarray(jax.grad(loss(_f))(x)), np.asarray(jax.grad(loss(_inline))(x)),
-                               rtol=1e-15)
-    np.testing.assert_allclose(np.asarray(jax.vmap(jax.grad(loss(_f)))(X)),
-                               np.asarray(jax.vmap(jax.grad(loss(_inline)))(X)), rtol=1e-15)
-    np.testing.assert_allclose(np.asarray(jax.jacfwd(lambda x: _f(x)[3])(x)),
-                               np.asarray(jax.jacfwd(lambda x: _inline(x)[3])(x)), rtol=1e-15)
+    np.testing.assert_allclose(
+        np.asarray(jax.grad(loss(_f))(x)), np.asarray(jax.grad(loss(_inline))(x)), rtol=1e-15
+    )
+    np.testing.assert_allclose(
+        np.asarray(jax.vmap(jax.grad(loss(_f)))(X)),
+        np.asarray(jax.vmap(jax.grad(loss(_inline)))(X)),
+        rtol=1e-15,
+    )
+    np.testing.assert_allclose(
+        np.asarray(jax.jacfwd(lambda x: _f(x)[3])(x)),
+        np.asarray(jax.jacfwd(lambda x: _inline(x)[3])(x)),
+        rtol=1e-15,
+    )
     # NaN in, NaN out (the predicate is true for NaN too: the stage is never skipped)
     assert np.isnan(np.asarray(_f(jnp.array([np.nan, 1.0]))[0])[0])
 
@@ -71,7 +78,11 @@ def test_shared_work_is_compiled_once_and_the_boundary_survives_vmap():
     x = jnp.ones(50)
     inlined = jax.jit(_inline).lower(x).compile().as_text()
     assert inlined.count(" sine(") == 4  # the duplication that stage exists for
-    for fn, arg in ((_f, x), (jax.vmap(_f), jnp.ones((3, 50))), (jax.vmap(jax.vmap(_f)), jnp.ones((2, 3, 50)))):
+    for fn, arg in (
+        (_f, x),
+        (jax.vmap(_f), jnp.ones((3, 50))),
+        (jax.vmap(jax.vmap(_f)), jnp.ones((2, 3, 50))),
+    ):
         txt = jax.jit(fn).lower(arg).compile().as_text()
         assert txt.count(" sine(") == 1
         assert re.search(r" conditional\(", txt)

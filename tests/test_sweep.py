@@ -14,8 +14,9 @@ SETUP = StudySetup(duration=40.0, preset="adis16405-calibrated")  # as the CLI t
 
 @pytest.fixture(scope="module")
 def sweep():
-    return run_sweep(SETUP, {"yaw_error_deg": [0.0, 10.0], "rtk_scale": [1.0, 3.0]}, ("ekf",), runs=2,
-                     progress=False)
+    return run_sweep(
+        SETUP, {"yaw_error_deg": [0.0, 10.0], "rtk_scale": [1.0, 3.0]}, ("ekf",), runs=2, progress=False
+    )
 
 
 @pytest.mark.slow
@@ -34,8 +35,9 @@ def test_a_point_is_the_study_of_its_setup(sweep):
     point = sweep.results[3]
     alone = run_mc(with_params(SETUP, yaw_error_deg=10.0, rtk_scale=3.0), ("ekf",), runs=2, progress=False)
     for k, v in point.per_filter["ekf"].arrays().items():
-        np.testing.assert_allclose(np.asarray(alone.per_filter["ekf"].arrays()[k]), np.asarray(v),
-                                   rtol=1e-10, atol=1e-12, err_msg=k)
+        np.testing.assert_allclose(
+            np.asarray(alone.per_filter["ekf"].arrays()[k]), np.asarray(v), rtol=1e-10, atol=1e-12, err_msg=k
+        )
     one = run_study(point.setup, ("ekf",), seed=1)["ekf"]
     np.testing.assert_allclose(point.rmse("ekf")["yaw_deg"][1], one.rmse["yaw_deg"], rtol=1e-6)
     np.testing.assert_allclose(point.rmse("ekf")["position_m"][1], one.rmse["position_m"], rtol=1e-6)
@@ -65,8 +67,24 @@ def test_bad_sweeps_are_refused():
 
 def test_cli_sweep_writes_points_and_plots(tmp_path, capsys):
     out = tmp_path / "sw"
-    rc = main(["mc", "circle", "--filters", "ekf", "--runs", "2", "--duration", "40", "--imu", "adis16405-calibrated", "--out", str(out),
-               "--sweep", "imu_noise_scale=0.5,2"])
+    rc = main(
+        [
+            "mc",
+            "circle",
+            "--filters",
+            "ekf",
+            "--runs",
+            "2",
+            "--duration",
+            "40",
+            "--imu",
+            "adis16405-calibrated",
+            "--out",
+            str(out),
+            "--sweep",
+            "imu_noise_scale=0.5,2",
+        ]
+    )
     assert rc == 0
     meta = json.loads((out / "sweep.json").read_text())
     assert meta["keys"] == ["imu_noise_scale"] and meta["grid"] == [[0.5], [2.0]]
@@ -75,8 +93,10 @@ def test_cli_sweep_writes_points_and_plots(tmp_path, capsys):
     assert "imu_noise_scale = 2:" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("arg, message", [("yaw=1,2", "KEY one of"), ("yaw_error_deg=a,b", "numbers"),
-                                          ("yaw_error_deg=", "no values")])
+@pytest.mark.parametrize(
+    "arg, message",
+    [("yaw=1,2", "KEY one of"), ("yaw_error_deg=a,b", "numbers"), ("yaw_error_deg=", "no values")],
+)
 def test_cli_sweep_errors(tmp_path, capsys, arg, message):
     rc = main(["mc", "circle", "--filters", "ekf", "--runs", "2", "--out", str(tmp_path), "--sweep", arg])
     assert rc == 1

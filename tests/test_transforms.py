@@ -43,8 +43,11 @@ def test_unit_points_exact_up_to_degree(name, n):
         assert abs(approx - _std_normal_moment(powers)) < 1e-12, powers
     # Some monomial of the next even degree is not exact: the check above can fail.
     nxt = degree + 1
-    errors = [abs(wm @ np.prod(X ** np.array(pw), axis=1) - _std_normal_moment(pw))
-              for pw in itertools.product(range(nxt + 1), repeat=n) if sum(pw) == nxt]
+    errors = [
+        abs(wm @ np.prod(X ** np.array(pw), axis=1) - _std_normal_moment(pw))
+        for pw in itertools.product(range(nxt + 1), repeat=n)
+        if sum(pw) == nxt
+    ]
     assert max(errors) > 1e-3
 
 
@@ -57,12 +60,17 @@ def test_point_counts_and_negative_weights():
     assert wm[0] < 0 and np.isclose(wm.sum(), 1.0)
 
 
-@pytest.mark.parametrize("rule, ref_rule", [
-    (jaxnav.Cubature(), ref.cubature_points),
-    (jaxnav.Cubature5(), ref.cubature5_points),
-    (jaxnav.Unscented(alpha=0.7, beta=2.0, kappa=1.0),
-     lambda d: ref.unscented_points(d, alpha=0.7, beta=2.0, kappa=1.0)),
-])
+@pytest.mark.parametrize(
+    "rule, ref_rule",
+    [
+        (jaxnav.Cubature(), ref.cubature_points),
+        (jaxnav.Cubature5(), ref.cubature5_points),
+        (
+            jaxnav.Unscented(alpha=0.7, beta=2.0, kappa=1.0),
+            lambda d: ref.unscented_points(d, alpha=0.7, beta=2.0, kappa=1.0),
+        ),
+    ],
+)
 def test_unit_points_match_reference(rule, ref_rule):
     def canonical(X, wm, wc):  # the same point set in any order
         table = np.round(np.column_stack([X, wm, wc]), 12)
@@ -85,11 +93,13 @@ def test_moments_general_gaussian_closed_form():
     def quad(x):
         return jnp.stack([x @ jnp.asarray(M) @ x, x[0] * x[1] * x[2], x[0] ** 3])
 
-    mean_exact = np.array([
-        np.trace(M @ P) + m @ M @ m,
-        m[0] * m[1] * m[2] + m[0] * P[1, 2] + m[1] * P[0, 2] + m[2] * P[0, 1],
-        m[0] ** 3 + 3 * m[0] * P[0, 0],
-    ])
+    mean_exact = np.array(
+        [
+            np.trace(M @ P) + m @ M @ m,
+            m[0] * m[1] * m[2] + m[0] * P[1, 2] + m[1] * P[0, 2] + m[2] * P[0, 1],
+            m[0] ** 3 + 3 * m[0] * P[0, 0],
+        ]
+    )
     var_quad_exact = 2 * np.trace(M @ P @ M @ P) + 4 * m @ M @ P @ M @ m
     cross_quad_exact = 2 * P @ M @ m  # Cov[x, x^T M x]
     for rule in (jaxnav.Cubature(), jaxnav.Cubature5(), jaxnav.Unscented()):
@@ -130,10 +140,15 @@ def test_paper_scalar_example(xbar, sigma, sigma_w):
     assert abs(m3) < 1e-13  # (42)
 
     pts, w, _ = jaxnav.sigma_points(
-        jaxnav.Cubature(), jnp.array([xbar, 0.0]), jnp.diag(jnp.array([sigma**2, sigma_w**2])))
+        jaxnav.Cubature(), jnp.array([xbar, 0.0]), jnp.diag(jnp.array([sigma**2, sigma_w**2]))
+    )
     s2 = math.sqrt(2.0)
-    paper_points = {(xbar, s2 * sigma_w), (xbar + s2 * sigma, 0.0), (xbar, -s2 * sigma_w),
-                    (xbar - s2 * sigma, 0.0)}
+    paper_points = {
+        (xbar, s2 * sigma_w),
+        (xbar + s2 * sigma, 0.0),
+        (xbar, -s2 * sigma_w),
+        (xbar - s2 * sigma, 0.0),
+    }
     got = {tuple(np.round(np.asarray(p), 12)) for p in pts}
     assert got == {tuple(np.round(p, 12)) for p in paper_points}
     y_mean, m2, m3 = _central(pts, np.asarray(w), lambda p: p[0] ** 2)
@@ -179,22 +194,32 @@ def test_small_linear_algebra_helpers_match_numpy_under_transforms():
     for n in (2, 5, 8, 12):  # unrolled (<= 8) and LAPACK Cholesky
         A = rng.standard_normal((n, n))
         P = A @ A.T + n * np.eye(n)
-        L, ok, ok_bad, g, g_ref = chol_checks(jnp.asarray(P),
-                                              jnp.asarray(P - 2 * np.linalg.eigvalsh(P).max() * np.eye(n)))
+        L, ok, ok_bad, g, g_ref = chol_checks(
+            jnp.asarray(P), jnp.asarray(P - 2 * np.linalg.eigvalsh(P).max() * np.eye(n))
+        )
         np.testing.assert_allclose(np.asarray(L), np.linalg.cholesky(P), rtol=1e-12, atol=1e-12)
         assert bool(ok)
         assert not bool(ok_bad)
-        np.testing.assert_allclose(np.asarray(g + g.T) / 2, np.asarray(g_ref + g_ref.T) / 2,
-                                   rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(
+            np.asarray(g + g.T) / 2, np.asarray(g_ref + g_ref.T) / 2, rtol=1e-9, atol=1e-9
+        )
 
     @jax.jit
     def mm_checks(A, B):
         As = jnp.stack([A, 2 * A])
         f = lambda a: jnp.sum(jnp.sin(LA.mm(a, B)))  # noqa: E731
         f_ref = lambda a: jnp.sum(jnp.sin(a @ B))  # noqa: E731
-        return (As, LA.mm(A, B), jax.vmap(LA.mm, (0, None))(As, B), jax.grad(f)(A), jax.grad(f_ref)(A),
-                jax.jacfwd(f)(A), jax.jacfwd(f_ref)(A), jax.vmap(jax.grad(f))(As),
-                jax.vmap(jax.grad(f_ref))(As))
+        return (
+            As,
+            LA.mm(A, B),
+            jax.vmap(LA.mm, (0, None))(As, B),
+            jax.grad(f)(A),
+            jax.grad(f_ref)(A),
+            jax.jacfwd(f)(A),
+            jax.jacfwd(f_ref)(A),
+            jax.vmap(jax.grad(f))(As),
+            jax.vmap(jax.grad(f_ref))(As),
+        )
 
     for shape in ((3, 4, 2), (40, 30, 20)):  # fused and dot paths
         A = jnp.asarray(rng.standard_normal(shape[:2]))
@@ -207,8 +232,11 @@ def test_small_linear_algebra_helpers_match_numpy_under_transforms():
         np.testing.assert_allclose(np.asarray(vg), np.asarray(vg_ref), rtol=1e-12)
 
 
-@pytest.mark.parametrize("rule", [jaxnav.Cubature(), jaxnav.Unscented(alpha=0.3, kappa=1.0),
-                                  jaxnav.Cubature5()], ids=["cubature", "unscented", "cubature5"])
+@pytest.mark.parametrize(
+    "rule",
+    [jaxnav.Cubature(), jaxnav.Unscented(alpha=0.3, kappa=1.0), jaxnav.Cubature5()],
+    ids=["cubature", "unscented", "cubature5"],
+)
 def test_unit_points_times_factor_is_the_dense_product(rule):
     """The filters take ``L X^T`` (the points as columns) of axis-aligned unit points as scaled
     slices of ``L``: the same numbers as NumPy's dense product (exactly: the product only adds
@@ -257,13 +285,15 @@ def test_weighted_gram_is_the_weighted_sum_of_outer_products():
         with mock.patch.object(_filters, "_GRAM_TRANSPOSED", transposed):
             got = jax.jit(jax.vmap(lambda Y: _weighted_gram(Y, jnp.asarray(w))))(dYc)
             np.testing.assert_allclose(np.asarray(got), ref, rtol=1e-13, atol=1e-14)
-            np.testing.assert_allclose(np.asarray(_weighted_gram(dYc[0], jnp.asarray(w))), ref[0],
-                                       rtol=1e-13, atol=1e-14)
+            np.testing.assert_allclose(
+                np.asarray(_weighted_gram(dYc[0], jnp.asarray(w))), ref[0], rtol=1e-13, atol=1e-14
+            )
             C = rng.standard_normal((5, 5))
             g = jax.grad(lambda Y: jnp.sum(C * _weighted_gram(Y, jnp.asarray(w))))(dYc[0])
             # d/dY sum_ij C_ij sum_k w_k Y_ik Y_jk = ((C + C^T) Y)_ik w_k
-            np.testing.assert_allclose(np.asarray(g), ((C + C.T) @ dYc[0]) * w[None, :], rtol=1e-13,
-                                       atol=1e-14)
+            np.testing.assert_allclose(
+                np.asarray(g), ((C + C.T) @ dYc[0]) * w[None, :], rtol=1e-13, atol=1e-14
+            )
     # equal weights given as a NumPy array (the cubature rules): the product, then one scale
     we = np.full(13, 1.0 / 13)
     ref_e = np.einsum("k,bki,bkj->bij", we, dY, dY)
@@ -278,8 +308,11 @@ from hypothesis import strategies as st  # noqa: E402
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 6),
-       rule=st.sampled_from(["cubature", "cubature5", "ut", "ut_kappa"]))
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n=st.integers(1, 6),
+    rule=st.sampled_from(["cubature", "cubature5", "ut", "ut_kappa"]),
+)
 def test_affine_and_quadratic_moments_exact_for_any_gaussian(seed, n, rule):
     """Property: for any mean and SPD covariance, every rule gets E[Ax + b], Cov[Ax + b] and
     E[x x^T] exactly (degree <= 2)."""
@@ -338,14 +371,18 @@ def test_lapack_kernels_under_vmap_call_one_matrix_at_a_time_with_the_same_numbe
     for fn, args in ((chol, (P[0],)), (jax.vmap(LA.solve_lower), (L, b[0]))):
         lines = _lapack_lines(fn, *args)
         assert lines and not any(re.search(rf"f64\[{B},", ln) for ln in lines), lines
-    assert any(re.search(rf"f64\[{B},{n},{n}\]", ln) for ln in _lapack_lines(jax.vmap(jnp.linalg.cholesky), P[0]))
+    assert any(
+        re.search(rf"f64\[{B},{n},{n}\]", ln) for ln in _lapack_lines(jax.vmap(jnp.linalg.cholesky), P[0])
+    )
     # derivatives: JAX's rules for jnp.linalg.cholesky and solve_triangular, under vmap too
     f = lambda M, v: jnp.sum(jnp.sin(LA.solve_lower(LA.cholesky(M)[0], v)))  # noqa: E731
     f_ref = lambda M, v: jnp.sum(jnp.sin(solve_triangular(jnp.linalg.cholesky(M), v, lower=True)))  # noqa: E731
     Pj, bj = jnp.asarray(P[0]), jnp.asarray(b[0])
-    for get in (lambda g: jax.vmap(jax.grad(g, argnums=(0, 1))),
-                lambda g: jax.vmap(jax.jacfwd(g, argnums=(0, 1))),
-                lambda g: jax.grad(lambda M, v: jnp.sum(jax.vmap(g)(M, v)), argnums=(0, 1))):
+    for get in (
+        lambda g: jax.vmap(jax.grad(g, argnums=(0, 1))),
+        lambda g: jax.vmap(jax.jacfwd(g, argnums=(0, 1))),
+        lambda g: jax.grad(lambda M, v: jnp.sum(jax.vmap(g)(M, v)), argnums=(0, 1)),
+    ):
         for got, want in zip(get(f)(Pj, bj), get(f_ref)(Pj, bj)):
             np.testing.assert_allclose(np.asarray(got), np.asarray(want), rtol=1e-10, atol=1e-12)
 
@@ -387,8 +424,9 @@ def test_batched_factorisations_on_two_cpu_devices_do_not_deadlock():
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env["JAX_NUM_CPU_DEVICES"] = "2"
     try:
-        out = subprocess.run([sys.executable, "-c", _DEADLOCK_CODE, "1"], env=env, capture_output=True,
-                             text=True, timeout=240)
+        out = subprocess.run(
+            [sys.executable, "-c", _DEADLOCK_CODE, "1"], env=env, capture_output=True, text=True, timeout=240
+        )
     except subprocess.TimeoutExpired:
         pytest.fail("two CPU devices factorising vmapped batches did not finish in 240 s (deadlock)")
     assert out.returncode == 0 and "finished" in out.stdout, out.stderr[-2000:]

@@ -87,11 +87,17 @@ def test_outage_likelihood_is_the_exact_predictive_density_and_differentiable():
     w[25] = 1.0
 
     def model_fn(v):
-        return jaxnav.Model(lambda x, n, u: x + n, lambda x: x, Q=jnp.reshape(v["q"] ** 2, (1, 1)),
-                            R=jnp.reshape(v["r"] ** 2, (1, 1)), additive_noise=False)
+        return jaxnav.Model(
+            lambda x, n, u: x + n,
+            lambda x: x,
+            Q=jnp.reshape(v["q"] ** 2, (1, 1)),
+            R=jnp.reshape(v["r"] ** 2, (1, 1)),
+            additive_noise=False,
+        )
 
-    seq = Sequence(jnp.zeros(1), jnp.eye(1), jnp.asarray(z)[:, None], has_z=jnp.asarray(has),
-                   weight=jnp.asarray(w))
+    seq = Sequence(
+        jnp.zeros(1), jnp.eye(1), jnp.asarray(z)[:, None], has_z=jnp.asarray(has), weight=jnp.asarray(w)
+    )
     params = dict(q=Positive.of(math.sqrt(q)), r=Positive.of(math.sqrt(r)))
     loss = float(negative_log_likelihood(params, model_fn, jaxnav.EKF(), seq))
     # exact KF (NumPy): filter the first 15 fixes, predict over the outage, score fix 25
@@ -113,8 +119,10 @@ def test_outage_likelihood_is_the_exact_predictive_density_and_differentiable():
         dn = dict(params)
         up[k] = Positive(raw=params[k].raw + h)
         dn[k] = Positive(raw=params[k].raw - h)
-        fd = (float(negative_log_likelihood(up, model_fn, jaxnav.EKF(), seq))
-              - float(negative_log_likelihood(dn, model_fn, jaxnav.EKF(), seq))) / (2 * h)
+        fd = (
+            float(negative_log_likelihood(up, model_fn, jaxnav.EKF(), seq))
+            - float(negative_log_likelihood(dn, model_fn, jaxnav.EKF(), seq))
+        ) / (2 * h)
         assert float(g[k].raw) == pytest.approx(fd, rel=1e-5, abs=1e-9)
 
 
@@ -124,8 +132,7 @@ def test_values_not_identified_keep_their_configured_value_and_are_named():
     from jaxnav.pipeline._tune import _keep_unidentified
 
     H = np.diag([5.0, 5.0, 5.0, 5.0, 0.01, 5.0])  # arw x, y, z, vrw x, y, z
-    res = types.SimpleNamespace(uncertainty=dict(identified=[True] * 4 + [False, True],
-                                                 hessian=H.tolist()))
+    res = types.SimpleNamespace(uncertainty=dict(identified=[True] * 4 + [False, True], hessian=H.tolist()))
     learned = dict(vrw=[1.1, 0.05, 0.9], arw=[7.0, 8.0, 9.0])
     initial = dict(vrw=[1.0, 1.0, 1.0], arw=[3.0, 3.0, 0.5])
     out, lines = _keep_unidentified(res, ("vrw", "arw"), learned, initial)
@@ -171,17 +178,24 @@ def test_tuned_yaml_is_the_users_file_with_only_the_learned_keys_changed(tmp_pat
     for name in ("imu.csv", "imu.csv.tag", "gnss.pos"):
         (tmp_path / name).write_text("")
     cfg = nio.load_config(src)
-    tuned = cfg.replace(imunoise=nio.ImuNoise(**{**{k: getattr(cfg.imunoise, k) for k in (
-        "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")}, "arw": (7.123456789, 8.0, 9.0)}),
-        imutimeoffset=-0.0312)
-    report = dict(objective="outage", window=dict(fixes=40),
-                  changed_keys=["imunoise.arw", "imutimeoffset"])
+    tuned = cfg.replace(
+        imunoise=nio.ImuNoise(
+            **{
+                **{
+                    k: getattr(cfg.imunoise, k)
+                    for k in ("vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")
+                },
+                "arw": (7.123456789, 8.0, 9.0),
+            }
+        ),
+        imutimeoffset=-0.0312,
+    )
+    report = dict(objective="outage", window=dict(fixes=40), changed_keys=["imunoise.arw", "imutimeoffset"])
     out = (tmp_path / "sub" / "TUNED.yaml") if elsewhere else (tmp_path / "TUNED.yaml")
     out.parent.mkdir(exist_ok=True)
     text = tuned_yaml_text(src, tuned, report, out)
     out.write_text(text)
-    for c in ("# my walk config: a comment the tuned file must keep", "# raw CSV",
-              "# from the data sheet"):
+    for c in ("# my walk config: a comment the tuned file must keep", "# raw CSV", "# from the data sheet"):
         assert c in text
     assert "KF-GINS IMU text file" not in text
     back = nio.load_config(out)
@@ -193,7 +207,8 @@ def test_tuned_yaml_is_the_users_file_with_only_the_learned_keys_changed(tmp_pat
     assert back.imunoise.vrw == cfg.imunoise.vrw
     # every other line is the source's, word for word
     changed = ("arw:", "imutimeoffset:", "outputpath:") + (
-        ("imupath:", "imutag:", "gnsspath:") if elsewhere else ())
+        ("imupath:", "imutag:", "gnsspath:") if elsewhere else ()
+    )
     keep = [ln for ln in _SRC.splitlines() if not ln.strip().startswith(changed)]
     assert [ln for ln in text.splitlines() if not ln.strip().startswith(changed)] == keep
 

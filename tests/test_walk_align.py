@@ -24,8 +24,19 @@ LAT = math.radians(40.0)
 OMEGA_IE = 7.292115e-5
 
 
-def _static_log(T=12.0, dt=0.01, roll=2.0, pitch=-1.0, yaw=30.0, bias=(1e-3, -2e-3, 3e-3),
-                sg=2e-4, sa=5e-3, handle=(3.0, 9.0), rate_deg=15.0, seed=0):
+def _static_log(
+    T=12.0,
+    dt=0.01,
+    roll=2.0,
+    pitch=-1.0,
+    yaw=30.0,
+    bias=(1e-3, -2e-3, 3e-3),
+    sg=2e-4,
+    sa=5e-3,
+    handle=(3.0, 9.0),
+    rate_deg=15.0,
+    seed=0,
+):
     """A log at rest with white noise (rate std ``sg`` rad/s, specific force ``sa`` m/s^2 per
     sample), handled in place during ``handle`` (the body turns about x and y, back and forth,
     up to ``rate_deg`` deg/s, ending where it started)."""
@@ -90,8 +101,12 @@ def test_alignment_levels_on_the_rest_only_and_carries_the_tilt():
     assert al.notes and "3.00-7.00 s" in al.notes[0]
     assert "platform" in al.notes[0] and "vehicle" not in al.notes[0]
     off = align_static_heading(t, dth, dv, dt, tg, vel, LAT, rest_test=False)
-    err = lambda a: math.degrees(math.hypot(a.level_roll - math.radians(2.0),  # noqa: E731
-                                            a.level_pitch + math.radians(1.0)))
+    err = lambda a: math.degrees(
+        math.hypot(
+            a.level_roll - math.radians(2.0),  # noqa: E731
+            a.level_pitch + math.radians(1.0),
+        )
+    )
     assert err(off) > 0.5 and err(al) < 0.02
 
 
@@ -110,8 +125,7 @@ def test_refused_window_names_times_and_rates_and_formats_below_the_limit():
         align_static_heading(t, dth, dv, dt, tg, vel, LAT, min_static=2.0, margin=0.0)
 
 
-@pytest.mark.parametrize("x,limit", [(1.95, 2.0), (1.999, 2.0), (4.99999, 5.0), (0.5, 2.0),
-                                     (2.9, 3.0)])
+@pytest.mark.parametrize("x,limit", [(1.95, 2.0), (1.999, 2.0), (4.99999, 5.0), (0.5, 2.0), (2.9, 3.0)])
 def test_format_below_never_reads_as_the_limit(x, limit):
     s = format_below(x, limit)
     assert float(s) < limit and float(s) <= x
@@ -162,8 +176,9 @@ def test_carry_tilt_matches_the_composed_rotation():
     r, p = carry_tilt(0.0, 0.0, np.tile([0, 0, 0.02], (100, 1)), np.full(100, 0.01), np.zeros(3))
     assert abs(r) < 1e-12 and abs(p) < 1e-12
     # a constant rate equal to `rate` is removed (the bias)
-    r, p = carry_tilt(roll, pitch, np.tile([1e-4, 0, 0], (100, 1)), np.full(100, 0.01),
-                      np.array([1e-2, 0, 0]))
+    r, p = carry_tilt(
+        roll, pitch, np.tile([1e-4, 0, 0], (100, 1)), np.full(100, 0.01), np.array([1e-2, 0, 0])
+    )
     assert r == pytest.approx(roll, abs=1e-12) and p == pytest.approx(pitch, abs=1e-12)
 
 
@@ -174,8 +189,10 @@ def _check_inputs(b_align, b_filter, s0, s_f, t_end=100.0, gbstd=1e-5, T=3600.0)
     P0[TANGENT.gyro_bias, TANGENT.gyro_bias] = np.diag(np.full(3, s0**2))
     problem = types.SimpleNamespace(
         si=types.SimpleNamespace(corrtime=T, gbstd=np.full(3, gbstd)),
-        init=types.SimpleNamespace(gyro_bias=np.asarray(b_align, float)), P0=P0,
-        alignment=types.SimpleNamespace(static_start=0.0, static_end=5.0))
+        init=types.SimpleNamespace(gyro_bias=np.asarray(b_align, float)),
+        P0=P0,
+        alignment=types.SimpleNamespace(static_start=0.0, static_end=5.0),
+    )
     mean = np.zeros((2, 22))
     mean[-1, STATE.gyro_bias] = b_filter
     sigma = np.zeros((2, 21))

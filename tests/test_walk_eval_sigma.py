@@ -69,8 +69,11 @@ def _summary(rng, scale, n_fix=400, n_end=5):
     """A sigma summary of honest errors against sigmas claimed ``scale`` times the truth."""
     sigma = np.exp(rng.normal(size=(n_fix, 3)))
     err = _draw(rng, sigma)
-    groups = dict(aided=np.arange(n_fix) < n_fix // 2, aided_settled=np.arange(n_fix) < n_fix // 2,
-                  outage=np.arange(n_fix) >= n_fix // 2)
+    groups = dict(
+        aided=np.arange(n_fix) < n_fix // 2,
+        aided_settled=np.arange(n_fix) < n_fix // 2,
+        outage=np.arange(n_fix) >= n_fix // 2,
+    )
     ends = np.arange(n_fix - n_end, n_fix)
     return sc.sigma_summary(err, scale * sigma, groups, ends)
 
@@ -79,8 +82,7 @@ def _summary(rng, scale, n_fix=400, n_end=5):
 def test_checks_catch_sigmas_wrong_in_either_direction(scale, fails):
     rng = np.random.default_rng(2)
     checks = sc.sigma_checks(_summary(rng, scale))
-    assert {c.name for c in checks} == {"sigma_ratio_outage", "sigma_ratio_aided_settled",
-                                        "outage_end_nees"}
+    assert {c.name for c in checks} == {"sigma_ratio_outage", "sigma_ratio_aided_settled", "outage_end_nees"}
     assert all(isinstance(c, Check) for c in checks)
     bad = [c for c in checks if not c.ok]
     if not fails:
@@ -98,8 +100,14 @@ def test_check_limits_are_the_stated_ones():
         st = dict(n=sc.MIN_RATIO_FIXES, median=median, p95=median, inside_3sigma=1.0)
         lo = stats.chi2.ppf(0.025, 3 * n_end) / n_end
         hi = stats.chi2.ppf(0.975, 3 * n_end) / n_end
-        return dict(outage=dict(horizontal=st), outage_end=dict(
-            nees=[nees_mean] * n_end, nees_mean=nees_mean, nees_95=[lo, hi])), lo, hi
+        return (
+            dict(
+                outage=dict(horizontal=st),
+                outage_end=dict(nees=[nees_mean] * n_end, nees_mean=nees_mean, nees_95=[lo, hi]),
+            ),
+            lo,
+            hi,
+        )
 
     s, lo, hi = summary(1.0, 3.0)
     got = sc.sigma_summary(np.ones((4, 3)), np.ones((4, 3)), {}, np.arange(4))["outage_end"]["nees_95"]
@@ -108,8 +116,12 @@ def test_check_limits_are_the_stated_ones():
         s, _, _ = summary(median, 3.0)
         (c, _) = sc.sigma_checks(s)
         assert c.name == "sigma_ratio_outage" and c.ok is ok and c.value == median
-    for nees, ok in ((lo / sc.NEES_FACTOR * 1.01, True), (lo / sc.NEES_FACTOR * 0.99, False),
-                     (hi * sc.NEES_FACTOR * 0.99, True), (hi * sc.NEES_FACTOR * 1.01, False)):
+    for nees, ok in (
+        (lo / sc.NEES_FACTOR * 1.01, True),
+        (lo / sc.NEES_FACTOR * 0.99, False),
+        (hi * sc.NEES_FACTOR * 0.99, True),
+        (hi * sc.NEES_FACTOR * 1.01, False),
+    ):
         s, _, _ = summary(1.0, nees)
         (_, c) = sc.sigma_checks(s)
         assert c.name == "outage_end_nees" and c.ok is ok
@@ -123,8 +135,9 @@ def test_check_limits_are_the_stated_ones():
 def test_one_outage_window_when_the_period_is_zero():
     """outageperiod 0 is one outage (OB_GINS): the evaluation's window agrees with the mask that
     takes the fixes away (jaxnav.nav.outage_mask)."""
-    base = nio.load_config(Path(__file__).resolve().parents[1] / "examples" / "rtklibexplorer_walk"
-                           / "config.yaml")  # only its outage keys matter here
+    base = nio.load_config(
+        Path(__file__).resolve().parents[1] / "examples" / "rtklibexplorer_walk" / "config.yaml"
+    )  # only its outage keys matter here
     t = np.arange(0.0, 100.0, 0.25)
     for period, start in ((0.0, 30.0), (25.0, 10.0)):
         si = base.replace(isuseoutage=True, outagetime=start, outagelen=10.0, outageperiod=period).si()
@@ -133,5 +146,6 @@ def test_one_outage_window_when_the_period_is_zero():
         for a, b in wins:
             inside |= (t >= a) & (t < b)
         np.testing.assert_array_equal(inside, outage_mask(t, start, 10.0, period))
-    assert outage_windows(base.replace(isuseoutage=True, outagetime=30.0, outagelen=10.0,
-                                       outageperiod=0.0).si(), 0.0, 100.0) == [(30.0, 40.0)]
+    assert outage_windows(
+        base.replace(isuseoutage=True, outagetime=30.0, outagelen=10.0, outageperiod=0.0).si(), 0.0, 100.0
+    ) == [(30.0, 40.0)]

@@ -23,9 +23,13 @@ WALK = Path(__file__).resolve().parents[1] / "examples" / "rtklibexplorer_walk"
 def _euler_dcm(rpy_deg):
     r, p, y = np.radians(rpy_deg)
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def _config(tmp_path, **keys):
@@ -58,12 +62,13 @@ def test_walk_example_run_and_evaluate(tmp_path):
     j = int(np.argmin(np.abs(nav.t - win["t_end"])))
     assert abs(nav.t[j] - pos.t[k]) < 0.011  # 50 Hz solution; a walker moves < 2 cm meanwhile
     lever = _euler_dcm(np.degrees(nav.euler_rad[j])) @ np.asarray(cfg.antlever)
-    lat, lon, h = pymap3d.ned2geodetic(*lever, math.degrees(nav.lat_rad[j]),
-                                       math.degrees(nav.lon_rad[j]), nav.h[j])
-    n, e, _ = pymap3d.geodetic2ned(lat, lon, h, math.degrees(pos.lat_rad[k]),
-                                   math.degrees(pos.lon_rad[k]), pos.h[k])
-    sig = math.hypot(math.hypot(sd.pos[j, 0], pos.std_ned[k, 0]),
-                     math.hypot(sd.pos[j, 1], pos.std_ned[k, 1]))
+    lat, lon, h = pymap3d.ned2geodetic(
+        *lever, math.degrees(nav.lat_rad[j]), math.degrees(nav.lon_rad[j]), nav.h[j]
+    )
+    n, e, _ = pymap3d.geodetic2ned(
+        lat, lon, h, math.degrees(pos.lat_rad[k]), math.degrees(pos.lon_rad[k]), pos.h[k]
+    )
+    sig = math.hypot(math.hypot(sd.pos[j, 0], pos.std_ned[k, 0]), math.hypot(sd.pos[j, 1], pos.std_ned[k, 1]))
     assert win["horizontal_end"] == pytest.approx(math.hypot(n, e), rel=0.02, abs=0.05)
     assert win["ratio_end"] == pytest.approx(math.hypot(n, e) / sig, rel=0.03)
     # the sigmas are honest: the issue's target for the median ratio in the outage
@@ -75,8 +80,9 @@ def test_walk_with_far_too_large_noise_fails_its_sigma_check(tmp_path, capsys):
     """The tuned case of issue 38 in the extreme: a filter 30 times too pessimistic after
     dead reckoning (ARW x 30) is caught by evaluate, loudly."""
     base = nio.load_config(WALK / "config.yaml")
-    noise = base.imunoise.replace(arw=tuple(30 * v for v in base.imunoise.arw),
-                                  vrw=tuple(30 * v for v in base.imunoise.vrw))
+    noise = base.imunoise.replace(
+        arw=tuple(30 * v for v in base.imunoise.arw), vrw=tuple(30 * v for v in base.imunoise.vrw)
+    )
     _, path = _config(tmp_path, imunoise=noise)
     main(["run", str(path)])  # its own NIS check may fail too: not what this test is about
     capsys.readouterr()

@@ -38,9 +38,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,aukf", RESULTS)
     from jaxnav.ins import InsSpace
 
-    run(args, "bench_blocks", {"blocks": contextlib.nullcontext,
-                               "general": lambda: mock.patch.object(InsSpace, "euclidean_slice",
-                                                                    lambda self, c, e: None)})
+    run(
+        args,
+        "bench_blocks",
+        {
+            "blocks": contextlib.nullcontext,
+            "general": lambda: mock.patch.object(InsSpace, "euclidean_slice", lambda self, c, e: None),
+        },
+    )
 
 
 if __name__ == "__main__":

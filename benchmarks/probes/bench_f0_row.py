@@ -52,9 +52,16 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,aukf", RESULTS)
     from jaxnav.filters._filters import SigmaPointFilter
 
-    run(args, "bench_f0_row", {
-        "one_batch": contextlib.nullcontext,
-        "separate": lambda: mock.patch.object(SigmaPointFilter, "_propagate_full", staticmethod(_separate))})
+    run(
+        args,
+        "bench_f0_row",
+        {
+            "one_batch": contextlib.nullcontext,
+            "separate": lambda: mock.patch.object(
+                SigmaPointFilter, "_propagate_full", staticmethod(_separate)
+            ),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -65,8 +65,14 @@ def _variants(text: str) -> tuple:
 
 
 def main() -> None:
-    args = cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=lambda ap: ap.add_argument(
-        "--variants", type=_variants, default=VARIANTS, help=f"subset of {','.join(VARIANTS)}"))
+    args = cli(
+        __doc__.split("\n")[0],
+        "ackf",
+        RESULTS,
+        extra=lambda ap: ap.add_argument(
+            "--variants", type=_variants, default=VARIANTS, help=f"subset of {','.join(VARIANTS)}"
+        ),
+    )
     run(args, "bench_fastmath", {v: _variant(v) for v in args.variants})
 
 

@@ -87,17 +87,23 @@ def main() -> None:
     def run(proc, Xs, Ws, u):
         def body(Xs, uk):
             return jax.vmap(lambda X, W: proc.points(X, W, uk))(Xs, Ws), None
+
         return jax.lax.scan(body, Xs, u)[0]
 
     # on the devices as the engine runs its chunk: each device its shard of the runs (shard_map)
     mesh = Mesh(np.array(devs), ("runs",))
     runs, rep = PartitionSpec("runs"), PartitionSpec()
-    sharded = jax.jit(jax.shard_map(run, mesh=mesh, in_specs=(rep, runs, runs, rep), out_specs=runs,
-                                    check_vma=False))
+    sharded = jax.jit(
+        jax.shard_map(run, mesh=mesh, in_specs=(rep, runs, runs, rep), out_specs=runs, check_vma=False)
+    )
     cast = lambda tree, dt: jax.tree_util.tree_map(lambda a: jnp.asarray(a, dt), tree)  # noqa: E731
-    put = lambda tree: (jax.device_put(tree[0], NamedSharding(mesh, rep)),  # noqa: E731
-                        *(jax.device_put(a, NamedSharding(mesh, runs)) for a in tree[1:3]),
-                        jax.device_put(tree[3], NamedSharding(mesh, rep)))
+    put = (
+        lambda tree: (
+            jax.device_put(tree[0], NamedSharding(mesh, rep)),  # noqa: E731
+            *(jax.device_put(a, NamedSharding(mesh, runs)) for a in tree[1:3]),
+            jax.device_put(tree[3], NamedSharding(mesh, rep)),
+        )
+    )
     inputs = {"float64": put((proc, Xs, Ws, u)), "float32": put(cast((proc, Xs, Ws, u), jnp.float32))}
     comp = {}
     for name, inp in inputs.items():
@@ -135,30 +141,61 @@ def main() -> None:
     a64, a32 = outs["float64"], outs["float32"]
     rm, rn = (float(r) for r in ins.radii(float(x0[0])))
     dpos = a32[..., S.pos] - a64[..., S.pos]
-    dpos_m = np.stack([dpos[..., 0] * (rm + float(x0[2])),
-                       dpos[..., 1] * (rn + float(x0[2])) * np.cos(float(x0[0])), -dpos[..., 2]], -1)
+    dpos_m = np.stack(
+        [
+            dpos[..., 0] * (rm + float(x0[2])),
+            dpos[..., 1] * (rn + float(x0[2])) * np.cos(float(x0[0])),
+            -dpos[..., 2],
+        ],
+        -1,
+    )
     dvel = a32[..., S.vel] - a64[..., S.vel]
     q32 = a32[..., S.quat] / np.linalg.norm(a32[..., S.quat], axis=-1, keepdims=True)
     dot = np.abs(np.sum(q32 * a64[..., S.quat], axis=-1)).clip(max=1.0)
     datt = 2.0 * np.arccos(dot)
     lat_res = float(np.spacing(np.float32(x0[0]))) * (rm + float(x0[2]))
-    acc = dict(max_pos_error_m=float(np.max(np.abs(dpos_m))),
-               rms_pos_error_m=float(np.sqrt(np.mean(dpos_m**2))),
-               max_vel_error_mps=float(np.max(np.abs(dvel))), max_att_error_rad=float(np.max(datt)),
-               float32_latitude_spacing_m=lat_res, rtk_sigma_m=[0.05, 0.05, 0.10])
-    rows = dict(us_per_run_step=per, ratio_float64_over_float32=per["float64"] / per["float32"],
-                strapdown_share_of_ackf_step=share, largest_saving_of_ackf_step=saving,
-                accuracy_after_steps=acc, n=args.repeats)
-    print(f"  per run-step (medians of {args.repeats}): strapdown float64 {per['float64']:.2f} us, "
-          f"float32 {per['float32']:.2f} us (x{per['float64'] / per['float32']:.2f}); ACKF chunk "
-          f"{per['ackf_chunk']:.2f} us: the strapdown is {100 * share:.0f}% of it, float32 would save at "
-          f"most {100 * saving:.0f}%", flush=True)
-    print(f"  float32 after {args.steps} steps: position error up to {acc['max_pos_error_m']:.3f} m "
-          f"(rms {acc['rms_pos_error_m']:.3f}), velocity {acc['max_vel_error_mps']:.1e} m/s, attitude "
-          f"{acc['max_att_error_rad']:.1e} rad; float32 latitude spacing {lat_res:.2f} m", flush=True)
+    acc = dict(
+        max_pos_error_m=float(np.max(np.abs(dpos_m))),
+        rms_pos_error_m=float(np.sqrt(np.mean(dpos_m**2))),
+        max_vel_error_mps=float(np.max(np.abs(dvel))),
+        max_att_error_rad=float(np.max(datt)),
+        float32_latitude_spacing_m=lat_res,
+        rtk_sigma_m=[0.05, 0.05, 0.10],
+    )
+    rows = dict(
+        us_per_run_step=per,
+        ratio_float64_over_float32=per["float64"] / per["float32"],
+        strapdown_share_of_ackf_step=share,
+        largest_saving_of_ackf_step=saving,
+        accuracy_after_steps=acc,
+        n=args.repeats,
+    )
+    print(
+        f"  per run-step (medians of {args.repeats}): strapdown float64 {per['float64']:.2f} us, "
+        f"float32 {per['float32']:.2f} us (x{per['float64'] / per['float32']:.2f}); ACKF chunk "
+        f"{per['ackf_chunk']:.2f} us: the strapdown is {100 * share:.0f}% of it, float32 would save at "
+        f"most {100 * saving:.0f}%",
+        flush=True,
+    )
+    print(
+        f"  float32 after {args.steps} steps: position error up to {acc['max_pos_error_m']:.3f} m "
+        f"(rms {acc['rms_pos_error_m']:.3f}), velocity {acc['max_vel_error_mps']:.1e} m/s, attitude "
+        f"{acc['max_att_error_rad']:.1e} rad; float32 latitude spacing {lat_res:.2f} m",
+        flush=True,
+    )
     settings = vars(args) | {"out": str(args.out)}
-    write_results(args.out, dict(benchmark="bench_float32", **stamp(), machine=cpu_model(), settings=settings,
-                                 devices=[str(d) for d in devs], chunk_steps_per_run=chunk_steps, **rows))
+    write_results(
+        args.out,
+        dict(
+            benchmark="bench_float32",
+            **stamp(),
+            machine=cpu_model(),
+            settings=settings,
+            devices=[str(d) for d in devs],
+            chunk_steps_per_run=chunk_steps,
+            **rows,
+        ),
+    )
 
 
 if __name__ == "__main__":

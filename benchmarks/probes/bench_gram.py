@@ -39,9 +39,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,ckf,aukf,ukf", RESULTS)
     from jaxnav.filters import _filters
 
-    run(args, "bench_gram", {
-        "transposed": contextlib.nullcontext,
-        "direct": lambda: mock.patch.object(_filters, "_GRAM_TRANSPOSED", False)})
+    run(
+        args,
+        "bench_gram",
+        {
+            "transposed": contextlib.nullcontext,
+            "direct": lambda: mock.patch.object(_filters, "_GRAM_TRANSPOSED", False),
+        },
+    )
 
 
 if __name__ == "__main__":

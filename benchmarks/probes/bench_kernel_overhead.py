@@ -96,8 +96,10 @@ def _branches(line: str) -> list:
 
 
 def _blocks(txt: str) -> dict:
-    return {m.group(1): m.group(2) for m in
-            re.finditer(r"^(?:ENTRY )?%(\S+) (?:\([^\n]*)?\{\n(.*?)\n\}", txt, re.S | re.M)}
+    return {
+        m.group(1): m.group(2)
+        for m in re.finditer(r"^(?:ENTRY )?%(\S+) (?:\([^\n]*)?\{\n(.*?)\n\}", txt, re.S | re.M)
+    }
 
 
 def step_kernels(txt: str) -> dict:
@@ -105,8 +107,13 @@ def step_kernels(txt: str) -> dict:
     a known trip count of 50, one second at 50 Hz), each conditional counted with its larger
     branch (the stages' taken one; the update's, which runs at 1 Hz, is listed apart)."""
     blocks = _blocks(txt)
-    body = next(m.group(1) for m in re.finditer(
-        r"while\([^)]*\), condition=%[\w.\-]+, body=%([\w.\-]+)[^\n]*known_trip_count\":\{\"n\":\"50\"", txt))
+    body = next(
+        m.group(1)
+        for m in re.finditer(
+            r"while\([^)]*\), condition=%[\w.\-]+, body=%([\w.\-]+)[^\n]*known_trip_count\":\{\"n\":\"50\"",
+            txt,
+        )
+    )
 
     def count(name):
         """Kernels of computation ``name`` (each conditional with its larger branch) and the
@@ -124,8 +131,12 @@ def step_kernels(txt: str) -> dict:
 
     total, per_cond = count(body)
     largest = max(per_cond)
-    return dict(kernels_with_every_branch=total, update_branch=largest,
-                kernels_without_update=total - largest, conditionals=len(per_cond))
+    return dict(
+        kernels_with_every_branch=total,
+        update_branch=largest,
+        kernels_without_update=total - largest,
+        conditionals=len(per_cond),
+    )
 
 
 def grid(name: str, cells, duration: float, repeats: int):
@@ -147,13 +158,21 @@ def grid(name: str, cells, duration: float, repeats: int):
             ws.append(t1 - t0)
             cs.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
         rs = D * B * n_steps
-        row = dict(devices=D, runs_per_device=B, wall_us_per_run_step=1e6 * statistics.median(ws) / rs,
-                   wall_min_us_per_run_step=1e6 * min(ws) / rs,
-                   cpu_us_per_run_step=1e6 * statistics.median(cs) / rs,
-                   cores_in_use=statistics.median(cs) / statistics.median(ws), **stamp())
-        print(f"  {name} D={D:2d} B={B:3d}: {row['wall_us_per_run_step']:6.2f} us/run-step (min "
-              f"{row['wall_min_us_per_run_step']:.2f}), CPU {row['cpu_us_per_run_step']:6.2f} us/run-step, "
-              f"cores in use {row['cores_in_use']:.2f}", flush=True)
+        row = dict(
+            devices=D,
+            runs_per_device=B,
+            wall_us_per_run_step=1e6 * statistics.median(ws) / rs,
+            wall_min_us_per_run_step=1e6 * min(ws) / rs,
+            cpu_us_per_run_step=1e6 * statistics.median(cs) / rs,
+            cores_in_use=statistics.median(cs) / statistics.median(ws),
+            **stamp(),
+        )
+        print(
+            f"  {name} D={D:2d} B={B:3d}: {row['wall_us_per_run_step']:6.2f} us/run-step (min "
+            f"{row['wall_min_us_per_run_step']:.2f}), CPU {row['cpu_us_per_run_step']:6.2f} us/run-step, "
+            f"cores in use {row['cores_in_use']:.2f}",
+            flush=True,
+        )
         rows.append(row)
         if D == 1 and B == 8:
             rows[-1]["step_kernels"] = step_kernels(c.as_text())
@@ -174,20 +193,32 @@ def main():
         for B in (1, 8, 64):
             t10, n10 = chain(mode, 10, B)
             t50, n50 = chain(mode, 50, B)
-            row = dict(mode=mode, B=B, kernels_k10=n10, kernels_k50=n50, us_per_step_k10=1e6 * t10,
-                       us_per_step_k50=1e6 * t50, ns_per_link=1e9 * (t50 - t10) / 40,
-                       ns_per_kernel=(1e9 * (t50 - t10) / (n50 - n10)) if n50 > n10 else None)
+            row = dict(
+                mode=mode,
+                B=B,
+                kernels_k10=n10,
+                kernels_k50=n50,
+                us_per_step_k10=1e6 * t10,
+                us_per_step_k50=1e6 * t50,
+                ns_per_link=1e9 * (t50 - t10) / 40,
+                ns_per_kernel=(1e9 * (t50 - t10) / (n50 - n10)) if n50 > n10 else None,
+            )
             out["chain"].append(row)
             per_k = "" if row["ns_per_kernel"] is None else f", {row['ns_per_kernel']:.0f} ns per kernel"
-            print(f"  chain {mode:6s} B={B:3d}: kernels {n10} -> {n50}, {row['ns_per_link']:.0f} ns per link"
-                  + per_k, flush=True)
+            print(
+                f"  chain {mode:6s} B={B:3d}: kernels {n10} -> {n50}, {row['ns_per_link']:.0f} ns per link"
+                + per_k,
+                flush=True,
+            )
     cells = [tuple(int(v) for v in g.split("x")) for g in args.grid.split(",")]
     if (1, 8) not in cells:
         cells.append((1, 8))
     out["grid"] = grid(args.filter, cells, args.duration, args.repeats)
     sk = next(r["step_kernels"] for r in out["grid"] if r["devices"] == 1 and r["runs_per_device"] == 8)
-    print(f"  {args.filter} step body: {sk['kernels_without_update']} kernels without the update "
-          f"({sk['conditionals']} conditionals; the update's branch {sk['update_branch']})")
+    print(
+        f"  {args.filter} step body: {sk['kernels_without_update']} kernels without the update "
+        f"({sk['conditionals']} conditionals; the update's branch {sk['update_branch']})"
+    )
     write_results(args.out, out)
 
 

@@ -41,8 +41,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ekf,ckf,ackf,ukf,aukf", RESULTS)
     from jaxnav import _linalg
 
-    run(args, "bench_lapack", {"per_matrix": contextlib.nullcontext,
-                               "batched": lambda: mock.patch.object(_linalg, "_PER_MATRIX_ON_CPU", False)})
+    run(
+        args,
+        "bench_lapack",
+        {
+            "per_matrix": contextlib.nullcontext,
+            "batched": lambda: mock.patch.object(_linalg, "_PER_MATRIX_ON_CPU", False),
+        },
+    )
 
 
 if __name__ == "__main__":

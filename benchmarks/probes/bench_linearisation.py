@@ -42,9 +42,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ekf,ckf,ukf", RESULTS)
     from jaxnav.filters import _filters
 
-    run(args, "bench_linearisation", {
-        "shared": contextlib.nullcontext,
-        "jacfwd": lambda: mock.patch.object(_filters, "_SHARED_LINEARISATION", False)})
+    run(
+        args,
+        "bench_linearisation",
+        {
+            "shared": contextlib.nullcontext,
+            "jacfwd": lambda: mock.patch.object(_filters, "_SHARED_LINEARISATION", False),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -70,10 +70,18 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     setup = StudySetup(duration=args.duration)
-    out = dict(date=datetime.datetime.now().isoformat(timespec="seconds"), machine=cpu_model(),
-               load_average=[round(x, 2) for x in os.getloadavg()], jax=jax.__version__,
-               devices=[str(d) for d in jax.devices()], runs=args.runs, duration_s=args.duration,
-               forms=FORMS, wall_s={}, metrics={})
+    out = dict(
+        date=datetime.datetime.now().isoformat(timespec="seconds"),
+        machine=cpu_model(),
+        load_average=[round(x, 2) for x in os.getloadavg()],
+        jax=jax.__version__,
+        devices=[str(d) for d in jax.devices()],
+        runs=args.runs,
+        duration_s=args.duration,
+        forms=FORMS,
+        wall_s={},
+        metrics={},
+    )
     res = {}
     for form in args.order.split(","):
         res[form], out["wall_s"][form] = study(form, setup, args.runs)
@@ -83,12 +91,18 @@ def main() -> None:
     for key in ("position_m", "velocity_mps", "attitude_deg", "yaw_deg"):
         a, b = s_def[key], s_pap[key]
         rel = np.abs(r_def[key] - r_pap[key]) / np.abs(r_pap[key])
-        out["metrics"][key] = dict(default=a["mean"], paper=b["mean"], diff=a["mean"] - b["mean"],
-                                   ci95_half=b["ci95"], diff_over_ci=(a["mean"] - b["mean"]) / b["ci95"],
-                                   max_run_rel_diff=float(np.nanmax(rel)))
+        out["metrics"][key] = dict(
+            default=a["mean"],
+            paper=b["mean"],
+            diff=a["mean"] - b["mean"],
+            ci95_half=b["ci95"],
+            diff_over_ci=(a["mean"] - b["mean"]) / b["ci95"],
+            max_run_rel_diff=float(np.nanmax(rel)),
+        )
     for key in ("nees9", "nis3"):
-        out["metrics"][key] = dict(default=s_def[key]["mean"], paper=s_pap[key]["mean"],
-                                   diff=s_def[key]["mean"] - s_pap[key]["mean"])
+        out["metrics"][key] = dict(
+            default=s_def[key]["mean"], paper=s_pap[key]["mean"], diff=s_def[key]["mean"] - s_pap[key]["mean"]
+        )
     out["diverged"] = dict(default=s_def["diverged"], paper=s_pap["diverged"])
     write_results(args.out, out, out["metrics"])
 

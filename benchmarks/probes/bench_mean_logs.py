@@ -39,9 +39,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,ckf,aukf,ukf", RESULTS)
     from jaxnav.ins import _space
 
-    run(args, "bench_mean_logs", {
-        "mean_logs": contextlib.nullcontext,
-        "own_logs": lambda: mock.patch.object(_space, "_DEVIATIONS_FROM_MEAN_LOGS", False)})
+    run(
+        args,
+        "bench_mean_logs",
+        {
+            "mean_logs": contextlib.nullcontext,
+            "own_logs": lambda: mock.patch.object(_space, "_DEVIATIONS_FROM_MEAN_LOGS", False),
+        },
+    )
 
 
 if __name__ == "__main__":

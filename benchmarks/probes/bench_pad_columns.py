@@ -51,10 +51,15 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,ckf,aukf,ukf", RESULTS)
     from jaxnav.filters import _filters
 
-    run(args, "bench_pad_columns", {
-        "padded": contextlib.nullcontext,
-        "unpadded": lambda: mock.patch.object(_filters, "_PAD_MAX", 0),
-        "padded_always": lambda: mock.patch.object(_filters, "_PAD_MAX", 7)})
+    run(
+        args,
+        "bench_pad_columns",
+        {
+            "padded": contextlib.nullcontext,
+            "unpadded": lambda: mock.patch.object(_filters, "_PAD_MAX", 0),
+            "padded_always": lambda: mock.patch.object(_filters, "_PAD_MAX", 7),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -69,27 +69,41 @@ def main() -> None:
     filt = make_filter("ackf")
     P0, _ = limit_attitude_spread(filt, prob.P0)
     m = prob.model
-    forms = {"paper": eqx.tree_at(lambda mo: (mo.f, mo.space), m,
-                                  (_PerPoint(m.f), InsSpace(position_mean="ecef", quat_mean="iterative"))),
-             "means": eqx.tree_at(lambda mo: mo.f, m, _PerPoint(m.f)),
-             "default": m}
+    forms = {
+        "paper": eqx.tree_at(
+            lambda mo: (mo.f, mo.space),
+            m,
+            (_PerPoint(m.f), InsSpace(position_mean="ecef", quat_mean="iterative")),
+        ),
+        "means": eqx.tree_at(lambda mo: mo.f, m, _PerPoint(m.f)),
+        "default": m,
+    }
     dt = jnp.diff(prob.truth.t)
     u1 = imu_samples(prob.truth.dtheta[:2], prob.truth.dvel[:2], dt[:2])
-    out = dict(date=datetime.datetime.now().isoformat(timespec="seconds"), machine=cpu_model(),
-               load_average_start=[round(x, 2) for x in os.getloadavg()], jax=jax.__version__,
-               repeats=args.repeats, us_per_run={}, max_diff_vs_paper={})
+    out = dict(
+        date=datetime.datetime.now().isoformat(timespec="seconds"),
+        machine=cpu_model(),
+        load_average_start=[round(x, 2) for x in os.getloadavg()],
+        jax=jax.__version__,
+        repeats=args.repeats,
+        us_per_run={},
+        max_diff_vs_paper={},
+    )
     for B in (int(b) for b in args.batches.split(",")):
         us = jax.tree_util.tree_map(lambda a: jnp.repeat(a[1:2], B, axis=0), u1)
         ms, Ps = jnp.repeat(prob.x0[None], B, axis=0), jnp.repeat(P0[None], B, axis=0)
-        fns = {k: jax.jit(jax.vmap(lambda x, P, u, mo=mo: filt.predict(mo, x, P, u)[:2]))
-               for k, mo in forms.items()}
+        fns = {
+            k: jax.jit(jax.vmap(lambda x, P, u, mo=mo: filt.predict(mo, x, P, u)[:2]))
+            for k, mo in forms.items()
+        }
         res = {k: jax.block_until_ready(f(ms, Ps, us)) for k, f in fns.items()}
         ref_m, ref_P = (np.asarray(a[0]) for a in res["paper"])
         sd = np.sqrt(np.diag(ref_P))
         for k, (mk, Pk) in res.items():
             dP = np.abs(np.asarray(Pk[0]) - ref_P) / np.outer(sd, sd)
-            out["max_diff_vs_paper"][k] = dict(mean_abs=float(np.max(np.abs(np.asarray(mk[0]) - ref_m))),
-                                               cov_rel=float(np.max(dP)))
+            out["max_diff_vs_paper"][k] = dict(
+                mean_abs=float(np.max(np.abs(np.asarray(mk[0]) - ref_m))), cov_rel=float(np.max(dP))
+            )
         times = {k: [] for k in fns}
         for _ in range(args.repeats):
             for k, f in fns.items():

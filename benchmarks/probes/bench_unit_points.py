@@ -41,9 +41,14 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf,ckf,aukf,ukf", RESULTS)
     from jaxnav.filters import _filters
 
-    run(args, "bench_unit_points", {
-        "slices": contextlib.nullcontext,
-        "product": lambda: mock.patch.object(_filters, "_SLICE_UNIT_POINTS", False)})
+    run(
+        args,
+        "bench_unit_points",
+        {
+            "slices": contextlib.nullcontext,
+            "product": lambda: mock.patch.object(_filters, "_SLICE_UNIT_POINTS", False),
+        },
+    )
 
 
 if __name__ == "__main__":

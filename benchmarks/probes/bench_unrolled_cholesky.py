@@ -38,9 +38,11 @@ def main() -> None:
     args = cli(__doc__.split("\n")[0], "ackf", RESULTS)
     from jaxnav import _linalg
 
-    run(args, "bench_unrolled_cholesky", {
-        "lapack": contextlib.nullcontext,
-        "unrolled": lambda: mock.patch.object(_linalg, "_UNROLL_MAX", 64)})
+    run(
+        args,
+        "bench_unrolled_cholesky",
+        {"lapack": contextlib.nullcontext, "unrolled": lambda: mock.patch.object(_linalg, "_UNROLL_MAX", 64)},
+    )
 
 
 if __name__ == "__main__":

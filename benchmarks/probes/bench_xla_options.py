@@ -68,8 +68,13 @@ def parse_variant(spec: str) -> tuple[str, dict]:
 
 def main() -> None:
     def extra(ap):
-        ap.add_argument("--variant", action="append", default=[], metavar="NAME=KEY:VALUE,...",
-                        help="compile options added to jaxnav's (repeat for several variants)")
+        ap.add_argument(
+            "--variant",
+            action="append",
+            default=[],
+            metavar="NAME=KEY:VALUE,...",
+            help="compile options added to jaxnav's (repeat for several variants)",
+        )
 
     args = _ab.cli(__doc__.split("\n")[0], "ackf", RESULTS, extra=extra)
     if not args.variant:
@@ -91,8 +96,11 @@ def main() -> None:
             r["options"] = opts
             r["ratio_base_over_variant"] = b["median_us_per_run_step"] / r["median_us_per_run_step"]
             r["ratio_base_over_variant_min"] = b["min_us_per_run_step"] / r["min_us_per_run_step"]
-            print(f"    {v}: x{r['ratio_base_over_variant']:.3f} (minima x"
-                  f"{r['ratio_base_over_variant_min']:.3f})", flush=True)
+            print(
+                f"    {v}: x{r['ratio_base_over_variant']:.3f} (minima x"
+                f"{r['ratio_base_over_variant_min']:.3f})",
+                flush=True,
+            )
 
     variants = {"base": with_options({})} | {n: with_options(o) for n, o in specs.items()}
     rows, devs, n_steps = _ab.rows_for_filters(args, variants, on_row, note=f"base options {base}; ")

@@ -80,9 +80,16 @@ def main() -> None:
     time_us, count = collections.Counter(), collections.Counter()
     for e in events:
         name = e.get("name", "")
-        if e.get("ph") == "X" and not name.startswith(("$", "end: ")) and "Execute" not in name \
-                and "PjitFunction" not in name and "ThreadPool" not in name and "Threadpool" not in name \
-                and name != "ParseArguments" and not _CONTROL.match(name):
+        if (
+            e.get("ph") == "X"
+            and not name.startswith(("$", "end: "))
+            and "Execute" not in name
+            and "PjitFunction" not in name
+            and "ThreadPool" not in name
+            and "Threadpool" not in name
+            and name != "ParseArguments"
+            and not _CONTROL.match(name)
+        ):
             # (while/cond/call thunks, and their clones, contain the kernels of their bodies:
             # not counted twice)
             time_us[name] += e.get("dur", 0)
@@ -116,9 +123,11 @@ def main() -> None:
     for k, v in time_us.items():
         groups[group(k)] += v
         launches[group(k)] += count[k]
-    print(f"{args.filter}, {args.chunk} runs on {len(devs)} device(s), {n_steps} steps: kernel time "
-          f"{sum(time_us.values()) / run_steps:.1f} us per run-step, "
-          f"{sum(count.values()) / args.calls / n_steps:.0f} kernel launches per step")
+    print(
+        f"{args.filter}, {args.chunk} runs on {len(devs)} device(s), {n_steps} steps: kernel time "
+        f"{sum(time_us.values()) / run_steps:.1f} us per run-step, "
+        f"{sum(count.values()) / args.calls / n_steps:.0f} kernel launches per step"
+    )
     for g, v in groups.most_common(args.top):
         per_step = launches[g] / args.calls / n_steps
         print(f"{v / run_steps:8.2f} us/run-step  {per_step:6.1f} launches/step  {g}")

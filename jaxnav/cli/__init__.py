@@ -16,8 +16,15 @@ from ..filters import FILTER_NAMES as FILTER_CHOICES
 from ..ins import IMU_PRESETS
 from ..nav import PAPER_FILTERS, SCENARIO_DEFAULTS, SWEEP_KEYS
 
-__all__ = ["main", "build_parser", "compilation_cache", "default_cache_dir", "switched_off",
-           "EXIT_INPUT_ERROR", "EXIT_FILTER_FAILED"]
+__all__ = [
+    "main",
+    "build_parser",
+    "compilation_cache",
+    "default_cache_dir",
+    "switched_off",
+    "EXIT_INPUT_ERROR",
+    "EXIT_FILTER_FAILED",
+]
 
 #: Exit statuses (docs/guide/faults.md, "Exit status"): 0 success; 1 bad input (config, data, paths);
 #: 2 bad command line (argparse); 3 ``jaxnav run``: written, but a self-check failed;
@@ -71,6 +78,7 @@ def _interrupted(command: str, exc: KeyboardInterrupt) -> int:
     print(f"jaxnav {command}: interrupted by {name}: {what}", file=sys.stderr)
     return 128 + int(signum)
 
+
 IMU_CHOICES = tuple(IMU_PRESETS)
 SCENARIOS = tuple(SCENARIO_DEFAULTS)
 
@@ -90,12 +98,16 @@ def _scenario(text):
     that name its line)."""
     if text in SCENARIOS or os.path.isfile(text):
         return text
-    raise argparse.ArgumentTypeError(f"{text!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) "
-                                     "nor an existing motion-definition .csv or KF-GINS .nav file")
+    raise argparse.ArgumentTypeError(
+        f"{text!r} is neither a built-in scenario ({', '.join(SCENARIOS)}) "
+        "nor an existing motion-definition .csv or KF-GINS .nav file"
+    )
 
 
-_SCENARIO_HELP = ("circle, uav, static, or a trajectory file: a motion-definition .csv (gnss-ins-sim "
-                  "layout, docs/guide/studies.md) or a KF-GINS .nav truth")
+_SCENARIO_HELP = (
+    "circle, uav, static, or a trajectory file: a motion-definition .csv (gnss-ins-sim "
+    "layout, docs/guide/studies.md) or a KF-GINS .nav truth"
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -110,116 +122,172 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     run = sub.add_parser(
-        "run", help="process a KF-GINS config, or run the embedded default study",
+        "run",
+        help="process a KF-GINS config, or run the embedded default study",
         description="With CONFIG.yaml (KF-GINS schema): process its IMU (and GNSS) files and "
-        "write navresult.nav in its outputpath. Without: run the embedded default study.")
+        "write navresult.nav in its outputpath. Without: run the embedded default study.",
+    )
     run.add_argument("config", nargs="?", help="KF-GINS YAML configuration")
     run.add_argument("--filter", choices=FILTER_CHOICES, help="filter (default: the config's)")
     run.add_argument("--no-gnss", action="store_true", help="pure inertial navigation")
-    run.add_argument("--smooth", action="store_true",
-                     help="also write the Rauch-Tung-Striebel smoothed solution: smoothed.nav, "
-                     "smoothed_std.txt, smoothed_imuerror.txt (score it with jaxnav evaluate "
-                     "CONFIG --nav OUTPUTPATH/smoothed.nav)")
+    run.add_argument(
+        "--smooth",
+        action="store_true",
+        help="also write the Rauch-Tung-Striebel smoothed solution: smoothed.nav, "
+        "smoothed_std.txt, smoothed_imuerror.txt (score it with jaxnav evaluate "
+        "CONFIG --nav OUTPUTPATH/smoothed.nav)",
+    )
     run.add_argument("--truth", type=Path, help="reference .nav file: adds errors, RMSE and NEES")
     run.add_argument("--seed", type=int, default=0, help="default study: PRNG seed (default 0)")
     run.set_defaults(command_module="_run")
 
     ev = sub.add_parser(
-        "evaluate", help="score a navresult.nav against the config's held-back RTK fixes",
+        "evaluate",
+        help="score a navresult.nav against the config's held-back RTK fixes",
         description="Interpolate the solution to the GNSS fixes the filter did not use (thinned "
         "out by gnssdecimate or inside outages), place the antenna by the lever arm, and report "
         "horizontal/vertical error statistics and the horizontal error 10/20/30 s into each "
         "outage window of the config's outage keys; with the solution's std file beside it, "
         "the error / 1-sigma ratio at those fixes and the NEES at each outage's end (exit "
-        "status 3 when they say the sigmas are far too small or too large).")
+        "status 3 when they say the sigmas are far too small or too large).",
+    )
     ev.add_argument("config", help="the YAML configuration that produced the solution")
     ev.add_argument("--nav", type=Path, help="solution (default: OUTPUTPATH/navresult.nav)")
     ev.add_argument("--out", type=Path, help="also write the JSON report here")
-    ev.add_argument("--plot", type=Path, help="PNG of the errors over time with the solution's "
-                    "3-sigma (default: <nav stem>_evaluation.png beside the solution)")
+    ev.add_argument(
+        "--plot",
+        type=Path,
+        help="PNG of the errors over time with the solution's "
+        "3-sigma (default: <nav stem>_evaluation.png beside the solution)",
+    )
     ev.add_argument("--no-plot", action="store_true", help="do not draw the PNG")
     ev.set_defaults(command_module="_evaluate")
 
     demo = sub.add_parser(
-        "demo", help="generic-filter Monte-Carlo demo",
+        "demo",
+        help="generic-filter Monte-Carlo demo",
         description="A Monte-Carlo comparison of EKF, CKF, ACKF, UKF, AUKF and CKF5 on a nonlinear "
-        "model with non-additive noise (the generic layer, no INS).")
+        "model with non-additive noise (the generic layer, no INS).",
+    )
     demo.add_argument("--runs", type=_positive(int), default=64, help="Monte-Carlo runs (default 64)")
     demo.add_argument("--steps", type=_positive(int), default=600, help="steps per run (default 600)")
     demo.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     demo.set_defaults(command_module="_demo")
 
     rep = sub.add_parser(
-        "reproduce", help="reproduce the paper's tables on simulated data",
+        "reproduce",
+        help="reproduce the paper's tables on simulated data",
         description="table1: the inclined-circle study of Sec. 4 over seeds; flight: the SHU/LHU "
-        "segments of Sec. 5 on a simulated UAV flight. Results are printed beside the paper's.")
+        "segments of Sec. 5 on a simulated UAV flight. Results are printed beside the paper's.",
+    )
     rep.add_argument("what", choices=("table1", "flight"))
-    rep.add_argument("--runs", type=_positive(int),
-                     help="seeds: table1 default 10; flight: a Monte-Carlo study of RUNS seeds (mean "
-                     "and 95%% interval; default: one run with its error plots)")
+    rep.add_argument(
+        "--runs",
+        type=_positive(int),
+        help="seeds: table1 default 10; flight: a Monte-Carlo study of RUNS seeds (mean "
+        "and 95%% interval; default: one run with its error plots)",
+    )
     rep.add_argument("--case", choices=("shu", "lhu"), default="lhu", help="flight: case (default lhu)")
-    rep.add_argument("--imu", choices=IMU_CHOICES, default="adis16405",
-                     help="table1: IMU error preset (default adis16405, the paper's numbers)")
-    rep.add_argument("--bias-model", choices=("inrun", "total"), default="total",
-                     help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
-                     "the turn-on spread (default: the consistent choice, see docs/results/reproductions.md)")
+    rep.add_argument(
+        "--imu",
+        choices=IMU_CHOICES,
+        default="adis16405",
+        help="table1: IMU error preset (default adis16405, the paper's numbers)",
+    )
+    rep.add_argument(
+        "--bias-model",
+        choices=("inrun", "total"),
+        default="total",
+        help="table1: filter's bias Gauss-Markov sigma: in-run only, or including "
+        "the turn-on spread (default: the consistent choice, see docs/results/reproductions.md)",
+    )
     rep.add_argument("--seed", type=int, default=0, help="first seed (table1, flight --runs)")
-    rep.add_argument("--filters", default=",".join(PAPER_FILTERS),
-                     help="comma-separated subset (default: all five)")
-    rep.add_argument("--duration", type=_positive(float),
-                     help="seconds (table1: default 400; flight: from the case's start to 700 s)")
+    rep.add_argument(
+        "--filters", default=",".join(PAPER_FILTERS), help="comma-separated subset (default: all five)"
+    )
+    rep.add_argument(
+        "--duration",
+        type=_positive(float),
+        help="seconds (table1: default 400; flight: from the case's start to 700 s)",
+    )
     rep.add_argument("--out", help="folder for JSON and PNG plots")
     rep.set_defaults(command_module="_reproduce")
 
     mc = sub.add_parser(
-        "mc", help="batched Monte-Carlo study of a simulated scenario",
+        "mc",
+        help="batched Monte-Carlo study of a simulated scenario",
         description="Simulate RUNS seeds of a scenario and run each filter on all of them, "
         "vmapped in chunks and sharded over every JAX device; write mc.npz (per-run metrics, "
-        "record series), mc.json (setup, seeds, summary) and PNG plots into --out.")
+        "record series), mc.json (setup, seeds, summary) and PNG plots into --out.",
+    )
     mc.add_argument("scenario", type=_scenario, metavar="SCENARIO", help=_SCENARIO_HELP)
     mc.add_argument("--filters", default="ackf", help="comma-separated, e.g. ackf,ekf (default ackf)")
     mc.add_argument("--runs", type=_positive(int), default=100, help="Monte-Carlo runs (default 100)")
     mc.add_argument("--out", required=True, help="output folder")
     mc.add_argument("--seed", type=int, default=0, help="first seed; runs use seed..seed+runs-1")
-    mc.add_argument("--duration", type=_positive(float),
-                    help="seconds (default: circle 400, uav 700, static 300)")
-    mc.add_argument("--imu", choices=IMU_CHOICES,
-                    help="IMU error preset (default: circle adis16405, else adis16405-calibrated)")
-    mc.add_argument("--bias-model", choices=("inrun", "total"), default="total",
-                    help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on "
-                    "spread (default)")
+    mc.add_argument(
+        "--duration", type=_positive(float), help="seconds (default: circle 400, uav 700, static 300)"
+    )
+    mc.add_argument(
+        "--imu",
+        choices=IMU_CHOICES,
+        help="IMU error preset (default: circle adis16405, else adis16405-calibrated)",
+    )
+    mc.add_argument(
+        "--bias-model",
+        choices=("inrun", "total"),
+        default="total",
+        help="filter's bias Gauss-Markov sigma: in-run only, or incl. the turn-on spread (default)",
+    )
     mc.add_argument("--chunk", type=_positive(int), help="runs per batch (default: from memory)")
-    mc.add_argument("--sweep", action="append", metavar="KEY=V1,V2,...",
-                    help="run the study at each value of KEY, one compiled program for all "
-                    "(repeat for a grid); KEY: " + ", ".join(SWEEP_KEYS) + ". Writes point_<i>/, "
-                    "sweep.json and sweep_*.png")
-    mc.add_argument("--distributed", action="store_true",
-                    help="one of several processes or hosts (jax.distributed.initialize from a SLURM "
-                    "step, Open MPI, or JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID); "
-                    "each runs its share of the seeds, process 0 writes --out and prints")
+    mc.add_argument(
+        "--sweep",
+        action="append",
+        metavar="KEY=V1,V2,...",
+        help="run the study at each value of KEY, one compiled program for all "
+        "(repeat for a grid); KEY: " + ", ".join(SWEEP_KEYS) + ". Writes point_<i>/, "
+        "sweep.json and sweep_*.png",
+    )
+    mc.add_argument(
+        "--distributed",
+        action="store_true",
+        help="one of several processes or hosts (jax.distributed.initialize from a SLURM "
+        "step, Open MPI, or JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, JAX_PROCESS_ID); "
+        "each runs its share of the seeds, process 0 writes --out and prints",
+    )
     mc.set_defaults(command_module="_mc")
 
     sim = sub.add_parser(
-        "simulate", help="simulate a scenario into KF-GINS files",
+        "simulate",
+        help="simulate a scenario into KF-GINS files",
         description="Simulate a trajectory, IMU errors and RTK fixes; write imu.txt, gnss.txt, "
-        "truth.nav, truth_imuerror.txt and config.yaml (KF-GINS formats) into --out.")
+        "truth.nav, truth_imuerror.txt and config.yaml (KF-GINS formats) into --out.",
+    )
     sim.add_argument("scenario", type=_scenario, metavar="SCENARIO", help=_SCENARIO_HELP)
     sim.add_argument("--out", required=True, help="output folder")
     sim.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     sim.add_argument("--imu-rate", type=_positive(float), default=50.0, help="Hz (default 50)")
     sim.add_argument("--gnss-rate", type=_positive(float), default=1.0, help="Hz (default 1)")
-    sim.add_argument("--imu", default="adis16405-calibrated",
-                     choices=IMU_CHOICES,
-                     help="IMU error preset (default adis16405-calibrated)")
+    sim.add_argument(
+        "--imu",
+        default="adis16405-calibrated",
+        choices=IMU_CHOICES,
+        help="IMU error preset (default adis16405-calibrated)",
+    )
     sim.add_argument("--duration", type=_positive(float), help="seconds (default: scenario's)")
-    sim.add_argument("--motion-semantics", choices=("jaxnav", "gnss-ins-sim"), default="jaxnav",
-                     help="how a motion-definition file's commands are read: jaxnav (each takes "
-                     "its duration; default) or gnss-ins-sim (its rules: durations as maxima, "
-                     "rate and acceleration limits; docs/guide/motion-files.md)")
+    sim.add_argument(
+        "--motion-semantics",
+        choices=("jaxnav", "gnss-ins-sim"),
+        default="jaxnav",
+        help="how a motion-definition file's commands are read: jaxnav (each takes "
+        "its duration; default) or gnss-ins-sim (its rules: durations as maxima, "
+        "rate and acceleration limits; docs/guide/motion-files.md)",
+    )
     sim.set_defaults(command_module="_simulate")
 
     tune = sub.add_parser(
-        "tune", help="learn noise parameters of a config from its own data",
+        "tune",
+        help="learn noise parameters of a config from its own data",
         description="Maximise a likelihood of the config's IMU, GNSS and aid data (the model "
         "`jaxnav run` uses) over the named parameters (log space for the noise; L-BFGS-B on "
         "forward differences, stopping on convergence) and write the config again with only "
@@ -231,33 +299,67 @@ def build_parser() -> argparse.ArgumentParser:
         "its standard error and 95 percent interval from the curvature at the optimum; a value "
         "the window does not identify keeps its configured value, and arw/vrw are not let "
         "below the white noise measured at rest (the console says which). timeoffset learns a "
-        "correction of imutimeoffset (rtklib-csv).")
+        "correction of imutimeoffset (rtklib-csv).",
+    )
     tune.add_argument("config", help="YAML configuration")
-    tune.add_argument("--params", required=True,
-                      help="comma-separated: gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime; "
-                      "the aids' gnssvelstd, zuptstd, nhcstd; timeoffset [s]")
+    tune.add_argument(
+        "--params",
+        required=True,
+        help="comma-separated: gnssstd, arw, vrw, gbstd, abstd, gsstd, asstd, corrtime; "
+        "the aids' gnssvelstd, zuptstd, nhcstd; timeoffset [s]",
+    )
     tune.add_argument("--out", required=True, help="tuned YAML configuration to write")
-    tune.add_argument("--objective", choices=("onestep", "outage"), default="onestep",
-                      help="onestep: every fix and aid update (one-step predictions, default); "
-                      "outage: the fixes after artificial outages (dead reckoning)")
-    tune.add_argument("--outage-len", type=_positive(float), default=None,
-                      help="artificial outage length [s] (default: the config's outagelen, else 20)")
-    tune.add_argument("--outage-recover", type=_positive(float), default=10.0,
-                      help="fixes between two artificial outages [s] (default 10)")
-    tune.add_argument("--no-static-bound", action="store_true",
-                      help="let arw/vrw go below the white noise measured at rest")
-    tune.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs",
-                      help="optimiser (default lbfgs; adam: reverse-mode gradients, slow)")
-    tune.add_argument("--steps", type=_positive(int), default=30,
-                      help="most L-BFGS iterations, or Adam steps (default 30)")
-    tune.add_argument("--lr", type=_positive(float), default=0.2,
-                      help="Adam step size in log space, cosine-decayed to a tenth (default 0.2)")
-    tune.add_argument("--window", type=float, default=100.0,
-                      help="learn from the first WINDOW s after starttime (the filter start: the "
-                      "console and the JSON report give the window in GPS seconds of week); 0: "
-                      "all data (default 100)")
-    tune.add_argument("--filter", choices=FILTER_CHOICES, default="ekf",
-                      help="filter of the likelihood (default ekf, whatever the config's)")
+    tune.add_argument(
+        "--objective",
+        choices=("onestep", "outage"),
+        default="onestep",
+        help="onestep: every fix and aid update (one-step predictions, default); "
+        "outage: the fixes after artificial outages (dead reckoning)",
+    )
+    tune.add_argument(
+        "--outage-len",
+        type=_positive(float),
+        default=None,
+        help="artificial outage length [s] (default: the config's outagelen, else 20)",
+    )
+    tune.add_argument(
+        "--outage-recover",
+        type=_positive(float),
+        default=10.0,
+        help="fixes between two artificial outages [s] (default 10)",
+    )
+    tune.add_argument(
+        "--no-static-bound", action="store_true", help="let arw/vrw go below the white noise measured at rest"
+    )
+    tune.add_argument(
+        "--method",
+        choices=("lbfgs", "adam"),
+        default="lbfgs",
+        help="optimiser (default lbfgs; adam: reverse-mode gradients, slow)",
+    )
+    tune.add_argument(
+        "--steps", type=_positive(int), default=30, help="most L-BFGS iterations, or Adam steps (default 30)"
+    )
+    tune.add_argument(
+        "--lr",
+        type=_positive(float),
+        default=0.2,
+        help="Adam step size in log space, cosine-decayed to a tenth (default 0.2)",
+    )
+    tune.add_argument(
+        "--window",
+        type=float,
+        default=100.0,
+        help="learn from the first WINDOW s after starttime (the filter start: the "
+        "console and the JSON report give the window in GPS seconds of week); 0: "
+        "all data (default 100)",
+    )
+    tune.add_argument(
+        "--filter",
+        choices=FILTER_CHOICES,
+        default="ekf",
+        help="filter of the likelihood (default ekf, whatever the config's)",
+    )
     tune.add_argument("--json", help="JSON report (default: OUT with .json)")
     tune.set_defaults(command_module="_tune")
     return parser

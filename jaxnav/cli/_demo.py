@@ -30,12 +30,14 @@ def turn_f(x, w, u):
     """``x = [p_N, p_E, speed, heading]``; ``w = [accel, turn-rate]`` noise; ``u`` unused."""
     del u
     pn, pe, s, th = x
-    return jnp.stack([
-        pn + DT * s * jnp.cos(th),
-        pe + DT * s * jnp.sin(th),
-        s + DT * w[0],
-        th + DT * (0.2 + w[1] * (1.0 + 0.2 * s)),
-    ])
+    return jnp.stack(
+        [
+            pn + DT * s * jnp.cos(th),
+            pe + DT * s * jnp.sin(th),
+            s + DT * w[0],
+            th + DT * (0.2 + w[1] * (1.0 + 0.2 * s)),
+        ]
+    )
 
 
 def range_bearing(x):
@@ -81,14 +83,19 @@ def main(runs: int = 64, steps: int = 600, seed: int = 0) -> dict:
     keys = jr.split(jr.key(seed), runs)
     xs, zs, has_z = jax.vmap(lambda k: simulate(k, steps))(keys)
     burn = steps // 5
-    print(f"jaxnav demo: coordinated turn, non-additive noise, range/bearing at {1 / DT:.0f} Hz "
-          f"(1/3 missing), {runs} Monte-Carlo runs x {steps} steps, seed {seed}")
-    print(f"{'filter':<6} {'pos RMSE [m]':>13} {'median':>7} {'NEES/n':>8} {'loglik/update':>14} "
-          f"{'healthy':>8} {'time [s]':>9}")
+    print(
+        f"jaxnav demo: coordinated turn, non-additive noise, range/bearing at {1 / DT:.0f} Hz "
+        f"(1/3 missing), {runs} Monte-Carlo runs x {steps} steps, seed {seed}"
+    )
+    print(
+        f"{'filter':<6} {'pos RMSE [m]':>13} {'median':>7} {'NEES/n':>8} {'loglik/update':>14} "
+        f"{'healthy':>8} {'time [s]':>9}"
+    )
     out = {}
     for name, filt in FILTERS.items():
-        run = jax.jit(jax.vmap(lambda z, hz, filt=filt: run_filter(
-            filt, model, M0, P0, z, has_z=hz, throw=False)))
+        run = jax.jit(
+            jax.vmap(lambda z, hz, filt=filt: run_filter(filt, model, M0, P0, z, has_z=hz, throw=False))
+        )
         t0 = time.perf_counter()
         res = jax.block_until_ready(run(zs, has_z))
         elapsed = time.perf_counter() - t0
@@ -96,17 +103,24 @@ def main(runs: int = 64, steps: int = 600, seed: int = 0) -> dict:
         rmse = np.sqrt(np.mean(np.sum(err**2, axis=-1), axis=1))
         healthy = np.asarray(jnp.all(res.health == 0, axis=1))
         e = np.asarray(res.mean - xs)[healthy, burn:]
-        nees = np.einsum("rti,rti->rt", e, np.linalg.solve(np.asarray(res.cov)[healthy, burn:],
-                                                           e[..., None])[..., 0])
+        nees = np.einsum(
+            "rti,rti->rt", e, np.linalg.solve(np.asarray(res.cov)[healthy, burn:], e[..., None])[..., 0]
+        )
         ll = float(jnp.mean(res.log_likelihood[healthy])) / float(jnp.sum(has_z[0]))
-        out[name] = dict(rmse=float(np.mean(rmse[healthy])), median=float(np.median(rmse[healthy])),
-                         nees=float(np.mean(nees)) / 4, loglik=ll, healthy=int(healthy.sum()),
-                         seconds=elapsed)
+        out[name] = dict(
+            rmse=float(np.mean(rmse[healthy])),
+            median=float(np.median(rmse[healthy])),
+            nees=float(np.mean(nees)) / 4,
+            loglik=ll,
+            healthy=int(healthy.sum()),
+            seconds=elapsed,
+        )
         r = out[name]
-        print(f"{name:<6} {r['rmse']:>13.3f} {r['median']:>7.3f} {r['nees']:>8.2f} {ll:>14.3f} "
-              f"{r['healthy']:>5}/{runs:<2} {elapsed:>9.2f}")
-    print("RMSE and NEES after the first 20% of each run, over the healthy runs; time includes "
-          "compilation.")
+        print(
+            f"{name:<6} {r['rmse']:>13.3f} {r['median']:>7.3f} {r['nees']:>8.2f} {ll:>14.3f} "
+            f"{r['healthy']:>5}/{runs:<2} {elapsed:>9.2f}"
+        )
+    print("RMSE and NEES after the first 20% of each run, over the healthy runs; time includes compilation.")
     return out
 
 

@@ -20,18 +20,29 @@ def _sigma_line(ev) -> str | None:
     if ev.sigma is None:
         return None
     parts = []
-    for group, label in (("aided_settled", "aided"), ("outage", "in outages"),
-                         ("outage_end", "at outage ends")):
+    for group, label in (
+        ("aided_settled", "aided"),
+        ("outage", "in outages"),
+        ("outage_end", "at outage ends"),
+    ):
         st = ev.sigma.get(group, {}).get("horizontal")
         if st and st["n"]:
-            parts.append(f"{label} median {st['median']:.2f}, {st['inside_3sigma']:.0%} inside "
-                         f"3 sigma ({st['n']} fixes)")
+            parts.append(
+                f"{label} median {st['median']:.2f}, {st['inside_3sigma']:.0%} inside "
+                f"3 sigma ({st['n']} fixes)"
+            )
     end = ev.sigma.get("outage_end")
     if end is not None:
         lo, hi = end["nees_95"]
         parts.append(f"outage-end NEES {end['nees_mean']:.2f} (95% band {lo:.2f}-{hi:.2f})")
-    return ("horizontal error / 1-sigma: " + "; ".join(parts) + " (honest: median about "
-            "0.7-0.8, 99.7% inside 3 sigma)") if parts else None
+    return (
+        (
+            "horizontal error / 1-sigma: " + "; ".join(parts) + " (honest: median about "
+            "0.7-0.8, 99.7% inside 3 sigma)"
+        )
+        if parts
+        else None
+    )
 
 
 def command(args: argparse.Namespace) -> int:
@@ -53,8 +64,11 @@ def command(args: argparse.Namespace) -> int:
     if line is not None:
         print(f"jaxnav evaluate: {line}", file=sys.stderr)
     if ev.failed:
-        lines = ["", "=" * 78, "WARNING: the evaluation's own checks say the solution's sigmas "
-                 "do not describe its error:"]
+        lines = [
+            "",
+            "=" * 78,
+            "WARNING: the evaluation's own checks say the solution's sigmas do not describe its error:",
+        ]
         lines += [f"  - {c.name}: {c.message}" for c in ev.failed]
         lines += [f"exit status {EXIT_CHECK_FAILED}.", "=" * 78]
         print("\n".join(lines), file=sys.stderr)

@@ -21,12 +21,17 @@ def command(args: argparse.Namespace) -> int:
     default_preset, default_duration = SCENARIO_DEFAULTS.get(args.scenario, ("adis16405-calibrated", None))
     if default_duration is None:
         default_duration = ins.scenario(args.scenario).duration
-    setup = StudySetup(scenario=args.scenario, preset=args.imu or default_preset,
-                       duration=args.duration if args.duration is not None else default_duration,
-                       q_includes_turn_on=args.bias_model == "total")
+    setup = StudySetup(
+        scenario=args.scenario,
+        preset=args.imu or default_preset,
+        duration=args.duration if args.duration is not None else default_duration,
+        q_includes_turn_on=args.bias_model == "total",
+    )
     if setup.duration <= setup.burn_in:
-        raise ValueError(f"--duration {setup.duration:g} s is not longer than the burn-in "
-                         f"StudySetup.burn_in = {setup.burn_in:g} s: there would be no error statistics.")
+        raise ValueError(
+            f"--duration {setup.duration:g} s is not longer than the burn-in "
+            f"StudySetup.burn_in = {setup.burn_in:g} s: there would be no error statistics."
+        )
     runs, seed, out = args.runs, args.seed, Path(args.out)
     if args.sweep:
         return _sweep(args, setup, names, parse_sweep(args.sweep), out)
@@ -36,9 +41,11 @@ def command(args: argparse.Namespace) -> int:
     summary = save_mc(res, out)
     procs = res.info.get("process_count", 1)
     where = f" in {procs} processes (runs {res.info['process_runs']})" if procs > 1 else ""
-    print(f"Monte Carlo (SIMULATED {args.scenario}, {setup.preset}, {setup.duration:g} s, seeds "
-          f"{seed}..{seed + runs - 1}), {res.info['wall_s']:.1f} s on {len(res.info['devices'])} "
-          f"device(s){where}, chunk {res.info['chunk']}:")
+    print(
+        f"Monte Carlo (SIMULATED {args.scenario}, {setup.preset}, {setup.duration:g} s, seeds "
+        f"{seed}..{seed + runs - 1}), {res.info['wall_s']:.1f} s on {len(res.info['devices'])} "
+        f"device(s){where}, chunk {res.info['chunk']}:"
+    )
     print_mc_table(summary, runs)
     print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
     return 0
@@ -51,8 +58,9 @@ def parse_sweep(items: list[str]) -> dict[str, list[float]]:
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or key not in SWEEP_KEYS:
-            raise ValueError(f"--sweep {item!r}: expected KEY=V1,V2,... with KEY one of "
-                             f"{', '.join(SWEEP_KEYS)}")
+            raise ValueError(
+                f"--sweep {item!r}: expected KEY=V1,V2,... with KEY one of {', '.join(SWEEP_KEYS)}"
+            )
         if key in out:
             raise ValueError(f"--sweep: {key} is given twice")
         try:
@@ -71,9 +79,11 @@ def _sweep(args, setup, names, sweep, out: Path) -> int:
         return 0
     summaries = save_sweep(res, out)
     keys = ", ".join(res.keys)
-    print(f"Monte-Carlo sweep over {keys} (SIMULATED {args.scenario}, {setup.preset}, {setup.duration:g} s, "
-          f"seeds {args.seed}..{args.seed + args.runs - 1} at every point), {res.info['wall_s']:.1f} s, "
-          f"{res.info['points']} points, compiled programs per filter: {res.info['compiles']}")
+    print(
+        f"Monte-Carlo sweep over {keys} (SIMULATED {args.scenario}, {setup.preset}, {setup.duration:g} s, "
+        f"seeds {args.seed}..{args.seed + args.runs - 1} at every point), {res.info['wall_s']:.1f} s, "
+        f"{res.info['points']} points, compiled programs per filter: {res.info['compiles']}"
+    )
     for row, summary in zip(res.grid, summaries):
         print("\n" + ", ".join(f"{k} = {v:g}" for k, v in zip(res.keys, row)) + ":")
         print_mc_table(summary, args.runs, footnote=False)

@@ -26,17 +26,25 @@ from ..pipeline import save_flight, save_mc
 from ._tables import parse_filters, print_mc_table
 
 
-def table1(runs: int, out: Path | None, bias_model: str = "total", seed: int = 0,
-           chunk: int | None = None, filters=PAPER_FILTERS,
-           duration: float | None = None, preset: str = "adis16405"):
+def table1(
+    runs: int,
+    out: Path | None,
+    bias_model: str = "total",
+    seed: int = 0,
+    chunk: int | None = None,
+    filters=PAPER_FILTERS,
+    duration: float | None = None,
+    preset: str = "adis16405",
+):
     setup = StudySetup(q_includes_turn_on=bias_model == "total", duration=duration, preset=preset)
     rep = reproduce_table1(runs=runs, filters=filters, setup=setup, seed=seed, chunk=chunk)
-    print(f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
-          f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error "
-          f"norms after {setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
-          "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets")
-    print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} "
-          f"{'diverged':>8}")
+    print(
+        f"Table 1 reproduction (SIMULATED inclined circle, Sec. 4), {runs} seeds ({seed}.."
+        f"{seed + runs - 1}), IMU {preset}, filter bias model: {bias_model}. Time-averaged error "
+        f"norms after {setup.burn_in:.0f} s of {setup.duration or 400:.0f} s (the paper's 'average of the "
+        "absolute estimation errors'), Monte-Carlo mean +- 95% interval; paper's value in brackets"
+    )
+    print(f"{'filter':<6} {'position [m]':>28} {'velocity [m/s]':>28} {'attitude [deg]':>28} {'diverged':>8}")
     for f, row in rep.table.items():
         p = row["paper"]
         cells = []
@@ -46,21 +54,23 @@ def table1(runs: int, out: Path | None, bias_model: str = "total", seed: int = 0
             cells.append(f"{cell:>28}")
         print(f"{display_name(f):<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
     print("RMSE and consistency of the same runs:")
-    print_mc_table({f: {k: v for k, v in row.items() if k != "paper"} for f, row in rep.table.items()},
-                   runs)
+    print_mc_table({f: {k: v for k, v in row.items() if k != "paper"} for f, row in rep.table.items()}, runs)
     if out is not None:
         save_mc(rep.result, out)
         print(f"wrote mc.npz, mc.json, mc_errors.png, mc_nees.png in {out}")
     return rep
 
 
-def flight(case: str, out: Path | None, filters=PAPER_FILTERS,
-           duration: float | None = None):
+def flight(case: str, out: Path | None, filters=PAPER_FILTERS, duration: float | None = None):
     rep = reproduce_flight(case, filters=filters, duration=duration)
-    print(f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's "
-          "flight data are not available): RMSE after 30 s; paper's value in brackets")
-    print(f"{'filter':<6} {'roll [deg]':>16} {'pitch [deg]':>16} {'yaw [deg]':>16} {'position [m]':>16} "
-          f"{'velocity [m/s]':>16}")
+    print(
+        f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's "
+        "flight data are not available): RMSE after 30 s; paper's value in brackets"
+    )
+    print(
+        f"{'filter':<6} {'roll [deg]':>16} {'pitch [deg]':>16} {'yaw [deg]':>16} {'position [m]':>16} "
+        f"{'velocity [m/s]':>16}"
+    )
     for f, res in rep.results.items():
         p = rep.paper[f]
         if not res.healthy:
@@ -76,16 +86,28 @@ def flight(case: str, out: Path | None, filters=PAPER_FILTERS,
     return rep
 
 
-def flight_mc(case: str, runs: int, out: Path | None, filters=PAPER_FILTERS, seed: int = 0,
-              duration: float | None = None):
+def flight_mc(
+    case: str,
+    runs: int,
+    out: Path | None,
+    filters=PAPER_FILTERS,
+    seed: int = 0,
+    duration: float | None = None,
+):
     rep = reproduce_flight_mc(case, runs=runs, filters=filters, seed=seed, duration=duration)
-    print(f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's flight "
-          f"data are not available), {runs} seeds ({seed}..{seed + runs - 1}): RMSE after "
-          f"{rep.setup.burn_in:.0f} s, Monte-Carlo mean +- 95% interval; the paper's single flight in "
-          "brackets")
-    print(f"{'filter':<6} " + " ".join(f"{h:>26}" for h in ("roll [deg]", "pitch [deg]", "yaw [deg]",
-                                                             "position [m]", "velocity [m/s]"))
-          + f" {'diverged':>8}")
+    print(
+        f"Flight reproduction, {case.upper()} case, on the SIMULATED UAV flight (the paper's flight "
+        f"data are not available), {runs} seeds ({seed}..{seed + runs - 1}): RMSE after "
+        f"{rep.setup.burn_in:.0f} s, Monte-Carlo mean +- 95% interval; the paper's single flight in "
+        "brackets"
+    )
+    print(
+        f"{'filter':<6} "
+        + " ".join(
+            f"{h:>26}" for h in ("roll [deg]", "pitch [deg]", "yaw [deg]", "position [m]", "velocity [m/s]")
+        )
+        + f" {'diverged':>8}"
+    )
     for f, row in rep.table.items():
         p = rep.paper.get(f)
         cells = []
@@ -96,8 +118,15 @@ def flight_mc(case: str, runs: int, out: Path | None, filters=PAPER_FILTERS, see
         print(f"{display_name(f):<6} " + " ".join(cells) + f" {row['diverged']:>4}/{runs}")
     if out is not None:
         save_mc(rep.result, out)
-        table = dict(case=case, runs=runs, seeds=[seed, seed + runs - 1], columns=list(FLIGHT_COLUMNS),
-                     setup=dataclasses.asdict(rep.setup), table=rep.table, paper=rep.paper)
+        table = dict(
+            case=case,
+            runs=runs,
+            seeds=[seed, seed + runs - 1],
+            columns=list(FLIGHT_COLUMNS),
+            setup=dataclasses.asdict(rep.setup),
+            table=rep.table,
+            paper=rep.paper,
+        )
         atomic_write(out / f"flight_{case}_mc.json", json.dumps(table, indent=1) + "\n")
         print(f"wrote mc.npz, mc.json, flight_{case}_mc.json, mc_errors.png, mc_nees.png in {out}")
     return rep
@@ -107,8 +136,15 @@ def command(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     filters = parse_filters(args.filters)
     if args.what == "table1":
-        table1(args.runs or 10, out, bias_model=args.bias_model, seed=args.seed, filters=filters,
-               duration=args.duration, preset=args.imu)
+        table1(
+            args.runs or 10,
+            out,
+            bias_model=args.bias_model,
+            seed=args.seed,
+            filters=filters,
+            duration=args.duration,
+            preset=args.imu,
+        )
     elif args.runs:
         flight_mc(args.case, args.runs, out, filters=filters, seed=args.seed, duration=args.duration)
     else:

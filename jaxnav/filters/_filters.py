@@ -40,9 +40,7 @@ class AbstractFilter(eqx.Module):
     """A Gaussian filter: a predict step and an update step."""
 
     @abc.abstractmethod
-    def predict(
-        self, model: Model, m: Array, P: Array, u: Any
-    ) -> tuple[Array, Array, Any, Bool[Array, ""]]:
+    def predict(self, model: Model, m: Array, P: Array, u: Any) -> tuple[Array, Array, Any, Bool[Array, ""]]:
         """``(m-, P-, cache, ok)``: the predicted mean and covariance.
 
         ``cache`` is what the update right after this predict may reuse (the augmented filters'
@@ -70,7 +68,8 @@ class AbstractFilter(eqx.Module):
         del model, m, P, u
         raise TypeError(
             f"{type(self).__name__} has no smoothing_predict (the cross-covariance "
-            "Cov(x_k, x_k+1) the RTS smoother needs); implement it to smooth with this filter.")
+            "Cov(x_k, x_k+1) the RTS smoother needs); implement it to smooth with this filter."
+        )
 
     def draws_from_Q(self) -> bool:
         """Whether the filter draws sigma points from ``Q`` (then ``Q`` must be positive
@@ -190,8 +189,7 @@ def _process_jacobians(model: Model, m, u, state: bool, noise: bool):
     if noise:
         G = jnp.zeros((d, q), D.dtype).at[:, free].set(D[:, k:])
         for a, b, c, e, (tc, te) in blocks:
-            Gb = jax.jacfwd(lambda wb, a=a, b=b, c=c, e=e: model.f(m, zq.at[a:b].set(wb), u)[c:e])(
-                zq[a:b])
+            Gb = jax.jacfwd(lambda wb, a=a, b=b, c=c, e=e: model.f(m, zq.at[a:b].set(wb), u)[c:e])(zq[a:b])
             G = G.at[tc:te, a:b].set(Gb)
     return f0, (D[:, :k] if state else None), G
 
@@ -268,7 +266,7 @@ def _unit_times_factor(X: np.ndarray, L: Array) -> Array:
         else:
             while e < X.shape[0] and val[e] != 0 and idx[e] == idx[e - 1] + 1:
                 e += 1
-            parts.append(L[:, idx[r]:idx[r] + e - r])
+            parts.append(L[:, idx[r] : idx[r] + e - r])
         r = e
     cols = parts[0] if len(parts) == 1 else jnp.concatenate(parts, axis=1)
     return jnp.asarray(val, L.dtype)[None, :] * cols
@@ -331,8 +329,13 @@ def _splice(col, block, c, e):
     """Columns ``(len(col), k)``: ``col`` with ``[c:e]`` replaced by each column of
     ``block (e - c, k)``."""
     k = block.shape[1]
-    return jnp.concatenate([jnp.broadcast_to(col[:c, None], (c, k)), block,
-                            jnp.broadcast_to(col[e:, None], (col.shape[0] - e, k))])
+    return jnp.concatenate(
+        [
+            jnp.broadcast_to(col[:c, None], (c, k)),
+            block,
+            jnp.broadcast_to(col[e:, None], (col.shape[0] - e, k)),
+        ]
+    )
 
 
 class SigmaPointFilter(AbstractFilter):
@@ -374,10 +377,14 @@ class SigmaPointFilter(AbstractFilter):
         rows += [np.nonzero(group == g)[0] for g in range(len(model.noise_scope))]
         order = np.concatenate(rows)
         sizes = np.cumsum([len(r) for r in rows])
-        blocks = tuple((blk, int(sizes[g + 1]), int(sizes[g + 2]))
-                       for g, blk in enumerate(model.noise_scope) if sizes[g + 2] > sizes[g + 1])
-        return _Layout(X=X[order], wm=wm[order], wc=wc[order], n_moved=int(sizes[0]),
-                       n_full=int(sizes[1]), blocks=blocks)
+        blocks = tuple(
+            (blk, int(sizes[g + 1]), int(sizes[g + 2]))
+            for g, blk in enumerate(model.noise_scope)
+            if sizes[g + 2] > sizes[g + 1]
+        )
+        return _Layout(
+            X=X[order], wm=wm[order], wc=wc[order], n_moved=int(sizes[0]), n_full=int(sizes[1]), blocks=blocks
+        )
 
     # The points are kept as columns (``(n, N)``, components on the first axis) from the
     # retraction to the covariance: the layout the INS process and space compute in, so that no
@@ -389,7 +396,7 @@ class SigmaPointFilter(AbstractFilter):
         layout's rows: ``f(m, 0, u)``'s column and the padding of :meth:`_propagate_full`)."""
         d = L.shape[0]
         with jax.named_scope("points"):
-            dX = _unit_times_factor(lay.X[:lay.n_moved, :d], L)
+            dX = _unit_times_factor(lay.X[: lay.n_moved, :d], L)
             pts = model.space.retract_columns(m, dX)
             rest = (lay.X.shape[0] if n_cols is None else n_cols) - lay.n_moved
             if rest:
@@ -426,8 +433,9 @@ class SigmaPointFilter(AbstractFilter):
             Yx, f0 = self._propagate_full(model, m, pts, W, u, n, bool(lay.blocks))
             Ycs = []
             for (_, _, c, e), i, j in lay.blocks:  # Model.noise_scope: only what the block changes
-                Ycs.append(jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e], in_axes=1,
-                                    out_axes=1)(W[:, i:j]))
+                Ycs.append(
+                    jax.vmap(lambda w, c=c, e=e: model.f(m, w, u)[c:e], in_axes=1, out_axes=1)(W[:, i:j])
+                )
             Yp = (Yx, f0 if lay.blocks else None, tuple(Ycs))
         if lay.blocks and all(t is not None for t in slices):
             m_pred, dY = self._block_moments(model, Yx, f0, Ycs, slices, wm, lay)
@@ -449,11 +457,12 @@ class SigmaPointFilter(AbstractFilter):
         builds and copies nothing for it (an update's operands are computed before its
         conditional is taken, and a slice of ``Yx`` would be a copy)."""
         Yx, f0, Ycs = Yp
-        Y = Yx[:, :lay.n_full] if Yx.shape[1] > lay.n_full else Yx
+        Y = Yx[:, : lay.n_full] if Yx.shape[1] > lay.n_full else Yx
         if f0 is None:
             return Y
-        return jnp.concatenate([Y] + [_splice(f0, Yc, c, e) for ((_, _, c, e), _, _), Yc
-                                      in zip(lay.blocks, Ycs)], axis=1)
+        return jnp.concatenate(
+            [Y] + [_splice(f0, Yc, c, e) for ((_, _, c, e), _, _), Yc in zip(lay.blocks, Ycs)], axis=1
+        )
 
     @staticmethod
     def _block_moments(model, Yx, f0, Ycs, slices, wm, lay):
@@ -467,7 +476,8 @@ class SigmaPointFilter(AbstractFilter):
         with jax.named_scope("mean"):
             pad = jnp.zeros(Yx.shape[1] - n - 1, wm.dtype)
             m_pred, dYr = model.space.mean_difference_columns(
-                Yx, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None], pad]))
+                Yx, jnp.concatenate([wm[:n], jnp.sum(wm[n:])[None], pad])
+            )
             for ((_, _, c, e), i, j), Yc, (tc, te) in zip(lay.blocks, Ycs, slices):
                 # the flat factor's mean moves by the block's weighted sum, and (a flat factor)
                 # every point's difference in it by minus that
@@ -565,7 +575,10 @@ def CKF5(augmented: bool = False, sqrt: bool = False) -> SigmaPointFilter:
 
 
 def UKF(
-    alpha: float = 1.0, beta: float = 2.0, kappa: float = 0.0, augmented: bool = False,
+    alpha: float = 1.0,
+    beta: float = 2.0,
+    kappa: float = 0.0,
+    augmented: bool = False,
     sqrt: bool = False,
 ) -> SigmaPointFilter:
     """Unscented Kalman filter with scaled points ``Unscented(alpha, beta, kappa)``;

@@ -27,8 +27,14 @@ from ._registry import REGISTRY, make_filter
 from ._run import check_inputs
 from ._scan import Save, clean_inputs, filter_scan
 
-__all__ = ["ModelSimulation", "simulate_model", "ModelMcRuns", "ModelMcResult", "run_model_mc",
-           "chi2_interval"]
+__all__ = [
+    "ModelSimulation",
+    "simulate_model",
+    "ModelMcRuns",
+    "ModelMcResult",
+    "run_model_mc",
+    "chi2_interval",
+]
 
 
 def chi2_interval(dof: int, n_samples: int, prob: float = 0.95) -> tuple[float, float]:
@@ -66,8 +72,7 @@ def _bare(model: Model) -> bool:
     return len(model.observations) == 1
 
 
-def simulate_model(key, model: Model, m0, P0, T: int, us: Any = None,
-                   has_z: Any = None) -> ModelSimulation:
+def simulate_model(key, model: Model, m0, P0, T: int, us: Any = None, has_z: Any = None) -> ModelSimulation:
     """Draw one truth trajectory and its measurements from ``model`` itself (paper Eq. 10):
 
     ``x_0 = retract(m0, L e)`` with ``L L^T = P0``, ``e ~ N(0, I)``; ``x_k = f(x_{k-1}, w_k, u_k)``
@@ -187,8 +192,9 @@ class ModelMcResult:
         """The NEES at each record step averaged over the healthy runs, ``(R,)`` (Bar-Shalom et
         al. 2001, Eq. 5.4.2-2: in the band of :func:`chi2_interval` ``(d, N)`` if consistent)."""
         r = self.per_filter[name]
-        return np.mean(r.nees[r.healthy], axis=0) if r.healthy.any() else np.full(
-            len(self.record_steps), np.nan)
+        return (
+            np.mean(r.nees[r.healthy], axis=0) if r.healthy.any() else np.full(len(self.record_steps), np.nan)
+        )
 
     def summary(self) -> dict:
         """Per filter: runs, healthy runs; RMSE per component and of the whole tangent error
@@ -207,20 +213,31 @@ class ModelMcResult:
             rm = self.rmse(name)
             comp = [dict(zip(("mean", "ci95"), _mean_ci(rm[:, i]))) for i in range(d)]
             total = np.sqrt(np.sum(rm**2, axis=1))
-            row = dict(runs=int(len(ok)), healthy=n_ok, rmse=comp,
-                       rmse_total=dict(zip(("mean", "ci95"), _mean_ci(total))))
+            row = dict(
+                runs=int(len(ok)),
+                healthy=n_ok,
+                rmse=comp,
+                rmse_total=dict(zip(("mean", "ci95"), _mean_ci(total))),
+            )
             if n_ok:
                 nees_t = self.average_nees(name)
                 sel = nees_t[after] if after.any() else nees_t
                 lo, hi = chi2_interval(d, n_ok)
-                row["nees"] = dict(mean=float(np.mean(sel)), band95=(lo, hi),
-                                   fraction_in_band=float(np.mean((sel >= lo) & (sel <= hi))))
+                row["nees"] = dict(
+                    mean=float(np.mean(sel)),
+                    band95=(lo, hi),
+                    fraction_in_band=float(np.mean((sel >= lo) & (sel <= hi))),
+                )
                 nis = []
                 for j, m in enumerate(self.meas_dims):
                     cnt = int(r.nis_count[ok, j].sum())
-                    nis.append(dict(mean=float(r.nis_sum[ok, j].sum() / cnt) if cnt else float("nan"),
-                                    band95=chi2_interval(m, cnt) if cnt else (float("nan"),) * 2,
-                                    count=cnt))
+                    nis.append(
+                        dict(
+                            mean=float(r.nis_sum[ok, j].sum() / cnt) if cnt else float("nan"),
+                            band95=chi2_interval(m, cnt) if cnt else (float("nan"),) * 2,
+                            count=cnt,
+                        )
+                    )
                 row["nis"] = nis
             out[name] = row
         return out
@@ -264,13 +281,31 @@ def _mc_chunk(filt, model, m0, P0, seeds, data, us, has_z, burn_in, every: int, 
         zc, _ = clean_inputs(model, zs, has_z, None)
         d = P0.shape[0]
         acc0 = (jnp.zeros(d), jnp.zeros(()), jnp.zeros(J), jnp.zeros(J, jnp.int32))
-        res = filter_scan(filt, model, m0, P0, zc, us, has_z, aux=(truth, jnp.arange(T, dtype=jnp.int32)),
-                          save=Save(fn=record, every=every), accumulate=accumulate, acc0=acc0)
+        res = filter_scan(
+            filt,
+            model,
+            m0,
+            P0,
+            zc,
+            us,
+            has_z,
+            aux=(truth, jnp.arange(T, dtype=jnp.int32)),
+            save=Save(fn=record, every=every),
+            accumulate=accumulate,
+            acc0=acc0,
+        )
         sq, nees_sum, nis_sum, nis_cnt = res.acc
         finite = jnp.isfinite(jnp.sum(sq) + nees_sum + jnp.sum(nis_sum) + jnp.sum(res.saved))
-        return dict(sq_err_sum=sq, nees=res.saved, nees_sum=nees_sum, nis_sum=nis_sum,
-                    nis_count=nis_cnt, log_likelihood=res.log_likelihood, health=res.health,
-                    healthy=(res.health == 0) & finite)
+        return dict(
+            sq_err_sum=sq,
+            nees=res.saved,
+            nees_sum=nees_sum,
+            nis_sum=nis_sum,
+            nis_count=nis_cnt,
+            log_likelihood=res.log_likelihood,
+            health=res.health,
+            healthy=(res.health == 0) & finite,
+        )
 
     if seeds is None:
         truth, zs = data
@@ -306,17 +341,33 @@ def _resolve_filters(filters) -> dict:
             filt = f
             label = label or _label(f, i)
         else:
-            raise ValueError(f"`jaxnav.run_model_mc(filters, ...)`: each filter must be a registry "
-                             f"name or a jaxnav filter; got {f!r}.")
+            raise ValueError(
+                f"`jaxnav.run_model_mc(filters, ...)`: each filter must be a registry "
+                f"name or a jaxnav filter; got {f!r}."
+            )
         if label in out:
             raise ValueError(f"`jaxnav.run_model_mc(filters, ...)`: filter label {label!r} twice.")
         out[label] = filt
     return out
 
 
-def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None, seed: int = 0, *,
-                 us: Any = None, has_z: Any = None, truth=None, zs=None, chunk: int | None = None,
-                 burn_in: int = 0, record_every: int = 1) -> ModelMcResult:
+def run_model_mc(
+    filters,
+    model: Model,
+    m0,
+    P0,
+    T: int,
+    runs: int | None = None,
+    seed: int = 0,
+    *,
+    us: Any = None,
+    has_z: Any = None,
+    truth=None,
+    zs=None,
+    chunk: int | None = None,
+    burn_in: int = 0,
+    record_every: int = 1,
+) -> ModelMcResult:
     """Monte-Carlo study of ``model``: each filter on the same ``runs`` draws, vmapped over runs.
 
     Run ``i`` draws its truth and measurements with :func:`simulate_model` from the key
@@ -364,19 +415,24 @@ def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None,
         truth = jnp.asarray(truth, dtype=float)
         zt = (zs,) if not isinstance(zs, (tuple, list)) else tuple(zs)
         if len(zt) != J:
-            raise ValueError(f"`jaxnav.run_model_mc(..., zs=...)` must have one entry per observation "
-                             f"({J}); got {len(zt)}.")
+            raise ValueError(
+                f"`jaxnav.run_model_mc(..., zs=...)` must have one entry per observation "
+                f"({J}); got {len(zt)}."
+            )
         zt = tuple(jnp.asarray(z, dtype=float) for z in zt)
         n = jnp.shape(m0)[0] if jnp.ndim(m0) == 1 else None
         if truth.ndim != 3 or truth.shape[1] != T or truth.shape[2] != n or truth.shape[0] < 1:
-            raise ValueError(f"`jaxnav.run_model_mc(..., truth=...)` must have shape (runs, {T}, {n}); "
-                             f"got {truth.shape}.")
+            raise ValueError(
+                f"`jaxnav.run_model_mc(..., truth=...)` must have shape (runs, {T}, {n}); got {truth.shape}."
+            )
         N = truth.shape[0]
         for j, (z, o) in enumerate(zip(zt, model.observations)):
             if z.shape != (N, T, o.dim):
                 name = "zs" if J == 1 else f"zs[{j}]"
-                raise ValueError(f"`jaxnav.run_model_mc(..., {name}=...)` must have shape "
-                                 f"({N}, {T}, {o.dim}) like truth; got {z.shape}.")
+                raise ValueError(
+                    f"`jaxnav.run_model_mc(..., {name}=...)` must have shape "
+                    f"({N}, {T}, {o.dim}) like truth; got {z.shape}."
+                )
         if runs is not None and runs != N:
             raise ValueError(f"`jaxnav.run_model_mc(..., runs={runs})` differs from the {N} supplied runs.")
         runs = N
@@ -388,16 +444,20 @@ def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None,
         if seeds[0] < 0 or seeds[-1] >= 2**31:
             raise ValueError("`jaxnav.run_model_mc(..., seed=...)`: seeds must lie in [0, 2**31).")
     if not (isinstance(burn_in, int) and 0 <= burn_in < T):
-        raise ValueError(f"`jaxnav.run_model_mc(..., burn_in=...)` must be an integer in [0, {T}); "
-                         f"got {burn_in!r}.")
+        raise ValueError(
+            f"`jaxnav.run_model_mc(..., burn_in=...)` must be an integer in [0, {T}); got {burn_in!r}."
+        )
     if not (isinstance(record_every, int) and 1 <= record_every <= T):
-        raise ValueError(f"`jaxnav.run_model_mc(..., record_every=...)` must be an integer in "
-                         f"[1, {T}]; got {record_every!r}.")
+        raise ValueError(
+            f"`jaxnav.run_model_mc(..., record_every=...)` must be an integer in "
+            f"[1, {T}]; got {record_every!r}."
+        )
     # The checks of run_filter (shapes, finite and positive definite m0, P0, Q, R, has_z, us) on
     # a placeholder measurement sequence.
     z_dummy = tuple(jnp.zeros((T, o.dim)) for o in model.observations)
-    model, m0, P0, _, us, hz, _, _ = check_inputs(next(iter(flt.values())), model, m0, P0,
-                                                  z_dummy[0] if J == 1 else z_dummy, us, has_z)
+    model, m0, P0, _, us, hz, _, _ = check_inputs(
+        next(iter(flt.values())), model, m0, P0, z_dummy[0] if J == 1 else z_dummy, us, has_z
+    )
     hz = hz[0] if J == 1 else hz
     if chunk is None:
         n, q = m0.shape[0], model.noise_dim
@@ -428,12 +488,19 @@ def run_model_mc(filters, model: Model, m0, P0, T: int, runs: int | None = None,
             else:
                 s = pad(jnp.asarray(seeds, dtype=jnp.int64), lo, hi)
                 out = _mc_chunk(filt, model, m0, P0, s, None, us, hz, b_in, record_every, T)
-            parts.append({k: np.asarray(v)[:hi - lo] for k, v in out.items()})
+            parts.append({k: np.asarray(v)[: hi - lo] for k, v in out.items()})
         per_filter[label] = ModelMcRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
     wall = time.perf_counter() - t0
     n_rec = -(-T // record_every)
     rec = np.minimum((np.arange(n_rec) + 1) * record_every - 1, T - 1)
-    return ModelMcResult(filters=tuple(flt), seeds=seeds, steps=T, burn_in=burn_in, record_steps=rec,
-                         meas_dims=tuple(o.dim for o in model.observations),
-                         tangent_dim=int(P0.shape[0]), per_filter=per_filter,
-                         info=dict(chunk=chunk, chunks=n_chunks, wall_s=wall))
+    return ModelMcResult(
+        filters=tuple(flt),
+        seeds=seeds,
+        steps=T,
+        burn_in=burn_in,
+        record_steps=rec,
+        meas_dims=tuple(o.dim for o in model.observations),
+        tangent_dim=int(P0.shape[0]),
+        per_filter=per_filter,
+        info=dict(chunk=chunk, chunks=n_chunks, wall_s=wall),
+    )

@@ -8,8 +8,15 @@ from collections.abc import Callable
 
 from ._filters import CKF, EKF, UKF, AbstractFilter
 
-__all__ = ["FilterEntry", "REGISTRY", "FILTER_NAMES", "SQRT_REGISTRY", "SQRT_FILTER_NAMES",
-           "make_filter", "display_name"]
+__all__ = [
+    "FilterEntry",
+    "REGISTRY",
+    "FILTER_NAMES",
+    "SQRT_REGISTRY",
+    "SQRT_FILTER_NAMES",
+    "make_filter",
+    "display_name",
+]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,14 +38,21 @@ class FilterEntry:
 
 # The UKFs use alpha = 1, beta = 2, kappa = 0: points at sqrt(n) like the CKF, a zero-weight
 # centre for the mean and weight 2 for the covariance.
-REGISTRY: dict[str, FilterEntry] = {e.name: e for e in (
-    FilterEntry("ekf", "EKF", lambda: EKF(), "extended Kalman filter (autodiff Jacobians, error state)"),
-    FilterEntry("ckf", "CKF", lambda: CKF(), "cubature Kalman filter, noise linearised (G Q G^T)"),
-    FilterEntry("ackf", "ACKF", lambda: CKF(augmented=True),
-                "augmented cubature Kalman filter (the paper's; points drawn with the noise)"),
-    FilterEntry("ukf", "UKF", lambda: UKF(), "unscented Kalman filter (alpha 1, beta 2, kappa 0)"),
-    FilterEntry("aukf", "AUKF", lambda: UKF(augmented=True), "augmented unscented Kalman filter"),
-)}
+REGISTRY: dict[str, FilterEntry] = {
+    e.name: e
+    for e in (
+        FilterEntry("ekf", "EKF", lambda: EKF(), "extended Kalman filter (autodiff Jacobians, error state)"),
+        FilterEntry("ckf", "CKF", lambda: CKF(), "cubature Kalman filter, noise linearised (G Q G^T)"),
+        FilterEntry(
+            "ackf",
+            "ACKF",
+            lambda: CKF(augmented=True),
+            "augmented cubature Kalman filter (the paper's; points drawn with the noise)",
+        ),
+        FilterEntry("ukf", "UKF", lambda: UKF(), "unscented Kalman filter (alpha 1, beta 2, kappa 0)"),
+        FilterEntry("aukf", "AUKF", lambda: UKF(augmented=True), "augmented unscented Kalman filter"),
+    )
+}
 #: The registered names, in the order of the docs.
 FILTER_NAMES: tuple[str, ...] = tuple(REGISTRY)
 
@@ -52,8 +66,9 @@ def _sqrt_entry(e: FilterEntry) -> FilterEntry:
             return SqrtEKF()
         return SqrtSigmaPointFilter(f.rule, augmented=f.augmented)
 
-    return FilterEntry("sr" + e.name, "SR-" + e.display, make,
-                       "square-root form (Cholesky factors) of the " + e.description)
+    return FilterEntry(
+        "sr" + e.name, "SR-" + e.display, make, "square-root form (Cholesky factors) of the " + e.description
+    )
 
 
 #: The square-root forms of the registered filters (``srekf``, ``srckf``, ``srackf``, ``srukf``,
@@ -70,8 +85,9 @@ def make_filter(name: str) -> AbstractFilter:
     if name in SQRT_REGISTRY:
         return SQRT_REGISTRY[name].make()
     if name not in REGISTRY:
-        raise ValueError(f"unknown filter {name!r}; expected one of "
-                         f"{', '.join(FILTER_NAMES + SQRT_FILTER_NAMES)}.")
+        raise ValueError(
+            f"unknown filter {name!r}; expected one of {', '.join(FILTER_NAMES + SQRT_FILTER_NAMES)}."
+        )
     return REGISTRY[name].make()
 
 

@@ -22,8 +22,16 @@ from ._scan import (
     filter_scan,
 )
 
-__all__ = ["FilterResult", "run_filter", "HEALTH_OK", "HEALTH_NONFINITE", "HEALTH_CHOLESKY",
-           "HEALTH_INNOVATION", "describe_health", "check_inputs"]
+__all__ = [
+    "FilterResult",
+    "run_filter",
+    "HEALTH_OK",
+    "HEALTH_NONFINITE",
+    "HEALTH_CHOLESKY",
+    "HEALTH_INNOVATION",
+    "describe_health",
+    "check_inputs",
+]
 _HEALTH_TEXT = {
     HEALTH_NONFINITE: "non-finite mean or covariance",
     HEALTH_CHOLESKY: "covariance not positive definite (Cholesky failed)",
@@ -121,9 +129,13 @@ def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: boo
         (1, _not_pd, f"{a_P0} must be positive definite."),
         (2, _not_finite, f"{a_Q} must be finite."),
         (2, _not_symmetric, f"{a_Q} must be symmetric."),
-        (2, _not_pd, f"{a_Q} must be positive definite for an augmented filter, which draws "
-         "sigma points from it.") if filt.draws_from_Q() else
-        (2, _not_psd, f"{a_Q} must be positive semi-definite."),
+        (
+            2,
+            _not_pd,
+            f"{a_Q} must be positive definite for an augmented filter, which draws sigma points from it.",
+        )
+        if filt.draws_from_Q()
+        else (2, _not_psd, f"{a_Q} must be positive semi-definite."),
     ]
     obs = model.observations
     for j in range(J):
@@ -135,9 +147,12 @@ def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: boo
             (iR, _not_finite, f"{a_R} must be finite."),
             (iR, _not_symmetric, f"{a_R} must be symmetric."),
             (iR, _not_pd, f"{a_R} must be positive definite."),
-            (iz, lambda xp, z, h=has[j]: xp.any(h & ~xp.all(xp.isfinite(z), axis=1)),
-             f"`jaxnav.run_filter(..., {a_z}=...)` has non-finite entries on steps where `{a_h}` "
-             f"is True; mark those steps {a_h}=False."),
+            (
+                iz,
+                lambda xp, z, h=has[j]: xp.any(h & ~xp.all(xp.isfinite(z), axis=1)),
+                f"`jaxnav.run_filter(..., {a_z}=...)` has non-finite entries on steps where `{a_h}` "
+                f"is True; mark those steps {a_h}=False.",
+            ),
         ]
     if concrete:
         np_args = [np.asarray(a) for a in args]
@@ -148,7 +163,7 @@ def _value_checks(filt, model: Model, m0, P0, zs: tuple, has_z: tuple, bare: boo
         return m0, P0, tuple(zs), model.Q, tuple(o.R for o in obs)
     for i, pred, msg in checks:
         args[i] = eqx.error_if(args[i], pred(jnp, args[i]), msg)
-    return args[0], args[1], tuple(args[3 + J:]), args[2], tuple(args[3:3 + J])
+    return args[0], args[1], tuple(args[3 + J :]), args[2], tuple(args[3 : 3 + J])
 
 
 def _structure_checks(filt, model: Model, m0, P0, zs: tuple, us, has_z: tuple, bare: bool):
@@ -164,7 +179,8 @@ def _structure_checks(filt, model: Model, m0, P0, zs: tuple, us, has_z: tuple, b
     if P0.shape != (d, d):
         raise ValueError(
             f"`jaxnav.run_filter(..., P0=...)` must have shape ({d}, {d}) for a state of size {n}; "
-            f"got {P0.shape}.")
+            f"got {P0.shape}."
+        )
     obs = model.observations
     T = None
     for j, (o, z, h) in enumerate(zip(obs, zs, has_z)):
@@ -175,36 +191,42 @@ def _structure_checks(filt, model: Model, m0, P0, zs: tuple, us, has_z: tuple, b
         if z.ndim != 2 or z.shape[1] != m or z.shape[0] == 0 or (T is not None and z.shape[0] != T):
             want = f"(T, {m}) with T >= 1" if T is None else f"({T}, {m})"
             raise ValueError(
-                f"`jaxnav.run_filter(..., {a_z}=...)` must have shape {want} (m from {src}); "
-                f"got {z.shape}.")
+                f"`jaxnav.run_filter(..., {a_z}=...)` must have shape {want} (m from {src}); got {z.shape}."
+            )
         T = z.shape[0]
         if h.dtype != jnp.bool_:
             raise ValueError(f"`jaxnav.run_filter(..., {a_h}=...)` must be booleans; got {h.dtype}.")
         if h.shape != (T,):
-            raise ValueError(f"`jaxnav.run_filter(..., {a_h}=...)` must have shape ({T},) like "
-                             f"{a_z}; got {h.shape}.")
+            raise ValueError(
+                f"`jaxnav.run_filter(..., {a_h}=...)` must have shape ({T},) like {a_z}; got {h.shape}."
+            )
     for leaf in jax.tree_util.tree_leaves(us):
         if jnp.ndim(leaf) == 0 or jnp.shape(leaf)[0] != T:
             raise ValueError(
                 f"every leaf of `jaxnav.run_filter(..., us=...)` needs a leading time axis of "
-                f"length {T}; got a leaf of shape {jnp.shape(leaf)}.")
+                f"length {T}; got a leaf of shape {jnp.shape(leaf)}."
+            )
     u0 = jax.tree_util.tree_map(lambda a: a[0], us)
     q = model.noise_dim
     if model.additive_noise and q != d:
-        raise ValueError(f"`jaxnav.Model(additive_noise=True)` needs Q of the tangent size ({d}, {d}); "
-                         f"got {model.Q.shape}.")
+        raise ValueError(
+            f"`jaxnav.Model(additive_noise=True)` needs Q of the tangent size ({d}, {d}); "
+            f"got {model.Q.shape}."
+        )
     x_out = jax.eval_shape(model.f, m0, jnp.zeros(q), u0)
     if getattr(x_out, "shape", None) != (n,):
         raise ValueError(
             f"`jaxnav.Model.f(x, w, u)` must return shape ({n},) for x {m0.shape}, w ({q},); "
-            f"got {getattr(x_out, 'shape', x_out)}.")
+            f"got {getattr(x_out, 'shape', x_out)}."
+        )
     for o in obs:
         z_out = jax.eval_shape(o.bind(u0).h, m0)
         if getattr(z_out, "shape", None) != (o.dim,):
             what = "`jaxnav.Model.h(x)`" if bare else f"`jaxnav.Observation({o.name!r}).h(x)`"
             like = "Model.R" if bare else "its R"
-            raise ValueError(f"{what} must return shape ({o.dim},) like {like}; "
-                             f"got {getattr(z_out, 'shape', z_out)}.")
+            raise ValueError(
+                f"{what} must return shape ({o.dim},) like {like}; got {getattr(z_out, 'shape', z_out)}."
+            )
 
 
 def check_inputs(filt, model: Model, m0, P0, zs, us=None, has_z=None, Rs=None):
@@ -215,12 +237,16 @@ def check_inputs(filt, model: Model, m0, P0, zs, us=None, has_z=None, Rs=None):
     J = len(model.observations) if isinstance(model, Model) else 1
     bare = not isinstance(zs, (tuple, list))
     if bare and J != 1:
-        raise ValueError(f"`jaxnav.run_filter(..., zs=...)`: the model has {J} observations; pass "
-                         f"zs, has_z (and Rs) as tuples with {J} entries, in the model's order.")
+        raise ValueError(
+            f"`jaxnav.run_filter(..., zs=...)`: the model has {J} observations; pass "
+            f"zs, has_z (and Rs) as tuples with {J} entries, in the model's order."
+        )
     zt = (zs,) if bare else tuple(zs)
     if len(zt) != J:
-        raise ValueError(f"`jaxnav.run_filter(..., zs=...)` must have one entry per observation "
-                         f"of the model ({J}); got {len(zt)}.")
+        raise ValueError(
+            f"`jaxnav.run_filter(..., zs=...)` must have one entry per observation "
+            f"of the model ({J}); got {len(zt)}."
+        )
     zt = tuple(jnp.asarray(z, dtype=float) for z in zt)
     T = zt[0].shape[0] if zt[0].ndim else 0
     if has_z is None:
@@ -228,8 +254,10 @@ def check_inputs(filt, model: Model, m0, P0, zs, us=None, has_z=None, Rs=None):
     else:
         ht = (has_z,) if bare else tuple(has_z)
         if len(ht) != J:
-            raise ValueError(f"`jaxnav.run_filter(..., has_z=...)` must have one entry per "
-                             f"observation ({J}); got {len(ht)}.")
+            raise ValueError(
+                f"`jaxnav.run_filter(..., has_z=...)` must have one entry per "
+                f"observation ({J}); got {len(ht)}."
+            )
         ht = tuple(jnp.ones(T, dtype=bool) if h is None else jnp.asarray(h) for h in ht)
     us = jax.tree_util.tree_map(jnp.asarray, us)
     m0 = jnp.asarray(m0, dtype=float)
@@ -242,11 +270,15 @@ def check_inputs(filt, model: Model, m0, P0, zs, us=None, has_z=None, Rs=None):
     else:
         Rt = (Rs,) if bare else tuple(Rs)
         if len(Rt) != J:
-            raise ValueError(f"`jaxnav.run_filter(..., Rs=...)` must have one entry per "
-                             f"observation ({J}); got {len(Rt)}.")
-    Rt = tuple(None if R is None else _check_Rs(jnp.asarray(R, dtype=float), z.shape, h,
-                                                "Rs" if bare else f"Rs[{j}]")
-               for j, (R, z, h) in enumerate(zip(Rt, zt, ht)))
+            raise ValueError(
+                f"`jaxnav.run_filter(..., Rs=...)` must have one entry per observation ({J}); got {len(Rt)}."
+            )
+    Rt = tuple(
+        None
+        if R is None
+        else _check_Rs(jnp.asarray(R, dtype=float), z.shape, h, "Rs" if bare else f"Rs[{j}]")
+        for j, (R, z, h) in enumerate(zip(Rt, zt, ht))
+    )
     return model, m0, P0, zt, us, ht, Rt, bare
 
 
@@ -317,7 +349,8 @@ def run_filter(
             raise eqx.EquinoxRuntimeError(
                 f"`jaxnav.run_filter`: the filter became unhealthy at step {k} of {len(health)} "
                 f"({describe_health(int(health[k]))}); pass throw=False and inspect "
-                "`result.health`.")
+                "`result.health`."
+            )
         return result
     return _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare)
 
@@ -325,14 +358,18 @@ def run_filter(
 def _check_Rs(Rs, zs_shape, has_z, name="Rs"):
     T, m = zs_shape
     if Rs.shape != (T, m, m):
-        raise ValueError(f"`jaxnav.run_filter(..., {name}=...)` must have shape ({T}, {m}, {m}); "
-                         f"got {Rs.shape}.")
-    msg = (f"`jaxnav.run_filter(..., {name}=...)` must be finite, symmetric and positive definite "
-           "on steps where `has_z` is True.")
+        raise ValueError(
+            f"`jaxnav.run_filter(..., {name}=...)` must have shape ({T}, {m}, {m}); got {Rs.shape}."
+        )
+    msg = (
+        f"`jaxnav.run_filter(..., {name}=...)` must be finite, symmetric and positive definite "
+        "on steps where `has_z` is True."
+    )
     Rsym = 0.5 * (Rs + jnp.swapaxes(Rs, 1, 2))
     L = jnp.linalg.cholesky(jnp.where(has_z[:, None, None], Rsym, jnp.eye(m)[None]))
     asym = jnp.max(jnp.abs(Rs - jnp.swapaxes(Rs, 1, 2)), axis=(1, 2)) > 1e-9 * jnp.maximum(
-        1.0, jnp.max(jnp.abs(Rs), axis=(1, 2)))
+        1.0, jnp.max(jnp.abs(Rs), axis=(1, 2))
+    )
     bad = jnp.any(has_z & (~jnp.all(jnp.isfinite(L), axis=(1, 2)) | asym))
     if _is_concrete(Rs, has_z):
         if bool(bad):
@@ -348,15 +385,23 @@ def _run_filter(filt, model, m0, P0, zs, us, has_z, Rs, throw, bare):
     pick = (lambda t: t[0]) if bare else (lambda t: t)
     health = out.health
     result = FilterResult(
-        mean=out.mean, cov=out.cov, pred_mean=out.pred_mean, pred_cov=out.pred_cov,
-        innovation=pick(out.innovation), innovation_cov=pick(out.innovation_cov),
-        step_log_likelihood=out.log_likelihood, log_likelihood=jnp.sum(out.log_likelihood),
-        has_z=pick(tuple(has_z)), nis=pick(tuple(out.nis.T)), rejected=pick(tuple(out.rejected.T)),
+        mean=out.mean,
+        cov=out.cov,
+        pred_mean=out.pred_mean,
+        pred_cov=out.pred_cov,
+        innovation=pick(out.innovation),
+        innovation_cov=pick(out.innovation_cov),
+        step_log_likelihood=out.log_likelihood,
+        log_likelihood=jnp.sum(out.log_likelihood),
+        has_z=pick(tuple(has_z)),
+        nis=pick(tuple(out.nis.T)),
+        rejected=pick(tuple(out.rejected.T)),
         health=health,
     )
     if throw:
         result = eqx.error_if(
-            result, jnp.any(health != HEALTH_OK),
+            result,
+            jnp.any(health != HEALTH_OK),
             "`jaxnav.run_filter`: the filter became unhealthy (non-finite values or a covariance "
             "that is not positive definite); pass throw=False and inspect `result.health`.",
         )

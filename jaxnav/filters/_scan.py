@@ -20,8 +20,18 @@ from jaxtyping import Array, Bool, Float, Int
 from .._model import Model
 from ._filters import AbstractFilter
 
-__all__ = ["StepOutput", "filter_step", "Save", "ScanResult", "filter_scan", "clean_inputs",
-           "HEALTH_OK", "HEALTH_NONFINITE", "HEALTH_CHOLESKY", "HEALTH_INNOVATION"]
+__all__ = [
+    "StepOutput",
+    "filter_step",
+    "Save",
+    "ScanResult",
+    "filter_scan",
+    "clean_inputs",
+    "HEALTH_OK",
+    "HEALTH_NONFINITE",
+    "HEALTH_CHOLESKY",
+    "HEALTH_INNOVATION",
+]
 
 # Per-step health flags (a bit mask): 0 means the step is fine.
 HEALTH_OK = 0
@@ -68,8 +78,9 @@ def _as_tuple(x, n: int) -> tuple:
     return (x,) * n if x is None else (x,)
 
 
-def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
-                gate_count=None) -> StepOutput:
+def filter_step(
+    filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None, gate_count=None
+) -> StepOutput:
     """One recursion: predict with ``u``, then apply each observation ``j`` of the model, in
     order, where ``has_z[j]`` (a traced boolean; ``lax.cond``) with ``R_k[j]`` replacing its
     ``R`` if given. ``z``, ``has_z``, ``R_k`` are tuples with one entry per observation (bare
@@ -93,8 +104,10 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
     J = len(obs_all)
     zs, hs, Rs = _as_tuple(z, J), _as_tuple(has_z, J), _as_tuple(R_k, J)
     if not len(zs) == len(hs) == len(Rs) == J:
-        raise ValueError(f"`jaxnav.filter_step`: the model has {J} observation(s); got "
-                         f"{len(zs)} measurement(s), {len(hs)} has_z and {len(Rs)} R.")
+        raise ValueError(
+            f"`jaxnav.filter_step`: the model has {J} observation(s); got "
+            f"{len(zs)} measurement(s), {len(hs)} has_z and {len(Rs)} R."
+        )
     m_p, P_p, cache, ok_p = filt.predict(model, m, P, u)
     m_c, P_c = m_p, P_p
     updated = jnp.array(False)
@@ -120,6 +133,7 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
         elif not nus:  # the first observation: nothing can have changed the state yet
             apply = cached
         else:
+
             def apply(args, fresh=fresh, cached=cached, updated=updated):
                 return jax.lax.cond(updated, fresh, cached, args)
 
@@ -135,8 +149,7 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
             count = counts[j]
         else:
             over = nis_j > thr
-            forced = (jnp.array(False) if obs.gate_reset is None
-                      else counts[j] >= obs.gate_reset)
+            forced = jnp.array(False) if obs.gate_reset is None else counts[j] >= obs.gate_reset
             accept = ~over | forced
             if obs.gate_reset is not None:
                 # A forced acceptance re-opens the filter: the prior covariance is inflated by
@@ -150,7 +163,8 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
                     return out
 
                 m_u, P_u, nu, S, ll_j, _, ok_j = jax.lax.cond(
-                    h_j & forced & over, inflated, keep, (m_c, P_c, z_j, nis_j))
+                    h_j & forced & over, inflated, keep, (m_c, P_c, z_j, nis_j)
+                )
             count = jnp.where(h_j, jnp.where(accept, 0, counts[j] + 1), counts[j])
             m_u = jnp.where(accept, m_u, m_c)
             P_u = jnp.where(accept, P_u, P_c)
@@ -171,10 +185,20 @@ def filter_step(filt: AbstractFilter, model: Model, m, P, z, u, has_z, R_k=None,
         | jnp.where(ok_p, 0, HEALTH_CHOLESKY)
         | jnp.where(ok_u, 0, HEALTH_INNOVATION)
     ).astype(jnp.int32)
-    return StepOutput(mean=m_c, cov=P_c, pred_mean=m_p, pred_cov=P_p, innovation=tuple(nus),
-                      innovation_cov=tuple(Ss), log_likelihood=ll,
-                      has_z=jnp.stack([jnp.asarray(h) for h in hs]), nis=jnp.stack(nis_all),
-                      rejected=jnp.stack(rej_all), gate_count=jnp.stack(cnt_all), health=health)
+    return StepOutput(
+        mean=m_c,
+        cov=P_c,
+        pred_mean=m_p,
+        pred_cov=P_p,
+        innovation=tuple(nus),
+        innovation_cov=tuple(Ss),
+        log_likelihood=ll,
+        has_z=jnp.stack([jnp.asarray(h) for h in hs]),
+        nis=jnp.stack(nis_all),
+        rejected=jnp.stack(rej_all),
+        gate_count=jnp.stack(cnt_all),
+        health=health,
+    )
 
 
 def clean_inputs(model: Model, zs, has_z, Rs):
@@ -184,8 +208,10 @@ def clean_inputs(model: Model, zs, has_z, Rs):
     bare = not isinstance(zs, (tuple, list))
     zt, ht, Rt = _as_tuple(zs, J), _as_tuple(has_z, J), _as_tuple(Rs, J)
     zo = tuple(jnp.where(h[:, None], z, 0.0) for z, h in zip(zt, ht))
-    Ro = tuple(None if R is None else jnp.where(h[:, None, None], R, jnp.eye(o.dim)[None])
-               for R, h, o in zip(Rt, ht, model.observations))
+    Ro = tuple(
+        None if R is None else jnp.where(h[:, None, None], R, jnp.eye(o.dim)[None])
+        for R, h, o in zip(Rt, ht, model.observations)
+    )
     if bare:
         return zo[0], Ro[0]
     return zo, Ro
@@ -239,14 +265,13 @@ def _grouped(fn, carry, xs, T: int, g: int, wrap=lambda f: f):
     body = wrap(fn)
     ys = None
     if n:
-        head = jax.tree_util.tree_map(lambda a: a[:n * g].reshape((n, g) + a.shape[1:]), xs)
+        head = jax.tree_util.tree_map(lambda a: a[: n * g].reshape((n, g) + a.shape[1:]), xs)
         carry, ys = jax.lax.scan(body, carry, head)
     if r:
-        tail = jax.tree_util.tree_map(lambda a: a[n * g:], xs)
+        tail = jax.tree_util.tree_map(lambda a: a[n * g :], xs)
         carry, y = body(carry, tail)
         y = jax.tree_util.tree_map(lambda a: a[None], y)
-        ys = y if ys is None else jax.tree_util.tree_map(
-            lambda a, b: jnp.concatenate([a, b]), ys, y)
+        ys = y if ys is None else jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), ys, y)
     return carry, ys
 
 
@@ -288,8 +313,10 @@ def filter_scan(
     T = int(jax.tree_util.tree_leaves(has_z)[0].shape[0])
     every = 1 if save is None else save.every
     if checkpoint is not None and (checkpoint < 1 or checkpoint % every):
-        raise ValueError(f"`jaxnav.filter_scan(checkpoint=...)` must be a positive multiple of "
-                         f"save.every = {every}; got {checkpoint}.")
+        raise ValueError(
+            f"`jaxnav.filter_scan(checkpoint=...)` must be a positive multiple of "
+            f"save.every = {every}; got {checkpoint}."
+        )
     keep = None if save is None else (save.fn or (lambda out, a: out))
     xs = (zs, us, has_z, Rs, aux)
 
@@ -301,18 +328,23 @@ def filter_scan(
         out = filter_step(filt, model, m, P, z, u, h, R, gates)
         P_next = out.cov
         if filt.carries_factor():  # the square-root filters: kept values are covariances
-            out = eqx.tree_at(lambda o: (o.cov, o.pred_cov), out,
-                              (filt.cov_from_carry(out.cov), filt.cov_from_carry(out.pred_cov)))
+            out = eqx.tree_at(
+                lambda o: (o.cov, o.pred_cov),
+                out,
+                (filt.cov_from_carry(out.cov), filt.cov_from_carry(out.pred_cov)),
+            )
         if accumulate is not None:
             acc = accumulate(acc, out, a)
-        return ((out.mean, P_next, ll + out.log_likelihood, health | out.health, out.gate_count,
-                 acc), (out, a))
+        return (
+            (out.mean, P_next, ll + out.log_likelihood, health | out.health, out.gate_count, acc),
+            (out, a),
+        )
 
     g0 = jnp.zeros(J, jnp.int32) if gate_count0 is None else jnp.asarray(gate_count0, jnp.int32)
-    carry0 = (m0, filt.carry_from_cov(P0), jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0,
-              acc0)
+    carry0 = (m0, filt.carry_from_cov(P0), jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0, acc0)
 
     if every == 1:
+
         def unit(carry, x):
             carry, (out, a) = step(carry, x)
             return carry, (None if keep is None else keep(out, a))
@@ -349,12 +381,20 @@ def filter_scan(
         n_full, r = divmod(T, checkpoint)
         ck = jax.checkpoint(over_units)
         head = jax.tree_util.tree_map(
-            lambda a: a[:n_full * checkpoint].reshape((n_full, checkpoint) + a.shape[1:]), xs)
+            lambda a: a[: n_full * checkpoint].reshape((n_full, checkpoint) + a.shape[1:]), xs
+        )
         carry, saved = jax.lax.scan(ck, carry0, head)
         saved = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), saved)
         if r:
-            carry, s_tail = ck(carry, jax.tree_util.tree_map(lambda a: a[n_full * checkpoint:], xs))
+            carry, s_tail = ck(carry, jax.tree_util.tree_map(lambda a: a[n_full * checkpoint :], xs))
             saved = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), saved, s_tail)
     m, P, ll, health, gates, acc = carry
-    return ScanResult(mean=m, cov=filt.cov_from_carry(P), saved=saved, acc=acc, log_likelihood=ll,
-                      health=health, gate_count=gates)
+    return ScanResult(
+        mean=m,
+        cov=filt.cov_from_carry(P),
+        saved=saved,
+        acc=acc,
+        log_likelihood=ll,
+        health=health,
+        gate_count=gates,
+    )

@@ -92,8 +92,7 @@ def _tree_blocks(tree, n: int, B: int):
 def _tree_pad(tree, pad: int):
     """Every leaf with its last row repeated ``pad`` times (valid inputs for the padded
     steps, whose results are discarded)."""
-    return jax.tree_util.tree_map(
-        lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), tree)
+    return jax.tree_util.tree_map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), tree)
 
 
 def _rts_step(filt: AbstractFilter, model: Model, m, P, u_next, m_s_next, P_s_next):
@@ -118,8 +117,9 @@ def _rts_step(filt: AbstractFilter, model: Model, m, P, u_next, m_s_next, P_s_ne
     # P^s_k = P_k + G_k (P^s_{k+1} - P^-_{k+1}) G_k^T  (Eq. 8.6, Alg. 9.3), symmetrised.
     P_s = symmetrize(P + mm(mm(G, P_s_next - P_p), G.T))
     finite = jnp.isfinite(jnp.sum(m_s) + jnp.sum(P_s))
-    health = (jnp.where(finite, 0, HEALTH_NONFINITE)
-              | jnp.where(ok_p & ok_l, 0, HEALTH_CHOLESKY)).astype(jnp.int32)
+    health = (jnp.where(finite, 0, HEALTH_NONFINITE) | jnp.where(ok_p & ok_l, 0, HEALTH_CHOLESKY)).astype(
+        jnp.int32
+    )
     return m_s, P_s, health
 
 
@@ -137,8 +137,7 @@ def _backward(filt, model, carry, ms, Ps, us_next, ks, T: int):
         if filt.carries_factor():  # square-root filters: the carry holds the factor L^s
             m_s, L_s, L, ok = filt.sqrt_rts_step(model, m, P, u, *c)
             finite = jnp.isfinite(jnp.sum(m_s) + jnp.sum(L_s))
-            h = (jnp.where(finite, 0, HEALTH_NONFINITE)
-                 | jnp.where(ok, 0, HEALTH_CHOLESKY)).astype(jnp.int32)
+            h = (jnp.where(finite, 0, HEALTH_NONFINITE) | jnp.where(ok, 0, HEALTH_CHOLESKY)).astype(jnp.int32)
             m_s, L_s = jnp.where(last, m, m_s), jnp.where(last, L, L_s)
             P_s = jnp.where(last, P, filt.cov_from_carry(L_s))
             return (m_s, L_s), (m_s, P_s, jnp.where(last, 0, h))
@@ -166,12 +165,14 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
     n_aligned = T // every  # kept steps every - 1, 2 every - 1, ... (then T - 1 if T % every)
 
     if block is None or block >= T:
-        fwd = filter_scan(filt, model, m0, P0, zs, us, has_z, Rs,
-                          save=Save(fn=lambda out, _: (out.mean, out.cov)))
+        fwd = filter_scan(
+            filt, model, m0, P0, zs, us, has_z, Rs, save=Save(fn=lambda out, _: (out.mean, out.cov))
+        )
         ms, Ps = fwd.saved
         m_T, P_T, ll, health, gates = fwd.mean, fwd.cov, fwd.log_likelihood, fwd.health, fwd.gate_count
-        _, (m_s, P_s, hs) = _backward(filt, model, (m_T, filt.carry_from_cov(P_T)), ms, Ps, us_next,
-                                      jnp.arange(T), T)
+        _, (m_s, P_s, hs) = _backward(
+            filt, model, (m_T, filt.carry_from_cov(P_T)), ms, Ps, us_next, jnp.arange(T), T
+        )
         loc = None if every == 1 else np.arange(every - 1, T, every)
         smoothed, filtered = _keep(m_s, P_s, loc, save), _keep(ms, Ps, loc, save)
     else:
@@ -190,8 +191,7 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             m, P, g, ll, health = state
             (z, u, h, R), v = x
             out = filter_step(filt, model, m, P, z, u, h, R, g)
-            new = (out.mean, out.cov, out.gate_count, ll + out.log_likelihood,
-                   health | out.health)
+            new = (out.mean, out.cov, out.gate_count, ll + out.log_likelihood, health | out.health)
             new = jax.tree_util.tree_map(lambda a, b: jnp.where(v, a, b), new, state)
             return new, (new[0], filt.cov_from_carry(new[1]))  # a covariance (square-root: L L^T)
 
@@ -202,8 +202,13 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             return end, state
 
         J = len(model.observations)
-        state0 = (m0, filt.carry_from_cov(P0), jnp.zeros(J, jnp.int32), jnp.zeros((), m0.dtype),
-                  jnp.zeros((), jnp.int32))
+        state0 = (
+            m0,
+            filt.carry_from_cov(P0),
+            jnp.zeros(J, jnp.int32),
+            jnp.zeros((), m0.dtype),
+            jnp.zeros((), jnp.int32),
+        )
         (m_T, P_T, gates, ll, health), starts = jax.lax.scan(forward_block, state0, blocks)
         P_T = filt.cov_from_carry(P_T)
         loc = None if every == 1 else np.arange(every - 1, B, every)  # B % every == 0
@@ -216,28 +221,40 @@ def _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw):
             out = (_keep(m_s, P_s, loc, save), _keep(ms, Ps, loc, save))
             return c, (out, jnp.bitwise_or.reduce(hs))
 
-        _, ((smoothed, filtered), hs) = jax.lax.scan(backward_block, (m_T, filt.carry_from_cov(P_T)),
-                                                     (starts, blocks), reverse=True)
+        _, ((smoothed, filtered), hs) = jax.lax.scan(
+            backward_block, (m_T, filt.carry_from_cov(P_T)), (starts, blocks), reverse=True
+        )
         # (n_blk, B / every, ...) -> the kept steps before T (the padding dropped).
         smoothed, filtered = jax.tree_util.tree_map(
-            lambda a: a.reshape((-1,) + a.shape[2:])[:n_aligned], (smoothed, filtered))
+            lambda a: a.reshape((-1,) + a.shape[2:])[:n_aligned], (smoothed, filtered)
+        )
     if T % every:  # the last step, kept as well: smoothed = filtered there
         last = _keep(m_T[None], P_T[None], None, save)
-        smoothed, filtered = (jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), x, last)
-                              for x in (smoothed, filtered))
+        smoothed, filtered = (
+            jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), x, last)
+            for x in (smoothed, filtered)
+        )
     if save is None:
         smoothed, filtered = MomentSequence(*smoothed), MomentSequence(*filtered)
     steps = np.arange(every - 1, T, every)
     if T % every:
         steps = np.append(steps, T - 1)
     health = (health | jnp.bitwise_or.reduce(hs)).astype(jnp.int32)
-    result = SmootherResult(smoothed=smoothed, filtered=filtered, steps=jnp.asarray(steps),
-                            log_likelihood=ll, health=health, gate_count=gates)
+    result = SmootherResult(
+        smoothed=smoothed,
+        filtered=filtered,
+        steps=jnp.asarray(steps),
+        log_likelihood=ll,
+        health=health,
+        gate_count=gates,
+    )
     if throw:
         result = eqx.error_if(
-            result, health != HEALTH_OK,
+            result,
+            health != HEALTH_OK,
             "`jaxnav.rts_smoother`: a step became unhealthy (non-finite values or a covariance "
-            "that is not positive definite); pass throw=False and inspect `result.health`.")
+            "that is not positive definite); pass throw=False and inspect `result.health`.",
+        )
     return result
 
 
@@ -297,18 +314,20 @@ def rts_smoother(
     Pure; works under ``jax.jit``, ``jax.vmap`` (over runs, with ``throw=False``) and
     ``jax.grad`` (reverse mode through both passes).
     """
-    if block is not None and (isinstance(block, bool) or not isinstance(block, (int, np.integer))
-                              or block < 1):
-        raise ValueError(f"`jaxnav.rts_smoother(block=...)` must be None or an integer >= 1; "
-                         f"got {block!r}.")
+    if block is not None and (
+        isinstance(block, bool) or not isinstance(block, (int, np.integer)) or block < 1
+    ):
+        raise ValueError(f"`jaxnav.rts_smoother(block=...)` must be None or an integer >= 1; got {block!r}.")
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise ValueError(f"`jaxnav.rts_smoother(every=...)` must be an integer >= 1; got {every!r}.")
     if block is not None and block % every:
-        raise ValueError(f"`jaxnav.rts_smoother(block=...)` must be a multiple of every = {every}; "
-                         f"got {block}.")
+        raise ValueError(
+            f"`jaxnav.rts_smoother(block=...)` must be a multiple of every = {every}; got {block}."
+        )
     if save is not None and not callable(save):
-        raise ValueError(f"`jaxnav.rts_smoother(save=...)` must be None or a function "
-                         f"save(mean, cov); got {save!r}.")
+        raise ValueError(
+            f"`jaxnav.rts_smoother(save=...)` must be None or a function save(mean, cov); got {save!r}."
+        )
     block = None if block is None else int(block)
     every = int(every)
     model, m0, P0, zs, us, has_z, Rs, _ = check_inputs(filt, model, m0, P0, zs, us, has_z, Rs)
@@ -319,6 +338,7 @@ def rts_smoother(
         if code != HEALTH_OK:
             raise eqx.EquinoxRuntimeError(
                 f"`jaxnav.rts_smoother`: a step became unhealthy ({describe_health(code)}); pass "
-                "throw=False and inspect `result.health`.")
+                "throw=False and inspect `result.health`."
+            )
         return result
     return _rts(filt, model, m0, P0, zs, us, has_z, Rs, block, save, every, throw)

@@ -292,8 +292,7 @@ class SqrtSigmaPointFilter(_SquareRootMixin, SigmaPointFilter):
         else:
             lay = self._layout(model, d, d)
             X, pts, wm, _ = self._points(model, m, L, lay, _padded(lay.X.shape[0]))
-            _, dY, m_pred, _ = self._propagate(model, m, pts, jnp.zeros((q, X.shape[0]), L.dtype),
-                                               wm, u, lay)
+            _, dY, m_pred, _ = self._propagate(model, m, pts, jnp.zeros((q, X.shape[0]), L.dtype), wm, u, lay)
             dX = _unit_times_factor(X, L)
             if model.additive_noise:
                 noise = L_Q

@@ -30,8 +30,16 @@ from ._earth import omega_ie_n
 from ._layout import STATE
 from ._rotation import _matvec, dcm_from_quat
 
-__all__ = ["GnssVelocityObservation", "ZuptObservation", "ZaruObservation", "NhcObservation",
-           "body_rate", "moving_mean", "standstill_statistic", "detect_standstill"]
+__all__ = [
+    "GnssVelocityObservation",
+    "ZuptObservation",
+    "ZaruObservation",
+    "NhcObservation",
+    "body_rate",
+    "moving_mean",
+    "standstill_statistic",
+    "detect_standstill",
+]
 
 
 def body_rate(x: Float[ArrayLike, " n"], u) -> Float[ArrayLike, "3"]:
@@ -103,8 +111,9 @@ def moving_mean(a: np.ndarray, w: int) -> np.ndarray:
     return (c[hi] - c[lo]) / cnt
 
 
-def standstill_statistic(f: ArrayLike, omega: ArrayLike, window: int, sigma_a: float,
-                         sigma_w: float, g: float) -> np.ndarray:
+def standstill_statistic(
+    f: ArrayLike, omega: ArrayLike, window: int, sigma_a: float, sigma_w: float, g: float
+) -> np.ndarray:
     """Skog et al. (2010) GLRT statistic per sample (NumPy): specific force ``f (N, 3)``
     [m/s^2] and angular rate ``omega (N, 3)`` [rad/s], centred windows of ``window`` samples,
     noise levels ``sigma_a`` [m/s^2] and ``sigma_w`` [rad/s], gravity ``g`` [m/s^2].
@@ -120,10 +129,20 @@ def standstill_statistic(f: ArrayLike, omega: ArrayLike, window: int, sigma_a: f
     return (f2 - 2.0 * g * fm + g**2) / sigma_a**2 + w2 / sigma_w**2
 
 
-def detect_standstill(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
-                      window_s: float, sigma_a: float, sigma_w: float, threshold: float,
-                      g: float, min_duration: float = 0.0, trim: float | None = None
-                      ) -> np.ndarray:
+def detect_standstill(
+    t: ArrayLike,
+    dtheta: ArrayLike,
+    dvel: ArrayLike,
+    dt: ArrayLike,
+    *,
+    window_s: float,
+    sigma_a: float,
+    sigma_w: float,
+    threshold: float,
+    g: float,
+    min_duration: float = 0.0,
+    trim: float | None = None,
+) -> np.ndarray:
     """Standstill per IMU sample from increments over ``(t - dt, t]`` (NumPy): the GLRT of
     :func:`standstill_statistic` below ``threshold`` over windows of ``window_s`` seconds,
     with ``trim`` seconds (default ``2 window_s``) cut from both ends of every stretch (a

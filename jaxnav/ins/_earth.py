@@ -17,9 +17,24 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike, Float
 
 __all__ = [
-    "WGS84_A", "WGS84_F", "WGS84_E2", "WGS84_B", "WGS84_GM", "OMEGA_IE", "radii", "gravity",
-    "gravity_ned", "omega_ie_n", "omega_en_n", "geodetic_to_ecef", "ecef_to_geodetic",
-    "dcm_ecef_from_ned", "ned_offset", "ned_to_geodetic_offset", "EarthTerms", "earth_terms",
+    "WGS84_A",
+    "WGS84_F",
+    "WGS84_E2",
+    "WGS84_B",
+    "WGS84_GM",
+    "OMEGA_IE",
+    "radii",
+    "gravity",
+    "gravity_ned",
+    "omega_ie_n",
+    "omega_en_n",
+    "geodetic_to_ecef",
+    "ecef_to_geodetic",
+    "dcm_ecef_from_ned",
+    "ned_offset",
+    "ned_to_geodetic_offset",
+    "EarthTerms",
+    "earth_terms",
     "local_earth",
 ]
 
@@ -57,8 +72,9 @@ def gravity(lat: Scalar, h: Scalar) -> Scalar:
     """
     s2 = jnp.sin(lat) ** 2
     g0 = _G_EQUATOR * (1.0 + _K_SOMIGLIANA * s2) / jnp.sqrt(1.0 - WGS84_E2 * s2)
-    return g0 * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + _M - 2.0 * WGS84_F * s2) * h
-                 + 3.0 / WGS84_A**2 * h * h)
+    return g0 * (
+        1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + _M - 2.0 * WGS84_F * s2) * h + 3.0 / WGS84_A**2 * h * h
+    )
 
 
 @jax.jit
@@ -87,8 +103,13 @@ def geodetic_to_ecef(pos: Vec3) -> Vec3:
     lat, lon, h = pos[0], pos[1], pos[2]
     _, rn = radii(lat)
     cl = jnp.cos(lat)
-    return jnp.stack([(rn + h) * cl * jnp.cos(lon), (rn + h) * cl * jnp.sin(lon),
-                      (rn * (1.0 - WGS84_E2) + h) * jnp.sin(lat)])
+    return jnp.stack(
+        [
+            (rn + h) * cl * jnp.cos(lon),
+            (rn + h) * cl * jnp.sin(lon),
+            (rn * (1.0 - WGS84_E2) + h) * jnp.sin(lat),
+        ]
+    )
 
 
 @jax.jit
@@ -101,12 +122,10 @@ def ecef_to_geodetic(r: Vec3) -> Vec3:
     lon = jnp.arctan2(y, x)
     ep2 = WGS84_E2 / (1.0 - WGS84_E2)
     beta = jnp.arctan2(z * WGS84_A, p * WGS84_B)
-    lat = jnp.arctan2(z + ep2 * WGS84_B * jnp.sin(beta) ** 3,
-                      p - WGS84_E2 * WGS84_A * jnp.cos(beta) ** 3)
+    lat = jnp.arctan2(z + ep2 * WGS84_B * jnp.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * jnp.cos(beta) ** 3)
     for _ in range(3):  # Bowring iterations (fixed count: jit-friendly)
         beta = jnp.arctan2((1.0 - WGS84_F) * jnp.sin(lat), jnp.cos(lat))
-        lat = jnp.arctan2(z + ep2 * WGS84_B * jnp.sin(beta) ** 3,
-                          p - WGS84_E2 * WGS84_A * jnp.cos(beta) ** 3)
+        lat = jnp.arctan2(z + ep2 * WGS84_B * jnp.sin(beta) ** 3, p - WGS84_E2 * WGS84_A * jnp.cos(beta) ** 3)
     _, rn = radii(lat)
     sl, cl = jnp.sin(lat), jnp.cos(lat)
     h = p * cl + z * sl - WGS84_A**2 / rn  # exact for any lat (Groves 2.113 variant)
@@ -125,9 +144,13 @@ def ned_offset(pos: Vec3, ref: Vec3) -> Vec3:
     """Curvilinear NED offset of ``pos`` from ``ref`` [m]: ``[dlat (RM+h), dlon (RN+h) cos lat,
     -dh]`` with the radii at ``ref`` (the error metric of KF-GINS; exact to first order)."""
     rm, rn = radii(ref[0])
-    return jnp.stack([(pos[0] - ref[0]) * (rm + ref[2]),
-                      (pos[1] - ref[1]) * (rn + ref[2]) * jnp.cos(ref[0]),
-                      -(pos[2] - ref[2])])
+    return jnp.stack(
+        [
+            (pos[0] - ref[0]) * (rm + ref[2]),
+            (pos[1] - ref[1]) * (rn + ref[2]) * jnp.cos(ref[0]),
+            -(pos[2] - ref[2]),
+        ]
+    )
 
 
 @jax.jit
@@ -160,9 +183,15 @@ def earth_terms(lat: Scalar, h: Scalar) -> EarthTerms:
     sw = jnp.sqrt(w)
     rm, rn = WGS84_A * (1.0 - WGS84_E2) / (w * sw), WGS84_A / sw
     inv_rn_h = 1.0 / (rn + h)
-    return EarthTerms(sin=sl, cos=cl, inv_rm_h=1.0 / (rm + h), inv_rn_h=inv_rn_h,
-                      tan_rn_h=sl / cl * inv_rn_h, inv_rn_h_cos=inv_rn_h / cl,
-                      g=gravity(lat, h))
+    return EarthTerms(
+        sin=sl,
+        cos=cl,
+        inv_rm_h=1.0 / (rm + h),
+        inv_rn_h=inv_rn_h,
+        tan_rn_h=sl / cl * inv_rn_h,
+        inv_rn_h_cos=inv_rn_h / cl,
+        g=gravity(lat, h),
+    )
 
 
 def _inv_one_plus(x):
@@ -214,9 +243,17 @@ def local_earth(lat0: Scalar, h0: Scalar):
         inv_c = inv_c0 * _inv_one_plus((cos_d - 1.0) - t0 * sin_d)  # cos lat = c0 (cos d - t0 sin d)
         s2 = sl * sl
         g0 = _G_EQUATOR * (1.0 + _K_SOMIGLIANA * s2) * inv_sw
-        g = g0 * (1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + _M - 2.0 * WGS84_F * s2) * h
-                  + 3.0 / WGS84_A**2 * h * h)
-        return EarthTerms(sin=sl, cos=cl, inv_rm_h=inv_rm_h, inv_rn_h=inv_rn_h,
-                          tan_rn_h=sl * inv_c * inv_rn_h, inv_rn_h_cos=inv_rn_h * inv_c, g=g)
+        g = g0 * (
+            1.0 - 2.0 / WGS84_A * (1.0 + WGS84_F + _M - 2.0 * WGS84_F * s2) * h + 3.0 / WGS84_A**2 * h * h
+        )
+        return EarthTerms(
+            sin=sl,
+            cos=cl,
+            inv_rm_h=inv_rm_h,
+            inv_rn_h=inv_rn_h,
+            tan_rn_h=sl * inv_c * inv_rn_h,
+            inv_rn_h_cos=inv_rn_h * inv_c,
+            g=g,
+        )
 
     return terms

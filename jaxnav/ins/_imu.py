@@ -24,8 +24,22 @@ import jax.numpy as jnp
 import jax.random as jr
 from jaxtyping import ArrayLike, Float, PRNGKeyArray
 
-__all__ = ["ImuErrorSpec", "IMU_PRESETS", "imu_preset", "simulate_imu_errors", "ImuErrors",
-           "gm_phi", "DEG", "DEG_PER_H", "MGAL", "PPM", "ARW_UNIT", "VRW_UNIT", "HOUR", "MG"]
+__all__ = [
+    "ImuErrorSpec",
+    "IMU_PRESETS",
+    "imu_preset",
+    "simulate_imu_errors",
+    "ImuErrors",
+    "gm_phi",
+    "DEG",
+    "DEG_PER_H",
+    "MGAL",
+    "PPM",
+    "ARW_UNIT",
+    "VRW_UNIT",
+    "HOUR",
+    "MG",
+]
 
 from .._units import DEG, DEG_PER_H, HOUR, MG, MGAL, PPM  # noqa: E402
 from .._units import DEG_PER_SQRT_H as ARW_UNIT  # noqa: E402  (deg/sqrt(h) -> rad/sqrt(s))
@@ -55,7 +69,8 @@ class ImuErrorSpec(eqx.Module):
     gs_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
     as_std: Float[ArrayLike, "3"] = eqx.field(converter=_vec3)
     corr_time: Float[ArrayLike, "4"] = eqx.field(
-        converter=lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (4,)))
+        converter=lambda x: jnp.broadcast_to(jnp.asarray(x, dtype=float), (4,))
+    )
     gb_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
     ab_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
     gs_turn_on: Float[ArrayLike, "3"] = eqx.field(converter=_vec3, default=0.0)
@@ -68,23 +83,32 @@ class ImuErrorSpec(eqx.Module):
         ``as_turn_on`` (ppm)."""
         units = dict(gb_turn_on=DEG_PER_H, ab_turn_on=MGAL, gs_turn_on=PPM, as_turn_on=PPM)
         extra = {k: jnp.asarray(v, dtype=float) * units[k] for k, v in turn_on.items()}
-        return cls(arw=jnp.asarray(arw, dtype=float) * ARW_UNIT,
-                   vrw=jnp.asarray(vrw, dtype=float) * VRW_UNIT,
-                   gb_std=jnp.asarray(gbstd, dtype=float) * DEG_PER_H,
-                   ab_std=jnp.asarray(abstd, dtype=float) * MGAL,
-                   gs_std=jnp.asarray(gsstd, dtype=float) * PPM,
-                   as_std=jnp.asarray(asstd, dtype=float) * PPM,
-                   corr_time=jnp.asarray(corrtime, dtype=float) * HOUR, **extra)
+        return cls(
+            arw=jnp.asarray(arw, dtype=float) * ARW_UNIT,
+            vrw=jnp.asarray(vrw, dtype=float) * VRW_UNIT,
+            gb_std=jnp.asarray(gbstd, dtype=float) * DEG_PER_H,
+            ab_std=jnp.asarray(abstd, dtype=float) * MGAL,
+            gs_std=jnp.asarray(gsstd, dtype=float) * PPM,
+            as_std=jnp.asarray(asstd, dtype=float) * PPM,
+            corr_time=jnp.asarray(corrtime, dtype=float) * HOUR,
+            **extra,
+        )
 
     def to_kfgins(self) -> dict:
         """The ``imunoise`` block in KF-GINS units (per-axis lists; corrtime in hours)."""
+
         def lst(x):
             return [float(v) for v in jnp.ravel(x)]
 
-        return dict(arw=lst(self.arw / ARW_UNIT), vrw=lst(self.vrw / VRW_UNIT),
-                    gbstd=lst(self.gb_std / DEG_PER_H), abstd=lst(self.ab_std / MGAL),
-                    gsstd=lst(self.gs_std / PPM), asstd=lst(self.as_std / PPM),
-                    corrtime=float(jnp.mean(self.corr_time)) / HOUR)
+        return dict(
+            arw=lst(self.arw / ARW_UNIT),
+            vrw=lst(self.vrw / VRW_UNIT),
+            gbstd=lst(self.gb_std / DEG_PER_H),
+            abstd=lst(self.ab_std / MGAL),
+            gsstd=lst(self.gs_std / PPM),
+            asstd=lst(self.as_std / PPM),
+            corrtime=float(jnp.mean(self.corr_time)) / HOUR,
+        )
 
     def total_std(self) -> Float[ArrayLike, "4 3"]:
         """Spread of ``(b_g, b_a, s_g, s_a)`` at the start of a run: turn-on constant and
@@ -97,8 +121,7 @@ class ImuErrorSpec(eqx.Module):
         """Standard deviations of the 18-dim noise ``[w_v, w_phi, w_gb, w_ab, w_gs, w_as]`` of
         the process model: ``Q = diag(noise_std()**2)``, in units per sqrt(s) for the white
         noises and stationary sigmas for the Gauss-Markov drivers."""
-        return jnp.concatenate([self.vrw, self.arw, self.gb_std, self.ab_std, self.gs_std,
-                                self.as_std])
+        return jnp.concatenate([self.vrw, self.arw, self.gb_std, self.ab_std, self.gs_std, self.as_std])
 
 
 def gm_phi(dt, corr_time):
@@ -110,19 +133,43 @@ IMU_PRESETS = {
     # The paper's Sec. 4 / Table 2 numbers for the ADIS16405. The correlation time is not given
     # in the paper; 1 h is KF-GINS's default. Scale factors as slowly varying Gauss-Markov
     # states with the quoted sigma (the paper's "white noise" SF cannot be estimated).
-    "adis16405": dict(arw=2.0, vrw=0.2, gbstd=0.007 * 3600.0, abstd=0.2 * MG / MGAL,
-                      gsstd=500.0, asstd=300.0, corrtime=1.0,
-                      gb_turn_on=3.0 * 3600.0, ab_turn_on=50.0 * MG / MGAL),
+    "adis16405": dict(
+        arw=2.0,
+        vrw=0.2,
+        gbstd=0.007 * 3600.0,
+        abstd=0.2 * MG / MGAL,
+        gsstd=500.0,
+        asstd=300.0,
+        corrtime=1.0,
+        gb_turn_on=3.0 * 3600.0,
+        ab_turn_on=50.0 * MG / MGAL,
+    ),
     # The same unit after a turn-on calibration: repeatability reduced to a residual.
-    "adis16405-calibrated": dict(arw=2.0, vrw=0.2, gbstd=0.007 * 3600.0, abstd=0.2 * MG / MGAL,
-                                 gsstd=500.0, asstd=300.0, corrtime=1.0,
-                                 gb_turn_on=0.05 * 3600.0, ab_turn_on=2.0 * MG / MGAL),
+    "adis16405-calibrated": dict(
+        arw=2.0,
+        vrw=0.2,
+        gbstd=0.007 * 3600.0,
+        abstd=0.2 * MG / MGAL,
+        gsstd=500.0,
+        asstd=300.0,
+        corrtime=1.0,
+        gb_turn_on=0.05 * 3600.0,
+        ab_turn_on=2.0 * MG / MGAL,
+    ),
     # The paper's numbers with only the gyro turn-on bias calibrated to a 0.05 deg/s residual
     # (the accelerometers keep their 50 mg): the variant of the Sec. 4 circle that comes close
     # to Table 1 (docs/results/reproductions.md).
-    "adis16405-gyro-calibrated": dict(arw=2.0, vrw=0.2, gbstd=0.007 * 3600.0, abstd=0.2 * MG / MGAL,
-                                      gsstd=500.0, asstd=300.0, corrtime=1.0,
-                                      gb_turn_on=0.05 * 3600.0, ab_turn_on=50.0 * MG / MGAL),
+    "adis16405-gyro-calibrated": dict(
+        arw=2.0,
+        vrw=0.2,
+        gbstd=0.007 * 3600.0,
+        abstd=0.2 * MG / MGAL,
+        gsstd=500.0,
+        asstd=300.0,
+        corrtime=1.0,
+        gb_turn_on=0.05 * 3600.0,
+        ab_turn_on=50.0 * MG / MGAL,
+    ),
     # An ideal IMU (for tests of the navigation equations).
     "perfect": dict(arw=0.0, vrw=0.0, gbstd=0.0, abstd=0.0, gsstd=0.0, asstd=0.0, corrtime=1.0),
 }
@@ -174,5 +221,4 @@ def simulate_imu_errors(key: PRNGKeyArray, spec: ImuErrorSpec, dtheta, dvel, dt)
     bg, ba, sg, sa = xs[:, 0], xs[:, 1], xs[:, 2], xs[:, 3]
     meas_th = (1.0 + sg) * dtheta + bg * dt[:, None] + spec.arw[None, :] * sq * noise[:, 0]
     meas_v = (1.0 + sa) * dvel + ba * dt[:, None] + spec.vrw[None, :] * sq * noise[:, 1]
-    return ImuErrors(dtheta=meas_th, dvel=meas_v, gyro_bias=bg, accel_bias=ba, gyro_scale=sg,
-                     accel_scale=sa)
+    return ImuErrors(dtheta=meas_th, dvel=meas_v, gyro_bias=bg, accel_bias=ba, gyro_scale=sg, accel_scale=sa)

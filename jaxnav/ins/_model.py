@@ -21,9 +21,21 @@ from ._rotation import _matvec, dcm_from_quat, rows
 from ._space import InsSpace
 from ._strapdown import RowsOf, strapdown_rows
 
-__all__ = ["ImuSample", "InsProcess", "RtkObservation", "STATE_DIM", "NOISE_DIM", "TANGENT_DIM",
-           "imu_samples", "ins_propagate", "compensate_increments", "ins_model",
-           "ins_observation", "initial_cov", "INS_NOISE_SCOPE"]
+__all__ = [
+    "ImuSample",
+    "InsProcess",
+    "RtkObservation",
+    "STATE_DIM",
+    "NOISE_DIM",
+    "TANGENT_DIM",
+    "imu_samples",
+    "ins_propagate",
+    "compensate_increments",
+    "ins_model",
+    "ins_observation",
+    "initial_cov",
+    "INS_NOISE_SCOPE",
+]
 
 #: The Gauss-Markov driving noise changes only the sensor-error states (``Model.noise_scope``).
 INS_NOISE_SCOPE = ((NOISE.gm.start, NOISE.gm.stop, STATE.sensor.start, STATE.sensor.stop),)
@@ -102,15 +114,24 @@ class InsProcess(eqx.Module):
         dth_p, dv_p = compensate_increments(col(u.dtheta_prev), col(u.dvel_prev), dt, bg, ba, sg, sa)
 
         if x.ndim > 1:  # points: whole arrays into the stages, rows taken inside (no copies)
-            vecs = (RowsOf(x, S.pos.start, 3), RowsOf(x, S.vel.start, 3), RowsOf(x, S.quat.start, 4),
-                    dth_p, dv_p, dth, dv)
+            vecs = (
+                RowsOf(x, S.pos.start, 3),
+                RowsOf(x, S.vel.start, 3),
+                RowsOf(x, S.quat.start, 4),
+                dth_p,
+                dv_p,
+                dth,
+                dv,
+            )
         else:  # one state (the EKF's Jacobians): its components, as the single-point step takes them
             vecs = tuple(rows(a) for a in (x[S.pos], x[S.vel], x[S.quat], dth_p, dv_p, dth, dv))
         pos, vel, q = strapdown_rows(*vecs, dt, earth)
         phi = gm_phi(dt, self.corr_time)
         gain = jnp.sqrt(1.0 - phi**2)
-        errs = (x[S.sensor].reshape((4, 3) + x.shape[1:]) * col(phi)[:, None]
-                + w[NOISE.gm].reshape((4, 3) + w.shape[1:]) * col(gain)[:, None])
+        errs = (
+            x[S.sensor].reshape((4, 3) + x.shape[1:]) * col(phi)[:, None]
+            + w[NOISE.gm].reshape((4, 3) + w.shape[1:]) * col(gain)[:, None]
+        )
         return jnp.concatenate([jnp.stack(pos + vel + q), errs.reshape((12,) + x.shape[1:])])
 
 
@@ -129,17 +150,20 @@ class RtkObservation(eqx.Module):
 
     def chart(self, pos: Float[ArrayLike, "3"]) -> Float[ArrayLike, "3"]:
         rm, rn = radii(self.ref[0])
-        return jnp.stack([(pos[0] - self.ref[0]) * (rm + self.ref[2]),
-                          (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
-                          -(pos[2] - self.ref[2])])
+        return jnp.stack(
+            [
+                (pos[0] - self.ref[0]) * (rm + self.ref[2]),
+                (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
+                -(pos[2] - self.ref[2]),
+            ]
+        )
 
     def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         """Geodetic antenna position (Eq. 7)."""
         pos = x[STATE.pos]
         l_n = _matvec(dcm_from_quat(x[STATE.quat]), self.lever_arm)
         rm, rn = radii(pos[0])
-        return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])),
-                                -l_n[2]])
+        return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -l_n[2]])
 
     def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         y = self.chart(self.antenna(x))
@@ -156,8 +180,9 @@ def imu_samples(dtheta, dvel, dt, noise_scale=None) -> ImuSample:
     sample is its own predecessor); ``noise_scale (N,)`` optional (:class:`ImuSample`)."""
     dth_p = jnp.concatenate([dtheta[:1], dtheta[:-1]])
     dv_p = jnp.concatenate([dvel[:1], dvel[:-1]])
-    return ImuSample(dtheta_prev=dth_p, dvel_prev=dv_p, dtheta=dtheta, dvel=dvel, dt=dt,
-                     noise_scale=noise_scale)
+    return ImuSample(
+        dtheta_prev=dth_p, dvel_prev=dv_p, dtheta=dtheta, dvel=dvel, dt=dt, noise_scale=noise_scale
+    )
 
 
 @eqx.filter_jit
@@ -173,10 +198,14 @@ def ins_propagate(process: InsProcess, x0: Float[ArrayLike, "22"], dtheta, dvel,
     return xs
 
 
-def ins_observation(lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
-                    R: ArrayLike | tuple = (0.05, 0.05, 0.10), gate: float | None = None,
-                    gate_reset: int | None = None, time_offset: ArrayLike | None = None
-                    ) -> Observation:
+def ins_observation(
+    lever_arm: ArrayLike | tuple,
+    ref: ArrayLike | tuple,
+    R: ArrayLike | tuple = (0.05, 0.05, 0.10),
+    gate: float | None = None,
+    gate_reset: int | None = None,
+    time_offset: ArrayLike | None = None,
+) -> Observation:
     """The RTK position fix (Eqs. 7-8) as an :class:`jaxnav.Observation` named ``"position"``:
     :class:`RtkObservation` with the lever arm [m] in the chart of ``ref``; ``R`` a covariance
     ``(3, 3)`` or standard deviations ``(3,)`` [m]; ``gate``/``gate_reset`` as for
@@ -185,16 +214,27 @@ def ins_observation(lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
     R = jnp.asarray(R, dtype=float)
     R = jnp.diag(R**2) if R.ndim == 1 else R
     tau = None if time_offset is None else jnp.asarray(time_offset, dtype=float)
-    return Observation(RtkObservation(lever_arm=jnp.asarray(lever_arm, dtype=float),
-                                      ref=jnp.asarray(ref, dtype=float), time_offset=tau), R,
-                       name="position",
-                       gate=gate, gate_reset=gate_reset)
+    return Observation(
+        RtkObservation(
+            lever_arm=jnp.asarray(lever_arm, dtype=float), ref=jnp.asarray(ref, dtype=float), time_offset=tau
+        ),
+        R,
+        name="position",
+        gate=gate,
+        gate_reset=gate_reset,
+    )
 
 
-def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike | tuple,
-              R: ArrayLike | tuple = (0.05, 0.05, 0.10), observations: tuple = (),
-              gate: float | None = None, gate_reset: int | None = None,
-              time_offset: ArrayLike | None = None) -> Model:
+def ins_model(
+    spec: ImuErrorSpec,
+    lever_arm: ArrayLike | tuple,
+    ref: ArrayLike | tuple,
+    R: ArrayLike | tuple = (0.05, 0.05, 0.10),
+    observations: tuple = (),
+    gate: float | None = None,
+    gate_reset: int | None = None,
+    time_offset: ArrayLike | None = None,
+) -> Model:
     """The paper's 22-state model as a :class:`jaxnav.Model` on :class:`InsSpace`: process
     :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)`` (Eq. 5, non-additive noise) and
     the RTK position observation (:func:`ins_observation`; per-epoch ``Rs`` override ``R``),
@@ -203,8 +243,12 @@ def ins_model(spec: ImuErrorSpec, lever_arm: ArrayLike | tuple, ref: ArrayLike |
     ``gate`` the position observation is gated (it is then ``model.observations[0]``; without,
     it is also ``model.h``/``model.R``). ``time_offset`` [s]: see :class:`RtkObservation`."""
     pos = ins_observation(lever_arm, ref, R, gate, gate_reset, time_offset)
-    process = dict(f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
-                   Q=jnp.diag(spec.noise_std() ** 2), space=InsSpace(), noise_scope=INS_NOISE_SCOPE)
+    process = dict(
+        f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
+        Q=jnp.diag(spec.noise_std() ** 2),
+        space=InsSpace(),
+        noise_scope=INS_NOISE_SCOPE,
+    )
     if gate is None:
         return Model(h=pos.h, R=pos.R, observations=observations, **process)
     return Model(observations=(pos, *observations), **process)
@@ -214,6 +258,8 @@ def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Ar
     """``P0 (21, 21)`` in the tangent layout (:data:`TANGENT`) from per-axis standard
     deviations (SI, attitude in rad; the attitude spread is used as the navigation-frame
     rotation-vector spread)."""
-    parts = [jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,)) for v in
-             (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)]
+    parts = [
+        jnp.broadcast_to(jnp.asarray(v, dtype=float), (3,))
+        for v in (pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std)
+    ]
     return jnp.diag(jnp.concatenate(parts) ** 2)

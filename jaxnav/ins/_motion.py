@@ -70,15 +70,41 @@ from .._units import DEG
 from ._rotation import dcm_from_euler
 from ._trajectory import AbstractTrajectory, smoothstep, smoothstep_integral
 
-__all__ = ["MotionDef", "NavTrajectory", "load_motion_def", "load_nav_trajectory", "load_trajectory",
-           "MOTION_COLUMNS", "MOTION_INITIAL_COLUMNS", "MOTION_SEMANTICS", "GIS_MOBILITY",
-           "GisMotion"]
+__all__ = [
+    "MotionDef",
+    "NavTrajectory",
+    "load_motion_def",
+    "load_nav_trajectory",
+    "load_trajectory",
+    "MOTION_COLUMNS",
+    "MOTION_INITIAL_COLUMNS",
+    "MOTION_SEMANTICS",
+    "GIS_MOBILITY",
+    "GisMotion",
+]
 
-MOTION_INITIAL_COLUMNS = ("ini lat (deg)", "ini lon (deg)", "ini alt (m)", "ini vx_body (m/s)",
-                          "ini vy_body (m/s)", "ini vz_body (m/s)", "ini yaw (deg)", "ini pitch (deg)",
-                          "ini roll (deg)")
-MOTION_COLUMNS = ("command type", "yaw (deg)", "pitch (deg)", "roll (deg)", "vx_body (m/s)",
-                  "vy_body (m/s)", "vz_body (m/s)", "command duration (s)", "GPS visibility")
+MOTION_INITIAL_COLUMNS = (
+    "ini lat (deg)",
+    "ini lon (deg)",
+    "ini alt (m)",
+    "ini vx_body (m/s)",
+    "ini vy_body (m/s)",
+    "ini vz_body (m/s)",
+    "ini yaw (deg)",
+    "ini pitch (deg)",
+    "ini roll (deg)",
+)
+MOTION_COLUMNS = (
+    "command type",
+    "yaw (deg)",
+    "pitch (deg)",
+    "roll (deg)",
+    "vx_body (m/s)",
+    "vy_body (m/s)",
+    "vz_body (m/s)",
+    "command duration (s)",
+    "GPS visibility",
+)
 
 
 class MotionDef(AbstractTrajectory):
@@ -235,8 +261,10 @@ def _is_header(row: _Row) -> bool:
 
 def _numbers(path: str, row: _Row, names) -> np.ndarray:
     if len(row.tokens) != len(names):
-        raise ValueError(f"{path} line {row.line}: expected {len(names)} comma-separated fields "
-                         f"({', '.join(names)}); got {len(row.tokens)}.")
+        raise ValueError(
+            f"{path} line {row.line}: expected {len(names)} comma-separated fields "
+            f"({', '.join(names)}); got {len(row.tokens)}."
+        )
     out = []
     for j, (tok, name) in enumerate(zip(row.tokens, names)):
         try:
@@ -244,8 +272,9 @@ def _numbers(path: str, row: _Row, names) -> np.ndarray:
         except ValueError:
             v = float("nan")
         if not np.isfinite(v):
-            raise ValueError(f"{path} line {row.line}, column {j + 1} ({name}): expected a finite "
-                             f"number; got {tok!r}.")
+            raise ValueError(
+                f"{path} line {row.line}, column {j + 1} ({name}): expected a finite number; got {tok!r}."
+            )
         out.append(v)
     return np.asarray(out)
 
@@ -275,36 +304,51 @@ def _read(path: str):
     ini_row, rest = rows[0], rows[1:]
     ini = _numbers(path, ini_row, MOTION_INITIAL_COLUMNS)
     if abs(ini[0]) >= 90.0:
-        raise ValueError(f"{path} line {ini_row.line}, column 1 (ini lat (deg)): expected a latitude "
-                         f"in (-90, 90); got {ini[0]:g}.")
+        raise ValueError(
+            f"{path} line {ini_row.line}, column 1 (ini lat (deg)): expected a latitude "
+            f"in (-90, 90); got {ini[0]:g}."
+        )
     if rest and _is_header(rest[0]):
         rest = rest[1:]
     if not rest:
-        raise ValueError(f"{path}: no motion commands after line {ini_row.line} "
-                         f"(expected rows of {', '.join(MOTION_COLUMNS)}).")
+        raise ValueError(
+            f"{path}: no motion commands after line {ini_row.line} "
+            f"(expected rows of {', '.join(MOTION_COLUMNS)})."
+        )
     scale = np.array([DEG, DEG, DEG, 1.0, 1.0, 1.0])
     commands = []
     for row in rest:
         v = _numbers(path, row, MOTION_COLUMNS)
         kind, d, vis = v[0], v[7], v[8]
         if kind not in (1, 2, 3, 4, 5):
-            raise ValueError(f"{path} line {row.line}, column 1 (command type): expected 1, 2, 3, 4 "
-                             f"or 5; got {row.tokens[0]!r}.")
+            raise ValueError(
+                f"{path} line {row.line}, column 1 (command type): expected 1, 2, 3, 4 "
+                f"or 5; got {row.tokens[0]!r}."
+            )
         if not d > 0:
-            raise ValueError(f"{path} line {row.line}, column 8 (command duration (s)): expected a "
-                             f"duration > 0 s; got {row.tokens[7]!r}.")
+            raise ValueError(
+                f"{path} line {row.line}, column 8 (command duration (s)): expected a "
+                f"duration > 0 s; got {row.tokens[7]!r}."
+            )
         if vis not in (0, 1):
-            raise ValueError(f"{path} line {row.line}, column 9 (GPS visibility): expected 0 or 1; "
-                             f"got {row.tokens[8]!r}.")
+            raise ValueError(
+                f"{path} line {row.line}, column 9 (GPS visibility): expected 0 or 1; got {row.tokens[8]!r}."
+            )
         commands.append(_Command(row.line, int(kind), v[1:7] * scale, float(d), bool(vis)))
     c0 = np.concatenate([ini[6:9] * DEG, ini[3:6]])  # yaw, pitch, roll [rad], v_b [m/s]
     origin = (float(ini[0] * DEG), float(ini[1] * DEG), float(ini[2]))
     return origin, c0, commands
 
 
-def load_motion_def(path: str | os.PathLike[str], ramp: float = 1.0, *,
-                    semantics: str = "jaxnav", imu_rate: float | None = None,
-                    mobility=GIS_MOBILITY, complete_final_ramp: bool = True) -> AbstractTrajectory:
+def load_motion_def(
+    path: str | os.PathLike[str],
+    ramp: float = 1.0,
+    *,
+    semantics: str = "jaxnav",
+    imu_rate: float | None = None,
+    mobility=GIS_MOBILITY,
+    complete_final_ramp: bool = True,
+) -> AbstractTrajectory:
     """Read a motion-definition CSV (module docstring) into a trajectory.
 
     Args:
@@ -335,17 +379,20 @@ def load_motion_def(path: str | os.PathLike[str], ramp: float = 1.0, *,
     if not Path(path).is_file():
         raise FileNotFoundError(f"motion definition {path}: no such file.")
     if semantics not in SEMANTICS:
-        raise ValueError(f"load_motion_def(semantics={semantics!r}): expected one of "
-                         f"{', '.join(SEMANTICS)}.")
+        raise ValueError(f"load_motion_def(semantics={semantics!r}): expected one of {', '.join(SEMANTICS)}.")
     origin, c0, commands = _read(path)
     if semantics == "gnss-ins-sim":
         if imu_rate is None or not imu_rate > 0:
-            raise ValueError(f"{path}: gnss-ins-sim semantics need the simulation rate "
-                             f"(imu_rate > 0 Hz); got {imu_rate!r}.")
+            raise ValueError(
+                f"{path}: gnss-ins-sim semantics need the simulation rate "
+                f"(imu_rate > 0 Hz); got {imu_rate!r}."
+            )
         mob = tuple(float(m) for m in mobility)
         if len(mob) != 3 or not all(m > 0 for m in mob):
-            raise ValueError(f"load_motion_def(mobility={mobility!r}): expected three positive "
-                             "limits (m/s^2, rad/s^2, rad/s).")
+            raise ValueError(
+                f"load_motion_def(mobility={mobility!r}): expected three positive "
+                "limits (m/s^2, rad/s^2, rad/s)."
+            )
         return gis_motion(origin, c0, commands, float(imu_rate), mob, path)
     if not ramp > 0:
         raise ValueError(f"load_motion_def(ramp={ramp}): the ramp must be > 0 s.")
@@ -357,8 +404,9 @@ def load_motion_def(path: str | os.PathLike[str], ramp: float = 1.0, *,
             delta = cmd * d
         else:
             absolute_att, absolute_vel = kind in (2, 4), kind in (2, 5)
-            delta = np.concatenate([cmd[:3] - c[:3] if absolute_att else cmd[:3],
-                                    cmd[3:] - c[3:] if absolute_vel else cmd[3:]])
+            delta = np.concatenate(
+                [cmd[:3] - c[:3] if absolute_att else cmd[:3], cmd[3:] - c[3:] if absolute_vel else cmd[3:]]
+            )
         c = c + delta
         starts.append(t)
         lengths.append(d)
@@ -370,11 +418,20 @@ def load_motion_def(path: str | os.PathLike[str], ramp: float = 1.0, *,
         t += ramp  # the last rate's ramp-out ends inside the trajectory
     deltas = np.stack(deltas)
     base = np.concatenate([np.zeros((1, 6)), np.cumsum(deltas, axis=0)[:-1]])
-    return MotionDef(origin=origin, duration=float(t), c0=jnp.asarray(c0),
-                     t_start=jnp.asarray(starts), length=jnp.asarray(lengths),
-                     is_rate=jnp.asarray(rates), delta=jnp.asarray(deltas), base=jnp.asarray(base),
-                     visible=tuple(visible), ramp=float(ramp),
-                     window=_window(starts, lengths, rates, ramp), source=path)
+    return MotionDef(
+        origin=origin,
+        duration=float(t),
+        c0=jnp.asarray(c0),
+        t_start=jnp.asarray(starts),
+        length=jnp.asarray(lengths),
+        is_rate=jnp.asarray(rates),
+        delta=jnp.asarray(deltas),
+        base=jnp.asarray(base),
+        visible=tuple(visible),
+        ramp=float(ramp),
+        window=_window(starts, lengths, rates, ramp),
+        source=path,
+    )
 
 
 # ---- gnss-ins-sim semantics -----------------------------------------------------------------------
@@ -439,9 +496,15 @@ class GisMotion(AbstractTrajectory):
 
     def interval(self, k, dt):
         k = jnp.asarray(k).astype(int)
-        return _GisPiece(origin=self.origin, duration=self.duration, t0=k.astype(float) / self.rate_hz,
-                         att=self.att[k], att_dot=self.att_dot[k], vel=self.vel_b[k],
-                         vel_dot=self.vel_dot[k])
+        return _GisPiece(
+            origin=self.origin,
+            duration=self.duration,
+            t0=k.astype(float) / self.rate_hz,
+            att=self.att[k],
+            att_dot=self.att_dot[k],
+            vel=self.vel_b[k],
+            vel_dot=self.vel_dot[k],
+        )
 
     def _piece(self, t):
         n = self.att_dot.shape[0]
@@ -494,8 +557,11 @@ def _gis_steps(c0, kinds, cmds, counts, visible, dt, mobility, n_max: int):
         vel_dot_t = jnp.clip((vel_filt_t - vel) / dt, -max_acc, max_acc)
         dd = jnp.clip(GIS_KP * (att_com - att) - GIS_KD * att_dot, -max_dw, max_dw)
         att_dot_t = jnp.clip(att_dot + dd * dt, -max_w, max_w)
-        complete = (~is_rate & (jnp.linalg.norm(att - att_com) < GIS_ATT_TOL)
-                    & (jnp.linalg.norm(vel - vel_com) < GIS_VEL_TOL))
+        complete = (
+            ~is_rate
+            & (jnp.linalg.norm(att - att_com) < GIS_ATT_TOL)
+            & (jnp.linalg.norm(vel - vel_com) < GIS_VEL_TOL)
+        )
         n_att_dot = jnp.where(is_rate, att_dot_r, att_dot_t)
         n_vel_dot = jnp.where(is_rate, vel_dot_r, vel_dot_t)
         n_vel_filt = jnp.where(is_rate, vel_filt, vel_filt_t)
@@ -506,13 +572,22 @@ def _gis_steps(c0, kinds, cmds, counts, visible, dt, mobility, n_max: int):
         done = complete | (m <= 0)
         n_att_dot = jnp.where(complete, z3, n_att_dot)  # a completed command stops its rates
         n_vel_dot = jnp.where(complete, z3, n_vel_dot)
-        new = (jnp.where(done, i + 1, i), m, done, n_att, n_att_dot, n_vel, n_vel_dot, att_com,
-               vel_com, n_vel_filt)
+        new = (
+            jnp.where(done, i + 1, i),
+            m,
+            done,
+            n_att,
+            n_att_dot,
+            n_vel,
+            n_vel_dot,
+            att_com,
+            vel_com,
+            n_vel_filt,
+        )
         carry = jax.tree.map(lambda x, y: jnp.where(active, x, y), new, carry)
         return carry, out
 
-    init = (jnp.asarray(0), jnp.asarray(0), jnp.asarray(True), c0[:3], z3, c0[3:], z3, c0[:3],
-            c0[3:], c0[3:])
+    init = (jnp.asarray(0), jnp.asarray(0), jnp.asarray(True), c0[:3], z3, c0[3:], z3, c0[:3], c0[3:], c0[3:])
     _, outs = jax.lax.scan(step, init, None, length=n_max)
     return outs
 
@@ -523,25 +598,41 @@ def gis_motion(origin, c0, commands, rate_hz: float, mobility, source: str) -> G
     counts = np.array([round(c.duration * rate_hz) for c in commands], dtype=int)
     keep = counts > 0
     if not np.any(keep):
-        raise ValueError(f"{source}: every command is shorter than half a simulation step "
-                         f"(1/{rate_hz:g} s); nothing to simulate.")
+        raise ValueError(
+            f"{source}: every command is shorter than half a simulation step "
+            f"(1/{rate_hz:g} s); nothing to simulate."
+        )
     idx = np.flatnonzero(keep)
     kinds = np.array([commands[i].kind for i in idx])
     cmds = np.stack([commands[i].cmd for i in idx])
     vis = np.array([commands[i].visible for i in idx])
     n_max = int(counts.sum())
     att, att_dot, vel, vel_dot, step_vis, step_cmd, ran = _gis_steps(
-        jnp.asarray(c0), jnp.asarray(kinds), jnp.asarray(cmds), jnp.asarray(counts[keep]),
-        jnp.asarray(vis), 1.0 / rate_hz, jnp.asarray(mobility), n_max)
+        jnp.asarray(c0),
+        jnp.asarray(kinds),
+        jnp.asarray(cmds),
+        jnp.asarray(counts[keep]),
+        jnp.asarray(vis),
+        1.0 / rate_hz,
+        jnp.asarray(mobility),
+        n_max,
+    )
     n = int(np.sum(np.asarray(ran)))
     dt = 1.0 / rate_hz
     att_end = att[n - 1] + att_dot[n - 1] * dt
     vel_end = vel[n - 1] + vel_dot[n - 1] * dt
-    return GisMotion(origin=origin, duration=n * dt,
-                     att=jnp.concatenate([att[:n], att_end[None]]), att_dot=att_dot[:n],
-                     vel_b=jnp.concatenate([vel[:n], vel_end[None]]), vel_dot=vel_dot[:n],
-                     step_visible=step_vis[:n], step_command=jnp.asarray(idx)[step_cmd[:n]],
-                     rate_hz=float(rate_hz), source=source)
+    return GisMotion(
+        origin=origin,
+        duration=n * dt,
+        att=jnp.concatenate([att[:n], att_end[None]]),
+        att_dot=att_dot[:n],
+        vel_b=jnp.concatenate([vel[:n], vel_end[None]]),
+        vel_dot=vel_dot[:n],
+        step_visible=step_vis[:n],
+        step_command=jnp.asarray(idx)[step_cmd[:n]],
+        rate_hz=float(rate_hz),
+        source=source,
+    )
 
 
 # ---- KF-GINS .nav truth ---------------------------------------------------------------------------
@@ -570,9 +661,16 @@ def load_nav_trajectory(path: str | os.PathLike[str]) -> NavTrajectory:
     spline = CubicSpline(knots, values, axis=0, bc_type="not-a-knot")
     coef = np.moveaxis(spline.c, 1, 0)  # (4, K-1, 6) -> (K-1, 4, 6)
     pos = np.stack([nav.lat_rad, nav.lon_rad, nav.h], axis=1)
-    return NavTrajectory(origin=tuple(float(v) for v in pos[0]), duration=float(knots[-1]),
-                         knots=jnp.asarray(knots), coef=jnp.asarray(coef), pos=jnp.asarray(pos),
-                         t0_sow=float(nav.t[0]), week=int(nav.week[0]), source=path)
+    return NavTrajectory(
+        origin=tuple(float(v) for v in pos[0]),
+        duration=float(knots[-1]),
+        knots=jnp.asarray(knots),
+        coef=jnp.asarray(coef),
+        pos=jnp.asarray(pos),
+        t0_sow=float(nav.t[0]),
+        week=int(nav.week[0]),
+        source=path,
+    )
 
 
 @functools.lru_cache(maxsize=16)
@@ -583,8 +681,13 @@ def _load_cached(path: str, mtime_ns: int, size: int, semantics: str, imu_rate, 
     return load_motion_def(path, semantics=semantics, imu_rate=imu_rate, mobility=mobility)
 
 
-def load_trajectory(path: str | os.PathLike[str], *, semantics: str = "jaxnav",
-                    imu_rate: float | None = None, mobility=GIS_MOBILITY) -> AbstractTrajectory:
+def load_trajectory(
+    path: str | os.PathLike[str],
+    *,
+    semantics: str = "jaxnav",
+    imu_rate: float | None = None,
+    mobility=GIS_MOBILITY,
+) -> AbstractTrajectory:
     """A motion definition (``.csv`` or any other suffix; ``semantics``, ``imu_rate`` and
     ``mobility`` as :func:`load_motion_def`) or a KF-GINS truth (``.nav``), read once per file
     version (cached on the path, modification time, size and those arguments)."""
@@ -594,5 +697,4 @@ def load_trajectory(path: str | os.PathLike[str], *, semantics: str = "jaxnav",
     except FileNotFoundError:
         raise FileNotFoundError(f"trajectory file {path}: no such file.") from None
     rate = None if semantics == "jaxnav" or imu_rate is None else float(imu_rate)
-    return _load_cached(path, st.st_mtime_ns, st.st_size, semantics, rate,
-                        tuple(float(m) for m in mobility))
+    return _load_cached(path, st.st_mtime_ns, st.st_size, semantics, rate, tuple(float(m) for m in mobility))

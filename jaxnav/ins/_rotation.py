@@ -16,9 +16,19 @@ from jaxtyping import ArrayLike, Float
 from .._fastmath import atan2, sincos
 
 __all__ = [
-    "quat_mul", "quat_conj", "quat_normalize", "quat_rotate", "dcm_from_quat", "quat_from_dcm",
-    "euler_from_dcm", "dcm_from_euler", "quat_from_euler", "euler_from_quat", "rotvec_to_quat",
-    "quat_to_rotvec", "skew",
+    "quat_mul",
+    "quat_conj",
+    "quat_normalize",
+    "quat_rotate",
+    "dcm_from_quat",
+    "quat_from_dcm",
+    "euler_from_dcm",
+    "dcm_from_euler",
+    "quat_from_euler",
+    "euler_from_quat",
+    "rotvec_to_quat",
+    "quat_to_rotvec",
+    "skew",
 ]
 
 Quat = Float[ArrayLike, "4"]
@@ -93,9 +103,11 @@ def _rquat_normalize(q):
 def _rdcm(q):
     """:func:`dcm_from_quat` on rows: the three rows of ``C_b^n``."""
     a, b, c, d = q
-    return ((a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)),
-            (2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)),
-            (2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d))
+    return (
+        (a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)),
+        (2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)),
+        (2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d),
+    )
 
 
 def _rrotvec_to_quat(phi):
@@ -173,17 +185,13 @@ def quat_from_dcm(C: Mat3) -> Quat:
         return jnp.sqrt(jnp.maximum(x, 1e-30))
 
     s0 = 2.0 * sq(1.0 + tr)
-    q_a = jnp.array([0.25 * s0, (C[2, 1] - C[1, 2]) / s0, (C[0, 2] - C[2, 0]) / s0,
-                     (C[1, 0] - C[0, 1]) / s0])
+    q_a = jnp.array([0.25 * s0, (C[2, 1] - C[1, 2]) / s0, (C[0, 2] - C[2, 0]) / s0, (C[1, 0] - C[0, 1]) / s0])
     s1 = 2.0 * sq(1.0 + C[0, 0] - C[1, 1] - C[2, 2])
-    q_b = jnp.array([(C[2, 1] - C[1, 2]) / s1, 0.25 * s1, (C[0, 1] + C[1, 0]) / s1,
-                     (C[0, 2] + C[2, 0]) / s1])
+    q_b = jnp.array([(C[2, 1] - C[1, 2]) / s1, 0.25 * s1, (C[0, 1] + C[1, 0]) / s1, (C[0, 2] + C[2, 0]) / s1])
     s2 = 2.0 * sq(1.0 + C[1, 1] - C[0, 0] - C[2, 2])
-    q_c = jnp.array([(C[0, 2] - C[2, 0]) / s2, (C[0, 1] + C[1, 0]) / s2, 0.25 * s2,
-                     (C[1, 2] + C[2, 1]) / s2])
+    q_c = jnp.array([(C[0, 2] - C[2, 0]) / s2, (C[0, 1] + C[1, 0]) / s2, 0.25 * s2, (C[1, 2] + C[2, 1]) / s2])
     s3 = 2.0 * sq(1.0 + C[2, 2] - C[0, 0] - C[1, 1])
-    q_d = jnp.array([(C[1, 0] - C[0, 1]) / s3, (C[0, 2] + C[2, 0]) / s3,
-                     (C[1, 2] + C[2, 1]) / s3, 0.25 * s3])
+    q_d = jnp.array([(C[1, 0] - C[0, 1]) / s3, (C[0, 2] + C[2, 0]) / s3, (C[1, 2] + C[2, 1]) / s3, 0.25 * s3])
     q = jnp.stack([q_a, q_b, q_c, q_d])[i]
     return quat_normalize(q)
 
@@ -193,11 +201,13 @@ def dcm_from_euler(euler: Vec3) -> Mat3:
     """``C_b^n = R_z(yaw) R_y(pitch) R_x(roll)`` from ``[roll, pitch, yaw]`` (Groves Eq. 2.22)."""
     r, p, y = euler[0], euler[1], euler[2]
     cr, sr, cp, sp, cy, sy = jnp.cos(r), jnp.sin(r), jnp.cos(p), jnp.sin(p), jnp.cos(y), jnp.sin(y)
-    return jnp.array([
-        [cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy],
-        [cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy],
-        [-sp, sr * cp, cr * cp],
-    ])
+    return jnp.array(
+        [
+            [cp * cy, -cr * sy + sr * sp * cy, sr * sy + cr * sp * cy],
+            [cp * sy, cr * cy + sr * sp * sy, -sr * cy + cr * sp * sy],
+            [-sp, sr * cp, cr * cp],
+        ]
+    )
 
 
 @jax.jit
@@ -216,12 +226,14 @@ def quat_from_euler(euler: Vec3) -> Quat:
     """``q_b^n`` from ``[roll, pitch, yaw]`` (product of the three axis quaternions)."""
     hr, hp, hy = 0.5 * euler[0], 0.5 * euler[1], 0.5 * euler[2]
     cr, sr, cp, sp, cy, sy = jnp.cos(hr), jnp.sin(hr), jnp.cos(hp), jnp.sin(hp), jnp.cos(hy), jnp.sin(hy)
-    q = jnp.stack([
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ])
+    q = jnp.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
     return quat_normalize(q)
 
 

@@ -13,8 +13,14 @@ from ._imu import ImuErrors, ImuErrorSpec, simulate_imu_errors
 from ._model import RtkObservation
 from ._trajectory import AbstractTrajectory, TruthData, simulate_truth
 
-__all__ = ["RtkFixes", "simulate_rtk", "SimulatedDataset", "simulate_dataset", "RTK_STD",
-           "simulate_sensor_draws"]
+__all__ = [
+    "RtkFixes",
+    "simulate_rtk",
+    "SimulatedDataset",
+    "simulate_dataset",
+    "RTK_STD",
+    "simulate_sensor_draws",
+]
 
 RTK_STD = (0.05, 0.05, 0.10)  # paper Sec. 4: N, E, D standard deviations [m]
 
@@ -27,8 +33,14 @@ class RtkFixes(eqx.Module):
     std: Float[ArrayLike, "M 3"]
 
 
-def simulate_rtk(key: PRNGKeyArray, truth: TruthData, lever_arm, rate_hz: float = 1.0,
-                 std=RTK_STD, imu_rate: float | None = None) -> RtkFixes:
+def simulate_rtk(
+    key: PRNGKeyArray,
+    truth: TruthData,
+    lever_arm,
+    rate_hz: float = 1.0,
+    std=RTK_STD,
+    imu_rate: float | None = None,
+) -> RtkFixes:
     """Fixes at ``rate_hz`` (on IMU sample times, from ``t = 1/rate_hz``), white NED noise.
 
     The noise is drawn in metres in the local NED frame of each fix and mapped to geodetic
@@ -63,10 +75,17 @@ class SimulatedDataset(eqx.Module):
     lever_arm: Float[ArrayLike, "3"]
 
 
-def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuErrorSpec,
-                     imu_rate: float = 50.0, gnss_rate: float = 1.0, lever_arm=(0.0, 0.0, -0.3),
-                     rtk_std=RTK_STD, duration: float | None = None,
-                     truth: TruthData | None = None) -> SimulatedDataset:
+def simulate_dataset(
+    key: PRNGKeyArray,
+    traj: AbstractTrajectory,
+    spec: ImuErrorSpec,
+    imu_rate: float = 50.0,
+    gnss_rate: float = 1.0,
+    lever_arm=(0.0, 0.0, -0.3),
+    rtk_std=RTK_STD,
+    duration: float | None = None,
+    truth: TruthData | None = None,
+) -> SimulatedDataset:
     """Simulate one run: exact increments of ``traj``, IMU errors of ``spec``, RTK fixes.
 
     ``truth`` may be passed to reuse one trajectory integration across many seeds (the
@@ -74,10 +93,16 @@ def simulate_dataset(key: PRNGKeyArray, traj: AbstractTrajectory, spec: ImuError
     """
     if truth is None:
         truth = simulate_truth(traj, imu_rate, duration=duration)
-    imu, rtk = _draw(key, spec, truth, jnp.asarray(lever_arm, dtype=float),
-                     jnp.asarray(rtk_std, dtype=float), float(gnss_rate), float(imu_rate))
-    return SimulatedDataset(truth=truth, imu=imu, rtk=rtk,
-                            lever_arm=jnp.asarray(lever_arm, dtype=float))
+    imu, rtk = _draw(
+        key,
+        spec,
+        truth,
+        jnp.asarray(lever_arm, dtype=float),
+        jnp.asarray(rtk_std, dtype=float),
+        float(gnss_rate),
+        float(imu_rate),
+    )
+    return SimulatedDataset(truth=truth, imu=imu, rtk=rtk, lever_arm=jnp.asarray(lever_arm, dtype=float))
 
 
 @eqx.filter_jit
@@ -90,9 +115,15 @@ def _draw(key, spec, truth, lever_arm, rtk_std, gnss_rate: float, imu_rate: floa
     return imu, rtk
 
 
-def simulate_sensor_draws(keys: Key[Array, " R"], truth: TruthData, spec: ImuErrorSpec,
-                          imu_rate: float = 50.0, gnss_rate: float = 1.0,
-                          lever_arm=(0.0, 0.0, -0.3), rtk_std=RTK_STD) -> tuple[ImuErrors, RtkFixes]:
+def simulate_sensor_draws(
+    keys: Key[Array, " R"],
+    truth: TruthData,
+    spec: ImuErrorSpec,
+    imu_rate: float = 50.0,
+    gnss_rate: float = 1.0,
+    lever_arm=(0.0, 0.0, -0.3),
+    rtk_std=RTK_STD,
+) -> tuple[ImuErrors, RtkFixes]:
     """Monte-Carlo sensor draws on one truth: the IMU errors and RTK fixes of every key in
     ``keys`` (shape ``(R,)``), vmapped over the keys (one compiled program; leading axis ``R``).
     Draw ``r`` equals :func:`simulate_dataset` with ``keys[r]`` on the same truth."""

@@ -96,11 +96,13 @@ class InsSpace(AbstractStateSpace):
 
     def __check_init__(self):
         if self.position_mean not in ("chart", "ecef"):
-            raise ValueError(f"InsSpace(position_mean=...) must be 'chart' or 'ecef'; got "
-                             f"{self.position_mean!r}.")
+            raise ValueError(
+                f"InsSpace(position_mean=...) must be 'chart' or 'ecef'; got {self.position_mean!r}."
+            )
         if self.quat_mean not in ("newton", "iterative"):
-            raise ValueError(f"InsSpace(quat_mean=...) must be 'newton' or 'iterative'; got "
-                             f"{self.quat_mean!r}.")
+            raise ValueError(
+                f"InsSpace(quat_mean=...) must be 'newton' or 'iterative'; got {self.quat_mean!r}."
+            )
 
     def tangent_dim(self, n: int) -> int:
         if n != 22:
@@ -111,16 +113,21 @@ class InsSpace(AbstractStateSpace):
         S, D = STATE, TANGENT
         pos = x[S.pos]
         rm, rn = radii(pos[0])
-        new_pos = pos + jnp.stack([dx[0] / (rm + pos[2]),
-                                   dx[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -dx[2]])
+        new_pos = pos + jnp.stack([dx[0] / (rm + pos[2]), dx[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -dx[2]])
         q = quat_normalize(quat_mul(rotvec_to_quat(dx[D.att]), x[S.quat]))
         return jnp.concatenate([new_pos, x[S.vel] + dx[D.vel], q, x[S.sensor] + dx[D.sensor]])
 
     def difference(self, y, x):
         S = STATE
         phi = quat_to_rotvec(quat_mul(y[S.quat], quat_conj(x[S.quat])))
-        return jnp.concatenate([_position_offsets(y[None, S.pos], x[S.pos])[0], y[S.vel] - x[S.vel],
-                                phi, y[S.sensor] - x[S.sensor]])
+        return jnp.concatenate(
+            [
+                _position_offsets(y[None, S.pos], x[S.pos])[0],
+                y[S.vel] - x[S.vel],
+                phi,
+                y[S.sensor] - x[S.sensor],
+            ]
+        )
 
     def retract_points(self, x, dX):
         return self.retract_columns(x, dX.T).T
@@ -131,13 +138,15 @@ class InsSpace(AbstractStateSpace):
         S, D = STATE, TANGENT
         pos = x[S.pos]
         rm, rn = radii(pos[0])
-        new_pos = jnp.stack([pos[0] + d[0] / (rm + pos[2]),
-                             pos[1] + d[1] / ((rn + pos[2]) * jnp.cos(pos[0])), pos[2] - d[2]])
+        new_pos = jnp.stack(
+            [pos[0] + d[0] / (rm + pos[2]), pos[1] + d[1] / ((rn + pos[2]) * jnp.cos(pos[0])), pos[2] - d[2]]
+        )
         xq = rows(x[S.quat])
         qa = stage(_rrotvec_to_quat, rows(d[D.att]))
         q = stage(lambda a: _rquat_normalize(_rquat_mul(a, xq)), qa)
-        return jnp.concatenate([new_pos, x[S.vel][:, None] + d[D.vel], jnp.stack(q),
-                                x[S.sensor][:, None] + d[D.sensor]])
+        return jnp.concatenate(
+            [new_pos, x[S.vel][:, None] + d[D.vel], jnp.stack(q), x[S.sensor][:, None] + d[D.sensor]]
+        )
 
     def difference_points(self, Y, x):
         return self.difference_columns(Y.T, x).T
@@ -178,9 +187,16 @@ class InsSpace(AbstractStateSpace):
         # Only where the remainder is round-off: |d| below _MEAN_LOG_STEP for every run of the
         # batch (an unbatched predicate, so one branch runs), else the exact logarithms.
         small = all_of(jax.lax.stop_gradient(d @ d) < _MEAN_LOG_STEP**2)
-        att = jax.lax.cond(small, lambda phi, c, d, Xq, mq: jnp.stack(_shift_logs(phi, c, rows(d))),
-                           lambda phi, c, d, Xq, mq: _attitude_differences(Xq, mq),
-                           phi, c, d, X[S.quat], m[S.quat])
+        att = jax.lax.cond(
+            small,
+            lambda phi, c, d, Xq, mq: jnp.stack(_shift_logs(phi, c, rows(d))),
+            lambda phi, c, d, Xq, mq: _attitude_differences(Xq, mq),
+            phi,
+            c,
+            d,
+            X[S.quat],
+            m[S.quat],
+        )
         return m, _differences_with(X, m, att)
 
     def _mean_columns(self, X, w):
@@ -193,8 +209,7 @@ class InsSpace(AbstractStateSpace):
         lon0 = X[1, 0]
         ref = X[S.quat, jnp.argmax(w)]
         sign = jnp.where(_rdot(rows(X[S.quat]), rows(ref)) < 0, -1.0, 1.0)
-        Xa = jnp.concatenate([X[:1], _wrap_pi(X[1:2] - lon0), X[2:6], X[S.quat] * sign[None, :],
-                              X[S.sensor]])
+        Xa = jnp.concatenate([X[:1], _wrap_pi(X[1:2] - lon0), X[2:6], X[S.quat] * sign[None, :], X[S.sensor]])
         s = mv(Xa, w)
         if self.position_mean == "ecef":  # Eq. (29)
             pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[S.pos].T)))
@@ -221,8 +236,14 @@ _MEAN_LOG_STEP = 1e-7
 def _differences_with(y, x, att):
     """``difference_columns(y, x)`` with its attitude rows ``att (3, N)`` given."""
     S = STATE
-    return jnp.concatenate([_position_offsets_columns(y[S.pos], x[S.pos]), y[S.vel] - x[S.vel][:, None],
-                            att, y[S.sensor] - x[S.sensor][:, None]])
+    return jnp.concatenate(
+        [
+            _position_offsets_columns(y[S.pos], x[S.pos]),
+            y[S.vel] - x[S.vel][:, None],
+            att,
+            y[S.sensor] - x[S.sensor][:, None],
+        ]
+    )
 
 
 def _attitude_differences(Yq, xq):
@@ -255,9 +276,13 @@ def _position_offsets(P, ref):
 def _position_offsets_columns(P, ref):
     """:func:`_position_offsets` of the positions as columns, ``P (3, N)`` -> ``(3, N)``."""
     rm, rn = radii(ref[0])
-    return jnp.stack([(P[0] - ref[0]) * (rm + ref[2]),
-                      _wrap_pi(P[1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
-                      -(P[2] - ref[2])])
+    return jnp.stack(
+        [
+            (P[0] - ref[0]) * (rm + ref[2]),
+            _wrap_pi(P[1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
+            -(P[2] - ref[2]),
+        ]
+    )
 
 
 def _log_and_jacobian_coeff(q):
@@ -275,8 +300,9 @@ def _log_and_jacobian_coeff(q):
     theta = 2.0 * atan2(s, q0)  # a polynomial on CPU (jaxnav._fastmath)
     scale = jnp.where(small, 2.0 / q0 - 2.0 * s2 / (3.0 * q0**3), theta / s)
     t2 = jnp.where(small, 1.0, theta * theta)
-    c = jnp.where(small | (t2 < 1e-8), 1.0 / 12.0 + t2 / 720.0,
-                  1.0 / t2 - q0 / (2.0 * jnp.where(small, 1.0, theta) * s))
+    c = jnp.where(
+        small | (t2 < 1e-8), 1.0 / 12.0 + t2 / 720.0, 1.0 / t2 - q0 / (2.0 * jnp.where(small, 1.0, theta) * s)
+    )
     return tuple(scale * a for a in v), c
 
 
@@ -305,11 +331,15 @@ def _newton_quaternion_mean(Q, w, qc):
 def _solve3(A, b):
     """``A^-1 b`` for a 3 x 3 ``A`` (nested lists of scalars) by Cramer's rule (``A`` is near
     the identity here)."""
-    c0 = [A[1][1] * A[2][2] - A[1][2] * A[2][1], A[1][2] * A[2][0] - A[1][0] * A[2][2],
-          A[1][0] * A[2][1] - A[1][1] * A[2][0]]
+    c0 = [
+        A[1][1] * A[2][2] - A[1][2] * A[2][1],
+        A[1][2] * A[2][0] - A[1][0] * A[2][2],
+        A[1][0] * A[2][1] - A[1][1] * A[2][0],
+    ]
     det = A[0][0] * c0[0] + A[0][1] * c0[1] + A[0][2] * c0[2]
-    adj = [[c0[0], A[0][2] * A[2][1] - A[0][1] * A[2][2], A[0][1] * A[1][2] - A[0][2] * A[1][1]],
-           [c0[1], A[0][0] * A[2][2] - A[0][2] * A[2][0], A[0][2] * A[1][0] - A[0][0] * A[1][2]],
-           [c0[2], A[0][1] * A[2][0] - A[0][0] * A[2][1], A[0][0] * A[1][1] - A[0][1] * A[1][0]]]
-    return jnp.stack([(adj[i][0] * b[0] + adj[i][1] * b[1] + adj[i][2] * b[2]) / det
-                      for i in range(3)])
+    adj = [
+        [c0[0], A[0][2] * A[2][1] - A[0][1] * A[2][2], A[0][1] * A[1][2] - A[0][2] * A[1][1]],
+        [c0[1], A[0][0] * A[2][2] - A[0][2] * A[2][0], A[0][2] * A[1][0] - A[0][0] * A[1][2]],
+        [c0[2], A[0][1] * A[2][0] - A[0][0] * A[2][1], A[0][0] * A[1][1] - A[0][1] * A[1][0]],
+    ]
+    return jnp.stack([(adj[i][0] * b[0] + adj[i][1] * b[1] + adj[i][2] * b[2]) / det for i in range(3)])

@@ -100,8 +100,9 @@ def strapdown_step(
 
     ``earth(lat, h)`` gives the Earth terms (:func:`jaxnav.ins.earth_terms`, exact; or the
     expansion :func:`jaxnav.ins.local_earth` shared by nearby points)."""
-    pos, vel, q = strapdown_rows(*(rows(a) for a in (nav.pos, nav.vel, nav.quat, dtheta_prev,
-                                                      dvel_prev, dtheta, dvel)), dt, earth)
+    pos, vel, q = strapdown_rows(
+        *(rows(a) for a in (nav.pos, nav.vel, nav.quat, dtheta_prev, dvel_prev, dtheta, dvel)), dt, earth
+    )
     return NavState(pos=jnp.stack(pos), vel=jnp.stack(vel), quat=jnp.stack(q))
 
 
@@ -140,7 +141,8 @@ def strapdown_rows(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, dt, earth=
 
     def half_step(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, e0, dt):
         pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel = (
-            _rows(v) for v in (pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel))
+            _rows(v) for v in (pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel)
+        )
         e0 = EarthTerms(*e0)
         C_bn = _rdcm(q)
         # Body-frame velocity increment: rotation and sculling compensation.
@@ -163,8 +165,10 @@ def strapdown_rows(pos, vel, q, dtheta_prev, dvel_prev, dtheta, dvel, dt, earth=
     def velocity(pos, vel, zeta, dv_n, a_mid, dt):  # Shin Eq. 2.48-2.53
         pos, vel = _rows(pos), _rows(vel)
         zx = _cross(zeta, dv_n)
-        vel_new = tuple(vel[i] + dv_n[i] - 0.5 * zx[i] + a_mid[i] * dt  # (I - 1/2 [zeta x]) dv_n
-                        for i in range(3))
+        vel_new = tuple(
+            vel[i] + dv_n[i] - 0.5 * zx[i] + a_mid[i] * dt  # (I - 1/2 [zeta x]) dv_n
+            for i in range(3)
+        )
         # Position: trapezoidal velocity (the radii at the mid-interval: lat_lon).
         h_new = pos[2] - 0.5 * (vel[2] + vel_new[2]) * dt
         return vel_new, h_new
@@ -237,5 +241,4 @@ def rates_to_increments(
     """Rate samples ``(omega_ib^b [rad/s], f^b [m/s^2])`` at times ``t`` -> increments over
     ``(t_{k-1}, t_k]`` by the trapezoidal rule; returns ``(t[1:], dtheta, dvel, dt)``."""
     dt = jnp.diff(t)
-    return (t[1:], 0.5 * (omega[1:] + omega[:-1]) * dt[:, None],
-            0.5 * (f[1:] + f[:-1]) * dt[:, None], dt)
+    return (t[1:], 0.5 * (omega[1:] + omega[:-1]) * dt[:, None], 0.5 * (f[1:] + f[:-1]) * dt[:, None], dt)

@@ -36,8 +36,18 @@ from ._earth import gravity_ned, omega_en_n, omega_ie_n
 from ._rotation import dcm_from_euler, dcm_from_quat, euler_from_dcm, quat_from_dcm
 from ._strapdown import _pos_rate
 
-__all__ = ["AbstractTrajectory", "InclinedCircle", "UavFlight", "Static", "scenario",
-           "TruthData", "simulate_truth", "SCENARIOS", "trajectory_summary", "euler_output"]
+__all__ = [
+    "AbstractTrajectory",
+    "InclinedCircle",
+    "UavFlight",
+    "Static",
+    "scenario",
+    "TruthData",
+    "simulate_truth",
+    "SCENARIOS",
+    "trajectory_summary",
+    "euler_output",
+]
 
 from .._units import DEG  # noqa: E402
 from .._units import STANDARD_GRAVITY as G0  # noqa: E402
@@ -132,13 +142,26 @@ class UavFlight(AbstractTrajectory):
     course0: float = 30.0 * DEG
 
     # (time, width, change) of each smooth step
-    _SPEED = ((20.0, 20.0, 25.0), (90.0, 20.0, 5.0), (380.0, 20.0, 2.0), (585.0, 15.0, -7.0),
-              (660.0, 25.0, -25.0))
+    _SPEED = (
+        (20.0, 20.0, 25.0),
+        (90.0, 20.0, 5.0),
+        (380.0, 20.0, 2.0),
+        (585.0, 15.0, -7.0),
+        (660.0, 25.0, -25.0),
+    )
     _RATE = ((60.0, 10.0, 0.2), (320.0, 15.0, -0.4), (575.0, 10.0, 0.2))  # rad/s
-    _GAMMA = ((40.0, 8.0, 6.0 * DEG), (65.0, 8.0, -6.0 * DEG), (600.0, 8.0, -5.0 * DEG),
-              (629.0, 10.0, 5.0 * DEG))
-    _BETA = ((285.0, 8.0, 31.0 * DEG), (305.0, 8.0, -31.0 * DEG), (450.0, 6.0, -10.0 * DEG),
-             (470.0, 6.0, 10.0 * DEG))
+    _GAMMA = (
+        (40.0, 8.0, 6.0 * DEG),
+        (65.0, 8.0, -6.0 * DEG),
+        (600.0, 8.0, -5.0 * DEG),
+        (629.0, 10.0, 5.0 * DEG),
+    )
+    _BETA = (
+        (285.0, 8.0, 31.0 * DEG),
+        (305.0, 8.0, -31.0 * DEG),
+        (450.0, 6.0, -10.0 * DEG),
+        (470.0, 6.0, 10.0 * DEG),
+    )
 
     @staticmethod
     def _sum(t, steps):
@@ -152,8 +175,7 @@ class UavFlight(AbstractTrajectory):
 
     def vel_ned(self, t):
         s, _, chi, gamma, _ = self._controls(t)
-        return s * jnp.stack([jnp.cos(gamma) * jnp.cos(chi), jnp.cos(gamma) * jnp.sin(chi),
-                              -jnp.sin(gamma)])
+        return s * jnp.stack([jnp.cos(gamma) * jnp.cos(chi), jnp.cos(gamma) * jnp.sin(chi), -jnp.sin(gamma)])
 
     def dcm_bn(self, t):
         s, rate, chi, gamma, beta = self._controls(t)
@@ -191,8 +213,10 @@ def scenario(name: str, **kwargs) -> AbstractTrajectory:
         from ._motion import load_trajectory
 
         return load_trajectory(name)
-    raise ValueError(f"unknown scenario {name!r}: expected one of {sorted(SCENARIOS)}, or a "
-                     "motion-definition .csv or KF-GINS .nav file that exists.")
+    raise ValueError(
+        f"unknown scenario {name!r}: expected one of {sorted(SCENARIOS)}, or a "
+        "motion-definition .csv or KF-GINS .nav file that exists."
+    )
 
 
 class TruthData(eqx.Module):
@@ -228,8 +252,12 @@ def _imu_rates(traj: AbstractTrajectory, t, pos):
 MAX_SUBSTEP = 1.0 / 200.0
 
 
-def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: int | None = None,
-                   duration: float | None = None) -> TruthData:
+def simulate_truth(
+    traj: AbstractTrajectory,
+    rate_hz: float = 50.0,
+    substeps: int | None = None,
+    duration: float | None = None,
+) -> TruthData:
     """Integrate the trajectory and its exact IMU increments at ``rate_hz``.
 
     Args:
@@ -243,9 +271,11 @@ def simulate_truth(traj: AbstractTrajectory, rate_hz: float = 50.0, substeps: in
         raise ValueError(f"`simulate_truth(rate_hz=...)` must be > 0; got {rate_hz}.")
     own = getattr(traj, "rate_hz", None)
     if own is not None and abs(own - rate_hz) > 1e-9 * own:
-        raise ValueError(f"`simulate_truth(rate_hz={rate_hz:g})`: this trajectory was generated "
-                         f"at {own:g} Hz (gnss-ins-sim semantics depend on the rate); load it "
-                         f"again with imu_rate={rate_hz:g}.")
+        raise ValueError(
+            f"`simulate_truth(rate_hz={rate_hz:g})`: this trajectory was generated "
+            f"at {own:g} Hz (gnss-ins-sim semantics depend on the rate); load it "
+            f"again with imu_rate={rate_hz:g}."
+        )
     duration = traj.duration if duration is None else duration
     if substeps is None:
         substeps = max(1, math.ceil(1.0 / (rate_hz * MAX_SUBSTEP) - 1e-9))
@@ -283,8 +313,9 @@ def _simulate(traj, dt, n: int, substeps: int):
         b = min(_BATCH, size)
         nb = -(-size // b)
         pad = nb * b - size
-        xs = [jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]).reshape((nb, b) + x.shape[1:])
-              for x in xs]
+        xs = [
+            jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]).reshape((nb, b) + x.shape[1:]) for x in xs
+        ]
         out = jax.lax.map(lambda a: jax.vmap(f)(*a), tuple(xs))
         return out.reshape((nb * b,) + out.shape[2:])[:size]
 
@@ -319,8 +350,15 @@ def _simulate(traj, dt, n: int, substeps: int):
     ys = jnp.concatenate([pos[1:], inc], axis=1)
     vel = jax.vmap(traj.vel_ned)(t)
     C = jax.vmap(traj.dcm_bn)(t)
-    return TruthData(t=t, pos=pos, vel=vel, quat=jax.vmap(quat_from_dcm)(C),
-                     euler=jax.vmap(euler_output)(C), dtheta=ys[:, 3:6], dvel=ys[:, 6:9])
+    return TruthData(
+        t=t,
+        pos=pos,
+        vel=vel,
+        quat=jax.vmap(quat_from_dcm)(C),
+        euler=jax.vmap(euler_output)(C),
+        dtheta=ys[:, 3:6],
+        dvel=ys[:, 6:9],
+    )
 
 
 #: Below this ``cos(pitch)`` the Euler output treats the attitude as gimbal-locked.
@@ -347,13 +385,22 @@ def euler_output(C):
 def _summary_numbers(quat, vel, pos):
     C = jax.vmap(dcm_from_quat)(quat)
     v_b = jnp.einsum("tji,tj->ti", C, vel)
-    return (jnp.max(jnp.linalg.norm(vel, axis=1)), jnp.max(jnp.abs(v_b[:, 1])),
-            jnp.min(pos[:, 2]), jnp.max(pos[:, 2]))
+    return (
+        jnp.max(jnp.linalg.norm(vel, axis=1)),
+        jnp.max(jnp.abs(v_b[:, 1])),
+        jnp.min(pos[:, 2]),
+        jnp.max(pos[:, 2]),
+    )
 
 
 def trajectory_summary(truth: TruthData, traj: AbstractTrajectory | None = None) -> dict:
     """Speed, sideslip and altitude ranges of a simulated truth (for docs and tests); one
     compiled reduction (the attitude is the truth's own quaternion, ``traj`` is not needed)."""
     speed, slip, hmin, hmax = (float(v) for v in _summary_numbers(truth.quat, truth.vel, truth.pos))
-    return dict(max_speed=speed, max_sideslip=slip, height_range=(hmin, hmax),
-                final_height=float(truth.pos[-1, 2]), final_speed=float(np.linalg.norm(truth.vel[-1])))
+    return dict(
+        max_speed=speed,
+        max_sideslip=slip,
+        height_range=(hmin, hmax),
+        final_height=float(truth.pos[-1, 2]),
+        final_speed=float(np.linalg.norm(truth.vel[-1])),
+    )

@@ -22,9 +22,7 @@ def _default_mode() -> int:
 _NEW_FILE_MODE = _default_mode()
 
 
-def atomic_write(
-    path: str | os.PathLike[str], content: str | bytes | Callable[[IO[str]], None]
-) -> Path:
+def atomic_write(path: str | os.PathLike[str], content: str | bytes | Callable[[IO[str]], None]) -> Path:
     """Write a file so that it is either complete or not written at all.
 
     The text goes to a temporary file in the same folder as ``path`` (so that the final rename
@@ -54,8 +52,7 @@ def atomic_write(
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         binary = isinstance(content, bytes)
-        with (os.fdopen(fd, "wb") if binary else
-              os.fdopen(fd, "w", encoding="utf-8", newline="\n")) as stream:
+        with os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", encoding="utf-8", newline="\n") as stream:
             if callable(content):
                 content(stream)
             else:

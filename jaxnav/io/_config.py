@@ -46,11 +46,25 @@ class _Replace:
         return dataclasses.replace(self, **changes)
 
 
-_PY_TYPES = {"path": Path, "columns": int, "decimate": int, "positive": float, "nonneg": float,
-             "probability": float,
-             "number": float, "vec3": Vec3, "std3": Vec3, "pos3": Vec3, "pos2": tuple[float, float],
-             "bool": bool, "filter": str, "heading": str, "motionsemantics": str,
-             "imuformat": str, "gnssformat": str}
+_PY_TYPES = {
+    "path": Path,
+    "columns": int,
+    "decimate": int,
+    "positive": float,
+    "nonneg": float,
+    "probability": float,
+    "number": float,
+    "vec3": Vec3,
+    "std3": Vec3,
+    "pos3": Vec3,
+    "pos2": tuple[float, float],
+    "bool": bool,
+    "filter": str,
+    "heading": str,
+    "motionsemantics": str,
+    "imuformat": str,
+    "gnssformat": str,
+}
 
 
 def _field_spec(f: Field, ann: Any) -> tuple:
@@ -63,8 +77,7 @@ def _field_spec(f: Field, ann: Any) -> tuple:
 
 def _doc(title: str, fields: tuple[Field, ...], extra: str = "") -> str:
     lines = [title, "", "Attributes:"]
-    lines += [f"    {f.key}: {f.meaning} {f.note if f.note.startswith('[') else ''}".rstrip()
-              for f in fields]
+    lines += [f"    {f.key}: {f.meaning} {f.note if f.note.startswith('[') else ''}".rstrip() for f in fields]
     return "\n".join(lines) + ("\n\n" + extra if extra else "")
 
 
@@ -76,31 +89,50 @@ class _ImuNoiseBase(_Replace):
 
 
 ImuNoise = dataclasses.make_dataclass(
-    "ImuNoise", [_field_spec(f, _PY_TYPES[f.kind]) for f in NOISE_FIELDS], bases=(_ImuNoiseBase,),
-    frozen=True, kw_only=True)
-ImuNoise.__doc__ = _doc("The ``imunoise`` block, in the file's units (one value per IMU axis x, "
-                        "y, z).", NOISE_FIELDS)
+    "ImuNoise",
+    [_field_spec(f, _PY_TYPES[f.kind]) for f in NOISE_FIELDS],
+    bases=(_ImuNoiseBase,),
+    frozen=True,
+    kw_only=True,
+)
+ImuNoise.__doc__ = _doc(
+    "The ``imunoise`` block, in the file's units (one value per IMU axis x, y, z).", NOISE_FIELDS
+)
 
 #: Keys of the initial IMU-error std and the ``imunoise`` entry each defaults to (as KF-GINS).
-STD_DEFAULTS = {f.key: f.default.split(".", 1)[1] for f in FIELDS
-                if isinstance(f.default, str) and f.default.startswith("imunoise.")}
-_KEEP = {"imunoise", "filter", "isuseoutage", "imuformat", "gnssformat", "gnssfloat", "initalign",
-         "gnssvel", "zupt", "nhc", "alignheading", "motionsemantics"}
+STD_DEFAULTS = {
+    f.key: f.default.split(".", 1)[1]
+    for f in FIELDS
+    if isinstance(f.default, str) and f.default.startswith("imunoise.")
+}
+_KEEP = {
+    "imunoise",
+    "filter",
+    "isuseoutage",
+    "imuformat",
+    "gnssformat",
+    "gnssfloat",
+    "initalign",
+    "gnssvel",
+    "zupt",
+    "nhc",
+    "alignheading",
+    "motionsemantics",
+}
 
 
 class _NavConfigBase(_Replace):
     def __post_init__(self) -> None:
         if self.filter not in FILTERS:
-            raise ValueError(f"NavConfig.filter must be one of {', '.join(FILTERS)}; "
-                             f"got {self.filter!r}")
+            raise ValueError(f"NavConfig.filter must be one of {', '.join(FILTERS)}; got {self.filter!r}")
         for key, allowed in (("imuformat", IMU_FORMATS), ("gnssformat", GNSS_FORMATS)):
             if getattr(self, key) not in allowed:
-                raise ValueError(f"NavConfig.{key} must be one of {', '.join(allowed)}; "
-                                 f"got {getattr(self, key)!r}")
+                raise ValueError(
+                    f"NavConfig.{key} must be one of {', '.join(allowed)}; got {getattr(self, key)!r}"
+                )
         missing = [k for k in ("initpos", "initvel", "initatt") if getattr(self, k) is None]
         if missing and not self.initalign:
-            raise ValueError(f"NavConfig: {', '.join(missing)} must be given unless initalign "
-                             "is true")
+            raise ValueError(f"NavConfig: {', '.join(missing)} must be given unless initalign is true")
         _check_initpos(self.initpos)
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
@@ -138,11 +170,16 @@ def _check_initpos(value: Any) -> None:
         return  # the schema check names the shape
     hit = geodetic_range_error(np.array([lat]), np.array([lon]), np.array([h]))
     if hit is not None:
-        name, unit, (lo, hi) = (("latitude", "deg", LAT_RANGE), ("longitude", "deg", LON_RANGE),
-                                ("height", "m", H_RANGE))[hit[1]]
-        raise ValueError(f"initpos: {name} {(lat, lon, h)[hit[1]]:g} {unit} is outside "
-                         f"[{lo:g}, {hi:g}] {unit} (initpos is [latitude deg, longitude deg, "
-                         "ellipsoidal height m])")
+        name, unit, (lo, hi) = (
+            ("latitude", "deg", LAT_RANGE),
+            ("longitude", "deg", LON_RANGE),
+            ("height", "m", H_RANGE),
+        )[hit[1]]
+        raise ValueError(
+            f"initpos: {name} {(lat, lon, h)[hit[1]]:g} {unit} is outside "
+            f"[{lo:g}, {hi:g}] {unit} (initpos is [latitude deg, longitude deg, "
+            "ellipsoidal height m])"
+        )
 
 
 def _to_si(f: Field, value: Any) -> Any:
@@ -157,24 +194,35 @@ def _to_si(f: Field, value: Any) -> Any:
 
 
 NavConfig = dataclasses.make_dataclass(
-    "NavConfig", [_field_spec(f, ImuNoise if f.kind == "mapping" else _PY_TYPES[f.kind])
-                  for f in FIELDS], bases=(_NavConfigBase,), frozen=True, kw_only=True)
+    "NavConfig",
+    [_field_spec(f, ImuNoise if f.kind == "mapping" else _PY_TYPES[f.kind]) for f in FIELDS],
+    bases=(_NavConfigBase,),
+    frozen=True,
+    kw_only=True,
+)
 NavConfig.__doc__ = _doc(
     "A KF-GINS configuration, field names and units as in the YAML file "
-    "(:data:`jaxnav.io._fields.FIELDS`; ``docs/config.md``).", FIELDS,
+    "(:data:`jaxnav.io._fields.FIELDS`; ``docs/config.md``).",
+    FIELDS,
     "Paths are as given (``load_config`` makes them absolute). ``initbgstd``, ``initbastd``, "
     "``initsgstd`` and ``initsastd`` left as None take the value of ``imunoise.gbstd``, "
     "``abstd``, ``gsstd`` and ``asstd`` (as in KF-GINS), filled in at construction; a later "
-    "``replace(imunoise=...)`` keeps the filled values. :meth:`si` converts to SI.")
+    "``replace(imunoise=...)`` keeps the filled values. :meth:`si` converts to SI.",
+)
 
 NavConfigSI = dataclasses.make_dataclass(
-    "NavConfigSI", [(f.key, Any) for f in FIELDS if f.key != "imunoise"]
-    + [(f.key, Any) for f in NOISE_FIELDS], frozen=True, kw_only=True, eq=False)
+    "NavConfigSI",
+    [(f.key, Any) for f in FIELDS if f.key != "imunoise"] + [(f.key, Any) for f in NOISE_FIELDS],
+    frozen=True,
+    kw_only=True,
+    eq=False,
+)
 for _cls in (ImuNoise, NavConfig, NavConfigSI):
     _cls.__module__ = __name__
 NavConfigSI.__doc__ = (
     "A :class:`NavConfig` in SI units and radians (same names, ``imunoise`` flattened). Vectors "
     "are float64 arrays of shape (3,) in SI (rad, m/s, rad/s, m/s^2, -, rad/sqrt(s), ...); "
-    "``endtime`` is ``math.inf`` for \"to the end\" (-1 in the file); ``imumount`` stays in degrees "
+    '``endtime`` is ``math.inf`` for "to the end" (-1 in the file); ``imumount`` stays in degrees '
     "(the input of :func:`jaxnav.io.mount_dcm`); initpos/initvel/initatt are None when "
-    "``initalign`` left them to be computed.")
+    "``initalign`` left them to be computed."
+)

@@ -25,8 +25,7 @@ __all__ = ["load_config", "write_config"]
 # key: (kind, required, units/meaning), from the field table. The units double as comments in
 # written files and are quoted in error messages.
 SCHEMA: dict[str, tuple[str, bool, str]] = {f.key: (f.kind, f.required, f.note) for f in FIELDS}
-NOISE_SCHEMA: dict[str, tuple[str, bool, str]] = {f.key: (f.kind, f.required, f.note)
-                                                  for f in NOISE_FIELDS}
+NOISE_SCHEMA: dict[str, tuple[str, bool, str]] = {f.key: (f.kind, f.required, f.note) for f in NOISE_FIELDS}
 _EXPECTED = {
     "path": "a path (a string)",
     "columns": "a whole number >= 7",
@@ -58,13 +57,15 @@ class _Loader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r}", key_node.start_mark)
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
             seen.add(key)
         return super().construct_mapping(node, deep)
 
 
 _Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9]+(?:\.[0-9]*)?[eE][-+]?[0-9]+$"),
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?[0-9]+(?:\.[0-9]*)?[eE][-+]?[0-9]+$"),
     list("-+0123456789"),
 )
 
@@ -75,8 +76,7 @@ def _is_number(v: Any) -> bool:
 
 def _valid(kind: str, v: Any) -> bool:
     if kind in ("vec3", "std3", "pos3", "pos2"):
-        ok = (isinstance(v, list) and len(v) == (2 if kind == "pos2" else 3)
-              and all(_is_number(x) for x in v))
+        ok = isinstance(v, list) and len(v) == (2 if kind == "pos2" else 3) and all(_is_number(x) for x in v)
         return ok and (kind == "vec3" or (min(v) >= 0 if kind == "std3" else min(v) > 0))
     checks = {
         "path": lambda: isinstance(v, str) and v.strip() != "",
@@ -113,11 +113,13 @@ def _check_keys(where: str, raw: dict, schema: dict, key_prefix: str) -> None:
         value = raw.get(key)
         if value is None:
             if required:
-                raise ValueError(f"{where}: missing required key '{key_prefix}{key}' "
-                                 f"({_describe(kind, units)})")
+                raise ValueError(
+                    f"{where}: missing required key '{key_prefix}{key}' ({_describe(kind, units)})"
+                )
         elif not _valid(kind, value):
-            raise ValueError(f"{where}: key '{key_prefix}{key}' must be "
-                             f"{_describe(kind, units)}; got {value!r}")
+            raise ValueError(
+                f"{where}: key '{key_prefix}{key}' must be {_describe(kind, units)}; got {value!r}"
+            )
 
 
 def _get(raw: dict, key: str, default: Any) -> Any:
@@ -130,11 +132,15 @@ def _check_relations(where: str, raw: dict) -> None:
         for key in ("initpos", "initvel", "initatt"):
             if raw.get(key) is None:
                 kind, _, units = SCHEMA[key]
-                raise ValueError(f"{where}: missing required key '{key}' "
-                                 f"({_describe(kind, units)}; or set initalign: true)")
+                raise ValueError(
+                    f"{where}: missing required key '{key}' "
+                    f"({_describe(kind, units)}; or set initalign: true)"
+                )
     if raw.get("alignheading") == "search" and not raw.get("initalign"):
-        raise ValueError(f"{where}: key 'alignheading: search' needs initalign: true (the heading "
-                         "search is part of the alignment from the data)")
+        raise ValueError(
+            f"{where}: key 'alignheading: search' needs initalign: true (the heading "
+            "search is part of the alignment from the data)"
+        )
     if raw.get("imuformat", "kfgins") != "rtklib-csv":
         for key in ("imutag", "imutimeoffset", "imumount", "imuresample"):
             if raw.get(key) is not None:
@@ -145,16 +151,18 @@ def _check_relations(where: str, raw: dict) -> None:
                 raise ValueError(f"{where}: key '{key}' applies only to gnssformat: rtklib-pos")
     end, start = _get(raw, "endtime", -1), raw.get("starttime")
     if end != -1 and start is not None and end < start:
-        raise ValueError(f"{where}: key 'endtime' must be -1 (to the end) or not before "
-                         f"starttime ({start!r}); got {end!r}")
+        raise ValueError(
+            f"{where}: key 'endtime' must be -1 (to the end) or not before starttime ({start!r}); got {end!r}"
+        )
     if raw.get("isuseoutage"):
         length, period = _get(raw, "outagelen", 0), _get(raw, "outageperiod", 0)
         if not length > 0:
-            raise ValueError(f"{where}: key 'outagelen' must be > 0 when isuseoutage is true;"
-                             f" got {length!r}")
+            raise ValueError(f"{where}: key 'outagelen' must be > 0 when isuseoutage is true; got {length!r}")
         if not period > length:
-            raise ValueError(f"{where}: key 'outageperiod' must be longer than outagelen "
-                             f"({length!r} s) when isuseoutage is true; got {period!r}")
+            raise ValueError(
+                f"{where}: key 'outageperiod' must be longer than outagelen "
+                f"({length!r} s) when isuseoutage is true; got {period!r}"
+            )
 
 
 def _read_yaml(path: str | os.PathLike[str]) -> dict:
@@ -194,8 +202,7 @@ def load_config(path: str | os.PathLike[str]) -> NavConfig:
     base = Path(os.path.abspath(os.path.dirname(os.fspath(path))))
     values = {k: _convert(SCHEMA[k][0], v, base) for k, v in raw.items() if v is not None}
     noise = raw["imunoise"]
-    values["imunoise"] = ImuNoise(**{k: _convert(NOISE_SCHEMA[k][0], v, base)
-                                     for k, v in noise.items()})
+    values["imunoise"] = ImuNoise(**{k: _convert(NOISE_SCHEMA[k][0], v, base) for k, v in noise.items()})
     return NavConfig(**values)
 
 
@@ -236,14 +243,19 @@ def _path_text(p: Path, base: Path) -> str:
 
 
 #: The raw-data keys' defaults (not written when a config has them: KF-GINS behaviour).
-_RAW_DEFAULTS = {f.key: f.default for f in FIELDS if f.group in ("raw", "jaxnav", "align", "aids")
-                 and f.key != "filter" and f.default is not None}
+_RAW_DEFAULTS = {
+    f.key: f.default
+    for f in FIELDS
+    if f.group in ("raw", "jaxnav", "align", "aids") and f.key != "filter" and f.default is not None
+}
 
 
 def config_text(cfg: NavConfig, base: Path) -> str:
     """The YAML text of ``cfg``, paths under ``base`` written relative to it."""
-    lines = ["# KF-GINS configuration (written by jaxnav; schema of i2Nav-WHU/KF-GINS,",
-             "# outage keys of i2Nav-WHU/OB_GINS, plus jaxnav's filter and gnssstd)"]
+    lines = [
+        "# KF-GINS configuration (written by jaxnav; schema of i2Nav-WHU/KF-GINS,",
+        "# outage keys of i2Nav-WHU/OB_GINS, plus jaxnav's filter and gnssstd)",
+    ]
     for key, (_, _, units) in SCHEMA.items():
         value = getattr(cfg, key)
         if key == "imunoise":
@@ -273,4 +285,3 @@ def write_config(path: str | os.PathLike[str], cfg: NavConfig) -> Path:
     """
     base = Path(os.path.abspath(os.path.dirname(os.fspath(path))))
     return atomic_write(path, config_text(cfg, base))
-

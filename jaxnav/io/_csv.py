@@ -15,10 +15,13 @@ __all__ = ["read_imu_csv"]
 
 KEYS = ("t", "gx", "gy", "gz", "ax", "ay", "az")
 #: unit -> (factor to SI, is an increment)
-GYRO_UNITS = {"rad/s": (1.0, False), "deg/s": (DEG, False), "rad": (1.0, True),
-              "deg": (DEG, True)}
-ACCEL_UNITS = {"m/s^2": (1.0, False), "m/s2": (1.0, False), "g": (STANDARD_GRAVITY, False),
-               "m/s": (1.0, True)}
+GYRO_UNITS = {"rad/s": (1.0, False), "deg/s": (DEG, False), "rad": (1.0, True), "deg": (DEG, True)}
+ACCEL_UNITS = {
+    "m/s^2": (1.0, False),
+    "m/s2": (1.0, False),
+    "g": (STANDARD_GRAVITY, False),
+    "m/s": (1.0, True),
+}
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 _DEFAULT_UNITS = {"gyro": "rad/s", "accel": "m/s^2", "time": "s"}
 
@@ -30,8 +33,9 @@ def _units(units: Mapping[str, str] | None) -> tuple[float, tuple, tuple]:
         raise ValueError(f"read_imu_csv: unknown units key(s) {unknown}; valid: gyro, accel, time")
     for key, table in (("gyro", GYRO_UNITS), ("accel", ACCEL_UNITS), ("time", TIME_UNITS)):
         if merged[key] not in table:
-            raise ValueError(f"read_imu_csv: units[{key!r}] must be one of "
-                             f"{', '.join(table)}; got {merged[key]!r}")
+            raise ValueError(
+                f"read_imu_csv: units[{key!r}] must be one of {', '.join(table)}; got {merged[key]!r}"
+            )
     return TIME_UNITS[merged["time"]], GYRO_UNITS[merged["gyro"]], ACCEL_UNITS[merged["accel"]]
 
 
@@ -40,25 +44,29 @@ def _header_index(path: str, lines: _table.Lines, columns: Mapping[str, int | st
     missing = [k for k in KEYS if k not in columns]
     unknown = [k for k in columns if k not in KEYS]
     if missing or unknown:
-        raise ValueError(f"read_imu_csv: columns must map each of {', '.join(KEYS)} to a column "
-                         f"index or header name; missing {missing}, unknown {unknown}")
+        raise ValueError(
+            f"read_imu_csv: columns must map each of {', '.join(KEYS)} to a column "
+            f"index or header name; missing {missing}, unknown {unknown}"
+        )
     header = None
     if any(isinstance(v, str) for v in columns.values()):
         if not lines.text:
             raise ValueError(f"{path}: empty file; expected a header line")
-        header = [tok.strip().strip("\"'") for tok in lines.text[0].lstrip("#").split(
-            lines.delimiter)]
+        header = [tok.strip().strip("\"'") for tok in lines.text[0].lstrip("#").split(lines.delimiter)]
     idx = []
     for key in KEYS:
         col = columns[key]
         if isinstance(col, str):
             if col not in header:
-                raise ValueError(f"{lines.where(0)}: no column named {col!r} (for {key!r}) in "
-                                 f"the header; its columns: {', '.join(header)}")
+                raise ValueError(
+                    f"{lines.where(0)}: no column named {col!r} (for {key!r}) in "
+                    f"the header; its columns: {', '.join(header)}"
+                )
             col = header.index(col)
         if isinstance(col, bool) or not isinstance(col, int) or col < 0:
-            raise ValueError(f"read_imu_csv: columns[{key!r}] must be a column index >= 0 or "
-                             f"a header name; got {col!r}")
+            raise ValueError(
+                f"read_imu_csv: columns[{key!r}] must be a column index >= 0 or a header name; got {col!r}"
+            )
         idx.append(col)
     return idx
 
@@ -79,8 +87,7 @@ def _drop_bad_edges(lines: _table.Lines, idx: list[int]) -> _table.Lines:
     return lines.subset(slice(first, last))
 
 
-def _to_increments(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, g_inc: bool,
-                   a_inc: bool) -> ImuData:
+def _to_increments(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, g_inc: bool, a_inc: bool) -> ImuData:
     if g_inc and a_inc:
         return ImuData(t=t, dtheta=gyro, dvel=accel)
     dt = np.diff(t)[:, None]
@@ -88,8 +95,9 @@ def _to_increments(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, g_inc: bo
     def trap(x: np.ndarray) -> np.ndarray:
         return 0.5 * (x[:-1] + x[1:]) * dt
 
-    return ImuData(t=t[1:], dtheta=gyro[1:] if g_inc else trap(gyro),
-                   dvel=accel[1:] if a_inc else trap(accel))
+    return ImuData(
+        t=t[1:], dtheta=gyro[1:] if g_inc else trap(gyro), dvel=accel[1:] if a_inc else trap(accel)
+    )
 
 
 def read_imu_csv(

@@ -23,9 +23,7 @@ IMU_COLUMNS = ("SOW", "dtheta_x", "dtheta_y", "dtheta_z", "dvel_x", "dvel_y", "d
 _IMU_LAYOUT = "KF-GINS IMU text: SOW [s], dtheta x y z [rad], dvel x y z [m/s]"
 
 GNSS_COLUMNS_7 = ("SOW", "lat", "lon", "h", "sdN", "sdE", "sdD")
-GNSS_COLUMNS_13 = (
-    "SOW", "lat", "lon", "h", "vN", "vE", "vD", "sdN", "sdE", "sdD", "sdvN", "sdvE", "sdvD"
-)
+GNSS_COLUMNS_13 = ("SOW", "lat", "lon", "h", "vN", "vE", "vD", "sdN", "sdE", "sdD", "sdvN", "sdvE", "sdvD")
 _GNSS_LAYOUT = (
     "KF-GINS GNSS text: SOW lat lon h sdN sdE sdD, or SOW lat lon h vN vE vD sdN sdE sdD "
     "sdvN sdvE sdvD [s, deg, deg, m, m/s, m, m/s]"

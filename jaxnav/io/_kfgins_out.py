@@ -27,24 +27,24 @@ __all__ = [
 ]
 
 NAV_COLUMNS = ("week", "SOW", "lat", "lon", "h", "vN", "vE", "vD", "roll", "pitch", "yaw")
-_NAV_LAYOUT = (
-    "KF-GINS .nav: week SOW lat lon h vN vE vD roll pitch yaw [-, s, deg, deg, m, m/s, deg]"
-)
+_NAV_LAYOUT = "KF-GINS .nav: week SOW lat lon h vN vE vD roll pitch yaw [-, s, deg, deg, m, m/s, deg]"
 
 _XYZ = ("x", "y", "z")
-IMU_ERROR_COLUMNS = ("SOW",) + tuple(
-    f"{q}_{a}" for q in ("gb", "ab", "gs", "as") for a in _XYZ
-)
+IMU_ERROR_COLUMNS = ("SOW",) + tuple(f"{q}_{a}" for q in ("gb", "ab", "gs", "as") for a in _XYZ)
 _IMU_ERROR_LAYOUT = "KF-GINS IMU error: SOW gb [deg/h], ab [mGal], gs [ppm], as [ppm] x y z"
 #: File unit of each 3-column group of the IMU error file, in SI.
 _IMU_ERROR_UNITS = (DEG_PER_H, MGAL, PPM, PPM)
 _IMU_ERROR_FIELDS = ("gyr_bias", "acc_bias", "gyr_scale", "acc_scale")
 
-STATE_STD_COLUMNS = ("SOW",) + tuple(
-    f"{q}_{a}"
-    for q, axes in (("pos", "NED"), ("vel", "NED"), ("att", ("roll", "pitch", "yaw")))
-    for a in axes
-) + IMU_ERROR_COLUMNS[1:]
+STATE_STD_COLUMNS = (
+    ("SOW",)
+    + tuple(
+        f"{q}_{a}"
+        for q, axes in (("pos", "NED"), ("vel", "NED"), ("att", ("roll", "pitch", "yaw")))
+        for a in axes
+    )
+    + IMU_ERROR_COLUMNS[1:]
+)
 _STATE_STD_LAYOUT = (
     "KF-GINS STD: SOW, pos N E D [m], vel N E D [m/s], att roll pitch yaw [deg], "
     "gb [deg/h], ab [mGal], gs [ppm], as [ppm] x y z"
@@ -78,13 +78,19 @@ def read_nav(path: str | os.PathLike[str]) -> NavData:
     bad = np.flatnonzero(week != np.round(week))
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{lines.where(i, 0, 'week')}: expected a whole GPS week number, "
-                         f"got {lines.tokens(i)[0]!r}")
+        raise ValueError(
+            f"{lines.where(i, 0, 'week')}: expected a whole GPS week number, got {lines.tokens(i)[0]!r}"
+        )
     _table.check_increasing(lines, week * WEEK + data[:, 1], "SOW", col=1, shown=data[:, 1])
     _table.check_geodetic(lines, data, (2, 3, 4))
     return NavData(
-        week=week.astype(np.int64), t=data[:, 1], lat_rad=data[:, 2] * DEG,
-        lon_rad=data[:, 3] * DEG, h=data[:, 4], vel_ned=data[:, 5:8], euler_rad=data[:, 8:11] * DEG,
+        week=week.astype(np.int64),
+        t=data[:, 1],
+        lat_rad=data[:, 2] * DEG,
+        lon_rad=data[:, 3] * DEG,
+        h=data[:, 4],
+        vel_ned=data[:, 5:8],
+        euler_rad=data[:, 8:11] * DEG,
     )
 
 
@@ -97,10 +103,17 @@ def write_nav(path: str | os.PathLike[str], data: NavData) -> Path:
     _table.require_increasing(data.week * WEEK + data.t, f"cannot write {path}")
     euler = np.degrees(data.euler_rad)
     euler[:, 2] = wrap_yaw_deg(euler[:, 2])
-    table = np.column_stack([
-        data.week, data.t, np.degrees(data.lat_rad), np.degrees(data.lon_rad), data.h,
-        data.vel_ned, euler,
-    ])
+    table = np.column_stack(
+        [
+            data.week,
+            data.t,
+            np.degrees(data.lat_rad),
+            np.degrees(data.lon_rad),
+            data.h,
+            data.vel_ned,
+            euler,
+        ]
+    )
     fmt = ["%d"] + [_table.FLOAT_FORMAT] * 10
     return _table.write_numeric(path, table, fmt)
 
@@ -128,8 +141,7 @@ def read_imu_error(path: str | os.PathLike[str]) -> ImuErrorData:
     scale factors [ppm]; accelerometer scale factors [ppm]. Returned in rad/s, m/s^2 and
     unitless.
     """
-    out = _read_groups(path, IMU_ERROR_COLUMNS, _IMU_ERROR_UNITS, _IMU_ERROR_FIELDS,
-                       _IMU_ERROR_LAYOUT)
+    out = _read_groups(path, IMU_ERROR_COLUMNS, _IMU_ERROR_UNITS, _IMU_ERROR_FIELDS, _IMU_ERROR_LAYOUT)
     return ImuErrorData(**out)
 
 
@@ -145,8 +157,7 @@ def read_state_std(path: str | os.PathLike[str]) -> StateStdData:
     [deg]; gyroscope bias [deg/h]; accelerometer bias [mGal]; gyroscope and accelerometer scale
     factors [ppm]. Returned in m, m/s, rad, rad/s, m/s^2 and unitless.
     """
-    out = _read_groups(path, STATE_STD_COLUMNS, _STATE_STD_UNITS, _STATE_STD_FIELDS,
-                       _STATE_STD_LAYOUT)
+    out = _read_groups(path, STATE_STD_COLUMNS, _STATE_STD_UNITS, _STATE_STD_FIELDS, _STATE_STD_LAYOUT)
     return StateStdData(**out)
 
 

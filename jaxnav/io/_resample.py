@@ -23,11 +23,21 @@ __all__ = ["mount_dcm", "integrate_rates", "increments_from_rates"]
 
 def _dcm_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """``R_z(yaw) R_y(pitch) R_x(roll)`` (jaxnav's ``dcm_from_euler``, NumPy)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def mount_dcm(rpy_deg: ArrayLike | tuple) -> np.ndarray:
@@ -59,17 +69,26 @@ def integrate_rates(t: np.ndarray, rate: np.ndarray, grid: np.ndarray) -> np.nda
     """
     t, rate, grid = np.asarray(t, float), np.asarray(rate, float), np.asarray(grid, float)
     h = np.diff(t)
-    cum = np.concatenate([np.zeros((1, rate.shape[1])),
-                          np.cumsum(0.5 * (rate[:-1] + rate[1:]) * h[:, None], axis=0)])
+    cum = np.concatenate(
+        [np.zeros((1, rate.shape[1])), np.cumsum(0.5 * (rate[:-1] + rate[1:]) * h[:, None], axis=0)]
+    )
     k = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 2)
     tau = (grid - t[k])[:, None]
     slope = (rate[k + 1] - rate[k]) / h[k][:, None]
     return cum[k] + rate[k] * tau + 0.5 * slope * tau**2
 
 
-def increments_from_rates(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, rate: float | None = None,
-                          *, mount: np.ndarray | None = None, max_gap: float = 5.0, where: str = "IMU",
-                          lines: np.ndarray | None = None) -> ImuData:
+def increments_from_rates(
+    t: np.ndarray,
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    rate: float | None = None,
+    *,
+    mount: np.ndarray | None = None,
+    max_gap: float = 5.0,
+    where: str = "IMU",
+    lines: np.ndarray | None = None,
+) -> ImuData:
     """KF-GINS increments over ``(t[k-1], t[k]]`` from rate samples.
 
     Args:
@@ -103,9 +122,11 @@ def increments_from_rates(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, ra
     gap = np.flatnonzero(dt > max_gap * med)
     if gap.size:
         i = int(gap[0]) + 1
-        raise ValueError(f"{where} {line(i)}: a gap of {dt[i - 1]:.4f} s after {line(i - 1)} "
-                         f"(median interval {med:.4f} s, limit {max_gap} x); split the log or "
-                         "choose starttime/endtime around it")
+        raise ValueError(
+            f"{where} {line(i)}: a gap of {dt[i - 1]:.4f} s after {line(i - 1)} "
+            f"(median interval {med:.4f} s, limit {max_gap} x); split the log or "
+            "choose starttime/endtime around it"
+        )
     if mount is not None:
         C = np.asarray(mount, dtype=np.float64)
         gyro, accel = gyro @ C.T, accel @ C.T
@@ -115,8 +136,9 @@ def increments_from_rates(t: np.ndarray, gyro: np.ndarray, accel: np.ndarray, ra
         return ImuData(t=t[1:].copy(), dtheta=inc[:, :3].copy(), dvel=inc[:, 3:].copy())
     n0, n1 = math.ceil(t[0] * rate - 1e-9), math.floor(t[-1] * rate + 1e-9)
     if n1 - n0 < 1:
-        raise ValueError(f"{where}: {t[-1] - t[0]:.4f} s of samples hold fewer than 2 points of a "
-                         f"{rate} Hz grid")
+        raise ValueError(
+            f"{where}: {t[-1] - t[0]:.4f} s of samples hold fewer than 2 points of a {rate} Hz grid"
+        )
     grid = np.clip(np.arange(n0, n1 + 1) / rate, t[0], t[-1])
     cum = integrate_rates(t, both, grid)
     inc = np.diff(cum, axis=0)

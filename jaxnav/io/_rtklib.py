@@ -32,9 +32,29 @@ __all__ = [
 
 #: Columns when the file has no column header (RTKLIB's default llh output with velocity).
 DEFAULT_COLUMNS = (
-    "GPST", "latitude(deg)", "longitude(deg)", "height(m)", "Q", "ns", "sdn(m)", "sde(m)",
-    "sdu(m)", "sdne(m)", "sdeu(m)", "sdun(m)", "age(s)", "ratio", "vn(m/s)", "ve(m/s)",
-    "vu(m/s)", "sdvn", "sdve", "sdvu", "sdvne", "sdveu", "sdvun",
+    "GPST",
+    "latitude(deg)",
+    "longitude(deg)",
+    "height(m)",
+    "Q",
+    "ns",
+    "sdn(m)",
+    "sde(m)",
+    "sdu(m)",
+    "sdne(m)",
+    "sdeu(m)",
+    "sdun(m)",
+    "age(s)",
+    "ratio",
+    "vn(m/s)",
+    "ve(m/s)",
+    "vu(m/s)",
+    "sdvn",
+    "sdve",
+    "sdvu",
+    "sdvne",
+    "sdveu",
+    "sdvun",
 )
 _REQUIRED = ("latitude", "longitude", "height", "Q", "ns", "sdn", "sde", "sdu")
 _GPS_EPOCH = datetime.date(1980, 1, 6).toordinal()  # Sunday 1980-01-06 00:00:00 GPST
@@ -80,13 +100,17 @@ def _column_header(path: str, raw: list[str]) -> tuple[list[str], str]:
 
 def _check_header(names: list[str], where: str) -> list[str]:
     if names[0] != "GPST":
-        raise ValueError(f"{where}: time system {names[0]!r} is not supported; expected GPST "
-                         "(RTKLIB option 'time format': gpst or ww ssss GPST)")
+        raise ValueError(
+            f"{where}: time system {names[0]!r} is not supported; expected GPST "
+            "(RTKLIB option 'time format': gpst or ww ssss GPST)"
+        )
     short = [n.split("(")[0] for n in names[1:]]
     if short[:3] != ["latitude", "longitude", "height"] or names[1] != "latitude(deg)":
-        raise ValueError(f"{where}: expected columns latitude(deg) longitude(deg) height(m) "
-                         f"after GPST; got {' '.join(names[1:4])} (set RTKLIB's solution "
-                         "format to lat/lon/height in degrees)")
+        raise ValueError(
+            f"{where}: expected columns latitude(deg) longitude(deg) height(m) "
+            f"after GPST; got {' '.join(names[1:4])} (set RTKLIB's solution "
+            "format to lat/lon/height in degrees)"
+        )
     missing = [n for n in _REQUIRED if n not in short]
     if missing:
         raise ValueError(f"{where}: missing column(s) {', '.join(missing)}")
@@ -100,25 +124,28 @@ def _calendar(lines: _table.Lines, i: int, date: str, clock: str, cache: dict) -
         try:
             cache[date] = datetime.date(*map(int, m.groups())).toordinal() - _GPS_EPOCH
         except (AttributeError, ValueError):  # no match, or no such day
-            raise ValueError(f"{lines.where(i, 0, 'GPST date')}: expected a date YYYY/MM/DD,"
-                             f" got {date!r}") from None
+            raise ValueError(
+                f"{lines.where(i, 0, 'GPST date')}: expected a date YYYY/MM/DD, got {date!r}"
+            ) from None
     days = cache[date]
     k = _CLOCK.fullmatch(clock)
     h, mi, s = (float(v) for v in k.groups()) if k else (-1.0, -1.0, -1.0)
     if not (0 <= h < 24 and 0 <= mi < 60 and 0 <= s < 60):
-        raise ValueError(f"{lines.where(i, 1, 'GPST time')}: expected a time HH:MM:SS.sss, "
-                         f"got {clock!r}")
+        raise ValueError(f"{lines.where(i, 1, 'GPST time')}: expected a time HH:MM:SS.sss, got {clock!r}")
     return days // 7, (days % 7) * 86400.0 + h * 3600.0 + mi * 60.0 + s
 
 
 def _week_sow(lines: _table.Lines, i: int, week: str, sow: str) -> tuple:
     """Week and seconds of week of data line ``i``'s ``week sow``."""
     if not week.isdigit():
-        raise ValueError(f"{lines.where(i, 0, 'GPS week')}: expected a GPS week number or a "
-                         f"date YYYY/MM/DD, got {week!r}")
+        raise ValueError(
+            f"{lines.where(i, 0, 'GPS week')}: expected a GPS week number or a date YYYY/MM/DD, got {week!r}"
+        )
     if not (_table._is_number(sow) and 0 <= float(sow) < WEEK):
-        raise ValueError(f"{lines.where(i, 1, 'GPS seconds of week')}: expected seconds of "
-                         f"week in [0, 604800), got {sow!r}")
+        raise ValueError(
+            f"{lines.where(i, 1, 'GPS seconds of week')}: expected seconds of "
+            f"week in [0, 604800), got {sow!r}"
+        )
     return int(week), float(sow)
 
 
@@ -137,8 +164,9 @@ def _whole(rest: _table.Lines, values: np.ndarray, col: int, name: str) -> np.nd
     bad = np.flatnonzero(values != np.round(values))
     if bad.size:
         i = int(bad[0])
-        raise ValueError(f"{rest.where(i, col + 2, name)}: expected a whole number, "
-                         f"got {rest.tokens(i)[col]!r}")
+        raise ValueError(
+            f"{rest.where(i, col + 2, name)}: expected a whole number, got {rest.tokens(i)[col]!r}"
+        )
     return values.astype(np.int64)
 
 
@@ -168,13 +196,13 @@ def read_rtklib_pos(path: str | os.PathLike[str]) -> PosData:
         if len(p) < 3:
             raise ValueError(f"{lines.where(i)}: expected {ncol} columns, got {len(p)}")
     rest = _table.Lines(path, lines.numbers, [p[2] for p in parts])
-    data = _table.parse_numeric(rest, names[1:], (len(names) - 1,), first_col=2,
-                                layout=f"RTKLIB .pos columns of {where}")
+    data = _table.parse_numeric(
+        rest, names[1:], (len(names) - 1,), first_col=2, layout=f"RTKLIB .pos columns of {where}"
+    )
     times = _parse_times(lines, [p[0] for p in parts], [p[1] for p in parts])
     _table.check_increasing(lines, times[:, 0] * WEEK + times[:, 1], "GPST", shown=times[:, 1])
     col = {n: j for j, n in enumerate(short)}
-    _table.check_geodetic(rest, data, (col["latitude"], col["longitude"], col["height"]),
-                          first_col=2)
+    _table.check_geodetic(rest, data, (col["latitude"], col["longitude"], col["height"]), first_col=2)
 
     def get(*keys: str) -> np.ndarray:
         return np.column_stack([data[:, col[k]] for k in keys])
@@ -185,11 +213,16 @@ def read_rtklib_pos(path: str | os.PathLike[str]) -> PosData:
     if all(k in col for k in ("sdvn", "sdve", "sdvu")):
         vel_std = get("sdvn", "sdve", "sdvu")
     return PosData(
-        week=times[:, 0].astype(np.int64), t=times[:, 1],
-        lat_rad=data[:, col["latitude"]] * DEG, lon_rad=data[:, col["longitude"]] * DEG,
-        h=data[:, col["height"]], q=_whole(rest, data[:, col["Q"]], col["Q"], "Q"),
-        ns=_whole(rest, data[:, col["ns"]], col["ns"], "ns"), std_ned=get("sdn", "sde", "sdu"),
-        vel_ned=vel, vel_std=vel_std,
+        week=times[:, 0].astype(np.int64),
+        t=times[:, 1],
+        lat_rad=data[:, col["latitude"]] * DEG,
+        lon_rad=data[:, col["longitude"]] * DEG,
+        h=data[:, col["height"]],
+        q=_whole(rest, data[:, col["Q"]], col["Q"], "Q"),
+        ns=_whole(rest, data[:, col["ns"]], col["ns"], "ns"),
+        std_ned=get("sdn", "sde", "sdu"),
+        vel_ned=vel,
+        vel_std=vel_std,
     )
 
 
@@ -210,8 +243,13 @@ def pos_to_gnss(pos: PosData, *, velocity: bool = True) -> GnssData:
     t = pos.t + (pos.week - pos.week[0]) * WEEK
     keep = velocity and pos.vel_ned is not None and pos.vel_std is not None
     return GnssData(
-        t=t, lat_rad=pos.lat_rad, lon_rad=pos.lon_rad, h=pos.h, std_ned=pos.std_ned,
-        vel_ned=pos.vel_ned if keep else None, vel_std=pos.vel_std if keep else None,
+        t=t,
+        lat_rad=pos.lat_rad,
+        lon_rad=pos.lon_rad,
+        h=pos.h,
+        std_ned=pos.std_ned,
+        vel_ned=pos.vel_ned if keep else None,
+        vel_std=pos.vel_std if keep else None,
     )
 
 

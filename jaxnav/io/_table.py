@@ -50,9 +50,7 @@ class Lines:
     def subset(self, keep: slice | np.ndarray) -> Lines:
         """The same file restricted to some data lines."""
         idx = np.arange(len(self.text))[keep]
-        return dataclasses.replace(
-            self, numbers=self.numbers[idx], text=[self.text[i] for i in idx]
-        )
+        return dataclasses.replace(self, numbers=self.numbers[idx], text=[self.text[i] for i in idx])
 
 
 def read_lines(
@@ -116,8 +114,13 @@ def _count_error(
 
 
 def _diagnose(
-    lines: Lines, names: Sequence[str], ncol: int, cols: Sequence[int], at_least: bool,
-    first_col: int, layout: str,
+    lines: Lines,
+    names: Sequence[str],
+    ncol: int,
+    cols: Sequence[int],
+    at_least: bool,
+    first_col: int,
+    layout: str,
 ) -> ValueError | None:
     """The first malformed data line, as a ValueError (None if none is found)."""
     for i in range(len(lines.text)):
@@ -164,8 +167,10 @@ def parse_numeric(
             something not a number, or a NaN/infinity.
     """
     if not lines.text:
-        raise ValueError(f"{lines.path}: no data lines (expected rows of "
-                         f"{_counts_text([c + first_col for c in counts], at_least)} columns)")
+        raise ValueError(
+            f"{lines.path}: no data lines (expected rows of "
+            f"{_counts_text([c + first_col for c in counts], at_least)} columns)"
+        )
     n0 = len(lines.tokens(0))
     ncol = min(counts) if at_least else n0
     if n0 < min(counts) or (not at_least and n0 not in counts):
@@ -174,7 +179,11 @@ def parse_numeric(
     cols = list(range(ncol)) if usecols is None else list(usecols)
     try:
         data = np.loadtxt(
-            lines.text, dtype=np.float64, ndmin=2, comments=None, delimiter=lines.delimiter,
+            lines.text,
+            dtype=np.float64,
+            ndmin=2,
+            comments=None,
+            delimiter=lines.delimiter,
             usecols=cols if at_least else None,
         )
     except ValueError as exc:
@@ -218,13 +227,21 @@ def check_geodetic(lines: Lines, data: np.ndarray, cols: Sequence[int], first_co
     if hit is None:
         return
     i, which = hit
-    name, unit, (lo, hi) = (("latitude", "deg", LAT_RANGE), ("longitude", "deg", LON_RANGE),
-                            ("height", "m", H_RANGE))[which]
+    name, unit, (lo, hi) = (
+        ("latitude", "deg", LAT_RANGE),
+        ("longitude", "deg", LON_RANGE),
+        ("height", "m", H_RANGE),
+    )[which]
     value = float(data[i, cols[which]])
-    hint = {0: " (latitude and longitude swapped? latitude comes first)",
-            1: "", 2: " (ellipsoidal height in metres)"}[which]
-    raise ValueError(f"{lines.where(i, cols[which] + first_col, name)}: {name} {value:g} {unit} is "
-                     f"outside [{lo:g}, {hi:g}] {unit}{hint}")
+    hint = {
+        0: " (latitude and longitude swapped? latitude comes first)",
+        1: "",
+        2: " (ellipsoidal height in metres)",
+    }[which]
+    raise ValueError(
+        f"{lines.where(i, cols[which] + first_col, name)}: {name} {value:g} {unit} is "
+        f"outside [{lo:g}, {hi:g}] {unit}{hint}"
+    )
 
 
 def check_increasing(
@@ -273,7 +290,7 @@ def write_numeric(
         # the text np.savetxt(stream, data, fmt=fmt, delimiter=" ") writes, formatted a block
         # of rows at a time by one %-operation (savetxt formats row by row in Python)
         for i in range(0, data.shape[0], chunk):
-            block = data[i:i + chunk]
+            block = data[i : i + chunk]
             stream.write((row * block.shape[0]) % tuple(block.ravel().tolist()))
 
     return atomic_write(path, write)

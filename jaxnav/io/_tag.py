@@ -73,30 +73,44 @@ def read_timetag(path: str | os.PathLike[str]) -> TimeTag:
         raw = stream.read()
     where = str(path)
     if len(raw) < _HEADER + 16 or not raw.startswith(_MAGIC):
-        raise ValueError(f"{where}: not an RTKLIB TIMETAG file (expected a {_HEADER}-byte header "
-                         f"starting {_MAGIC.decode()!r} and 16 bytes of start time; "
-                         f"got {len(raw)} bytes starting {raw[:14]!r})")
+        raise ValueError(
+            f"{where}: not an RTKLIB TIMETAG file (expected a {_HEADER}-byte header "
+            f"starting {_MAGIC.decode()!r} and 16 bytes of start time; "
+            f"got {len(raw)} bytes starting {raw[:14]!r})"
+        )
     header = raw[:_HEADER].split(b"\0", 1)[0].decode("ascii", errors="replace")
-    tick_f, time_time = struct.unpack("<II", raw[_HEADER:_HEADER + 8])
-    (time_sec,) = struct.unpack("<d", raw[_HEADER + 8:_HEADER + 16])
+    tick_f, time_time = struct.unpack("<II", raw[_HEADER : _HEADER + 8])
+    (time_sec,) = struct.unpack("<d", raw[_HEADER + 8 : _HEADER + 16])
     if not 0.0 <= time_sec < 1.0:
-        raise ValueError(f"{where}: header field time_sec (fraction of a second, bytes "
-                         f"{_HEADER + 8}-{_HEADER + 15}) must be in [0, 1); got {time_sec!r}")
-    body = raw[_HEADER + 16:]
+        raise ValueError(
+            f"{where}: header field time_sec (fraction of a second, bytes "
+            f"{_HEADER + 8}-{_HEADER + 15}) must be in [0, 1); got {time_sec!r}"
+        )
+    body = raw[_HEADER + 16 :]
     if len(body) % 8:
-        raise ValueError(f"{where}: {len(body)} bytes of (tick, file position) blocks is not a "
-                         f"multiple of 8 (a partial block at the end)")
+        raise ValueError(
+            f"{where}: {len(body)} bytes of (tick, file position) blocks is not a "
+            f"multiple of 8 (a partial block at the end)"
+        )
     blocks = np.frombuffer(body, dtype="<u4").reshape(-1, 2).astype(np.int64)
     if len(blocks) == 0:
         raise ValueError(f"{where}: no (tick, file position) blocks after the header")
     bad = np.flatnonzero(np.diff(blocks[:, 0]) < 0)
     if bad.size:
         i = int(bad[0]) + 1
-        raise ValueError(f"{where}: block {i} (byte {_HEADER + 16 + 8 * i}): tick {blocks[i, 0]} "
-                         f"ms is before the previous block's {blocks[i - 1, 0]} ms")
+        raise ValueError(
+            f"{where}: block {i} (byte {_HEADER + 16 + 8 * i}): tick {blocks[i, 0]} "
+            f"ms is before the previous block's {blocks[i - 1, 0]} ms"
+        )
     week, whole = divmod(int(time_time) - GPS_EPOCH_UNIX, int(WEEK))  # integers: no rounding
-    return TimeTag(header=header, tick_f=int(tick_f), week=week, sow=whole + float(time_sec),
-                   ticks=blocks[:, 0], fpos=blocks[:, 1])
+    return TimeTag(
+        header=header,
+        tick_f=int(tick_f),
+        week=week,
+        sow=whole + float(time_sec),
+        ticks=blocks[:, 0],
+        fpos=blocks[:, 1],
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -118,8 +132,9 @@ class RawImu:
     line: np.ndarray
 
 
-def read_rtklib_imu_csv(path: str | os.PathLike[str], tag: str | os.PathLike[str] | None = None,
-                        time_offset: float = 0.0) -> RawImu:
+def read_rtklib_imu_csv(
+    path: str | os.PathLike[str], tag: str | os.PathLike[str] | None = None, time_offset: float = 0.0
+) -> RawImu:
     """Read a raw rtklibexplorer IMU CSV with its TIMETAG file, as rates in GPST.
 
     Columns: ``ax, ay, az`` [g, 9.80665 m/s^2], ``gx, gy, gz`` [deg/s], ``tick`` [ms] (extra
@@ -144,17 +159,29 @@ def read_rtklib_imu_csv(path: str | os.PathLike[str], tag: str | os.PathLike[str
     idx = [6, 3, 4, 5, 0, 1, 2]  # t, gx, gy, gz, ax, ay, az as in read_imu_csv
     lines = _drop_bad_edges(lines, idx)
     names = ["ax [g]", "ay [g]", "az [g]", "gx [deg/s]", "gy [deg/s]", "gz [deg/s]", "tick [ms]"]
-    data = _table.parse_numeric(lines, names, (7,), at_least=True,
-                                layout="rtklibexplorer IMU CSV: ax, ay, az [g], gx, gy, gz "
-                                "[deg/s], tick [ms]")
+    data = _table.parse_numeric(
+        lines,
+        names,
+        (7,),
+        at_least=True,
+        layout="rtklibexplorer IMU CSV: ax, ay, az [g], gx, gy, gz [deg/s], tick [ms]",
+    )
     tick = data[:, 6]
     _table.check_increasing(lines, tick, "tick [ms]", col=6)
     if len(tick) < 2:
         raise ValueError(f"{path}: need at least 2 IMU samples to map ticks to GPST")
     scale = tt.duration / ((tick[-1] - tick[0]) * 1e-3)
     if not 0.95 < scale < 1.05:  # clocks agree to far better than 5 %: another log's tag
-        raise ValueError(f"{path}: its ticks span {(tick[-1] - tick[0]) * 1e-3:.3f} s but the tag "
-                         f"file {tag_path} spans {tt.duration:.3f} s; not the tag of this log?")
+        raise ValueError(
+            f"{path}: its ticks span {(tick[-1] - tick[0]) * 1e-3:.3f} s but the tag "
+            f"file {tag_path} spans {tt.duration:.3f} s; not the tag of this log?"
+        )
     t = tt.sow + (tick - tick[0]) * 1e-3 * scale + float(time_offset)
-    return RawImu(week=tt.week, t=t, gyro=data[:, 3:6] * DEG, accel=data[:, 0:3] * STANDARD_GRAVITY,
-                  tick=tick, line=lines.numbers.copy())
+    return RawImu(
+        week=tt.week,
+        t=t,
+        gyro=data[:, 3:6] * DEG,
+        accel=data[:, 0:3] * STANDARD_GRAVITY,
+        tick=tick,
+        line=lines.numbers.copy(),
+    )

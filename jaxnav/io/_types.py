@@ -39,9 +39,7 @@ class _Series:
             arr = np.asarray(value, dtype=dtype)
             shape = (t.shape[0], *self._tails.get(f.name, ()))
             if arr.shape != shape:
-                raise ValueError(
-                    f"{type(self).__name__}.{f.name} must have shape {shape}; got {arr.shape}"
-                )
+                raise ValueError(f"{type(self).__name__}.{f.name} must have shape {shape}; got {arr.shape}")
             object.__setattr__(self, f.name, arr)
 
     def __len__(self) -> int:

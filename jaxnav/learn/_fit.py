@@ -70,8 +70,9 @@ def _step(trainable, fixed, opt_state, data, loss_fn, optimizer):
     with jax.numpy_dtype_promotion("standard"):
         updates, new_state = optimizer.update(grads, opt_state, trainable)
     new_trainable = eqx.apply_updates(trainable, updates)
-    finite = jnp.isfinite(loss) & jnp.all(jnp.stack(
-        [jnp.all(jnp.isfinite(g)) for g in jax.tree_util.tree_leaves(grads)]))
+    finite = jnp.isfinite(loss) & jnp.all(
+        jnp.stack([jnp.all(jnp.isfinite(g)) for g in jax.tree_util.tree_leaves(grads)])
+    )
     # A step with a non-finite loss or gradient is discarded: parameters and optimiser state
     # stay as they were.
     keep = lambda new, old: jax.tree_util.tree_map(lambda a, b: jnp.where(finite, a, b), new, old)
@@ -145,6 +146,12 @@ def fit(
     if np.isfinite(history[-1]) and history[-1] < best_loss:
         best, best_step = tr, steps
     params = eqx.combine(best, fixed)
-    return FitResult(params=params, values=constrain(params), final_params=final,
-                     loss_history=jnp.asarray(np.asarray(history)), best_step=best_step,
-                     rejected=rejected, seconds=time.perf_counter() - t0)
+    return FitResult(
+        params=params,
+        values=constrain(params),
+        final_params=final,
+        loss_history=jnp.asarray(np.asarray(history)),
+        best_step=best_step,
+        rejected=rejected,
+        seconds=time.perf_counter() - t0,
+    )

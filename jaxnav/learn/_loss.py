@@ -66,8 +66,16 @@ class Sequence(eqx.Module):
     Rs: Any = None
     weight: Float[Array, " T"] | None = None
 
-    def __init__(self, m0: ArrayLike | tuple | list, P0: ArrayLike, zs: Any, us: Any = None,
-                 has_z: Any = None, Rs: Any = None, weight: ArrayLike | None = None):
+    def __init__(
+        self,
+        m0: ArrayLike | tuple | list,
+        P0: ArrayLike,
+        zs: Any,
+        us: Any = None,
+        has_z: Any = None,
+        Rs: Any = None,
+        weight: ArrayLike | None = None,
+    ):
         self.m0 = jnp.asarray(m0, dtype=float)
         self.P0 = jnp.asarray(P0, dtype=float)
         bare = not isinstance(zs, (tuple, list))
@@ -75,8 +83,9 @@ class Sequence(eqx.Module):
         for j, z in enumerate(zt):
             if z.ndim != 2:
                 name = "zs" if bare else f"zs[{j}]"
-                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must have shape (T, m); "
-                                 f"got {z.shape}.")
+                raise ValueError(
+                    f"`jaxnav.learn.Sequence({name}=...)` must have shape (T, m); got {z.shape}."
+                )
         T = zt[0].shape[:1]
         if has_z is None:
             ht = tuple(jnp.ones(T, dtype=bool) for _ in zt)
@@ -85,25 +94,29 @@ class Sequence(eqx.Module):
         for j, h in enumerate(ht):
             if h.dtype != jnp.bool_ or h.shape != T or len(ht) != len(zt):
                 name = "has_z" if bare else f"has_z[{j}]"
-                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must be booleans of shape "
-                                 f"{T}; got {h.dtype} {h.shape}.")
+                raise ValueError(
+                    f"`jaxnav.learn.Sequence({name}=...)` must be booleans of shape "
+                    f"{T}; got {h.dtype} {h.shape}."
+                )
         if Rs is None:
             Rt = (None,) * len(zt)
         else:
-            Rt = tuple(None if R is None else jnp.asarray(R, dtype=float)
-                       for R in ((Rs,) if bare else Rs))
+            Rt = tuple(None if R is None else jnp.asarray(R, dtype=float) for R in ((Rs,) if bare else Rs))
         for j, (R, z) in enumerate(zip(Rt, zt)):
             if R is not None and R.shape != z.shape + z.shape[1:]:
                 name = "Rs" if bare else f"Rs[{j}]"
-                raise ValueError(f"`jaxnav.learn.Sequence({name}=...)` must have shape "
-                                 f"{z.shape + z.shape[1:]}; got {R.shape}.")
+                raise ValueError(
+                    f"`jaxnav.learn.Sequence({name}=...)` must have shape "
+                    f"{z.shape + z.shape[1:]}; got {R.shape}."
+                )
         unwrap = (lambda t: t[0]) if bare else (lambda t: t)
         self.zs, self.has_z, self.Rs = unwrap(zt), unwrap(ht), unwrap(Rt)
         self.us = jax.tree_util.tree_map(jnp.asarray, us)
         self.weight = None if weight is None else jnp.asarray(weight, dtype=float)
         if self.weight is not None and self.weight.shape != T:
-            raise ValueError(f"`jaxnav.learn.Sequence(weight=...)` must have shape {T}; "
-                             f"got {self.weight.shape}.")
+            raise ValueError(
+                f"`jaxnav.learn.Sequence(weight=...)` must have shape {T}; got {self.weight.shape}."
+            )
 
 
 def _scan(filt, model, seq: Sequence, chunk_size):
@@ -114,9 +127,21 @@ def _scan(filt, model, seq: Sequence, chunk_size):
     def weighted(acc, out, w):
         return acc + w * out.log_likelihood
 
-    res = filter_scan(filt, model, seq.m0, seq.P0, zs, seq.us, seq.has_z, Rs, aux=seq.weight,
-                      save=None, accumulate=None if seq.weight is None else weighted,
-                      acc0=None if seq.weight is None else jnp.zeros(()), checkpoint=chunk_size)
+    res = filter_scan(
+        filt,
+        model,
+        seq.m0,
+        seq.P0,
+        zs,
+        seq.us,
+        seq.has_z,
+        Rs,
+        aux=seq.weight,
+        save=None,
+        accumulate=None if seq.weight is None else weighted,
+        acc0=None if seq.weight is None else jnp.zeros(()),
+        checkpoint=chunk_size,
+    )
     ll = res.log_likelihood if seq.weight is None else res.acc
     return ll, res.health
 
@@ -132,11 +157,22 @@ def _scan_stats(filt, model, seq: Sequence):
     def fold(acc, out, w):
         ll, nis, n = acc
         used = out.has_z & ~out.rejected
-        return (ll + w * out.log_likelihood, nis + jnp.where(used, out.nis, 0.0),
-                n + used.astype(nis.dtype))
+        return (ll + w * out.log_likelihood, nis + jnp.where(used, out.nis, 0.0), n + used.astype(nis.dtype))
 
-    res = filter_scan(filt, model, seq.m0, seq.P0, zs, seq.us, seq.has_z, Rs, aux=aux, save=None,
-                      accumulate=fold, acc0=(jnp.zeros(()), jnp.zeros(J), jnp.zeros(J)))
+    res = filter_scan(
+        filt,
+        model,
+        seq.m0,
+        seq.P0,
+        zs,
+        seq.us,
+        seq.has_z,
+        Rs,
+        aux=aux,
+        save=None,
+        accumulate=fold,
+        acc0=(jnp.zeros(()), jnp.zeros(J), jnp.zeros(J)),
+    )
     ll, nis, n = res.acc
     return ll, res.health, nis, n
 
@@ -159,25 +195,30 @@ def sequence_statistics(
     for seq in _sequences(data):
         _check(filt, model, seq)
         ll, bad, nis, n = _scan_stats(filt, model, seq)
-        tot = (ll, bad, nis, n) if tot is None else (tot[0] + ll, tot[1] | bad, tot[2] + nis,
-                                                     tot[3] + n)
+        tot = (ll, bad, nis, n) if tot is None else (tot[0] + ll, tot[1] | bad, tot[2] + nis, tot[3] + n)
     ll, bad, nis, n = tot
     return dict(loss=jnp.where(bad == 0, -ll, jnp.nan), health=bad, nis_sum=nis, nis_count=n)
 
 
 def _check(filt, model, seq):
     if not isinstance(seq, Sequence):
-        raise ValueError("`jaxnav.learn.negative_log_likelihood(..., data=...)` must be a "
-                         f"jaxnav.learn.Sequence or a tuple of them; got {type(seq).__name__}.")
+        raise ValueError(
+            "`jaxnav.learn.negative_log_likelihood(..., data=...)` must be a "
+            f"jaxnav.learn.Sequence or a tuple of them; got {type(seq).__name__}."
+        )
     if not isinstance(model, Model):
-        raise ValueError("`jaxnav.learn.negative_log_likelihood(..., model_fn=...)` must return a "
-                         f"jaxnav.Model; got {type(model).__name__}.")
+        raise ValueError(
+            "`jaxnav.learn.negative_log_likelihood(..., model_fn=...)` must return a "
+            f"jaxnav.Model; got {type(model).__name__}."
+        )
     bare = not isinstance(seq.zs, tuple)
     tup = (lambda x: (x,)) if bare else tuple
     J = len(model.observations)
     if len(tup(seq.zs)) != J:
-        raise ValueError(f"`jaxnav.learn.Sequence(zs=...)` must have one entry per observation of "
-                         f"the model ({J}); got {len(tup(seq.zs))}.")
+        raise ValueError(
+            f"`jaxnav.learn.Sequence(zs=...)` must have one entry per observation of "
+            f"the model ({J}); got {len(tup(seq.zs))}."
+        )
     _structure_checks(filt, model, seq.m0, seq.P0, tup(seq.zs), seq.us, tup(seq.has_z), bare)
 
 

@@ -41,8 +41,10 @@ class Positive(eqx.Module):
 
     def __check_init__(self):
         if self.transform not in _TRANSFORMS:
-            raise ValueError(f"`jaxnav.learn.Positive(transform=...)` must be one of {_TRANSFORMS}; "
-                             f"got {self.transform!r}.")
+            raise ValueError(
+                f"`jaxnav.learn.Positive(transform=...)` must be one of {_TRANSFORMS}; "
+                f"got {self.transform!r}."
+            )
 
     @classmethod
     def of(cls, value: ArrayLike | tuple | list, transform: str = "log") -> Positive:
@@ -64,8 +66,7 @@ def _is_positive(x) -> bool:
 
 def constrain(params: Any) -> Any:
     """Replace every :class:`Positive` in a pytree by its value; other leaves pass through."""
-    return jax.tree_util.tree_map(lambda p: p.value() if _is_positive(p) else p, params,
-                                  is_leaf=_is_positive)
+    return jax.tree_util.tree_map(lambda p: p.value() if _is_positive(p) else p, params, is_leaf=_is_positive)
 
 
 def trainable_mask(params: dict, train: Any) -> dict:
@@ -79,10 +80,14 @@ def trainable_mask(params: dict, train: Any) -> dict:
     train = tuple(train)
     unknown = [k for k in train if k not in params]
     if unknown:
-        raise ValueError(f"`jaxnav.learn.trainable_mask(params, train=...)`: unknown parameter(s) "
-                         f"{', '.join(map(repr, unknown))}; expected some of "
-                         f"{', '.join(map(repr, params))}.")
+        raise ValueError(
+            f"`jaxnav.learn.trainable_mask(params, train=...)`: unknown parameter(s) "
+            f"{', '.join(map(repr, unknown))}; expected some of "
+            f"{', '.join(map(repr, params))}."
+        )
     if not train:
         raise ValueError("`jaxnav.learn.trainable_mask(params, train=...)` names no parameter.")
-    return {k: jax.tree_util.tree_map(lambda leaf, on=(k in train): on and eqx.is_inexact_array(leaf), v)
-            for k, v in params.items()}
+    return {
+        k: jax.tree_util.tree_map(lambda leaf, on=(k in train): on and eqx.is_inexact_array(leaf), v)
+        for k, v in params.items()
+    }

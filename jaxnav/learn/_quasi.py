@@ -35,8 +35,7 @@ from jax.flatten_util import ravel_pytree
 from ._loss import sequence_statistics
 from ._params import constrain
 
-__all__ = ["MinimizeResult", "minimize_lbfgs", "fd_hessian", "curvature_uncertainty",
-           "LbfgsFit", "fit_lbfgs"]
+__all__ = ["MinimizeResult", "minimize_lbfgs", "fd_hessian", "curvature_uncertainty", "LbfgsFit", "fit_lbfgs"]
 
 
 class _Batched:
@@ -51,10 +50,10 @@ class _Batched:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         outs = []
         for a in range(0, len(X), self.size):
-            part = X[a:a + self.size]
+            part = X[a : a + self.size]
             pad = np.concatenate([part, np.repeat(part[:1], self.size - len(part), axis=0)])
             out = {k: np.asarray(v) for k, v in self.fn(pad).items()}
-            outs.append({k: v[:len(part)] for k, v in out.items()})
+            outs.append({k: v[: len(part)] for k, v in out.items()})
             self.calls += 1
             self.points += len(part)
         return {k: np.concatenate([o[k] for o in outs]) for k in outs[0]}
@@ -88,10 +87,19 @@ def _value_and_fd_grad(batched: _Batched, x: np.ndarray, h: float) -> tuple[floa
     return float(f[0]), g, {k: v[0] for k, v in out.items()}
 
 
-def minimize_lbfgs(batch_fn: Callable, x0, *, batch_size: int | None = None, fd_step: float = 1e-4,
-                   max_iter: int = 50, ftol: float = 1e-3, gtol: float = 1e-2,
-                   bound: float = float(np.log(1e3)), progress: bool = True, desc: str = "L-BFGS"
-                   ) -> MinimizeResult:
+def minimize_lbfgs(
+    batch_fn: Callable,
+    x0,
+    *,
+    batch_size: int | None = None,
+    fd_step: float = 1e-4,
+    max_iter: int = 50,
+    ftol: float = 1e-3,
+    gtol: float = 1e-2,
+    bound: float = float(np.log(1e3)),
+    progress: bool = True,
+    desc: str = "L-BFGS",
+) -> MinimizeResult:
     """Minimise ``loss(x)`` over ``x (n,)`` from batched evaluations (module docstring).
 
     Args:
@@ -139,25 +147,50 @@ def minimize_lbfgs(batch_fn: Callable, x0, *, batch_size: int | None = None, fd_
         bar.set_postfix(loss=f"{history[-1]:.8g}")
 
     fun(x0)  # the start's loss scales the (relative) tolerance SciPy applies
-    res = minimize(fun, x0, jac=True, method="L-BFGS-B", callback=callback,
-                   bounds=[(a - bound, a + bound) for a in x0],
-                   options=dict(maxiter=int(max_iter), maxfun=int(4 * max_iter + 10),
-                                ftol=float(ftol) / max(1.0, abs(state.get("f0", 1.0))),
-                                gtol=float(gtol), maxls=20))
+    res = minimize(
+        fun,
+        x0,
+        jac=True,
+        method="L-BFGS-B",
+        callback=callback,
+        bounds=[(a - bound, a + bound) for a in x0],
+        options=dict(
+            maxiter=int(max_iter),
+            maxfun=int(4 * max_iter + 10),
+            ftol=float(ftol) / max(1.0, abs(state.get("f0", 1.0))),
+            gtol=float(gtol),
+            maxls=20,
+        ),
+    )
     bar.close()
     if "best" not in state:
         raise FloatingPointError("the loss is not finite at the start.")
     fbest, xbest, row = state["best"]
-    at_bound = (np.abs(xbest - x0) >= bound * (1 - 1e-9))
+    at_bound = np.abs(xbest - x0) >= bound * (1 - 1e-9)
     return MinimizeResult(
-        x=xbest, loss=fbest, start=state["start"], final=row,
-        loss_history=[state["f0"]] + history, iterations=int(res.nit), batches=batched.calls,
-        points=batched.points, converged=bool(res.success), message=str(res.message),
-        at_bound=at_bound, seconds=time.perf_counter() - t0)
+        x=xbest,
+        loss=fbest,
+        start=state["start"],
+        final=row,
+        loss_history=[state["f0"]] + history,
+        iterations=int(res.nit),
+        batches=batched.calls,
+        points=batched.points,
+        converged=bool(res.success),
+        message=str(res.message),
+        at_bound=at_bound,
+        seconds=time.perf_counter() - t0,
+    )
 
 
-def fd_hessian(batch_fn: Callable, x, *, delta: float = 5e-2, batch_size: int | None = None,
-               min_curvature: float | None = None) -> tuple[np.ndarray, dict]:
+def fd_hessian(
+    batch_fn: Callable,
+    x,
+    *,
+    delta: float = 5e-2,
+    batch_size: int | None = None,
+    min_curvature: float | None = None,
+) -> tuple[np.ndarray, dict]:
     """The Hessian ``(n, n)`` of ``loss`` at ``x`` by second differences of step ``delta``
     (module docstring; error O(delta^2)) and the batch function's outputs at ``x``;
     ``batch_fn`` as in :func:`minimize_lbfgs` (called with ``batch_size`` rows, default
@@ -175,13 +208,16 @@ def fd_hessian(batch_fn: Callable, x, *, delta: float = 5e-2, batch_size: int | 
     batched = _Batched(batch_fn, n + 1 if batch_size is None else batch_size)
     out = batched(np.vstack([x[None], x + E, x - E]))
     f = out["loss"]
-    f0, fp, fm = f[0], f[1:n + 1], f[n + 1:2 * n + 1]
+    f0, fp, fm = f[0], f[1 : n + 1], f[n + 1 : 2 * n + 1]
     H = np.diag((fp - 2 * f0 + fm) / delta**2)
     keep = np.ones(n, bool) if min_curvature is None else np.diag(H) > min_curvature
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n) if keep[i] and keep[j]]
     if pairs:
-        ff = batched(np.vstack([np.stack([x + E[i] + E[j] for i, j in pairs]),
-                                np.stack([x - E[i] - E[j] for i, j in pairs])]))["loss"]
+        ff = batched(
+            np.vstack(
+                [np.stack([x + E[i] + E[j] for i, j in pairs]), np.stack([x - E[i] - E[j] for i, j in pairs])]
+            )
+        )["loss"]
         P = len(pairs)
         for (i, j), a, b in zip(pairs, ff[:P], ff[P:]):
             H[i, j] = H[j, i] = (a + b - fp[i] - fm[i] - fp[j] - fm[j] + 2 * f0) / (2 * delta**2)
@@ -206,31 +242,51 @@ def curvature_uncertainty(H, min_curvature: float = 0.25) -> dict:
     H = np.asarray(H, dtype=float)
     n = H.shape[0]
     if not np.all(np.isfinite(H)):
-        return dict(identified=[False] * n, positive_definite=False, eigenvalues=None, se=None,
-                    cov=None, note="the Hessian has non-finite entries (the filter failed near "
-                                   "the optimum): no standard errors")
+        return dict(
+            identified=[False] * n,
+            positive_definite=False,
+            eigenvalues=None,
+            se=None,
+            cov=None,
+            note="the Hessian has non-finite entries (the filter failed near "
+            "the optimum): no standard errors",
+        )
     Hs = 0.5 * (H + H.T)
     ok = np.diag(Hs) > min_curvature
     note = None
     if not np.all(ok):
-        note = (f"{int(np.sum(~ok))} of {n} not identified (curvature <= {min_curvature:g}): no "
-                "standard error; the others' from the Hessian restricted to them")
+        note = (
+            f"{int(np.sum(~ok))} of {n} not identified (curvature <= {min_curvature:g}): no "
+            "standard error; the others' from the Hessian restricted to them"
+        )
     if not np.any(ok):
-        return dict(identified=ok.tolist(), positive_definite=False, eigenvalues=[],
-                    se=None, cov=None, note=note)
+        return dict(
+            identified=ok.tolist(), positive_definite=False, eigenvalues=[], se=None, cov=None, note=note
+        )
     sub = Hs[np.ix_(ok, ok)]
     ev_sub = np.linalg.eigvalsh(sub)
     ev = ev_sub
     if ev_sub[0] <= 1e-12 * max(1.0, abs(ev_sub[-1])):
-        return dict(identified=ok.tolist(), positive_definite=False, eigenvalues=ev.tolist(),
-                    se=None, cov=None,
-                    note=(note + "; " if note else "") + "the Hessian of the identified "
-                         f"parameters is not positive definite (smallest eigenvalue "
-                         f"{ev_sub[0]:.3g}): not a strict minimum, no standard errors")
+        return dict(
+            identified=ok.tolist(),
+            positive_definite=False,
+            eigenvalues=ev.tolist(),
+            se=None,
+            cov=None,
+            note=(note + "; " if note else "") + "the Hessian of the identified "
+            f"parameters is not positive definite (smallest eigenvalue "
+            f"{ev_sub[0]:.3g}): not a strict minimum, no standard errors",
+        )
     cov = np.full((n, n), np.nan)
     cov[np.ix_(ok, ok)] = np.linalg.inv(sub)
-    return dict(identified=ok.tolist(), positive_definite=True, eigenvalues=ev.tolist(),
-                se=np.sqrt(np.diag(cov)), cov=cov, note=note)
+    return dict(
+        identified=ok.tolist(),
+        positive_definite=True,
+        eigenvalues=ev.tolist(),
+        se=np.sqrt(np.diag(cov)),
+        cov=cov,
+        note=note,
+    )
 
 
 _TRACES = [0]  # how many times _batch_stats has been traced (compilations)
@@ -277,10 +333,22 @@ class LbfgsFit(eqx.Module):
     seconds: float
 
 
-def fit_lbfgs(model_fn: Callable, filt: Any, params: Any, data: Any, *, trainable: Any = None,
-              max_iter: int = 30, ftol: float = 1e-3, gtol: float = 1e-2, fd_step: float = 1e-4,
-              hessian_step: float = 5e-2, min_curvature: float = 0.25, progress: bool = True,
-              desc: str = "L-BFGS") -> LbfgsFit:
+def fit_lbfgs(
+    model_fn: Callable,
+    filt: Any,
+    params: Any,
+    data: Any,
+    *,
+    trainable: Any = None,
+    max_iter: int = 30,
+    ftol: float = 1e-3,
+    gtol: float = 1e-2,
+    fd_step: float = 1e-4,
+    hessian_step: float = 5e-2,
+    min_curvature: float = 0.25,
+    progress: bool = True,
+    desc: str = "L-BFGS",
+) -> LbfgsFit:
     """Maximum innovation likelihood of a few parameters without reverse mode: L-BFGS-B on
     forward differences (:func:`minimize_lbfgs`) from one ``vmap`` ed forward pass of
     ``n + 1`` parameter sets (:func:`sequence_statistics`), then the Hessian at the optimum
@@ -298,8 +366,16 @@ def fit_lbfgs(model_fn: Callable, filt: Any, params: Any, data: Any, *, trainabl
     def batch_fn(X):
         return _batch_stats(jnp.asarray(X), tr, fixed, model_fn, filt, data)
 
-    res = minimize_lbfgs(batch_fn, np.asarray(x0), max_iter=max_iter, ftol=ftol, gtol=gtol,
-                         fd_step=fd_step, progress=progress, desc=desc)
+    res = minimize_lbfgs(
+        batch_fn,
+        np.asarray(x0),
+        max_iter=max_iter,
+        ftol=ftol,
+        gtol=gtol,
+        fd_step=fd_step,
+        progress=progress,
+        desc=desc,
+    )
     n_before = res.batches
     counter = {"calls": 0}
 
@@ -312,7 +388,15 @@ def fit_lbfgs(model_fn: Callable, filt: Any, params: Any, data: Any, *, trainabl
     unc["hessian"] = H
     best = eqx.combine(unravel(jnp.asarray(res.x)), fixed)
     se = None if unc["se"] is None else eqx.combine(unravel(jnp.asarray(unc["se"])), fixed)
-    return LbfgsFit(params=best, values=constrain(best), se=se, uncertainty=unc, start=res.start,
-                    final=at_opt, result=res, compiles=_TRACES[0] - traces0,
-                    batches=n_before + counter["calls"],
-                    seconds=time.perf_counter() - t0)
+    return LbfgsFit(
+        params=best,
+        values=constrain(best),
+        se=se,
+        uncertainty=unc,
+        start=res.start,
+        final=at_opt,
+        result=res,
+        compiles=_TRACES[0] - traces0,
+        batches=n_before + counter["calls"],
+        seconds=time.perf_counter() - t0,
+    )

@@ -139,9 +139,16 @@ class RestWindow:
         return self.end - self.start
 
 
-def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
-             block: float = REST_BLOCK, factor: float = REST_FACTOR, min_span: float = 0.0
-             ) -> RestWindow:
+def imu_rest(
+    t: ArrayLike,
+    dtheta: ArrayLike,
+    dvel: ArrayLike,
+    dt: ArrayLike,
+    *,
+    block: float = REST_BLOCK,
+    factor: float = REST_FACTOR,
+    min_span: float = 0.0,
+) -> RestWindow:
     """The last stretch of ``t`` at rest according to the IMU (NumPy; increments over ``(t -
     dt, t]``, body axes).
 
@@ -201,8 +208,14 @@ def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
     longest = max(spans, key=lambda r: r[0][1] - r[0][0]) if spans else None
     long_enough = [r for r in spans if r[0][1] - r[0][0] >= min_span - 1e-9]
     chosen = long_enough[-1] if long_enough else longest
-    rest_mean = (np.sum(mw[chosen[1]:chosen[2]] * cnt[chosen[1]:chosen[2], None], 0)
-                 / cnt[chosen[1]:chosen[2]].sum()) if chosen else np.median(mw, 0)
+    rest_mean = (
+        (
+            np.sum(mw[chosen[1] : chosen[2]] * cnt[chosen[1] : chosen[2], None], 0)
+            / cnt[chosen[1] : chosen[2]].sum()
+        )
+        if chosen
+        else np.median(mw, 0)
+    )
     moving, a = [], None
     for b in range(nb + 1):
         inside = b < nb and not quiet[b] and cnt[b] > 0
@@ -214,11 +227,24 @@ def imu_rest(t: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike, *,
             moving.append((*edges(a, b), rate))
             a = None
     if chosen is None:
-        return RestWindow(start=t0, end=t0, candidate=(t0, float(t[-1])), gyro_noise=floor_w,
-                          accel_noise=floor_f, moving=tuple(moving), longest=None)
-    return RestWindow(start=chosen[0][0], end=chosen[0][1], candidate=(t0, float(t[-1])),
-                      gyro_noise=floor_w, accel_noise=floor_f, moving=tuple(moving),
-                      longest=longest[0])
+        return RestWindow(
+            start=t0,
+            end=t0,
+            candidate=(t0, float(t[-1])),
+            gyro_noise=floor_w,
+            accel_noise=floor_f,
+            moving=tuple(moving),
+            longest=None,
+        )
+    return RestWindow(
+        start=chosen[0][0],
+        end=chosen[0][1],
+        candidate=(t0, float(t[-1])),
+        gyro_noise=floor_w,
+        accel_noise=floor_f,
+        moving=tuple(moving),
+        longest=longest[0],
+    )
 
 
 def _noise_floor(sd, cnt, full, block, span: float = REST_FLOOR_SPAN):
@@ -239,8 +265,9 @@ def _noise_floor(sd, cnt, full, block, span: float = REST_FLOOR_SPAN):
     return np.sqrt(pooled.min(axis=0))
 
 
-def carry_tilt(roll: float, pitch: float, dtheta: ArrayLike, dt: ArrayLike,
-               rate: ArrayLike) -> tuple[float, float]:
+def carry_tilt(
+    roll: float, pitch: float, dtheta: ArrayLike, dt: ArrayLike, rate: ArrayLike
+) -> tuple[float, float]:
     """Roll and pitch [rad] after the body turned by the increments ``dtheta (N, 3)`` [rad]
     less ``rate (3,)`` [rad/s] times ``dt (N,)`` (the gyro bias and the Earth rate seen at
     rest): ``C_b^n <- C_b^n exp([dtheta - rate dt]x)`` (module docstring; the yaw is set to 0,
@@ -259,13 +286,25 @@ def _fmt_deg_s(x) -> str:
     return f"{math.degrees(float(x)):.3g} deg/s"
 
 
-def align_static_heading(t_imu: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, dt: ArrayLike,
-                         t_gnss: ArrayLike, vel_ned: ArrayLike, lat: float, *,
-                         heading_from: float = -math.inf, static_speed: float = 0.2,
-                         heading_speed: float = 1.0, heading_window: float = 1.0,
-                         margin: float = 1.0, min_static: float = 5.0,
-                         yaw_offset: float = 0.0, rest_test: bool = True,
-                         carry_to: float | None = None) -> Alignment:
+def align_static_heading(
+    t_imu: ArrayLike,
+    dtheta: ArrayLike,
+    dvel: ArrayLike,
+    dt: ArrayLike,
+    t_gnss: ArrayLike,
+    vel_ned: ArrayLike,
+    lat: float,
+    *,
+    heading_from: float = -math.inf,
+    static_speed: float = 0.2,
+    heading_speed: float = 1.0,
+    heading_window: float = 1.0,
+    margin: float = 1.0,
+    min_static: float = 5.0,
+    yaw_offset: float = 0.0,
+    rest_test: bool = True,
+    carry_to: float | None = None,
+) -> Alignment:
     """Level on the static start and take the heading from GNSS velocity (module docstring).
 
     Args:
@@ -295,39 +334,50 @@ def align_static_heading(t_imu: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, d
     speed = np.hypot(vel_ned[:, 0], vel_ned[:, 1])
     moving = np.flatnonzero((speed > static_speed) & (t_gnss > t_imu[0]))
     if moving.size == 0:
-        raise ValueError(f"alignment: the GNSS speed never exceeds {static_speed} m/s after the "
-                         "IMU starts; no heading can be taken from the velocity")
+        raise ValueError(
+            f"alignment: the GNSS speed never exceeds {static_speed} m/s after the "
+            "IMU starts; no heading can be taken from the velocity"
+        )
     t_move = float(t_gnss[moving[0]])
     static = t_imu <= t_move - margin
     span = float(np.sum(dt[static]))
     until = f"t = {t_move:.3f} s (GNSS speed > {static_speed} m/s, less alignmargin {margin:g} s)"
     if span < min_static:
-        raise ValueError(f"alignment: only {format_below(span, min_static)} s of IMU data before "
-                         f"the platform moves at {until}; levelling needs at least "
-                         f"{min_static:.1f} s at rest (alignminstatic)")
+        raise ValueError(
+            f"alignment: only {format_below(span, min_static)} s of IMU data before "
+            f"the platform moves at {until}; levelling needs at least "
+            f"{min_static:.1f} s at rest (alignminstatic)"
+        )
     rest, notes = None, []
     if rest_test:
         idx = np.flatnonzero(static)
         rest = imu_rest(t_imu[idx], dtheta[idx], dvel[idx], dt[idx], min_span=min_static)
         long_rest = rest.longest is not None and rest.span >= min_static - 1e-9
         if rest.moving:
-            shown = "; ".join(f"{a:.2f}-{b:.2f} s up to {_fmt_deg_s(r)}"
-                              for a, b, r in rest.moving[:3])
+            shown = "; ".join(f"{a:.2f}-{b:.2f} s up to {_fmt_deg_s(r)}" for a, b, r in rest.moving[:3])
             more = f" and {len(rest.moving) - 3} more" if len(rest.moving) > 3 else ""
             noise = ", ".join(f"{math.degrees(v):.2g}" for v in rest.gyro_noise)
-            what = (f"levelling on the rest at {rest.start:.2f}-{rest.end:.2f} s only"
-                    if long_rest else "refused")
-            notes.append(f"the GNSS shows no motion before {until}, but the IMU shows the "
-                         f"platform turning or shaken at {shown}{more} (angular-rate noise at "
-                         f"rest {noise} deg/s per sample, axes x, y, z): {what}")
+            what = (
+                f"levelling on the rest at {rest.start:.2f}-{rest.end:.2f} s only" if long_rest else "refused"
+            )
+            notes.append(
+                f"the GNSS shows no motion before {until}, but the IMU shows the "
+                f"platform turning or shaken at {shown}{more} (angular-rate noise at "
+                f"rest {noise} deg/s per sample, axes x, y, z): {what}"
+            )
         if not long_rest:
-            longest = ("no stretch at rest" if rest.longest is None else
-                       f"the longest rest is {rest.longest[0]:.2f}-{rest.longest[1]:.2f} s "
-                       f"({format_below(rest.longest[1] - rest.longest[0], min_static)} s)")
-            raise ValueError(f"alignment: {notes[0] if notes else 'no rest found'}; {longest}, "
-                             f"levelling needs at least {min_static:.1f} s at rest "
-                             "(alignminstatic; lower it to level on a shorter rest, or start "
-                             "the log with the platform at rest)")
+            longest = (
+                "no stretch at rest"
+                if rest.longest is None
+                else f"the longest rest is {rest.longest[0]:.2f}-{rest.longest[1]:.2f} s "
+                f"({format_below(rest.longest[1] - rest.longest[0], min_static)} s)"
+            )
+            raise ValueError(
+                f"alignment: {notes[0] if notes else 'no rest found'}; {longest}, "
+                f"levelling needs at least {min_static:.1f} s at rest "
+                "(alignminstatic; lower it to level on a shorter rest, or start "
+                "the log with the platform at rest)"
+            )
         static = static & (t_imu > rest.start + 1e-9) & (t_imu <= rest.end + 1e-9)
         span = float(np.sum(dt[static]))
     f = dvel[static].sum(axis=0) / span
@@ -338,32 +388,58 @@ def align_static_heading(t_imu: ArrayLike, dtheta: ArrayLike, dvel: ArrayLike, d
     start = max(t_move, float(heading_from))
     fast = np.flatnonzero((t_gnss >= start) & (speed >= heading_speed))
     if fast.size == 0:
-        raise ValueError(f"alignment: no GNSS epoch after t = {start:.3f} s is faster than "
-                         f"{heading_speed} m/s; no heading can be taken from the velocity")
+        raise ValueError(
+            f"alignment: no GNSS epoch after t = {start:.3f} s is faster than "
+            f"{heading_speed} m/s; no heading can be taken from the velocity"
+        )
     t_h = float(t_gnss[fast[0]])
     win = (t_gnss >= t_h) & (t_gnss <= t_h + heading_window) & (speed >= heading_speed)
     course = np.arctan2(vel_ned[win, 1], vel_ned[win, 0])
     yaw = math.atan2(float(np.mean(np.sin(course))), float(np.mean(np.cos(course))))
     yaw = math.remainder(yaw + yaw_offset, 2.0 * math.pi)
     # Earth rate in the body frame: C_n^b w_ie^n with C_b^n = R_z(yaw) R_y(pitch) R_x(roll).
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    C_bn = np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    C_bn = np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
     w_ie_n = OMEGA_IE * np.array([math.cos(lat), 0.0, -math.sin(lat)])
-    arw, vrw, noise_note = _static_noise(t_imu[static], dtheta[static], dvel[static], dt[static],
-                                         with_reason=True)
+    arw, vrw, noise_note = _static_noise(
+        t_imu[static], dtheta[static], dvel[static], dt[static], with_reason=True
+    )
     r_c, p_c = roll, pitch
     if carry_to is not None and carry_to > static_end:
         seg = (t_imu > static_end) & (t_imu <= carry_to)
         r_c, p_c = carry_tilt(roll, pitch, dtheta[seg], dt[seg], w)
-    return Alignment(roll=r_c, pitch=p_c, yaw=yaw, gyro_bias=w - C_bn.T @ w_ie_n,
-                     static_start=float(t_imu[static][0] - dt[static][0]), static_end=static_end,
-                     heading_time=t_h, heading_speed=float(np.mean(speed[win])), arw=arw, vrw=vrw,
-                     level_roll=roll, level_pitch=pitch,
-                     carried_to=None if carry_to is None else float(carry_to), rest=rest,
-                     notes=tuple(notes), noise_note=noise_note, span=span)
+    return Alignment(
+        roll=r_c,
+        pitch=p_c,
+        yaw=yaw,
+        gyro_bias=w - C_bn.T @ w_ie_n,
+        static_start=float(t_imu[static][0] - dt[static][0]),
+        static_end=static_end,
+        heading_time=t_h,
+        heading_speed=float(np.mean(speed[win])),
+        arw=arw,
+        vrw=vrw,
+        level_roll=roll,
+        level_pitch=pitch,
+        carried_to=None if carry_to is None else float(carry_to),
+        rest=rest,
+        notes=tuple(notes),
+        noise_note=noise_note,
+        span=span,
+    )
 
 
 #: The static noise needs this many blocks of at least this many samples.
@@ -391,8 +467,10 @@ def _static_noise(t, dtheta, dvel, dt, block: float | None = None, with_reason: 
         n = int(k.max()) if len(k) else 0  # the last, partial block is dropped
         per = n_s / max(span / block, 1.0)
         if n < NOISE_MIN_BLOCKS or per < NOISE_MIN_SAMPLES:
-            why = (f"the static window ({span:.3g} s, {n_s} IMU samples) is too short for "
-                   f"{NOISE_MIN_BLOCKS} blocks of {NOISE_MIN_SAMPLES} samples")
+            why = (
+                f"the static window ({span:.3g} s, {n_s} IMU samples) is too short for "
+                f"{NOISE_MIN_BLOCKS} blocks of {NOISE_MIN_SAMPLES} samples"
+            )
     if why is not None:
         return (None, None, why) if with_reason else (None, None)
     sel = k < n

@@ -21,6 +21,7 @@ import numpy as np
 
 __all__: list[str] = []  # internal: used by run_mc and `jaxnav mc --distributed`
 
+
 class DistributedError(RuntimeError):
     """The multi-process runtime could not be started (missing variables, no coordinator)."""
 
@@ -54,7 +55,8 @@ def initialize(timeout_s: int = 300) -> None:
         raise DistributedError(
             f"jax.distributed.initialize: {exc} Set JAX_COORDINATOR_ADDRESS (host:port of process "
             "0), JAX_NUM_PROCESSES and JAX_PROCESS_ID in every process, or launch under SLURM "
-            "(srun) or Open MPI (mpirun).") from None
+            "(srun) or Open MPI (mpirun)."
+        ) from None
     except RuntimeError as exc:  # JAX already running; the coordinator's port in use
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DistributedError(f"jax.distributed.initialize: {text}") from None
@@ -74,13 +76,16 @@ def _wait_for(address: str, timeout_s: float) -> None:
                 return
         except OSError as exc:
             if time.monotonic() >= deadline:
-                raise DistributedError(f"no coordinator at JAX_COORDINATOR_ADDRESS={address} after "
-                                       f"{timeout_s:g} s ({exc}); is process 0 running?") from None
+                raise DistributedError(
+                    f"no coordinator at JAX_COORDINATOR_ADDRESS={address} after "
+                    f"{timeout_s:g} s ({exc}); is process 0 running?"
+                ) from None
             time.sleep(0.5)
 
 
-def chunk_share(n_chunks: int, process_count: int | None = None,
-                process_index: int | None = None) -> tuple[int, int]:
+def chunk_share(
+    n_chunks: int, process_count: int | None = None, process_index: int | None = None
+) -> tuple[int, int]:
     """The chunks ``[lo, hi)`` of process ``process_index``: contiguous blocks, the first
     ``n_chunks % process_count`` processes one chunk more (a process may get none)."""
     p = jax.process_count() if process_count is None else process_count
@@ -92,8 +97,10 @@ def chunk_share(n_chunks: int, process_count: int | None = None,
 
 def _pack(arrays: dict) -> np.ndarray:
     """``{key: (n, ...)}`` -> ``(n, bytes)`` uint8 rows, keys in sorted order."""
-    cols = [np.ascontiguousarray(a).reshape(len(a), int(np.prod(a.shape[1:], dtype=int))).view(np.uint8)
-            for a in (arrays[k] for k in sorted(arrays))]
+    cols = [
+        np.ascontiguousarray(a).reshape(len(a), int(np.prod(a.shape[1:], dtype=int))).view(np.uint8)
+        for a in (arrays[k] for k in sorted(arrays))
+    ]
     return np.concatenate(cols, axis=1)
 
 
@@ -103,7 +110,7 @@ def _unpack(rows: np.ndarray, like: dict) -> dict:
     for k in sorted(like):
         a = like[k]
         width = int(np.prod(a.shape[1:], dtype=int)) * a.dtype.itemsize
-        block = np.ascontiguousarray(rows[:, at:at + width])
+        block = np.ascontiguousarray(rows[:, at : at + width])
         out[k] = block.view(a.dtype).reshape((len(rows),) + a.shape[1:])
         at += width
     return out
@@ -124,11 +131,12 @@ def gather_runs(per_filter: dict, max_local: int, devices: list, wall_s: float):
     """
     from jax.experimental.multihost_utils import process_allgather
 
-    local = {name: {k: v for k, v in r.arrays().items() if k != "n_updates"}
-             for name, r in per_filter.items()}
+    local = {
+        name: {k: v for k, v in r.arrays().items() if k != "n_updates"} for name, r in per_filter.items()
+    }
     n_local = len(next(iter(next(iter(local.values())).values())))
     ids = np.full(jax.local_device_count(), -1, np.int64)
-    ids[:len(devices)] = [d.id for d in devices]
+    ids[: len(devices)] = [d.id for d in devices]
     meta = np.concatenate([[n_local, len(devices), round(wall_s * 1e6)], ids]).astype(np.int64)
     metas = process_allgather(meta)  # (P, 3 + local devices)
     counts = metas[:, 0].astype(int)
@@ -138,11 +146,15 @@ def gather_runs(per_filter: dict, max_local: int, devices: list, wall_s: float):
         padded = np.zeros((max_local, rows.shape[1]), np.uint8)
         padded[:n_local] = rows
         every = process_allgather(padded)  # (P, max_local, bytes)
-        full = _unpack(np.concatenate([every[p, :counts[p]] for p in range(len(counts))]), arrays)
+        full = _unpack(np.concatenate([every[p, : counts[p]] for p in range(len(counts))]), arrays)
         out[name] = dataclasses.replace(per_filter[name], **full)
     by_id = {d.id: d for d in jax.devices()}
-    used = [str(by_id[int(i)]) for m in metas for i in m[3:3 + int(m[1])]]
-    info = dict(process_count=len(counts), process_runs=counts.tolist(),
-                process_devices=metas[:, 1].astype(int).tolist(),
-                process_wall_s=(metas[:, 2] / 1e6).tolist(), devices=used)
+    used = [str(by_id[int(i)]) for m in metas for i in m[3 : 3 + int(m[1])]]
+    info = dict(
+        process_count=len(counts),
+        process_runs=counts.tolist(),
+        process_devices=metas[:, 1].astype(int).tolist(),
+        process_wall_s=(metas[:, 2] / 1e6).tolist(),
+        devices=used,
+    )
     return out, info

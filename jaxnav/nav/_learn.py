@@ -35,9 +35,18 @@ from ..learn import (
 )
 from ._problem import NavSteps
 
-__all__ = ["INS_PARAMS", "AID_OBSERVATION", "SIGNED_PARAMS", "ins_params", "InsNoiseModel",
-           "ins_values_to_kfgins",
-           "InsTuneResult", "tune_ins", "OutagePlan", "outage_sequences"]
+__all__ = [
+    "INS_PARAMS",
+    "AID_OBSERVATION",
+    "SIGNED_PARAMS",
+    "ins_params",
+    "InsNoiseModel",
+    "ins_values_to_kfgins",
+    "InsTuneResult",
+    "tune_ins",
+    "OutagePlan",
+    "outage_sequences",
+]
 
 #: Learnable parameters: name -> (meaning, KF-GINS unit, SI value of one KF-GINS unit).
 INS_PARAMS: dict[str, tuple[str, str, float]] = {
@@ -61,8 +70,13 @@ AID_OBSERVATION = {"gnssvelstd": "velocity", "zuptstd": "zupt", "nhcstd": "nhc"}
 _CORE = tuple(k for k in INS_PARAMS if k not in AID_OBSERVATION and k not in SIGNED_PARAMS)
 
 
-def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform: str = "log",
-               aids: dict | None = None, time_offset: float | None = None) -> dict:
+def ins_params(
+    spec: ImuErrorSpec,
+    gnss_std: ArrayLike | tuple | list,
+    transform: str = "log",
+    aids: dict | None = None,
+    time_offset: float | None = None,
+) -> dict:
     """The :data:`INS_PARAMS` of ``spec`` and ``gnss_std`` ([N, E, D] m) as :class:`Positive`
     (per-axis ``(3,)`` arrays; ``corrtime`` a scalar when the spec's four correlation times are
     equal, as in a KF-GINS config, else ``(4,)``), and the aids' std named in ``aids``
@@ -73,20 +87,35 @@ def ins_params(spec: ImuErrorSpec, gnss_std: ArrayLike | tuple | list, transform
     offset of the IMU times (:class:`jaxnav.ins.RtkObservation`)."""
     ct = np.asarray(spec.corr_time)
     corr = ct[0] if np.all(ct == ct[0]) else ct
-    si = dict(gnssstd=gnss_std, arw=spec.arw, vrw=spec.vrw, gbstd=spec.gb_std, abstd=spec.ab_std,
-              gsstd=spec.gs_std, asstd=spec.as_std, corrtime=corr)
+    si = dict(
+        gnssstd=gnss_std,
+        arw=spec.arw,
+        vrw=spec.vrw,
+        gbstd=spec.gb_std,
+        abstd=spec.ab_std,
+        gsstd=spec.gs_std,
+        asstd=spec.as_std,
+        corrtime=corr,
+    )
     for name, value in (aids or {}).items():
         if name not in AID_OBSERVATION:
-            raise ValueError(f"`jaxnav.nav.ins_params(aids=...)`: unknown aid parameter {name!r}; "
-                             f"expected some of {', '.join(AID_OBSERVATION)}.")
+            raise ValueError(
+                f"`jaxnav.nav.ins_params(aids=...)`: unknown aid parameter {name!r}; "
+                f"expected some of {', '.join(AID_OBSERVATION)}."
+            )
         si[name] = value
     out = {}
     for name, value in si.items():
-        v = jnp.broadcast_to(jnp.asarray(value, dtype=float), (3,)) if name == "gnssstd" else \
-            jnp.asarray(value, dtype=float)
+        v = (
+            jnp.broadcast_to(jnp.asarray(value, dtype=float), (3,))
+            if name == "gnssstd"
+            else jnp.asarray(value, dtype=float)
+        )
         if not bool(jnp.all(v > 0)):
-            raise ValueError(f"`jaxnav.nav.ins_params`: {name} must be > 0 on every axis to be "
-                             f"learned in log space; got {np.asarray(v).tolist()} (SI).")
+            raise ValueError(
+                f"`jaxnav.nav.ins_params`: {name} must be > 0 on every axis to be "
+                f"learned in log space; got {np.asarray(v).tolist()} (SI)."
+            )
         out[name] = Positive.of(v, transform)
     if time_offset is not None:
         out["timeoffset"] = jnp.asarray(time_offset, dtype=float)
@@ -111,8 +140,9 @@ class InsNoiseModel(eqx.Module):
     ref: Float[Array, "3"]
     observations: tuple
 
-    def __init__(self, lever_arm: ArrayLike | tuple | list, ref: ArrayLike | tuple | list,
-                 observations: tuple = ()):
+    def __init__(
+        self, lever_arm: ArrayLike | tuple | list, ref: ArrayLike | tuple | list, observations: tuple = ()
+    ):
         self.lever_arm = jnp.asarray(lever_arm, dtype=float)
         self.ref = jnp.asarray(ref, dtype=float)
         self.observations = tuple(observations)
@@ -121,9 +151,15 @@ class InsNoiseModel(eqx.Module):
         missing = [k for k in _CORE if k not in values]
         if missing:
             raise ValueError(f"`jaxnav.nav.InsNoiseModel`: missing parameter(s) {missing}.")
-        spec = ImuErrorSpec(arw=values["arw"], vrw=values["vrw"], gb_std=values["gbstd"],
-                            ab_std=values["abstd"], gs_std=values["gsstd"], as_std=values["asstd"],
-                            corr_time=values["corrtime"])
+        spec = ImuErrorSpec(
+            arw=values["arw"],
+            vrw=values["vrw"],
+            gb_std=values["gbstd"],
+            ab_std=values["abstd"],
+            gs_std=values["gsstd"],
+            as_std=values["asstd"],
+            corr_time=values["corrtime"],
+        )
         by_obs = {AID_OBSERVATION[k]: values[k] for k in AID_OBSERVATION if k in values}
 
         def with_r(o):
@@ -132,9 +168,14 @@ class InsNoiseModel(eqx.Module):
             std = jnp.broadcast_to(jnp.asarray(by_obs[o.name], dtype=float), (o.dim,))
             return eqx.tree_at(lambda ob: ob.R, o, jnp.diag(std**2))
 
-        return ins_model(spec, self.lever_arm, self.ref, R=values["gnssstd"],
-                         observations=tuple(with_r(o) for o in self.observations),
-                         time_offset=values.get("timeoffset"))
+        return ins_model(
+            spec,
+            self.lever_arm,
+            self.ref,
+            R=values["gnssstd"],
+            observations=tuple(with_r(o) for o in self.observations),
+            time_offset=values.get("timeoffset"),
+        )
 
 
 def ins_values_to_kfgins(values: dict) -> dict:
@@ -143,8 +184,11 @@ def ins_values_to_kfgins(values: dict) -> dict:
     for name, v in values.items():
         unit = INS_PARAMS[name][2]
         a = np.asarray(v, dtype=float) / unit
-        out[name] = (float(np.mean(a)) if name in ("corrtime", "zuptstd", "timeoffset") else
-                     [float(x) for x in np.ravel(a)])
+        out[name] = (
+            float(np.mean(a))
+            if name in ("corrtime", "zuptstd", "timeoffset")
+            else [float(x) for x in np.ravel(a)]
+        )
     return out
 
 
@@ -268,9 +312,11 @@ def outage_sequences(steps: NavSteps, x0, P0, Rs, plan: OutagePlan) -> tuple:
         hz = jnp.asarray(h[0]) if bare else tuple(jnp.asarray(x) for x in h)
         seqs.append(Sequence(x0, P0, zs, us, hz, Rs, weight=w))
     if not seqs:
-        raise ValueError(f"no artificial outage of {plan.length:g} s (with {plan.settle:g} s to "
-                         f"settle first) ends before the last fix of the tuning window "
-                         f"({t[-1] - t[0]:.1f} s): lengthen the window or shorten the outages")
+        raise ValueError(
+            f"no artificial outage of {plan.length:g} s (with {plan.settle:g} s to "
+            f"settle first) ends before the last fix of the tuning window "
+            f"({t[-1] - t[0]:.1f} s): lengthen the window or shorten the outages"
+        )
     return tuple(seqs)
 
 
@@ -345,19 +391,22 @@ def tune_ins(
             outage of the plan; ``None``: every fix and aid update (the one-step likelihood).
     """
     names = (train,) if isinstance(train, str) else tuple(train)
-    params = ins_params(spec, gnss_std, aids=aid_std,
-                        time_offset=0.0 if "timeoffset" in names else None)
+    params = ins_params(spec, gnss_std, aids=aid_std, time_offset=0.0 if "timeoffset" in names else None)
     mask = trainable_mask(params, train)
     trained = tuple(k for k in params if k in (train if not isinstance(train, str) else (train,)))
     if use_step_rs and "gnssstd" in trained:
-        raise ValueError("`jaxnav.nav.tune_ins`: gnssstd cannot be trained while the per-epoch "
-                         "std of the data is used (use_step_rs=True).")
+        raise ValueError(
+            "`jaxnav.nav.tune_ins`: gnssstd cannot be trained while the per-epoch "
+            "std of the data is used (use_step_rs=True)."
+        )
     zs, us, has_z, Rs = steps.filter_inputs()
     as_param = {AID_OBSERVATION[k] for k in (aid_std or {})}
     if steps.aids:  # the aids keep their per-step R unless their std is a parameter; the
         # position's only with use_step_rs
-        Rs = (Rs[0] if use_step_rs else None,
-              *(None if a.name in as_param else R for a, R in zip(steps.aids, Rs[1:])))
+        Rs = (
+            Rs[0] if use_step_rs else None,
+            *(None if a.name in as_param else R for a, R in zip(steps.aids, Rs[1:])),
+        )
     elif not use_step_rs:
         Rs = None
     if outages is None:
@@ -366,25 +415,49 @@ def tune_ins(
         seq = outage_sequences(steps, x0, P0, Rs, outages)
     data = (InsNoiseModel(lever_arm, steps.ref, observations), seq)
     if method == "lbfgs":
-        return _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_step,
-                           progress)
+        return _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_step, progress)
     if method != "adam":
-        raise ValueError(f"`jaxnav.nav.tune_ins(method=...)` must be 'adam' or 'lbfgs'; got "
-                         f"{method!r}.")
+        raise ValueError(f"`jaxnav.nav.tune_ins(method=...)` must be 'adam' or 'lbfgs'; got {method!r}.")
     opt = optimizer if optimizer is not None else default_optimizer(learning_rate, n_steps)
-    res = fit(_ins_loss(filt, chunk_size), params, data, trainable=mask, optimizer=opt,
-              steps=n_steps, progress=progress, desc="tune " + ",".join(trained))
-    return InsTuneResult(initial=constrain(params), values=res.values, params=res.params,
-                         loss_history=res.loss_history, best_step=res.best_step, trained=trained,
-                         rejected=res.rejected, seconds=res.seconds)
+    res = fit(
+        _ins_loss(filt, chunk_size),
+        params,
+        data,
+        trainable=mask,
+        optimizer=opt,
+        steps=n_steps,
+        progress=progress,
+        desc="tune " + ",".join(trained),
+    )
+    return InsTuneResult(
+        initial=constrain(params),
+        values=res.values,
+        params=res.params,
+        loss_history=res.loss_history,
+        best_step=res.best_step,
+        trained=trained,
+        rejected=res.rejected,
+        seconds=res.seconds,
+    )
 
 
-def _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_step, progress
-                ) -> InsTuneResult:
+def _tune_lbfgs(
+    params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_step, progress
+) -> InsTuneResult:
     noise_model, seq = data
-    fit = fit_lbfgs(noise_model, filt, params, seq, trainable=mask, max_iter=n_steps, ftol=ftol,
-                    gtol=gtol, hessian_step=hessian_step, progress=progress,
-                    desc="tune " + ",".join(trained))
+    fit = fit_lbfgs(
+        noise_model,
+        filt,
+        params,
+        seq,
+        trainable=mask,
+        max_iter=n_steps,
+        ftol=ftol,
+        gtol=gtol,
+        hessian_step=hessian_step,
+        progress=progress,
+        desc="tune " + ",".join(trained),
+    )
     res, unc = fit.result, dict(fit.uncertainty)
     unc["hessian"] = np.asarray(unc["hessian"]).tolist()
     se_log = None
@@ -395,13 +468,33 @@ def _tune_lbfgs(params, mask, trained, data, filt, n_steps, ftol, gtol, hessian_
         unc["cov"] = [[None if not np.isfinite(v) else float(v) for v in r] for r in unc["cov"]]
     _, unravel = ravel_pytree(eqx.filter(params, mask))
     bound_tree = unravel(jnp.asarray(res.at_bound, dtype=float))
-    at_bound = tuple(k for k in trained if bool(np.any(np.asarray(
-        bound_tree[k].raw if isinstance(bound_tree[k], Positive) else bound_tree[k]) > 0)))
+    at_bound = tuple(
+        k
+        for k in trained
+        if bool(
+            np.any(
+                np.asarray(bound_tree[k].raw if isinstance(bound_tree[k], Positive) else bound_tree[k]) > 0
+            )
+        )
+    )
     return InsTuneResult(
-        initial=constrain(params), values=fit.values, params=fit.params,
+        initial=constrain(params),
+        values=fit.values,
+        params=fit.params,
         loss_history=jnp.asarray(np.asarray(res.loss_history)),
-        best_step=len(res.loss_history) - 1, trained=trained, rejected=0,
-        seconds=fit.seconds, method="lbfgs", se_log=se_log, uncertainty=unc,
-        stats_initial=_np_stats(fit.start), stats_final=_np_stats(fit.final),
-        iterations=res.iterations, evaluations=fit.batches, converged=res.converged,
-        message=res.message, at_bound=at_bound, compiles=fit.compiles)
+        best_step=len(res.loss_history) - 1,
+        trained=trained,
+        rejected=0,
+        seconds=fit.seconds,
+        method="lbfgs",
+        se_log=se_log,
+        uncertainty=unc,
+        stats_initial=_np_stats(fit.start),
+        stats_final=_np_stats(fit.final),
+        iterations=res.iterations,
+        evaluations=fit.batches,
+        converged=res.converged,
+        message=res.message,
+        at_bound=at_bound,
+        compiles=fit.compiles,
+    )

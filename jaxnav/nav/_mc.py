@@ -48,8 +48,17 @@ from ._study import (
     with_params,
 )
 
-__all__ = ["McRuns", "McResult", "run_mc", "summarise_mc", "error_percentiles", "choose_chunk",
-           "SweepResult", "run_sweep", "params_array"]
+__all__ = [
+    "McRuns",
+    "McResult",
+    "run_mc",
+    "summarise_mc",
+    "error_percentiles",
+    "choose_chunk",
+    "SweepResult",
+    "run_sweep",
+    "params_array",
+]
 
 _GROUPS = {"position_m": TANGENT.pos, "velocity_mps": TANGENT.vel, "attitude_deg": TANGENT.att}
 
@@ -145,8 +154,14 @@ def _scored(d: McRuns) -> np.ndarray:
     return d.healthy & (d.n_after > 0)
 
 
-def choose_chunk(runs: int, steps: int, n_devices: int, budget_bytes: float = 1.5e9,
-                 per_device: int | None = None, platform: str = "cpu") -> int:
+def choose_chunk(
+    runs: int,
+    steps: int,
+    n_devices: int,
+    budget_bytes: float = 1.5e9,
+    per_device: int | None = None,
+    platform: str = "cpu",
+) -> int:
     """Runs per chunk: ``per_device`` runs per device (default 8 on CPU devices, 1024 on
     accelerators), fewer if the per-run inputs and simulation intermediates (about 40 float64
     values per run-step) would exceed ``budget_bytes``; a multiple of the device count, and no
@@ -186,8 +201,15 @@ def _memory_budget(devices) -> float:
     return max(1.5e9, host / 8)
 
 
-def _run_fn(filt: AbstractFilter, setup: StudySetup, k0: int, n_steps: int,
-            block: int, fix_idx: np.ndarray, fix_rows: np.ndarray):
+def _run_fn(
+    filt: AbstractFilter,
+    setup: StudySetup,
+    k0: int,
+    n_steps: int,
+    block: int,
+    fix_idx: np.ndarray,
+    fix_rows: np.ndarray,
+):
     """``(seed, truth, params) -> metrics`` of one run of one filter (pure; vmapped by the
     caller). ``setup`` gives the structure (scenario, preset, rates); the numbers a sweep varies
     come in ``params`` (:data:`SWEEP_KEYS`, traced), so one compiled program serves every point.
@@ -228,30 +250,65 @@ def _run_fn(filt: AbstractFilter, setup: StudySetup, k0: int, n_steps: int,
         model, x0 = a.model, a.x0
         P0 = _limit_attitude_spread(filt, a.P0)  # sigma points inside the attitude chart
         obs = RtkObservation(lever_arm=jnp.zeros(3), ref=truth.pos[k0])
-        ds = ins.simulate_dataset(jr.key(seed), traj, a.spec, imu_rate=setup.imu_rate,
-                                  gnss_rate=setup.gnss_rate, lever_arm=a.lever_arm,
-                                  rtk_std=a.rtk_std, truth=truth)
+        ds = ins.simulate_dataset(
+            jr.key(seed),
+            traj,
+            a.spec,
+            imu_rate=setup.imu_rate,
+            gnss_rate=setup.gnss_rate,
+            lever_arm=a.lever_arm,
+            rtk_std=a.rtk_std,
+            truth=truth,
+        )
         dt = jnp.diff(truth.t)[k0:]
         us = imu_samples(ds.imu.dtheta[k0:], ds.imu.dvel[k0:], dt)
         # The fix at truth sample j ends step j - 1 - k0.
         zs = jnp.zeros((n_steps, 3)).at[fix_idx - 1 - k0].set(jax.vmap(obs.chart)(ds.rtk.pos[fix_rows]))
         has_z = jnp.zeros(n_steps, dtype=bool).at[fix_idx - 1 - k0].set(True)
-        tn = jnp.concatenate([truth.pos, truth.vel, truth.quat], axis=1)[k0 + 1:]
-        t_rel = truth.t[k0 + 1:] - truth.t[k0]
+        tn = jnp.concatenate([truth.pos, truth.vel, truth.quat], axis=1)[k0 + 1 :]
+        t_rel = truth.t[k0 + 1 :] - truth.t[k0]
         acc0 = (jnp.zeros(9), jnp.zeros(3), jnp.zeros((), jnp.int32), jnp.zeros(()))
-        res = filter_scan(filt, model, x0, P0, zs, us, has_z, aux=(tn, t_rel),
-                          save=Save(fn=record, every=block), accumulate=accumulate, acc0=acc0)
+        res = filter_scan(
+            filt,
+            model,
+            x0,
+            P0,
+            zs,
+            us,
+            has_z,
+            aux=(tn, t_rel),
+            save=Save(fn=record, every=block),
+            accumulate=accumulate,
+            acc0=acc0,
+        )
         sq, ab, n_after, nis_sum = res.acc
         err, sig, nees = res.saved
-        return dict(sq_err_sum=sq, abs_err_sum=ab, n_after=n_after, nis_sum=nis_sum,
-                    healthy=res.health == 0, err=err, sigma=sig, nees=nees)
+        return dict(
+            sq_err_sum=sq,
+            abs_err_sum=ab,
+            n_after=n_after,
+            nis_sum=nis_sum,
+            healthy=res.health == 0,
+            err=err,
+            sigma=sig,
+            nees=nees,
+        )
 
     return one, n_blocks
 
 
-def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, seed: int = 0,
-           *, seeds=None, chunk: int | None = None, devices=None, record_every: float = 1.0,
-           progress: bool | None = None) -> McResult:
+def run_mc(
+    setup: StudySetup | None = None,
+    filters=("ackf",),
+    runs: int = 100,
+    seed: int = 0,
+    *,
+    seeds=None,
+    chunk: int | None = None,
+    devices=None,
+    record_every: float = 1.0,
+    progress: bool | None = None,
+) -> McResult:
     """Monte-Carlo study of ``setup`` for each filter over ``runs`` seeds.
 
     Args:
@@ -279,8 +336,7 @@ def run_mc(setup: StudySetup | None = None, filters=("ackf",), runs: int = 100, 
     process count and each process's runs, devices and wall time.
     """
     setup = setup or StudySetup()
-    return _run_points(setup, [{}], filters, runs, seed, seeds, chunk, devices, record_every,
-                       progress)[0][0]
+    return _run_points(setup, [{}], filters, runs, seed, seeds, chunk, devices, record_every, progress)[0][0]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -304,9 +360,19 @@ class SweepResult:
         return [summarise_mc(r) for r in self.results]
 
 
-def run_sweep(setup: StudySetup | None = None, sweep: dict | None = None, filters=("ackf",),
-              runs: int = 100, seed: int = 0, *, seeds=None, chunk: int | None = None, devices=None,
-              record_every: float = 1.0, progress: bool | None = None) -> SweepResult:
+def run_sweep(
+    setup: StudySetup | None = None,
+    sweep: dict | None = None,
+    filters=("ackf",),
+    runs: int = 100,
+    seed: int = 0,
+    *,
+    seeds=None,
+    chunk: int | None = None,
+    devices=None,
+    record_every: float = 1.0,
+    progress: bool | None = None,
+) -> SweepResult:
     """Monte-Carlo studies over a grid of study numbers, one compiled program per filter.
 
     Args:
@@ -326,8 +392,10 @@ def run_sweep(setup: StudySetup | None = None, sweep: dict | None = None, filter
 
     setup = setup or StudySetup()
     if not sweep:
-        raise ValueError("run_sweep: give sweep={key: [values, ...]} with keys from "
-                         f"{', '.join(SWEEP_KEYS)}, or a list of points [{{key: value, ...}}, ...].")
+        raise ValueError(
+            "run_sweep: give sweep={key: [values, ...]} with keys from "
+            f"{', '.join(SWEEP_KEYS)}, or a list of points [{{key: value, ...}}, ...]."
+        )
     if isinstance(sweep, (list, tuple)):  # explicit points, e.g. two keys moved together
         keys = tuple(sweep[0])
         if any(set(p) != set(keys) for p in sweep):
@@ -347,8 +415,9 @@ def run_sweep(setup: StudySetup | None = None, sweep: dict | None = None, filter
     points = [dict(zip(keys, row)) for row in grid]
     for p in points:
         with_params(setup, **p)  # validates the keys and values before any work
-    results, compiles = _run_points(setup, points, filters, runs, seed, seeds, chunk, devices,
-                                    record_every, progress)
+    results, compiles = _run_points(
+        setup, points, filters, runs, seed, seeds, chunk, devices, record_every, progress
+    )
     info = dict(results[0].info)
     info["wall_s"] = float(sum(r.info["wall_s"] for r in results))
     info["points"] = len(points)
@@ -382,19 +451,22 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
     if devices is None:
         devices = jax.local_devices() if multi else jax.devices()
         if chunk is None:  # no device that would run only padding (fewer runs than devices)
-            devices = devices[:min(len(devices), share)]
+            devices = devices[: min(len(devices), share)]
     devices = list(devices)
     if multi and any(d.process_index != jax.process_index() for d in devices):
         raise ValueError("run_mc: in a multi-process run, devices must be this process's local devices.")
     block = int(round(record_every * setup.imu_rate))
     if block < 1 or abs(block - record_every * setup.imu_rate) > 1e-6:
-        raise ValueError(f"run_mc: record_every = {record_every} s must be a multiple of the IMU "
-                         f"interval 1/{setup.imu_rate:g} s.")
+        raise ValueError(
+            f"run_mc: record_every = {record_every} s must be a multiple of the IMU "
+            f"interval 1/{setup.imu_rate:g} s."
+        )
     struct = setup_structure(setup)
     truth, k0 = _truth(struct)
     n_steps = int(truth.t.shape[0]) - 1 - k0
-    chunk = chunk or choose_chunk(share, n_steps, len(devices), budget_bytes=_memory_budget(devices),
-                                  platform=devices[0].platform)
+    chunk = chunk or choose_chunk(
+        share, n_steps, len(devices), budget_bytes=_memory_budget(devices), platform=devices[0].platform
+    )
     if chunk % len(devices):
         raise ValueError(f"run_mc: chunk = {chunk} must be a multiple of the {len(devices)} devices.")
     mesh = Mesh(np.array(devices), ("runs",))
@@ -402,8 +474,7 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
     replicated = NamedSharding(mesh, PartitionSpec())
     n_chunks = -(-len(seeds) // chunk)
     lo, hi = _distributed.chunk_share(n_chunks) if multi else (0, n_chunks)
-    show = progress if progress is not None else (n_chunks * len(points) > 1
-                                                  and jax.process_index() == 0)
+    show = progress if progress is not None else (n_chunks * len(points) > 1 and jax.process_index() == 0)
     truth_rep = jax.device_put(truth, replicated)
     point_setups = [with_params(setup, **p) for p in points]
     out = []
@@ -416,7 +487,7 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
             parts = []
             desc = f"mc {name}" if len(points) == 1 else f"mc {name} point {len(out) + 1}/{len(points)}"
             for c in tqdm(range(lo, hi), disable=not show, desc=desc, unit="chunk"):
-                s = seeds[c * chunk:(c + 1) * chunk]
+                s = seeds[c * chunk : (c + 1) * chunk]
                 s_pad = np.concatenate([s, np.full(chunk - len(s), s[-1])])
                 res = fn(jax.device_put(jnp.asarray(s_pad), runs_sharding), truth_rep, params)
                 parts.append(jax.tree_util.tree_map(lambda a, n=len(s): np.asarray(a)[:n], res))
@@ -424,8 +495,9 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
                 spec = jax.ShapeDtypeStruct((chunk,), jnp.asarray(seeds[:1]).dtype)
                 shapes = jax.eval_shape(fn, spec, truth_rep, params)
                 parts = [{k: np.zeros((0,) + v.shape[1:], v.dtype) for k, v in shapes.items()}]
-            per_filter[name] = McRuns(**{k: np.concatenate([p[k] for p in parts]) for k in parts[0]},
-                                      n_updates=n_updates)
+            per_filter[name] = McRuns(
+                **{k: np.concatenate([p[k] for p in parts]) for k in parts[0]}, n_updates=n_updates
+            )
         wall_s, dist_info = time.perf_counter() - t0, {}
         if multi:
             max_local = -(-n_chunks // jax.process_count()) * chunk
@@ -433,11 +505,26 @@ def _run_points(setup, points, filters, runs, seed, seeds, chunk, devices, recor
             wall_s = time.perf_counter() - t0
         t_rec = (np.arange(n_blocks) + 1) * block / setup.imu_rate
         t_rec = np.minimum(t_rec, n_steps / setup.imu_rate)
-        info = dict(chunk=chunk, devices=[str(d) for d in devices], wall_s=wall_s,
-                    run_steps=int(len(seeds) * n_steps * len(filters)),
-                    steps_per_run=int(n_steps)) | dist_info
-        out.append(McResult(setup=p_setup, seeds=seeds, filters=tuple(filters), t_record=t_rec,
-                            per_filter=per_filter, info=info))
+        info = (
+            dict(
+                chunk=chunk,
+                devices=[str(d) for d in devices],
+                wall_s=wall_s,
+                run_steps=int(len(seeds) * n_steps * len(filters)),
+                steps_per_run=int(n_steps),
+            )
+            | dist_info
+        )
+        out.append(
+            McResult(
+                setup=p_setup,
+                seeds=seeds,
+                filters=tuple(filters),
+                t_record=t_rec,
+                per_filter=per_filter,
+                info=info,
+            )
+        )
     # Compiled programs per filter (jit's own cache of the function): 1 unless shapes changed.
     compiles = {name: _compiled(name, struct, block, tuple(devices))[0]._cache_size() for name in filters}
     return out, compiles
@@ -470,8 +557,7 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
     all_fix = np.arange(step, n_total + 1, step)
     seen = ins.scenario(setup.scenario).gnss_visible(np.asarray(truth.t)[all_fix])
     sel = (all_fix > k0) & seen  # after the start, and visible (motion definitions)
-    one, n_blocks = _run_fn(make_filter(name), setup, k0, n_steps, block, all_fix[sel],
-                            np.nonzero(sel)[0])
+    one, n_blocks = _run_fn(make_filter(name), setup, k0, n_steps, block, all_fix[sel], np.nonzero(sel)[0])
     mesh = Mesh(np.array(devices), ("runs",))
     runs_sharding = NamedSharding(mesh, PartitionSpec("runs"))
     replicated = NamedSharding(mesh, PartitionSpec())
@@ -482,12 +568,20 @@ def _compiled(name: str, setup: StudySetup, block: int, devices: tuple):
     # shard_map: every device runs the vmapped runs of its shard as a program of its own (the
     # runs are independent, so nothing crosses devices, and no value computed from the batch,
     # such as jaxnav._staging's predicates, needs a collective).
-    local = jax.shard_map(batched, mesh=mesh, in_specs=(PartitionSpec("runs"), PartitionSpec(),
-                                                        PartitionSpec()),
-                          out_specs=PartitionSpec("runs"), check_vma=False)
+    local = jax.shard_map(
+        batched,
+        mesh=mesh,
+        in_specs=(PartitionSpec("runs"), PartitionSpec(), PartitionSpec()),
+        out_specs=PartitionSpec("runs"),
+        check_vma=False,
+    )
     opts = cpu_compile_options() if all(d.platform == "cpu" for d in devices) else {}
-    fn = jax.jit(local, in_shardings=(runs_sharding, replicated, replicated),
-                 out_shardings=runs_sharding, **({"compiler_options": opts} if opts else {}))
+    fn = jax.jit(
+        local,
+        in_shardings=(runs_sharding, replicated, replicated),
+        out_shardings=runs_sharding,
+        **({"compiler_options": opts} if opts else {}),
+    )
     return fn, n_blocks, int(sel.sum())
 
 
@@ -525,27 +619,31 @@ def summarise_mc(res: McResult) -> dict:
         ok = d.healthy
         n_ok = int(ok.sum())
         rm = res.rmse(name)
-        row = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) | {"median": float(np.nanmedian(v))
-                                                              if n_ok else float("nan")}
-               for k, v in rm.items()}
-        row["mean_abs"] = {k: dict(zip(("mean", "ci95"), _mean_ci(v)))
-                           for k, v in res.mean_abs(name).items()}
+        row = {
+            k: dict(zip(("mean", "ci95"), _mean_ci(v)))
+            | {"median": float(np.nanmedian(v)) if n_ok else float("nan")}
+            for k, v in rm.items()
+        }
+        row["mean_abs"] = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) for k, v in res.mean_abs(name).items()}
         comp = np.sqrt(d.sq_err_sum[ok] / np.maximum(d.n_after[ok], 1)[:, None])  # (n_ok, 9)
         comp[:, TANGENT.att] = np.degrees(comp[:, TANGENT.att])
         row["rmse_components"] = dict(
             names=["N m", "E m", "D m", "vN m/s", "vE m/s", "vD m/s", "phiN deg", "phiE deg", "phiD deg"],
-            mean=comp.mean(axis=0).tolist() if n_ok else [float("nan")] * 9)
+            mean=comp.mean(axis=0).tolist() if n_ok else [float("nan")] * 9,
+        )
         row["runs"] = int(len(ok))
         row["diverged"] = int(len(ok) - n_ok)
         if n_ok:
             nees_t = np.mean(d.nees[ok], axis=0)  # (R,)
             lo, hi = chi2_interval(9, n_ok)
             sel = nees_t[after] if after.any() else nees_t
-            row["nees9"] = dict(mean=float(np.mean(sel)), band95=(lo, hi),
-                                fraction_in_band=float(np.mean((sel >= lo) & (sel <= hi))))
+            row["nees9"] = dict(
+                mean=float(np.mean(sel)),
+                band95=(lo, hi),
+                fraction_in_band=float(np.mean((sel >= lo) & (sel <= hi))),
+            )
             n_nis = n_ok * d.n_updates
-            row["nis3"] = dict(mean=float(np.sum(d.nis_sum[ok]) / n_nis),
-                               band95=chi2_interval(3, n_nis))
+            row["nis3"] = dict(mean=float(np.sum(d.nis_sum[ok]) / n_nis), band95=chi2_interval(3, n_nis))
         out[name] = row
     return out
 

@@ -31,9 +31,12 @@ def rmse_after(t, err, t_from: float) -> dict:
     e = np.asarray(err)[sel]
     r = lambda x: float(np.sqrt(np.mean(np.sum(x**2, axis=1))))  # noqa: E731
     D = TANGENT
-    return dict(position_m=r(e[:, D.pos]), velocity_mps=r(e[:, D.vel]),
-                attitude_deg=float(np.degrees(r(e[:, D.att]))),
-                yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, D.att.stop - 1] ** 2)))))
+    return dict(
+        position_m=r(e[:, D.pos]),
+        velocity_mps=r(e[:, D.vel]),
+        attitude_deg=float(np.degrees(r(e[:, D.att]))),
+        yaw_deg=float(np.degrees(np.sqrt(np.mean(e[:, D.att.stop - 1] ** 2)))),
+    )
 
 
 def nees(err, cov) -> np.ndarray:

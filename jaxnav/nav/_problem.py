@@ -32,10 +32,27 @@ from ..filters import (
 )
 from ..ins import TANGENT, RtkObservation, imu_samples, initial_cov, ins_model
 
-__all__ = ["FILTER_NAMES", "make_filter", "AidSeries", "NavSteps", "build_steps", "ins_model", "initial_cov",
-           "NavResult", "run_navigation", "outage_mask", "limit_attitude_spread", "MAX_POINT_ANGLE",
-           "NavTrack", "navigate", "HeadingSearch", "heading_search", "SmoothedTrack",
-           "smooth_navigation"]
+__all__ = [
+    "FILTER_NAMES",
+    "make_filter",
+    "AidSeries",
+    "NavSteps",
+    "build_steps",
+    "ins_model",
+    "initial_cov",
+    "NavResult",
+    "run_navigation",
+    "outage_mask",
+    "limit_attitude_spread",
+    "MAX_POINT_ANGLE",
+    "NavTrack",
+    "navigate",
+    "HeadingSearch",
+    "heading_search",
+    "SmoothedTrack",
+    "smooth_navigation",
+]
+
 
 class AidSeries(eqx.Module):
     """The measurements of one aiding observation over the steps (``S``): ``zs (S, m)`` (zeros
@@ -77,9 +94,12 @@ class NavSteps(eqx.Module):
         without aids, else tuples (position first, then the aids in order)."""
         if not self.aids:
             return self.zs, self.us, self.has_z, self.Rs
-        return ((self.zs, *(a.zs for a in self.aids)), self.us,
-                (self.has_z, *(a.has_z for a in self.aids)),
-                (self.Rs, *(a.Rs for a in self.aids)))
+        return (
+            (self.zs, *(a.zs for a in self.aids)),
+            self.us,
+            (self.has_z, *(a.has_z for a in self.aids)),
+            (self.Rs, *(a.Rs for a in self.aids)),
+        )
 
     def with_aid(self, name: str, steps: np.ndarray, z: np.ndarray, R: np.ndarray) -> NavSteps:
         """These steps with one more observation's measurements: ``z (K, m)`` with
@@ -104,11 +124,19 @@ class NavSteps(eqx.Module):
         kept)."""
         k = int(np.searchsorted(np.asarray(self.t), t_end, side="right"))
         cut = lambda a: a[:k]  # noqa: E731
-        aids = tuple(dataclasses.replace(a, zs=cut(a.zs), Rs=cut(a.Rs), has_z=cut(a.has_z))
-                     for a in self.aids)
-        return dataclasses.replace(self, t=cut(self.t), us=jax.tree_util.tree_map(cut, self.us),
-                                   zs=cut(self.zs), Rs=cut(self.Rs), has_z=cut(self.has_z),
-                                   is_imu=cut(self.is_imu), aids=aids)
+        aids = tuple(
+            dataclasses.replace(a, zs=cut(a.zs), Rs=cut(a.Rs), has_z=cut(a.has_z)) for a in self.aids
+        )
+        return dataclasses.replace(
+            self,
+            t=cut(self.t),
+            us=jax.tree_util.tree_map(cut, self.us),
+            zs=cut(self.zs),
+            Rs=cut(self.Rs),
+            has_z=cut(self.has_z),
+            is_imu=cut(self.is_imu),
+            aids=aids,
+        )
 
     def fix_steps(self) -> np.ndarray:
         """Indices of the steps that end at a position fix."""
@@ -129,8 +157,9 @@ def outage_mask(t_fix: np.ndarray, start: float, length: float, period: float) -
     return (rel >= 0) & (rel < length)
 
 
-def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol: float = 1e-6,
-                noise_scale=None) -> NavSteps:
+def build_steps(
+    t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol: float = 1e-6, noise_scale=None
+) -> NavSteps:
     """Merge IMU samples and GNSS fixes into filter steps (NumPy, at the edge).
 
     Args:
@@ -159,7 +188,8 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
         raise ValueError(
             f"GNSS fixes at t = {inside_j[0]:.3f} and {inside_j[1]:.3f} s fall inside one IMU "
             f"interval ({start[j]:.3f}, {t_imu[j]:.3f}] s: the fixes come faster than the IMU "
-            "samples there; decimate the fixes (gnssdecimate) or use a faster IMU rate.")
+            "samples there; decimate the fixes (gnssdecimate) or use a faster IMU rate."
+        )
     before = np.zeros(len(t_imu))  # fraction of each interval before its fix (0: not split)
     before[ks] = (t_fix[~on_sample] - start[ks]) / dt[ks]
     is_split = before > 0
@@ -178,8 +208,11 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
     fix_step = np.empty(len(t_fix), dtype=int)
     fix_step[on_sample] = end_idx[k[on_sample]]
     fix_step[~on_sample] = first
-    ref = pos_fix[0] if ref is None and len(pos_fix) else (np.asarray(ref, float) if ref is not None
-                                                             else np.zeros(3))
+    ref = (
+        pos_fix[0]
+        if ref is None and len(pos_fix)
+        else (np.asarray(ref, float) if ref is not None else np.zeros(3))
+    )
     obs = RtkObservation(lever_arm=jnp.zeros(3), ref=jnp.asarray(ref))
     zs, Rs = np.zeros((S, 3)), np.tile(np.eye(3), (S, 1, 1))
     has_z = np.zeros(S, dtype=bool)
@@ -194,8 +227,15 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
         ns_s[first] = np.asarray(noise_scale, float)[ks]
         ns_s = jnp.asarray(ns_s)
     us = imu_samples(jnp.asarray(dth_s), jnp.asarray(dv_s), jnp.asarray(dt_s), ns_s)
-    return NavSteps(t=jnp.asarray(t_s), us=us, zs=jnp.asarray(zs), Rs=jnp.asarray(Rs),
-                    has_z=jnp.asarray(has_z), is_imu=jnp.asarray(is_imu), ref=jnp.asarray(ref))
+    return NavSteps(
+        t=jnp.asarray(t_s),
+        us=us,
+        zs=jnp.asarray(zs),
+        Rs=jnp.asarray(Rs),
+        has_z=jnp.asarray(has_z),
+        is_imu=jnp.asarray(is_imu),
+        ref=jnp.asarray(ref),
+    )
 
 
 #: Largest attitude offset [rad] of a sigma point from the mean: the rotation-vector chart of
@@ -203,8 +243,9 @@ def build_steps(t_imu, dtheta, dvel, dt, t_fix, pos_fix, std_fix, ref=None, tol:
 MAX_POINT_ANGLE = 0.9 * math.pi
 
 
-def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
-                          max_angle: float = MAX_POINT_ANGLE) -> tuple[Array, float]:
+def limit_attitude_spread(
+    filt: AbstractFilter, P0, noise_dim: int = 18, max_angle: float = MAX_POINT_ANGLE
+) -> tuple[Array, float]:
     """Shrink the attitude block of ``P0`` so the filter's sigma points stay inside the
     rotation-vector chart.
 
@@ -224,8 +265,9 @@ def limit_attitude_spread(filt: AbstractFilter, P0, noise_dim: int = 18,
     return _scale_attitude(P0, s), float(s)
 
 
-def limit_attitude_spread_traced(filt: AbstractFilter, P0, noise_dim: int = 18,
-                                 max_angle: float = MAX_POINT_ANGLE) -> Array:
+def limit_attitude_spread_traced(
+    filt: AbstractFilter, P0, noise_dim: int = 18, max_angle: float = MAX_POINT_ANGLE
+) -> Array:
     """:func:`limit_attitude_spread`'s ``P0'`` for a traced ``P0`` (a Monte-Carlo sweep over
     the initial attitude sigma): the same scale, without the Python branch on its value."""
     s = _attitude_scale(filt, P0, noise_dim, max_angle)
@@ -268,7 +310,8 @@ class NavResult(eqx.Module):
 def _pad(tree, n):
     """Pad leading axes to ``n`` with steps that do nothing (``dt = 0``, zero increments)."""
     return jax.tree_util.tree_map(
-        lambda a: jnp.concatenate([a, jnp.zeros((n - a.shape[0],) + a.shape[1:], a.dtype)]), tree)
+        lambda a: jnp.concatenate([a, jnp.zeros((n - a.shape[0],) + a.shape[1:], a.dtype)]), tree
+    )
 
 
 def _chunk_plan(steps: NavSteps, chunk_seconds: float, progress, who: str):
@@ -283,8 +326,15 @@ def _chunk_plan(steps: NavSteps, chunk_seconds: float, progress, who: str):
     return n, chunks, progress if progress is not None else len(chunks) > 3
 
 
-def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
-                   chunk_seconds: float = 60.0, progress: bool | None = None) -> NavResult:
+def run_navigation(
+    filt: AbstractFilter,
+    model: Model,
+    x0,
+    P0,
+    steps: NavSteps,
+    chunk_seconds: float = 60.0,
+    progress: bool | None = None,
+) -> NavResult:
     """Run ``filt`` over ``steps`` in chunks of about ``chunk_seconds`` (bounded memory, a
     progress bar); one compilation serves every chunk (the last one is padded with no-op
     steps of zero length, which leave the state and covariance unchanged)."""
@@ -301,16 +351,24 @@ def run_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps,
         res = jax.tree_util.tree_map(lambda x: x[: b - a] if jnp.ndim(x) else x, res)
         m, P = res.mean[-1], res.cov[-1]
         if steps.aids:  # the position fix's innovations
-            res = eqx.tree_at(lambda r: (r.innovation, r.innovation_cov), res,
-                              (res.innovation[0], res.innovation_cov[0]))
+            res = eqx.tree_at(
+                lambda r: (r.innovation, r.innovation_cov), res, (res.innovation[0], res.innovation_cov[0])
+            )
         outs.append(res)
         if not bool(jnp.all(jnp.isfinite(m))):
             break
     cat = lambda name: jnp.concatenate([getattr(r, name) for r in outs])  # noqa: E731
     k = int(cat("mean").shape[0])
-    return NavResult(t=steps.t[:k], mean=cat("mean"), cov=cat("cov"), innovation=cat("innovation"),
-                     innovation_cov=cat("innovation_cov"), has_z=steps.has_z[:k],
-                     is_imu=steps.is_imu[:k], health=cat("health"))
+    return NavResult(
+        t=steps.t[:k],
+        mean=cat("mean"),
+        cov=cat("cov"),
+        innovation=cat("innovation"),
+        innovation_cov=cat("innovation_cov"),
+        has_z=steps.has_z[:k],
+        is_imu=steps.is_imu[:k],
+        health=cat("health"),
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -340,8 +398,13 @@ def _nav_chunk(filt, model, m, P, gates, zs, us, has_z, Rs, keep_cov):
 
     def keep(out, aux):
         del aux
-        d = dict(mean=out.mean, sigma=jnp.sqrt(jnp.diagonal(out.cov)), nis=out.nis,
-                 rejected=out.rejected, health=out.health)
+        d = dict(
+            mean=out.mean,
+            sigma=jnp.sqrt(jnp.diagonal(out.cov)),
+            nis=out.nis,
+            rejected=out.rejected,
+            health=out.health,
+        )
         if keep_cov:
             d["cov_nav"] = out.cov[nav, nav]
         return d
@@ -350,9 +413,17 @@ def _nav_chunk(filt, model, m, P, gates, zs, us, has_z, Rs, keep_cov):
     return res.mean, res.cov, res.gate_count, res.saved
 
 
-def navigate(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
-             keep_cov_nav: bool = False, chunk_seconds: float = 60.0,
-             progress: bool | None = None) -> NavTrack:
+def navigate(
+    filt: AbstractFilter,
+    model: Model,
+    x0,
+    P0,
+    steps: NavSteps,
+    *,
+    keep_cov_nav: bool = False,
+    chunk_seconds: float = 60.0,
+    progress: bool | None = None,
+) -> NavTrack:
     """Run ``filt`` over ``steps`` keeping per step only what a navigation output needs
     (:class:`NavTrack`): memory grows with the log only by those arrays, not by the
     ``(S, 21, 21)`` covariances. Chunks of about ``chunk_seconds`` share one compilation (the
@@ -378,27 +449,37 @@ def navigate(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
         saved = {k: np.asarray(v)[: b - a] for k, v in saved.items()}
         bad = np.flatnonzero(saved["health"] != 0)
         stop = b - a if not bad.size else int(bad[0])
-        imu, fix = is_imu[a:a + stop], has[a:a + stop]
+        imu, fix = is_imu[a : a + stop], has[a : a + stop]
         for k in ("mean", "sigma", "cov_nav"):
             if k in saved:
                 keep.setdefault(k, []).append(saved[k][:stop][imu])
-        keep.setdefault("t", []).append(t_all[a:a + stop][imu])
-        keep.setdefault("fix_t", []).append(t_all[a:a + stop][fix])
+        keep.setdefault("t", []).append(t_all[a : a + stop][imu])
+        keep.setdefault("fix_t", []).append(t_all[a : a + stop][fix])
         keep.setdefault("fix_nis", []).append(saved["nis"][:stop, 0][fix])
         keep.setdefault("fix_rejected", []).append(saved["rejected"][:stop, 0][fix])
         for j, ah in enumerate(aid_has, start=1):
-            sel = ah[a:a + stop]
+            sel = ah[a : a + stop]
             keep.setdefault(f"aid_nis{j}", []).append(saved["nis"][:stop, j][sel])
             keep.setdefault(f"aid_rej{j}", []).append(saved["rejected"][:stop, j][sel])
         if bad.size:
             bad_t = float(t_all[a + int(bad[0])])
             break
     cat = {k: np.concatenate(v) for k, v in keep.items()}
-    aid_nis = {a.name: (cat[f"aid_nis{j}"], cat[f"aid_rej{j}"].astype(bool))
-               for j, a in enumerate(steps.aids, start=1)}
-    return NavTrack(t=cat["t"], mean=cat["mean"], sigma=cat["sigma"], cov_nav=cat.get("cov_nav"),
-                    fix_t=cat["fix_t"], fix_nis=cat["fix_nis"],
-                    fix_rejected=cat["fix_rejected"].astype(bool), bad_t=bad_t, aid_nis=aid_nis)
+    aid_nis = {
+        a.name: (cat[f"aid_nis{j}"], cat[f"aid_rej{j}"].astype(bool))
+        for j, a in enumerate(steps.aids, start=1)
+    }
+    return NavTrack(
+        t=cat["t"],
+        mean=cat["mean"],
+        sigma=cat["sigma"],
+        cov_nav=cat.get("cov_nav"),
+        fix_t=cat["fix_t"],
+        fix_nis=cat["fix_nis"],
+        fix_rejected=cat["fix_rejected"].astype(bool),
+        bad_t=bad_t,
+        aid_nis=aid_nis,
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -431,8 +512,14 @@ def _ungated(model: Model) -> Model:
     """``model`` with every observation's gate off (a likelihood comparison must not drop the
     measurements that disagree with a hypothesis)."""
     obs = tuple(dataclasses.replace(o, gate=None, gate_reset=None) for o in model.observations)
-    return Model(model.f, Q=model.Q, space=model.space, additive_noise=model.additive_noise,
-                 noise_scope=model.noise_scope, observations=obs)
+    return Model(
+        model.f,
+        Q=model.Q,
+        space=model.space,
+        additive_noise=model.additive_noise,
+        noise_scope=model.noise_scope,
+        observations=obs,
+    )
 
 
 @eqx.filter_jit
@@ -446,8 +533,16 @@ def _bank_loglik(filt, model, x0s, P0, zs, us, has_z, Rs):
     return jax.vmap(one)(x0s)
 
 
-def heading_search(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
-                   hypotheses: int = 12, window_s: float = 30.0) -> tuple[Array, Array, HeadingSearch]:
+def heading_search(
+    filt: AbstractFilter,
+    model: Model,
+    x0,
+    P0,
+    steps: NavSteps,
+    *,
+    hypotheses: int = 12,
+    window_s: float = 30.0,
+) -> tuple[Array, Array, HeadingSearch]:
     """A large-heading-uncertainty start that any filter can take (the paper's LHU case with
     the heading unknown): ``hypotheses`` filters whose initial yaws are spread evenly round the
     circle, each with a yaw standard deviation of half the spacing (small enough for the
@@ -467,8 +562,7 @@ def heading_search(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, 
     eul = np.asarray(euler_from_quat(x0[S.quat]))
     # The grid starts at north, not at x0's yaw: the search must not lean on a course.
     yaws = np.remainder(2 * np.pi * np.arange(hypotheses) / hypotheses + np.pi, 2 * np.pi) - np.pi
-    x0s = jnp.stack([x0.at[S.quat].set(quat_from_euler(jnp.asarray([eul[0], eul[1], y])))
-                     for y in yaws])
+    x0s = jnp.stack([x0.at[S.quat].set(quat_from_euler(jnp.asarray([eul[0], eul[1], y]))) for y in yaws])
     std = float(np.pi / hypotheses)
     k = TANGENT.att.start + 2
     P = P0.at[k, :].set(0.0).at[:, k].set(0.0).at[k, k].set(std**2)
@@ -482,8 +576,9 @@ def heading_search(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, 
     if not np.any(np.isfinite(ll)):
         raise FloatingPointError("heading search: the filter failed for every heading hypothesis")
     best = int(np.argmax(ll))
-    search = HeadingSearch(yaws=yaws, log_likelihood=ll, best=best, yaw_std=std,
-                           window=(float(t[0]), float(t[n - 1])))
+    search = HeadingSearch(
+        yaws=yaws, log_likelihood=ll, best=best, yaw_std=std, window=(float(t[0]), float(t[n - 1]))
+    )
     return x0s[best], P, search
 
 
@@ -505,8 +600,9 @@ class SmoothedTrack:
     bad: bool
 
 
-def smooth_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *,
-                      block_seconds: float = 20.0) -> SmoothedTrack:
+def smooth_navigation(
+    filt: AbstractFilter, model: Model, x0, P0, steps: NavSteps, *, block_seconds: float = 20.0
+) -> SmoothedTrack:
     """Rauch-Tung-Striebel smoothing of a navigation run (:func:`jaxnav.rts_smoother`: the
     extended RTS smoother for the EKF, the cubature/unscented RTS smoothers for the
     sigma-point filters, augmented ones included): forward filter, then backward over blocks of
@@ -515,10 +611,13 @@ def smooth_navigation(filt: AbstractFilter, model: Model, x0, P0, steps: NavStep
     are kept. Post-processing: every output uses every fix, past and future."""
     B, _, _ = _chunk_plan(steps, block_seconds, False, "smooth_navigation")
     zs, us, has_z, Rs = steps.filter_inputs()
-    res = rts_smoother(filt, model, x0, P0, zs, us, has_z, Rs=Rs, block=B, save=_mean_sigma,
-                       throw=False)
+    res = rts_smoother(filt, model, x0, P0, zs, us, has_z, Rs=Rs, block=B, save=_mean_sigma, throw=False)
     mean, sigma = res.smoothed
     imu = np.asarray(steps.is_imu)
-    return SmoothedTrack(t=np.asarray(steps.t)[imu], mean=np.asarray(mean)[imu],
-                         sigma=np.asarray(sigma)[imu], log_likelihood=float(res.log_likelihood),
-                         bad=int(res.health) != 0)
+    return SmoothedTrack(
+        t=np.asarray(steps.t)[imu],
+        mean=np.asarray(mean)[imu],
+        sigma=np.asarray(sigma)[imu],
+        log_likelihood=float(res.log_likelihood),
+        bad=int(res.health) != 0,
+    )

@@ -10,15 +10,31 @@ from ..filters._mc import _mean_ci
 from ._mc import McResult, run_mc, summarise_mc
 from ._study import StudyRun, StudySetup, run_study
 
-__all__ = ["PAPER_TABLE1", "PAPER_TABLES_FLIGHT", "FLIGHT_CASES", "Table1Result", "reproduce_table1",
-           "FlightResult", "reproduce_flight", "DefaultStudy", "default_study", "DEFAULT_PRESETS",
-           "PAPER_FILTERS", "FlightMcResult", "reproduce_flight_mc", "flight_setup", "FLIGHT_COLUMNS"]
+__all__ = [
+    "PAPER_TABLE1",
+    "PAPER_TABLES_FLIGHT",
+    "FLIGHT_CASES",
+    "Table1Result",
+    "reproduce_table1",
+    "FlightResult",
+    "reproduce_flight",
+    "DefaultStudy",
+    "default_study",
+    "DEFAULT_PRESETS",
+    "PAPER_FILTERS",
+    "FlightMcResult",
+    "reproduce_flight_mc",
+    "flight_setup",
+    "FLIGHT_COLUMNS",
+]
 
 # Wang, Lv & Wu (2016) Table 1 (inclined circle, simulation): RMSE position m, velocity m/s,
 # attitude deg.
 PAPER_TABLE1 = {
-    "ekf": (0.0852, 0.0514, 3.6017), "ckf": (0.1035, 0.0537, 2.2424),
-    "ukf": (0.1036, 0.0537, 2.2441), "ackf": (0.0753, 0.0274, 1.8218),
+    "ekf": (0.0852, 0.0514, 3.6017),
+    "ckf": (0.1035, 0.0537, 2.2424),
+    "ukf": (0.1036, 0.0537, 2.2441),
+    "ackf": (0.0753, 0.0274, 1.8218),
     "aukf": (0.0757, 0.0277, 1.8065),
 }
 #: The filters of the paper's tables, in its order.
@@ -26,20 +42,23 @@ PAPER_FILTERS = tuple(PAPER_TABLE1)
 # Tables 6 and 7 (real flight; Table 4/5 repeat the CKF columns): roll, pitch, yaw deg,
 # position m, velocity m/s, RMSE after 30 s.
 PAPER_TABLES_FLIGHT = {
-    "shu": {"ekf": (0.6340, 1.0564, 1.5488, 0.6520, 0.4296),
-            "ckf": (1.0490, 2.0328, 3.8618, 0.2996, 0.3519),
-            "ukf": (1.0490, 2.0325, 3.8623, 0.2988, 0.3520),
-            "aukf": (0.6014, 0.9596, 1.3037, 0.2074, 0.2556),
-            "ackf": (0.6021, 0.9959, 1.3415, 0.2102, 0.2579)},
-    "lhu": {"ekf": (0.7941, 1.1255, 1.4961, 0.6816, 0.4720),
-            "ckf": (1.1563, 1.9625, 3.6820, 0.3072, 0.3629),
-            "ukf": (1.1565, 1.9622, 3.6829, 0.3073, 0.3630),
-            "aukf": (0.7304, 1.0109, 1.3564, 0.2192, 0.2758),
-            "ackf": (0.7236, 1.0505, 1.3889, 0.2217, 0.2780)},
+    "shu": {
+        "ekf": (0.6340, 1.0564, 1.5488, 0.6520, 0.4296),
+        "ckf": (1.0490, 2.0328, 3.8618, 0.2996, 0.3519),
+        "ukf": (1.0490, 2.0325, 3.8623, 0.2988, 0.3520),
+        "aukf": (0.6014, 0.9596, 1.3037, 0.2074, 0.2556),
+        "ackf": (0.6021, 0.9959, 1.3415, 0.2102, 0.2579),
+    },
+    "lhu": {
+        "ekf": (0.7941, 1.1255, 1.4961, 0.6816, 0.4720),
+        "ckf": (1.1563, 1.9625, 3.6820, 0.3072, 0.3629),
+        "ukf": (1.1565, 1.9622, 3.6829, 0.3073, 0.3630),
+        "aukf": (0.7304, 1.0109, 1.3564, 0.2192, 0.2758),
+        "ackf": (0.7236, 1.0505, 1.3889, 0.2217, 0.2780),
+    },
 }
 # Table 3: start time in the flight [s] and initial attitude errors (yaw, pitch, roll) [deg].
 FLIGHT_CASES = {"shu": (374.0, (2.3185, 1.0559, 1.2606)), "lhu": (304.0, (33.2472, 2.9161, -2.4738))}
-
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -54,9 +73,14 @@ class Table1Result:
     result: McResult
 
 
-def reproduce_table1(runs: int = 10, filters=None,
-                     setup: StudySetup | None = None, seed: int = 0, progress=None,
-                     chunk: int | None = None) -> Table1Result:
+def reproduce_table1(
+    runs: int = 10,
+    filters=None,
+    setup: StudySetup | None = None,
+    seed: int = 0,
+    progress=None,
+    chunk: int | None = None,
+) -> Table1Result:
     """Sec. 4 / Table 1 on the Monte-Carlo engine: inclined circle, ``runs`` seeds, mean and
     95% interval of the RMSE after the burn-in for each filter, beside the paper's numbers."""
     setup = setup or StudySetup()
@@ -79,8 +103,9 @@ class FlightResult:
     paper: dict
 
 
-def reproduce_flight(case: str = "lhu", filters=None, seed: int = 0,
-                     progress=False, duration: float | None = None) -> FlightResult:
+def reproduce_flight(
+    case: str = "lhu", filters=None, seed: int = 0, progress=False, duration: float | None = None
+) -> FlightResult:
     """Sec. 5 / Tables 4-7 on the SIMULATED UAV flight: the filter starts at the case's time
     (SHU 374 s, LHU 304 s) with Table 3's initial attitude errors and runs to the end (700 s),
     or for ``duration`` seconds."""
@@ -96,9 +121,14 @@ def flight_setup(case: str, duration: float | None = None) -> StudySetup:
     if case not in FLIGHT_CASES:
         raise ValueError(f"unknown flight case {case!r}; expected 'shu' or 'lhu'.")
     start, (yaw, pitch, roll) = FLIGHT_CASES[case]
-    return StudySetup(scenario="uav", preset="adis16405-calibrated", start=start,
-                      duration=None if duration is None else start + duration,
-                      att_error_deg=(roll, pitch, yaw), att_std_deg=max(15.0, abs(yaw)))
+    return StudySetup(
+        scenario="uav",
+        preset="adis16405-calibrated",
+        start=start,
+        duration=None if duration is None else start + duration,
+        att_error_deg=(roll, pitch, yaw),
+        att_std_deg=max(15.0, abs(yaw)),
+    )
 
 
 #: The columns of the paper's flight tables (Tables 4-7) and the Monte-Carlo reproduction.
@@ -119,9 +149,15 @@ class FlightMcResult:
     result: McResult
 
 
-def reproduce_flight_mc(case: str = "lhu", runs: int = 100, filters=None, seed: int = 0,
-                        duration: float | None = None, chunk: int | None = None,
-                        progress=None) -> FlightMcResult:
+def reproduce_flight_mc(
+    case: str = "lhu",
+    runs: int = 100,
+    filters=None,
+    seed: int = 0,
+    duration: float | None = None,
+    chunk: int | None = None,
+    progress=None,
+) -> FlightMcResult:
     """Sec. 5 / Tables 4-7 as a Monte-Carlo study on the SIMULATED UAV flight: ``runs`` seeds
     of the case (:func:`flight_setup`), RMSE after the burn-in of roll, pitch and yaw (the
     navigation-frame misalignment components, as :func:`reproduce_flight`), position and
@@ -133,12 +169,18 @@ def reproduce_flight_mc(case: str = "lhu", runs: int = 100, filters=None, seed: 
     for name in filters:
         comp = res.rmse_components(name)
         rm = res.rmse(name)
-        cols = dict(roll_deg=comp[:, 6], pitch_deg=comp[:, 7], yaw_deg=comp[:, 8],
-                    position_m=rm["position_m"], velocity_mps=rm["velocity_mps"])
+        cols = dict(
+            roll_deg=comp[:, 6],
+            pitch_deg=comp[:, 7],
+            yaw_deg=comp[:, 8],
+            position_m=rm["position_m"],
+            velocity_mps=rm["velocity_mps"],
+        )
         table[name] = {k: dict(zip(("mean", "ci95"), _mean_ci(v))) for k, v in cols.items()}
         table[name]["diverged"] = int((~res.per_filter[name].healthy).sum())
-    return FlightMcResult(case=case, setup=setup, runs=runs, table=table,
-                          paper=PAPER_TABLES_FLIGHT[case], result=res)
+    return FlightMcResult(
+        case=case, setup=setup, runs=runs, table=table, paper=PAPER_TABLES_FLIGHT[case], result=res
+    )
 
 
 #: The default study's IMU presets and their labels.

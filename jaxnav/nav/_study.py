@@ -27,12 +27,25 @@ from ._problem import (
     run_navigation,
 )
 
-__all__ = ["StudySetup", "StudyProblem", "study_problem", "run_study", "StudyRun",
-           "SCENARIO_DEFAULTS", "SWEEP_KEYS", "study_params", "with_params", "scaled_spec"]
+__all__ = [
+    "StudySetup",
+    "StudyProblem",
+    "study_problem",
+    "run_study",
+    "StudyRun",
+    "SCENARIO_DEFAULTS",
+    "SWEEP_KEYS",
+    "study_params",
+    "with_params",
+    "scaled_spec",
+]
 
 #: Per built-in scenario: the sensor preset and the duration [s] of a Monte-Carlo study.
-SCENARIO_DEFAULTS = {"circle": ("adis16405", 400.0), "uav": ("adis16405-calibrated", 700.0),
-                     "static": ("adis16405-calibrated", 300.0)}
+SCENARIO_DEFAULTS = {
+    "circle": ("adis16405", 400.0),
+    "uav": ("adis16405-calibrated", 700.0),
+    "static": ("adis16405-calibrated", 300.0),
+}
 
 from .._units import DEG  # noqa: E402
 
@@ -76,36 +89,66 @@ class StudySetup:
 #: The numbers of a :class:`StudySetup` that a sweep varies inside one compiled program
 #: (:func:`jaxnav.nav.run_sweep`): the three initial attitude errors (``att_error_deg``), the
 #: initial sigmas, the IMU-grade and RTK multipliers, and the lever-arm components [m].
-SWEEP_KEYS = ("roll_error_deg", "pitch_error_deg", "yaw_error_deg", "att_std_deg", "pos_std", "vel_std",
-              "imu_noise_scale", "imu_bias_scale", "rtk_scale", "lever_x", "lever_y", "lever_z")
+SWEEP_KEYS = (
+    "roll_error_deg",
+    "pitch_error_deg",
+    "yaw_error_deg",
+    "att_std_deg",
+    "pos_std",
+    "vel_std",
+    "imu_noise_scale",
+    "imu_bias_scale",
+    "rtk_scale",
+    "lever_x",
+    "lever_y",
+    "lever_z",
+)
 
 
 def study_params(setup: StudySetup) -> dict[str, float]:
     """The sweepable numbers of ``setup`` by :data:`SWEEP_KEYS` name."""
     r, p, y = setup.att_error_deg
     lx, ly, lz = setup.lever_arm
-    return dict(roll_error_deg=r, pitch_error_deg=p, yaw_error_deg=y, att_std_deg=setup.att_std_deg,
-                pos_std=setup.pos_std, vel_std=setup.vel_std, imu_noise_scale=setup.imu_noise_scale,
-                imu_bias_scale=setup.imu_bias_scale, rtk_scale=setup.rtk_scale, lever_x=lx, lever_y=ly,
-                lever_z=lz)
+    return dict(
+        roll_error_deg=r,
+        pitch_error_deg=p,
+        yaw_error_deg=y,
+        att_std_deg=setup.att_std_deg,
+        pos_std=setup.pos_std,
+        vel_std=setup.vel_std,
+        imu_noise_scale=setup.imu_noise_scale,
+        imu_bias_scale=setup.imu_bias_scale,
+        rtk_scale=setup.rtk_scale,
+        lever_x=lx,
+        lever_y=ly,
+        lever_z=lz,
+    )
 
 
 def with_params(setup: StudySetup, **values) -> StudySetup:
     """``setup`` with some :data:`SWEEP_KEYS` numbers replaced (e.g. ``yaw_error_deg=30``)."""
     bad = sorted(set(values) - set(SWEEP_KEYS))
     if bad:
-        raise ValueError(f"unknown sweep parameter {bad[0]!r}: expected one of {', '.join(SWEEP_KEYS)} "
-                         "(the scenario, preset, rates and duration change the program's shapes: "
-                         "run separate studies for those).")
+        raise ValueError(
+            f"unknown sweep parameter {bad[0]!r}: expected one of {', '.join(SWEEP_KEYS)} "
+            "(the scenario, preset, rates and duration change the program's shapes: "
+            "run separate studies for those)."
+        )
     p = study_params(setup) | {k: float(v) for k, v in values.items()}
     for k in ("att_std_deg", "pos_std", "vel_std", "imu_noise_scale", "imu_bias_scale", "rtk_scale"):
         if not p[k] > 0:
             raise ValueError(f"study parameter {k} must be > 0; got {p[k]:g}.")
     return dataclasses.replace(
-        setup, att_error_deg=(p["roll_error_deg"], p["pitch_error_deg"], p["yaw_error_deg"]),
-        att_std_deg=p["att_std_deg"], pos_std=p["pos_std"], vel_std=p["vel_std"],
-        imu_noise_scale=p["imu_noise_scale"], imu_bias_scale=p["imu_bias_scale"],
-        rtk_scale=p["rtk_scale"], lever_arm=(p["lever_x"], p["lever_y"], p["lever_z"]))
+        setup,
+        att_error_deg=(p["roll_error_deg"], p["pitch_error_deg"], p["yaw_error_deg"]),
+        att_std_deg=p["att_std_deg"],
+        pos_std=p["pos_std"],
+        vel_std=p["vel_std"],
+        imu_noise_scale=p["imu_noise_scale"],
+        imu_bias_scale=p["imu_bias_scale"],
+        rtk_scale=p["rtk_scale"],
+        lever_arm=(p["lever_x"], p["lever_y"], p["lever_z"]),
+    )
 
 
 def setup_structure(setup: StudySetup) -> StudySetup:
@@ -117,8 +160,16 @@ def scaled_spec(spec: ins.ImuErrorSpec, noise_scale, bias_scale) -> ins.ImuError
     """``spec`` with the white noise times ``noise_scale`` and every bias and scale-factor sigma
     (Gauss-Markov and turn-on) times ``bias_scale`` (traceable)."""
     spec = eqx.tree_at(lambda s: (s.arw, s.vrw), spec, (spec.arw * noise_scale, spec.vrw * noise_scale))
-    get = lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std, s.gb_turn_on, s.ab_turn_on,  # noqa: E731
-                     s.gs_turn_on, s.as_turn_on)
+    get = lambda s: (
+        s.gb_std,
+        s.ab_std,
+        s.gs_std,
+        s.as_std,
+        s.gb_turn_on,
+        s.ab_turn_on,  # noqa: E731
+        s.gs_turn_on,
+        s.as_turn_on,
+    )
     return eqx.tree_at(get, spec, tuple(v * bias_scale for v in get(spec)))
 
 
@@ -145,8 +196,15 @@ def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int)
     lever = jnp.stack([jnp.asarray(params[k], dtype=float) for k in ("lever_x", "lever_y", "lever_z")])
     rtk_std = jnp.asarray(setup.rtk_std, dtype=float) * params["rtk_scale"]
     model = ins_model(q_spec, lever, truth.pos[k0], R=rtk_std)
-    err_att = jnp.stack([jnp.asarray(params[k], dtype=float)
-                         for k in ("roll_error_deg", "pitch_error_deg", "yaw_error_deg")]) * DEG
+    err_att = (
+        jnp.stack(
+            [
+                jnp.asarray(params[k], dtype=float)
+                for k in ("roll_error_deg", "pitch_error_deg", "yaw_error_deg")
+            ]
+        )
+        * DEG
+    )
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
     P0 = ins.initial_cov(params["pos_std"], params["vel_std"], params["att_std_deg"] * DEG, *spread)
@@ -174,13 +232,16 @@ def study_truth(setup: StudySetup, truth=None) -> tuple[ins.TruthData, int]:
     if truth is None:
         duration = setup.duration if setup.duration is not None else traj.duration
         if setup.scenario not in ins.SCENARIOS and duration > traj.duration + 1e-9:
-            raise ValueError(f"StudySetup.duration = {duration:g} s is longer than the trajectory "
-                             f"file {setup.scenario} ({traj.duration:g} s).")
+            raise ValueError(
+                f"StudySetup.duration = {duration:g} s is longer than the trajectory "
+                f"file {setup.scenario} ({traj.duration:g} s)."
+            )
         truth = ins.simulate_truth(traj, setup.imu_rate, duration=duration)
     k0 = int(round(setup.start * setup.imu_rate))
     if not 0 <= k0 < truth.t.shape[0] - 1:
-        raise ValueError(f"StudySetup.start = {setup.start} s is outside the simulated "
-                         f"{float(truth.t[-1]):g} s.")
+        raise ValueError(
+            f"StudySetup.start = {setup.start} s is outside the simulated {float(truth.t[-1]):g} s."
+        )
     return truth, k0
 
 
@@ -188,8 +249,16 @@ def study_problem(setup: StudySetup, truth=None) -> StudyProblem:
     """The shared part of a study (:func:`run_study`, :func:`jaxnav.nav.run_mc`)."""
     truth, k0 = study_truth(setup, truth)
     a = point_arrays(setup, study_params(setup), truth, k0)
-    return StudyProblem(spec=a.spec, truth=truth, k0=k0, model=a.model, x0=a.x0, P0=a.P0,
-                        lever_arm=a.lever_arm, rtk_std=a.rtk_std)
+    return StudyProblem(
+        spec=a.spec,
+        truth=truth,
+        k0=k0,
+        model=a.model,
+        x0=a.x0,
+        P0=a.P0,
+        lever_arm=a.lever_arm,
+        rtk_std=a.rtk_std,
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -219,12 +288,16 @@ class StudyRun:
         e = self.err[self.t >= burn_in]
         n = lambda x: float(np.mean(np.linalg.norm(x, axis=1)))  # noqa: E731
         D = ins.TANGENT
-        return dict(position_m=n(e[:, D.pos]), velocity_mps=n(e[:, D.vel]),
-                    attitude_deg=float(np.degrees(n(e[:, D.att]))))
+        return dict(
+            position_m=n(e[:, D.pos]),
+            velocity_mps=n(e[:, D.vel]),
+            attitude_deg=float(np.degrees(n(e[:, D.att]))),
+        )
 
 
-def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
-              truth=None, progress: bool = False) -> dict[str, StudyRun]:
+def run_study(
+    setup: StudySetup, filters=FILTER_NAMES, seed: int = 0, truth=None, progress: bool = False
+) -> dict[str, StudyRun]:
     """Simulate ``setup`` with ``seed`` and run each filter on the same data; returns a
     :class:`StudyRun` per filter name.
 
@@ -233,18 +306,33 @@ def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
     prob = study_problem(setup, truth)
     truth, k0, model, x0, P0 = prob.truth, prob.k0, prob.model, prob.x0, prob.P0
     traj = ins.scenario(setup.scenario)
-    ds = ins.simulate_dataset(jr.key(seed), traj, prob.spec, imu_rate=setup.imu_rate,
-                              gnss_rate=setup.gnss_rate, lever_arm=prob.lever_arm,
-                              rtk_std=prob.rtk_std, truth=truth)
+    ds = ins.simulate_dataset(
+        jr.key(seed),
+        traj,
+        prob.spec,
+        imu_rate=setup.imu_rate,
+        gnss_rate=setup.gnss_rate,
+        lever_arm=prob.lever_arm,
+        rtk_std=prob.rtk_std,
+        truth=truth,
+    )
     t = np.asarray(truth.t)
     dt = np.diff(t)
     sl = slice(k0, None)
     keep_fix = (np.asarray(ds.rtk.t) > t[k0] + 1e-9) & traj.gnss_visible(np.asarray(ds.rtk.t))
-    steps = build_steps(t[1:][sl], np.asarray(ds.imu.dtheta)[sl], np.asarray(ds.imu.dvel)[sl], dt[sl],
-                        np.asarray(ds.rtk.t)[keep_fix], np.asarray(ds.rtk.pos)[keep_fix],
-                        np.asarray(ds.rtk.std)[keep_fix], ref=np.asarray(truth.pos[k0]))
-    truth_nav = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
-                                np.asarray(truth.quat)], axis=1)[k0 + 1:]
+    steps = build_steps(
+        t[1:][sl],
+        np.asarray(ds.imu.dtheta)[sl],
+        np.asarray(ds.imu.dvel)[sl],
+        dt[sl],
+        np.asarray(ds.rtk.t)[keep_fix],
+        np.asarray(ds.rtk.pos)[keep_fix],
+        np.asarray(ds.rtk.std)[keep_fix],
+        ref=np.asarray(truth.pos[k0]),
+    )
+    truth_nav = np.concatenate(
+        [np.asarray(truth.pos), np.asarray(truth.vel), np.asarray(truth.quat)], axis=1
+    )[k0 + 1 :]
     out = {}
     for name in filters:
         filt = make_filter(name)
@@ -261,7 +349,13 @@ def run_study(setup: StudySetup, filters=FILTER_NAMES, seed: int = 0,
         after = tt >= setup.burn_in
         nav = ins.TANGENT.nav
         nees = nees_of(err[after], cov[after][:, nav, nav])
-        out[name] = StudyRun(healthy=True, rmse=rmse_after(tt, err, setup.burn_in),
-                             nees9=float(np.mean(nees)), nees9_95=chi2_interval(9, 1), t=tt, err=err,
-                             sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, ins.TANGENT.nav])
+        out[name] = StudyRun(
+            healthy=True,
+            rmse=rmse_after(tt, err, setup.burn_in),
+            nees9=float(np.mean(nees)),
+            nees9_95=chi2_interval(9, 1),
+            t=tt,
+            err=err,
+            sigma=np.sqrt(np.diagonal(cov, axis1=1, axis2=2))[:, ins.TANGENT.nav],
+        )
     return out

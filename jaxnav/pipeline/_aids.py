@@ -52,8 +52,10 @@ def standstill_intervals(t: np.ndarray, still: np.ndarray) -> tuple:
     if not np.any(still):
         return ()
     edges = np.diff(np.concatenate([[0], still.astype(np.int8), [0]]))
-    return tuple((float(t[a]), float(t[b - 1]))
-                 for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+    return tuple(
+        (float(t[a]), float(t[b - 1]))
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))
+    )
 
 
 def _at_rate(t: np.ndarray, mask: np.ndarray, rate: float) -> np.ndarray:
@@ -69,15 +71,17 @@ def _moving_mean(a: np.ndarray, t: np.ndarray, seconds: float) -> np.ndarray:
     return ins.moving_mean(a, max(1, int(round(seconds / nominal))))
 
 
-def _gnss_speed_near(t: np.ndarray, fixes: Fixes, ep_vel: np.ndarray | None, limit: float
-                     ) -> np.ndarray:
+def _gnss_speed_near(t: np.ndarray, fixes: Fixes, ep_vel: np.ndarray | None, limit: float) -> np.ndarray:
     """Per sample: False where a used fix lies within 1 s and its horizontal speed is not
     below ``limit``; True elsewhere (no fix near, or no velocities)."""
     if limit <= 0 or ep_vel is None or not len(fixes):
         return np.ones(len(t), dtype=bool)
     speed = np.hypot(ep_vel[:, 0], ep_vel[:, 1])
-    j = np.clip(np.searchsorted(fixes.t, t), 1, len(fixes.t) - 1) if len(fixes.t) > 1 else \
-        np.zeros(len(t), dtype=int)
+    j = (
+        np.clip(np.searchsorted(fixes.t, t), 1, len(fixes.t) - 1)
+        if len(fixes.t) > 1
+        else np.zeros(len(t), dtype=int)
+    )
     near = j.copy()
     if len(fixes.t) > 1:
         left = np.abs(fixes.t[j - 1] - t) < np.abs(fixes.t[j] - t)
@@ -86,8 +90,9 @@ def _gnss_speed_near(t: np.ndarray, fixes: Fixes, ep_vel: np.ndarray | None, lim
     return ~close | (speed[near] < limit)
 
 
-def plan_aids(si: nio.NavConfigSI, window: ImuWindow, steps: NavSteps, fixes: Fixes,
-              lever_arm: np.ndarray, g: float) -> tuple[NavSteps, AidPlan]:
+def plan_aids(
+    si: nio.NavConfigSI, window: ImuWindow, steps: NavSteps, fixes: Fixes, lever_arm: np.ndarray, g: float
+) -> tuple[NavSteps, AidPlan]:
     """Add the config's aids to ``steps`` (module docstring); returns the steps with their
     :class:`~jaxnav.nav.AidSeries` and the :class:`AidPlan` (observations in the same order)."""
     obs: list[Observation] = []
@@ -97,8 +102,10 @@ def plan_aids(si: nio.NavConfigSI, window: ImuWindow, steps: NavSteps, fixes: Fi
     rate = window.dtheta / np.where(window.dt > 0, window.dt, np.inf)[:, None]  # omega~ [rad/s]
     if si.gnssvel:
         if fixes.vel is None:
-            raise ValueError(f"{si.gnsspath}: gnssvel is set but the file has no velocities "
-                             "(RTKLIB .pos: output velocity; KF-GINS text: 13 columns)")
+            raise ValueError(
+                f"{si.gnsspath}: gnssvel is set but the file has no velocities "
+                "(RTKLIB .pos: output velocity; KF-GINS text: 13 columns)"
+            )
         idx = steps.fix_steps()
         t_step = np.asarray(steps.t)[idx]
         j = np.clip(np.searchsorted(fixes.t, t_step - 1e-5), 0, len(fixes.t) - 1)
@@ -106,26 +113,40 @@ def plan_aids(si: nio.NavConfigSI, window: ImuWindow, steps: NavSteps, fixes: Fi
             raise RuntimeError("internal: a fix step does not match a fix time")
         std = fixes.vel_std[j] if si.gnssvelstd is None else np.tile(si.gnssvelstd, (len(j), 1))
         if np.any(~(std > 0)):
-            raise ValueError(f"{si.gnsspath}: every GNSS velocity standard deviation must be > 0 "
-                             "(or set gnssvelstd in the config)")
+            raise ValueError(
+                f"{si.gnsspath}: every GNSS velocity standard deviation must be > 0 "
+                "(or set gnssvelstd in the config)"
+            )
         steps = steps.with_aid("velocity", idx, fixes.vel[j], std)
-        obs.append(Observation(ins.GnssVelocityObservation(jnp.asarray(lever_arm, dtype=float)),
-                               jnp.eye(3), name="velocity", uses_input=True))
+        obs.append(
+            Observation(
+                ins.GnssVelocityObservation(jnp.asarray(lever_arm, dtype=float)),
+                jnp.eye(3),
+                name="velocity",
+                uses_input=True,
+            )
+        )
         counts["velocity"] = int(len(idx))
     still = np.zeros(len(t), dtype=bool)
     if si.zupt:
-        still = ins.detect_standstill(t, window.dtheta, window.dvel, window.dt,
-                                      window_s=si.zuptwindow, sigma_a=si.zuptaccstd,
-                                      sigma_w=si.zuptgyrstd, threshold=si.zuptthreshold, g=g,
-                                      min_duration=si.zuptminduration)
+        still = ins.detect_standstill(
+            t,
+            window.dtheta,
+            window.dvel,
+            window.dt,
+            window_s=si.zuptwindow,
+            sigma_a=si.zuptaccstd,
+            sigma_w=si.zuptgyrstd,
+            threshold=si.zuptthreshold,
+            g=g,
+            min_duration=si.zuptminduration,
+        )
         still &= _gnss_speed_near(t, fixes, fixes.vel, si.zuptmaxspeed)
         at = _at_rate(t, still, si.zuptrate)
         k = np.flatnonzero(at)
         mean_rate = _moving_mean(rate, t, si.zuptwindow)
-        steps = steps.with_aid("zupt", imu_idx[k], np.zeros((len(k), 3)),
-                               np.full((len(k), 3), si.zuptstd))
-        steps = steps.with_aid("zaru", imu_idx[k], mean_rate[k],
-                               np.full((len(k), 3), si.zarustd))
+        steps = steps.with_aid("zupt", imu_idx[k], np.zeros((len(k), 3)), np.full((len(k), 3), si.zuptstd))
+        steps = steps.with_aid("zaru", imu_idx[k], mean_rate[k], np.full((len(k), 3), si.zarustd))
         obs.append(Observation(ins.ZuptObservation(), jnp.eye(3), name="zupt"))
         obs.append(Observation(ins.ZaruObservation(), jnp.eye(3), name="zaru"))
         counts["zupt"] = counts["zaru"] = int(len(k))
@@ -133,12 +154,19 @@ def plan_aids(si: nio.NavConfigSI, window: ImuWindow, steps: NavSteps, fixes: Fi
         yaw_rate = _moving_mean(rate[:, 2:], t, 0.5)[:, 0]
         ok = ~still & (np.abs(yaw_rate) < si.nhcmaxrate)
         k = np.flatnonzero(_at_rate(t, ok, si.nhcrate))
-        steps = steps.with_aid("nhc", imu_idx[k], np.zeros((len(k), 2)),
-                               np.tile(np.asarray(si.nhcstd, float), (len(k), 1)))
+        steps = steps.with_aid(
+            "nhc", imu_idx[k], np.zeros((len(k), 2)), np.tile(np.asarray(si.nhcstd, float), (len(k), 1))
+        )
         C_vb = np.asarray(ins.dcm_from_euler(jnp.asarray(si.nhcmount)))  # C_v^b
-        obs.append(Observation(ins.NhcObservation(C_bv=jnp.asarray(C_vb.T),
-                                                  lever_arm=jnp.asarray(si.nhclever, dtype=float)),
-                               jnp.eye(2), name="nhc", uses_input=True))
+        obs.append(
+            Observation(
+                ins.NhcObservation(C_bv=jnp.asarray(C_vb.T), lever_arm=jnp.asarray(si.nhclever, dtype=float)),
+                jnp.eye(2),
+                name="nhc",
+                uses_input=True,
+            )
+        )
         counts["nhc"] = int(len(k))
-    return steps, AidPlan(observations=tuple(obs), standstill=still,
-                          intervals=standstill_intervals(t, still), counts=counts)
+    return steps, AidPlan(
+        observations=tuple(obs), standstill=still, intervals=standstill_intervals(t, still), counts=counts
+    )

@@ -54,14 +54,24 @@ def _bias_check(problem, solution):
     ok = bool(np.all(diff <= lim))
     al = problem.alignment
     dh = lambda a: ", ".join(f"{v / DEG_PER_H:.0f}" for v in a)  # noqa: E731
-    msg = "" if ok else (
-        f"the gyro bias from the alignment ({dh(problem.init.gyro_bias)} deg/h, axes x, y, z) "
-        f"disagrees with the filter's estimate at the end ({dh(b_f)} deg/h) by more than "
-        f"{ALIGN_SIGMA_FACTOR:g} sigma ({dh(lim)} deg/h): the static window "
-        f"{al.static_start:.2f}-{al.static_end:.2f} s was probably not at rest (alignresttest, "
-        "alignmargin, alignminstatic), or initbgstd is too small for this gyro")
-    return Check("alignment_gyro_bias", ok, [float(v / DEG_PER_H) for v in diff],
-                 f"<= {', '.join(f'{v / DEG_PER_H:.0f}' for v in lim)} deg/h", msg)
+    msg = (
+        ""
+        if ok
+        else (
+            f"the gyro bias from the alignment ({dh(problem.init.gyro_bias)} deg/h, axes x, y, z) "
+            f"disagrees with the filter's estimate at the end ({dh(b_f)} deg/h) by more than "
+            f"{ALIGN_SIGMA_FACTOR:g} sigma ({dh(lim)} deg/h): the static window "
+            f"{al.static_start:.2f}-{al.static_end:.2f} s was probably not at rest (alignresttest, "
+            "alignmargin, alignminstatic), or initbgstd is too small for this gyro"
+        )
+    )
+    return Check(
+        "alignment_gyro_bias",
+        ok,
+        [float(v / DEG_PER_H) for v in diff],
+        f"<= {', '.join(f'{v / DEG_PER_H:.0f}' for v in lim)} deg/h",
+        msg,
+    )
 
 
 def _tilt_check(problem, solution):
@@ -78,8 +88,15 @@ def _tilt_check(problem, solution):
     x0 = np.array(problem.x0, dtype=float)
     x0[STATE.sensor] = xf[STATE.sensor]  # the sensor errors the filter found
     process = ins.InsProcess(corr_time=jnp.full(4, problem.si.corrtime))
-    xs = np.asarray(ins.ins_propagate(process, jnp.asarray(x0), jnp.asarray(w.dtheta[:n]),
-                                      jnp.asarray(w.dvel[:n]), jnp.asarray(w.dt[:n])))
+    xs = np.asarray(
+        ins.ins_propagate(
+            process,
+            jnp.asarray(x0),
+            jnp.asarray(w.dtheta[:n]),
+            jnp.asarray(w.dvel[:n]),
+            jnp.asarray(w.dt[:n]),
+        )
+    )
     C_p = np.asarray(ins.dcm_from_quat(jnp.asarray(xs[-1, STATE.quat])))
     C_f = np.asarray(ins.dcm_from_quat(jnp.asarray(xf[STATE.quat])))
     phi = Rotation.from_matrix(C_f @ C_p.T).as_rotvec()  # navigation frame (N, E, D)
@@ -92,14 +109,18 @@ def _tilt_check(problem, solution):
     lim = ALIGN_SIGMA_FACTOR * float(np.sqrt(s0**2 + s_f**2 + (s_bg * dt) ** 2))
     ok = tilt <= lim
     al = problem.alignment
-    msg = "" if ok else (
-        f"the filter corrected the levelled tilt by {np.degrees(tilt):.2f} deg within "
-        f"{dt:.0f} s of the start, more than {ALIGN_SIGMA_FACTOR:g} sigma "
-        f"({np.degrees(lim):.2f} deg): the static window {al.static_start:.2f}-"
-        f"{al.static_end:.2f} s was probably not at rest, or the platform turned before the "
-        "start without the gyros seeing it (aligncarrytilt), or initattstd is too small")
-    return Check("alignment_tilt", ok, float(np.degrees(tilt)), f"<= {np.degrees(lim):.3g} deg",
-                 msg)
+    msg = (
+        ""
+        if ok
+        else (
+            f"the filter corrected the levelled tilt by {np.degrees(tilt):.2f} deg within "
+            f"{dt:.0f} s of the start, more than {ALIGN_SIGMA_FACTOR:g} sigma "
+            f"({np.degrees(lim):.2f} deg): the static window {al.static_start:.2f}-"
+            f"{al.static_end:.2f} s was probably not at rest, or the platform turned before the "
+            "start without the gyros seeing it (aligncarrytilt), or initattstd is too small"
+        )
+    )
+    return Check("alignment_tilt", ok, float(np.degrees(tilt)), f"<= {np.degrees(lim):.3g} deg", msg)
 
 
 def alignment_checks(problem, solution) -> tuple:

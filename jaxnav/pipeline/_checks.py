@@ -45,9 +45,19 @@ from .. import ins
 from .._units import DEG_PER_H
 from ..ins import STATE
 
-__all__ = ["sensor_checks", "truth_checks", "rest_blocks", "QUIET_REL", "REST_SPEED",
-           "SF_TOLERANCE", "MAX_TILT_DEG", "YAW_GAIN_TOLERANCE", "MIN_TURN_DEG", "NEES_FACTOR",
-           "imu_checks"]
+__all__ = [
+    "sensor_checks",
+    "truth_checks",
+    "rest_blocks",
+    "QUIET_REL",
+    "REST_SPEED",
+    "SF_TOLERANCE",
+    "MAX_TILT_DEG",
+    "YAW_GAIN_TOLERANCE",
+    "MIN_TURN_DEG",
+    "NEES_FACTOR",
+    "imu_checks",
+]
 
 #: A 1 s block is steady when each axis's specific-force standard deviation is below this
 #: fraction of the block's specific-force norm.
@@ -147,8 +157,7 @@ def rest_blocks(problem) -> dict:
         u = f_mean / np.maximum(norm, 1e-300)[:, None]
         same = u @ u[0] > math.cos(math.radians(_REST_TURN_DEG))
         rest = (np.cumprod(steady & same) > 0) & still_start
-    return dict(f=f_mean, w=w_mean, steady=steady, rest=rest,
-                seconds=np.sum(w.dt[idx], axis=1))
+    return dict(f=f_mean, w=w_mean, steady=steady, rest=rest, seconds=np.sum(w.dt[idx], axis=1))
 
 
 def _gravity(problem) -> float:
@@ -165,14 +174,19 @@ def _specific_force(problem, rb) -> list:
     tol = SF_TOLERANCE * g + 3.0 * float(np.linalg.norm(si.initbastd))
     ok = abs(low - g) <= tol
     ratio = low / g
-    why = (" (about 1/9.81: the accelerometer is probably in g instead of m/s^2)"
-           if abs(ratio * 9.80665 - 1) < 0.1 else
-           " (about 9.81: the accelerometer is probably in m/s^2 where g was expected)"
-           if abs(ratio / 9.80665 - 1) < 0.1 else "")
-    msg = (f"accelerometer: the specific force of the steady parts of {si.imupath} is "
-           f"{low:.4g} m/s^2 = {ratio:.3g} g, but at rest (and in any unaccelerated motion) it "
-           f"is gravity, {g:.4f} m/s^2{why}; check the accelerometer units and scale (IMU file "
-           "columns 5-7 are velocity increments [m/s])")
+    why = (
+        " (about 1/9.81: the accelerometer is probably in g instead of m/s^2)"
+        if abs(ratio * 9.80665 - 1) < 0.1
+        else " (about 9.81: the accelerometer is probably in m/s^2 where g was expected)"
+        if abs(ratio / 9.80665 - 1) < 0.1
+        else ""
+    )
+    msg = (
+        f"accelerometer: the specific force of the steady parts of {si.imupath} is "
+        f"{low:.4g} m/s^2 = {ratio:.3g} g, but at rest (and in any unaccelerated motion) it "
+        f"is gravity, {g:.4f} m/s^2{why}; check the accelerometer units and scale (IMU file "
+        "columns 5-7 are velocity increments [m/s])"
+    )
     return [_check("specific_force", ok, low, f"{g:.4f} +- {tol:.3g} m/s^2", msg)]
 
 
@@ -188,21 +202,29 @@ def _gyro_at_rest(problem, rb) -> list:
     limit = ins.OMEGA_IE + 3.0 * float(np.linalg.norm(si.initbgstd)) + noise
     ok = rate <= limit
     axis = _AXES[int(np.argmax(np.abs(mean)))]
-    why = ("divided by 57.3 it would be within the limit: the gyro is probably in deg/s (or "
-           "deg) instead of rad/s" if rate * math.pi / 180.0 <= limit else
-           f"a gyro bias (largest on {axis}) far beyond initbgstd, or gyro units/scale")
-    msg = (f"gyro: at rest ({seconds:.0f} s) it reads {rate / DEG_PER_H:.4g} deg/h "
-           f"({', '.join(f'{v / DEG_PER_H:.3g}' for v in mean)} on x, y, z), but the Earth "
-           f"turns at 15.04 deg/h and initbgstd allows {3 * np.linalg.norm(si.initbgstd) / DEG_PER_H:.3g} "
-           f"deg/h more: {why}")
+    why = (
+        "divided by 57.3 it would be within the limit: the gyro is probably in deg/s (or "
+        "deg) instead of rad/s"
+        if rate * math.pi / 180.0 <= limit
+        else f"a gyro bias (largest on {axis}) far beyond initbgstd, or gyro units/scale"
+    )
+    msg = (
+        f"gyro: at rest ({seconds:.0f} s) it reads {rate / DEG_PER_H:.4g} deg/h "
+        f"({', '.join(f'{v / DEG_PER_H:.3g}' for v in mean)} on x, y, z), but the Earth "
+        f"turns at 15.04 deg/h and initbgstd allows {3 * np.linalg.norm(si.initbgstd) / DEG_PER_H:.3g} "
+        f"deg/h more: {why}"
+    )
     return [_check("gyro_at_rest", ok, rate / DEG_PER_H, f"<= {limit / DEG_PER_H:.4g} deg/h", msg)]
 
 
 def _tilt_at_rest(problem, rb) -> list:
     al = problem.alignment
     if al is not None:
-        roll, pitch, where = float(np.degrees(al.euler[0])), float(np.degrees(al.euler[1])), \
-            f"the alignment's levelling over {al.static_start:.2f}-{al.static_end:.2f} s"
+        roll, pitch, where = (
+            float(np.degrees(al.euler[0])),
+            float(np.degrees(al.euler[1])),
+            f"the alignment's levelling over {al.static_start:.2f}-{al.static_end:.2f} s",
+        )
     else:
         rest = rb["rest"]
         if rb["seconds"][rest].sum() < _MIN_REST_S:
@@ -213,9 +235,11 @@ def _tilt_at_rest(problem, rb) -> list:
         where = "the mean specific force at rest"
     worst = max(abs(roll), abs(pitch))
     ok = worst <= MAX_TILT_DEG
-    msg = (f"IMU mounting: {where} gives roll {roll:.1f}, pitch {pitch:.1f} deg, but a vehicle "
-           f"at rest stands nearly level (limit {MAX_TILT_DEG:g} deg): the IMU mounting "
-           "(imumount) or the IMU axes (forward-right-down) are probably wrong")
+    msg = (
+        f"IMU mounting: {where} gives roll {roll:.1f}, pitch {pitch:.1f} deg, but a vehicle "
+        f"at rest stands nearly level (limit {MAX_TILT_DEG:g} deg): the IMU mounting "
+        "(imumount) or the IMU axes (forward-right-down) are probably wrong"
+    )
     return [_check("tilt_at_rest", ok, worst, f"<= {MAX_TILT_DEG:g} deg", msg)]
 
 
@@ -262,22 +286,25 @@ def _yaw_rate(problem, solution) -> list:
     C = np.asarray(jax.vmap(ins.dcm_from_quat)(q[:: max(1, len(q) // 200)]))
     up = _AXES[int(np.argmax(np.median(np.abs(C[:, 2, :]), axis=0)))]
     if abs(gain) < 0.3:
-        why = (f"the {up} gyro (the axis nearest the vertical) sees almost none of the turning: "
-               "a stuck or dead gyro axis, or a wrong mounting (imumount)")
+        why = (
+            f"the {up} gyro (the axis nearest the vertical) sees almost none of the turning: "
+            "a stuck or dead gyro axis, or a wrong mounting (imumount)"
+        )
     elif abs(gain * math.pi / 180.0 - 1.0) < 0.2:
         why = "about 57: the gyro is probably in deg/s (or deg) instead of rad/s"
     elif gain < 0:
         why = f"negative: the {up} gyro's sign (axis convention or imumount) is probably flipped"
     else:
         why = f"the {up} gyro's scale factor or units are wrong"
-    msg = (f"gyro yaw rate: over {int(ok_iv.sum())} intervals with "
-           f"{np.degrees(np.abs(b).sum()):.0f} deg of GNSS course change, the gyros measured "
-           f"{gain:.3g} times the course change (1 when consistent): {why}")
+    msg = (
+        f"gyro yaw rate: over {int(ok_iv.sum())} intervals with "
+        f"{np.degrees(np.abs(b).sum()):.0f} deg of GNSS course change, the gyros measured "
+        f"{gain:.3g} times the course change (1 when consistent): {why}"
+    )
     return [_check("yaw_rate", ok, gain, f"1 +- {tol:.3g}", msg)]
 
 
-def _nis_and_rejections(problem, solution, nis_factor: float, max_rejected: float,
-                        min_fixes: int) -> list:
+def _nis_and_rejections(problem, solution, nis_factor: float, max_rejected: float, min_fixes: int) -> list:
     from ..nav import chi2_interval
 
     n_in, n_used = len(solution.fix_t), solution.fixes_used
@@ -288,11 +315,13 @@ def _nis_and_rejections(problem, solution, nis_factor: float, max_rejected: floa
     rej_part = float(np.mean(solution.fix_rejected)) / max_rejected if n_in else 0.0
     value = nis_part + rej_part
     ok = value <= 1.0
-    msg = (f"GNSS fixes: the mean NIS is {nis_part:.0%} of its limit and the gate rejected "
-           f"{rej_part * max_rejected:.1%} of the fixes ({rej_part:.0%} of that limit); each "
-           "alone is below its limit, together they say the filter does not follow the fixes: "
-           "a sensor fault (a stuck gyro or accelerometer axis), IMU units, imunoise, the lever "
-           "arm or the IMU time offset")
+    msg = (
+        f"GNSS fixes: the mean NIS is {nis_part:.0%} of its limit and the gate rejected "
+        f"{rej_part * max_rejected:.1%} of the fixes ({rej_part:.0%} of that limit); each "
+        "alone is below its limit, together they say the filter does not follow the fixes: "
+        "a sensor fault (a stuck gyro or accelerometer axis), IMU units, imunoise, the lever "
+        "arm or the IMU time offset"
+    )
     return [_check("nis_and_rejections", ok, value, "<= 1 (NIS share + rejection share)", msg)]
 
 
@@ -303,8 +332,7 @@ def imu_checks(problem) -> tuple:
     return tuple(_specific_force(problem, rb) + _gyro_at_rest(problem, rb) + _tilt_at_rest(problem, rb))
 
 
-def sensor_checks(problem, solution, *, nis_factor: float, max_rejected: float,
-                  min_fixes: int) -> tuple:
+def sensor_checks(problem, solution, *, nis_factor: float, max_rejected: float, min_fixes: int) -> tuple:
     """The checks of the module docstring that apply to the run (pure inertial navigation:
     the IMU-only ones, :func:`imu_checks`). The yaw-rate check uses the solution's roll and
     pitch, so it runs only when the IMU-only checks pass (an accelerometer in the wrong units
@@ -324,9 +352,11 @@ def truth_checks(truth) -> tuple:
         return ()
     v = float(truth.nees9_mean_after_30s)
     ok = v <= NEES_FACTOR * 9.0
-    msg = (f"consistency against the truth: the mean NEES of the 9 navigation states is {v:.4g} "
-           f"(9 when consistent): the errors are far larger than the reported sigmas (RMSE "
-           f"position {truth.rmse_after_30s['position_m']:.3g} m, attitude "
-           f"{truth.rmse_after_30s['attitude_deg']:.3g} deg): a lever arm (antlever) or mounting "
-           "error, a sensor fault, or imunoise far too small")
+    msg = (
+        f"consistency against the truth: the mean NEES of the 9 navigation states is {v:.4g} "
+        f"(9 when consistent): the errors are far larger than the reported sigmas (RMSE "
+        f"position {truth.rmse_after_30s['position_m']:.3g} m, attitude "
+        f"{truth.rmse_after_30s['attitude_deg']:.3g} deg): a lever arm (antlever) or mounting "
+        "error, a sensor fault, or imunoise far too small"
+    )
     return (_check("nees", ok, v, f"<= {NEES_FACTOR * 9:g}", msg),)

@@ -27,9 +27,24 @@ from ..io._resample import increments_from_rates, mount_dcm
 from ..io._tag import read_rtklib_imu_csv
 from ..nav import outage_mask
 
-__all__ = ["read_imu", "GnssEpochs", "read_gnss", "ImuWindow", "imu_window", "Fixes", "fixes_used",
-           "ImuGap", "GAP_FACTOR", "RATE_TOLERANCE", "MAX_BRIDGED_SAMPLES", "check_rate",
-           "read_imu_week", "check_overlap", "check_initpos", "INITPOS_MAX_OFFSET"]
+__all__ = [
+    "read_imu",
+    "GnssEpochs",
+    "read_gnss",
+    "ImuWindow",
+    "imu_window",
+    "Fixes",
+    "fixes_used",
+    "ImuGap",
+    "GAP_FACTOR",
+    "RATE_TOLERANCE",
+    "MAX_BRIDGED_SAMPLES",
+    "check_rate",
+    "read_imu_week",
+    "check_overlap",
+    "check_initpos",
+    "INITPOS_MAX_OFFSET",
+]
 
 #: An IMU interval longer than this many nominal intervals (``1 / imudatarate``) is a gap.
 GAP_FACTOR = 1.5
@@ -59,8 +74,15 @@ def read_imu_week(si: nio.NavConfigSI) -> tuple[nio.ImuData, int | None]:
     else:
         raw = read_rtklib_imu_csv(si.imupath, si.imutag, si.imutimeoffset)
         mount = None if si.imumount is None else mount_dcm(si.imumount)
-        imu = increments_from_rates(raw.t, raw.gyro, raw.accel, si.imuresample, mount=mount,
-                                    where=os.fspath(si.imupath), lines=raw.line)
+        imu = increments_from_rates(
+            raw.t,
+            raw.gyro,
+            raw.accel,
+            si.imuresample,
+            mount=mount,
+            where=os.fspath(si.imupath),
+            lines=raw.line,
+        )
         week = raw.week
     check_rate(imu, si)
     return imu, week
@@ -75,12 +97,16 @@ def check_rate(imu: nio.ImuData, si: nio.NavConfigSI) -> None:
     med = float(np.median(np.diff(imu.t)))
     file_rate = 1.0 / med if med > 0 else math.inf
     if abs(file_rate * (1.0 / si.imudatarate) - 1.0) > RATE_TOLERANCE:
-        how = f" after resampling (imuresample = {si.imuresample:g} Hz)" if (
-            si.imuformat != "kfgins" and si.imuresample) else ""
+        how = (
+            f" after resampling (imuresample = {si.imuresample:g} Hz)"
+            if (si.imuformat != "kfgins" and si.imuresample)
+            else ""
+        )
         raise ValueError(
             f"imudatarate = {si.imudatarate:g} Hz (config) does not match {si.imupath}: its median "
             f"sample interval is {med:.6g} s, i.e. {file_rate:.4g} Hz{how} (more than "
-            f"{RATE_TOLERANCE:.0%} apart); set imudatarate to the file's rate")
+            f"{RATE_TOLERANCE:.0%} apart); set imudatarate to the file's rate"
+        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -130,16 +156,18 @@ def read_gnss(si: nio.NavConfigSI) -> GnssEpochs:
     if si.isuseoutage:
         in_out = outage_mask(gnss.t, si.outagetime, si.outagelen, si.outageperiod)
     used = cand & ~in_out
-    return GnssEpochs(gnss=gnss, q=q, selected=cand, used=used, in_outage=in_out,
-                      held=(q == 1) & ~used, week=week)
+    return GnssEpochs(
+        gnss=gnss, q=q, selected=cand, used=used, in_outage=in_out, held=(q == 1) & ~used, week=week
+    )
 
 
 def _span(t: np.ndarray) -> str:
     return f"{t[0]:.3f}-{t[-1]:.3f} s"
 
 
-def check_overlap(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs,
-                  imu_week: int | None = None) -> GnssEpochs:
+def check_overlap(
+    si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs, imu_week: int | None = None
+) -> GnssEpochs:
     """The GNSS epochs on the IMU's time axis, or an error when the two do not overlap.
 
     With an RTKLIB ``.pos`` and a TIMETAG'd IMU (``imu_week``, from :func:`read_imu_week`)
@@ -160,14 +188,16 @@ def check_overlap(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs,
             f"{si.gnsspath} is in GPS week {ep.week} (its first epoch), but the IMU's TIMETAG "
             f"{tag} starts in week {w_imu}: the GNSS and IMU data are from different weeks "
             f"(GNSS {_span(g.t)} of week {ep.week}, IMU {_span(imu.t)} of week {w_imu}); use "
-            "the GNSS solution of the same drive")
+            "the GNSS solution of the same drive"
+        )
     if g.t[0] > imu.t[-1] or g.t[-1] < imu.t[0]:
         gap = g.t[0] - imu.t[-1] if g.t[0] > imu.t[-1] else imu.t[0] - g.t[-1]
         raise ValueError(
             f"the GNSS and IMU time spans do not overlap: {si.gnsspath} covers {_span(g.t)}, "
             f"{si.imupath} covers {_span(imu.t)} (seconds of GPS week; {gap:.3f} s apart). Check "
             "the files' time systems, imutimeoffset and the IMU's TIMETAG, or whether they are "
-            "from the same drive")
+            "from the same drive"
+        )
     return ep
 
 
@@ -192,7 +222,8 @@ def check_initpos(si: nio.NavConfigSI, ep: GnssEpochs | None, start: float) -> N
             f"initpos {given} (config) is {dist / 1000:.3g} km from the GNSS antenna position at the start "
             f"{start:.3f} s in {si.gnsspath} ({np.degrees(ant[0]):.7f}, {np.degrees(ant[1]):.7f} "
             f"deg, {ant[2]:.2f} m); the limit is {limit:g} m. Check initpos (degrees, latitude "
-            "first), or use initalign")
+            "first), or use initalign"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,8 +241,10 @@ class ImuGap:
 
     def describe(self) -> str:
         at = f"line {self.line}: " if self.line is not None else ""
-        return (f"{at}{self.missing:.3f} s without IMU data between t = {self.t_before:.3f} and "
-                f"{self.t_after:.3f} s")
+        return (
+            f"{at}{self.missing:.3f} s without IMU data between t = {self.t_before:.3f} and "
+            f"{self.t_after:.3f} s"
+        )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -233,8 +266,7 @@ class ImuWindow:
 
     def select(self, keep: np.ndarray) -> ImuWindow:
         ns = None if self.noise_scale is None else self.noise_scale[keep]
-        return ImuWindow(self.t[keep], self.dtheta[keep], self.dvel[keep], self.dt[keep], ns,
-                         self.gaps)
+        return ImuWindow(self.t[keep], self.dtheta[keep], self.dvel[keep], self.dt[keep], ns, self.gaps)
 
 
 def _bridge(t, dth, dv, i, nominal, noise):
@@ -265,13 +297,19 @@ def _fill_gaps(imu: nio.ImuData, si: nio.NavConfigSI) -> tuple[nio.ImuData, np.n
     gaps = []
     for i in idx:
         missing = float(t[i] - t[i - 1] - nominal)
-        gap = ImuGap(t_before=float(t[i - 1]), t_after=float(t[i]), missing=missing,
-                     line=None if line is None else int(line[i]), bridged=missing <= si.imugapmax)
+        gap = ImuGap(
+            t_before=float(t[i - 1]),
+            t_after=float(t[i]),
+            missing=missing,
+            line=None if line is None else int(line[i]),
+            bridged=missing <= si.imugapmax,
+        )
         if not gap.bridged:
             raise ValueError(
                 f"{si.imupath} {gap.describe()} (nominal interval {nominal:.4f} s); gaps up to "
                 f"imugapmax = {si.imugapmax:g} s are bridged. Raise imugapmax, or choose "
-                "starttime/endtime around the gap.")
+                "starttime/endtime around the gap."
+            )
         gaps.append(gap)
     n_new = np.maximum(1, np.round((dt[idx - 1] - nominal) / nominal)).astype(np.int64)
     over = np.flatnonzero(np.cumsum(n_new) > MAX_BRIDGED_SAMPLES)
@@ -286,7 +324,8 @@ def _fill_gaps(imu: nio.ImuData, si: nio.NavConfigSI) -> tuple[nio.ImuData, np.n
             f"of {MAX_BRIDGED_SAMPLES:,} bridged samples "
             f"({MAX_BRIDGED_SAMPLES * _BYTES_PER_SAMPLE / 2**20:.0f} MiB) that holds whatever "
             f"imugapmax (= {si.imugapmax:g} s) says. Choose starttime/endtime around "
-            "the jump, or fix the file's time stamps.")
+            "the jump, or fix the file's time stamps."
+        )
     parts_t, parts_th, parts_v, parts_ns = [], [], [], []
     prev = 0
     for i in idx:
@@ -304,8 +343,9 @@ def _fill_gaps(imu: nio.ImuData, si: nio.NavConfigSI) -> tuple[nio.ImuData, np.n
     parts_th.append(imu.dtheta[prev:])
     parts_v.append(imu.dvel[prev:])
     parts_ns.append(np.ones(len(t) - prev))
-    filled = nio.ImuData(t=np.concatenate(parts_t), dtheta=np.concatenate(parts_th),
-                         dvel=np.concatenate(parts_v))
+    filled = nio.ImuData(
+        t=np.concatenate(parts_t), dtheta=np.concatenate(parts_th), dvel=np.concatenate(parts_v)
+    )
     return filled, np.concatenate(parts_ns), tuple(gaps)
 
 
@@ -326,10 +366,12 @@ def imu_window(imu: nio.ImuData, si: nio.NavConfigSI) -> ImuWindow:
     keep = (imu.t > si.starttime) & (imu.t <= si.endtime)
     idx = np.nonzero(keep)[0]
     if idx.size < 2:
-        raise ValueError(f"{si.imupath}: fewer than 2 IMU samples between starttime "
-                         f"{si.starttime} and endtime {si.endtime}.")
+        raise ValueError(
+            f"{si.imupath}: fewer than 2 IMU samples between starttime "
+            f"{si.starttime} and endtime {si.endtime}."
+        )
     t = imu.t[idx]
-    dt = np.diff(imu.t[max(idx[0] - 1, 0): idx[-1] + 1])
+    dt = np.diff(imu.t[max(idx[0] - 1, 0) : idx[-1] + 1])
     if idx[0] == 0:
         dt = np.concatenate([[1.0 / si.imudatarate], dt])
     dth, dv = imu.dtheta[idx].copy(), imu.dvel[idx].copy()
@@ -367,9 +409,16 @@ def fixes_used(ep: GnssEpochs, si: nio.NavConfigSI) -> Fixes:
     std = gnss.std_ned if si.gnssstd is None else np.tile(si.gnssstd, (len(gnss), 1))
     keep = ep.used
     if np.any(~(std[keep] > 0)):
-        raise ValueError(f"{si.gnsspath}: every GNSS standard deviation must be > 0 "
-                         "(or set gnssstd in the config).")
+        raise ValueError(
+            f"{si.gnsspath}: every GNSS standard deviation must be > 0 (or set gnssstd in the config)."
+        )
     vel = None if gnss.vel_ned is None else gnss.vel_ned[keep]
     vel_std = None if gnss.vel_std is None else gnss.vel_std[keep]
-    return Fixes(t=gnss.t[keep], pos=pos[keep], std=std[keep], n_outage=int(ep.in_outage.sum()),
-                 vel=vel, vel_std=vel_std)
+    return Fixes(
+        t=gnss.t[keep],
+        pos=pos[keep],
+        std=std[keep],
+        n_outage=int(ep.in_outage.sum()),
+        vel=vel,
+        vel_std=vel_std,
+    )

@@ -42,9 +42,18 @@ from ..ins import STATE
 from ._data import read_gnss
 from ._sigma_checks import sigma_checks, sigma_summary
 
-__all__ = ["antenna_errors", "outage_windows", "evaluate", "stats", "Evaluation", "HORIZONS",
-           "std_path_for", "plot_evaluation", "held_back_errors",
-           "SETTLE"]
+__all__ = [
+    "antenna_errors",
+    "outage_windows",
+    "evaluate",
+    "stats",
+    "Evaluation",
+    "HORIZONS",
+    "std_path_for",
+    "plot_evaluation",
+    "held_back_errors",
+    "SETTLE",
+]
 
 HORIZONS = (10.0, 20.0, 30.0)
 #: Seconds after the start and after an outage before an aided fix counts as "settled".
@@ -54,14 +63,14 @@ SETTLE = 5.0
 @jax.jit
 def _antenna_offsets(x, fixes, lever_arm):
     """NED offsets [m] of the antennas of states ``x (K, 22)`` from ``fixes (K, 3)``."""
+
     def one(xk, fix):
         return ins.RtkObservation(lever_arm=lever_arm, ref=fix)(xk)
 
     return jax.vmap(one)(x, fixes)
 
 
-def antenna_errors(nav: nio.NavData, t: np.ndarray, pos: np.ndarray, lever_arm: np.ndarray
-                   ) -> np.ndarray:
+def antenna_errors(nav: nio.NavData, t: np.ndarray, pos: np.ndarray, lever_arm: np.ndarray) -> np.ndarray:
     """NED error [m] (K, 3) of the solution's antenna at fix times ``t`` (K,) against fixes
     ``pos`` (K, 3) [lat rad, lon rad, h m] (the module docstring). ``t`` must lie within the
     solution's span."""
@@ -75,8 +84,9 @@ def antenna_errors(nav: nio.NavData, t: np.ndarray, pos: np.ndarray, lever_arm: 
     x = np.zeros((len(t), ins.STATE_DIM))
     x[:, STATE.pos] = np.column_stack([interp(nav.lat_rad), interp(nav.lon_rad), interp(nav.h)])
     x[:, STATE.quat] = np.asarray(jax.vmap(ins.quat_from_euler)(jnp.asarray(euler)))
-    return np.asarray(_antenna_offsets(jnp.asarray(x), jnp.asarray(pos, dtype=float),
-                                       jnp.asarray(lever_arm, dtype=float)))
+    return np.asarray(
+        _antenna_offsets(jnp.asarray(x), jnp.asarray(pos, dtype=float), jnp.asarray(lever_arm, dtype=float))
+    )
 
 
 def stats(x: np.ndarray) -> dict:
@@ -84,14 +94,18 @@ def stats(x: np.ndarray) -> dict:
     x = np.asarray(x, dtype=float)
     if x.size == 0:
         return dict(n=0, rms=None, median=None, p95=None, max=None)
-    return dict(n=int(x.size), rms=float(np.sqrt(np.mean(x**2))), median=float(np.median(x)),
-                p95=float(np.percentile(x, 95)), max=float(np.max(x)))
+    return dict(
+        n=int(x.size),
+        rms=float(np.sqrt(np.mean(x**2))),
+        median=float(np.median(x)),
+        p95=float(np.percentile(x, 95)),
+        max=float(np.max(x)),
+    )
 
 
 def outage_windows(si: nio.NavConfigSI, t0: float, t1: float) -> list[tuple[float, float]]:
     """The config's outage windows ``(start, end)`` that lie wholly inside ``[t0, t1]``."""
-    return [(s, s + si.outagelen) for s in _outage_starts(si, t1)
-            if s >= t0 and s + si.outagelen <= t1]
+    return [(s, s + si.outagelen) for s in _outage_starts(si, t1) if s >= t0 and s + si.outagelen <= t1]
 
 
 def _outage_starts(si: nio.NavConfigSI, t1: float) -> list[float]:
@@ -151,10 +165,10 @@ class Evaluation:
     def to_json(self) -> dict:
         """The JSON report: every field but the per-fix arrays; the checks by name."""
         arrays = ("t", "err_ned", "horizontal", "vertical", "in_outage", "sigma_ned", "checks")
-        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-               if f.name not in arrays}
-        out["checks"] = {c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message)
-                         for c in self.checks}
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in arrays}
+        out["checks"] = {
+            c.name: dict(ok=c.ok, value=c.value, limit=c.limit, message=c.message) for c in self.checks
+        }
         out["failed_checks"] = [c.name for c in self.failed]
         return out
 
@@ -169,8 +183,10 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
     g = ep.gnss
     ref = ep.held & (g.t >= nav.t[0]) & (g.t <= nav.t[-1])
     if not ref.any():
-        raise ValueError(f"{path}: no held-back fixed epoch of {si.gnsspath} lies within the "
-                         f"solution ({nav.t[0]:.3f}-{nav.t[-1]:.3f} s)")
+        raise ValueError(
+            f"{path}: no held-back fixed epoch of {si.gnsspath} lies within the "
+            f"solution ({nav.t[0]:.3f}-{nav.t[-1]:.3f} s)"
+        )
     t = g.t[ref]
     err = antenna_errors(nav, t, np.column_stack([g.lat_rad, g.lon_rad, g.h])[ref], si.antlever)
     hor, ver = np.hypot(err[:, 0], err[:, 1]), np.abs(err[:, 2])
@@ -185,7 +201,7 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
     windows, ends = [], []
     settled = ~inside & (t >= nav.t[0] + SETTLE)
     for s0 in _outage_starts(si, float(nav.t[-1])):  # every window's end, also of windows
-        e = s0 + si.outagelen                          # cut by the solution's span
+        e = s0 + si.outagelen  # cut by the solution's span
         settled &= ~((t >= e) & (t < e + SETTLE))
     for s, e in outage_windows(si, float(nav.t[0]), float(nav.t[-1])):
         w = (t >= s) & (t < e)
@@ -197,32 +213,56 @@ def evaluate(cfg: nio.NavConfig, nav_path: Path | None = None) -> Evaluation:
                 k = np.flatnonzero(w & (t <= s + hz + 1e-6))
                 row[f"horizontal_at_{hz:g}s"] = float(hor[k[-1]]) if k.size else None
         k = np.flatnonzero(w)
-        row.update(horizontal_end=float(hor[k[-1]]), vertical_end=float(ver[k[-1]]),
-                   t_end=float(t[k[-1]]), horizontal_max=float(hor[w].max()))
+        row.update(
+            horizontal_end=float(hor[k[-1]]),
+            vertical_end=float(ver[k[-1]]),
+            t_end=float(t[k[-1]]),
+            horizontal_max=float(hor[w].max()),
+        )
         if sig is not None:
-            row.update(sigma_horizontal_end=float(np.hypot(*sig[k[-1], :2])),
-                       ratio_end=float(hor[k[-1]] / np.hypot(*sig[k[-1], :2])))
+            row.update(
+                sigma_horizontal_end=float(np.hypot(*sig[k[-1], :2])),
+                ratio_end=float(hor[k[-1]] / np.hypot(*sig[k[-1], :2])),
+            )
         windows.append(row)
         ends.append(int(k[-1]))
     per_h = {}
     for key in [f"horizontal_at_{hz:g}s" for hz in HORIZONS] + ["horizontal_end"]:
         vals = [w[key] for w in windows if w.get(key) is not None]
         if vals:
-            per_h[key] = dict(mean=float(np.mean(vals)), rms=float(np.sqrt(np.mean(np.square(vals)))),
-                              median=float(np.median(vals)), max=float(np.max(vals)))
-    sigma = None if sig is None else dict(
-        std_file=str(std_file), **sigma_summary(err, sig, dict(
-            aided=~inside, aided_settled=settled, outage=inside), ends))
+            per_h[key] = dict(
+                mean=float(np.mean(vals)),
+                rms=float(np.sqrt(np.mean(np.square(vals)))),
+                median=float(np.median(vals)),
+                max=float(np.max(vals)),
+            )
+    sigma = (
+        None
+        if sig is None
+        else dict(
+            std_file=str(std_file),
+            **sigma_summary(err, sig, dict(aided=~inside, aided_settled=settled, outage=inside), ends),
+        )
+    )
     return Evaluation(
-        nav=str(path), reference=str(si.gnsspath), lever_arm_m=si.antlever.tolist(),
-        span=[float(nav.t[0]), float(nav.t[-1])], held_back_fixes=int(ref.sum()),
+        nav=str(path),
+        reference=str(si.gnsspath),
+        lever_arm_m=si.antlever.tolist(),
+        span=[float(nav.t[0]), float(nav.t[-1])],
+        held_back_fixes=int(ref.sum()),
         aided=dict(horizontal=stats(hor[~inside]), vertical=stats(ver[~inside])),
-        aided_settled=dict(horizontal=stats(hor[settled]), vertical=stats(ver[settled]),
-                           settle_s=SETTLE),
+        aided_settled=dict(horizontal=stats(hor[settled]), vertical=stats(ver[settled]), settle_s=SETTLE),
         outage=dict(horizontal=stats(hor[inside]), vertical=stats(ver[inside])),
-        outage_windows=windows, outage_summary=per_h,
-        t=t, err_ned=err, horizontal=hor, vertical=ver, in_outage=inside,
-        sigma=sigma, checks=sigma_checks(sigma), sigma_ned=sig,
+        outage_windows=windows,
+        outage_summary=per_h,
+        t=t,
+        err_ned=err,
+        horizontal=hor,
+        vertical=ver,
+        in_outage=inside,
+        sigma=sigma,
+        checks=sigma_checks(sigma),
+        sigma_ned=sig,
     )
 
 
@@ -259,5 +299,13 @@ def plot_evaluation(ev: Evaluation, cfg: nio.NavConfig, path: Path) -> Path:
         sig_t, sig = sd.t, sd.pos
     outages = outage_windows(si, ev.span[0], ev.span[1])
     name = Path(ev.nav).name
-    return _plots.plot_fix_errors(path, ev.t, ev.err_ned, ev.in_outage, sig_t, sig, outages,
-                                  title=f"{name}: error at the held-back RTK fixes")
+    return _plots.plot_fix_errors(
+        path,
+        ev.t,
+        ev.err_ned,
+        ev.in_outage,
+        sig_t,
+        sig,
+        outages,
+        title=f"{name}: error at the held-back RTK fixes",
+    )

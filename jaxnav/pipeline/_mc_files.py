@@ -19,9 +19,11 @@ from ._plots import plot_mc_errors, plot_mc_nees, plot_sweep
 __all__ = ["save_mc", "load_mc", "save_sweep", "SWEEP_METRICS"]
 
 #: The sweep plots: (summary key, axis label, file name).
-SWEEP_METRICS = (("position_m", "position RMSE [m]", "sweep_position.png"),
-                 ("attitude_deg", "attitude RMSE [deg]", "sweep_attitude.png"),
-                 ("yaw_deg", "yaw RMSE [deg]", "sweep_yaw.png"))
+SWEEP_METRICS = (
+    ("position_m", "position RMSE [m]", "sweep_position.png"),
+    ("attitude_deg", "attitude RMSE [deg]", "sweep_attitude.png"),
+    ("yaw_deg", "yaw RMSE [deg]", "sweep_yaw.png"),
+)
 
 
 def _jsonable(v):
@@ -56,20 +58,38 @@ def save_mc(res: McResult, out: str | Path, plots: bool = True) -> dict:
             arrays[key] = v
     buf = _io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    meta = dict(jaxnav=__version__, setup=dataclasses.asdict(res.setup), filters=list(res.filters),
-                seeds=res.seeds.tolist(), summary=summary, info=res.info)
+    meta = dict(
+        jaxnav=__version__,
+        setup=dataclasses.asdict(res.setup),
+        filters=list(res.filters),
+        seeds=res.seeds.tolist(),
+        summary=summary,
+        info=res.info,
+    )
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "mc.npz", buf.getvalue())
     atomic_write(out / "mc.json", json.dumps(_jsonable(meta), indent=2) + "\n")
     if plots:
         pct = {name: error_percentiles(res, name) for name in res.filters}
-        plot_mc_errors(out / "mc_errors.png", res.t_record, pct,
-                       title=f"{res.setup.scenario}: {len(res.seeds)} runs (simulated)")
-        nees_t = {name: np.mean(res.per_filter[name].nees[res.per_filter[name].healthy], axis=0)
-                  for name in res.filters if res.per_filter[name].healthy.any()}
+        plot_mc_errors(
+            out / "mc_errors.png",
+            res.t_record,
+            pct,
+            title=f"{res.setup.scenario}: {len(res.seeds)} runs (simulated)",
+        )
+        nees_t = {
+            name: np.mean(res.per_filter[name].nees[res.per_filter[name].healthy], axis=0)
+            for name in res.filters
+            if res.per_filter[name].healthy.any()
+        }
         bands = {name: summary[name]["nees9"]["band95"] for name in nees_t}
-        plot_mc_nees(out / "mc_nees.png", res.t_record, nees_t, bands,
-                     title=f"{res.setup.scenario}: average NEES of the 9 navigation states")
+        plot_mc_nees(
+            out / "mc_nees.png",
+            res.t_record,
+            nees_t,
+            bands,
+            title=f"{res.setup.scenario}: average NEES of the 9 navigation states",
+        )
     return summary
 
 
@@ -80,13 +100,23 @@ def load_mc(folder: str | Path) -> McResult:
     setup_d = meta["setup"]
     setup = StudySetup(**{k: tuple(v) if isinstance(v, list) else v for k, v in setup_d.items()})
     with np.load(folder / "mc.npz") as z:
-        per = {name: {k.split("/", 1)[1]: z[k] for k in z.files if k.startswith(name + "/")
-                      and not k.split("/", 1)[1].startswith(("percentiles_", "median_"))}
-               for name in meta["filters"]}
+        per = {
+            name: {
+                k.split("/", 1)[1]: z[k]
+                for k in z.files
+                if k.startswith(name + "/") and not k.split("/", 1)[1].startswith(("percentiles_", "median_"))
+            }
+            for name in meta["filters"]
+        }
         seeds, t_rec = z["seeds"], z["t_record"]
-    return McResult(setup=setup, seeds=seeds, filters=tuple(meta["filters"]), t_record=t_rec,
-                    per_filter={name: McRuns.from_arrays(d) for name, d in per.items()},
-                    info=meta["info"])
+    return McResult(
+        setup=setup,
+        seeds=seeds,
+        filters=tuple(meta["filters"]),
+        t_record=t_rec,
+        per_filter={name: McRuns.from_arrays(d) for name, d in per.items()},
+        info=meta["info"],
+    )
 
 
 def save_sweep(res: SweepResult, out: str | Path, plots: bool = True) -> list[dict]:
@@ -99,10 +129,16 @@ def save_sweep(res: SweepResult, out: str | Path, plots: bool = True) -> list[di
     summaries = []
     for i, r in enumerate(res.results):
         summaries.append(save_mc(r, out / f"point_{i:03d}", plots=False))
-    meta = dict(jaxnav=__version__, keys=list(res.keys), grid=res.grid.tolist(),
-                filters=list(res.results[0].filters), seeds=res.results[0].seeds.tolist(),
-                setups=[dataclasses.asdict(r.setup) for r in res.results], summaries=summaries,
-                info=res.info)
+    meta = dict(
+        jaxnav=__version__,
+        keys=list(res.keys),
+        grid=res.grid.tolist(),
+        filters=list(res.results[0].filters),
+        seeds=res.results[0].seeds.tolist(),
+        setups=[dataclasses.asdict(r.setup) for r in res.results],
+        summaries=summaries,
+        info=res.info,
+    )
     if plots:
         _sweep_plots(res, summaries, out)
     atomic_write(out / "sweep.json", json.dumps(_jsonable(meta), indent=2) + "\n")
@@ -126,11 +162,24 @@ def _sweep_plots(res: SweepResult, summaries: list[dict], out: Path) -> None:
                 m = np.array([summaries[i][name][metric]["mean"] for i in sel], dtype=float)
                 h = np.array([summaries[i][name][metric]["ci95"] for i in sel], dtype=float)
                 series[name] = (m, m - h, m + h)
-            plot_sweep(out / fname.replace(".png", f"{tag}.png"), x, series, key, label,
-                       title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}")
+            plot_sweep(
+                out / fname.replace(".png", f"{tag}.png"),
+                x,
+                series,
+                key,
+                label,
+                title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}",
+            )
         series = {}
         for name in res.results[0].filters:
             m = np.array([summaries[i][name].get("nees9", {}).get("mean", np.nan) for i in sel])
             series[name] = (m, m, m)
-        plot_sweep(out / f"sweep_nees{tag}.png", x, series, key, "average NEES (9 states; 9 if consistent)",
-                   title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}", log_y=True)
+        plot_sweep(
+            out / f"sweep_nees{tag}.png",
+            x,
+            series,
+            key,
+            "average NEES (9 states; 9 if consistent)",
+            title=f"{res.results[0].setup.scenario}: {runs} runs per point{where}",
+            log_y=True,
+        )

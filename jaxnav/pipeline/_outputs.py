@@ -43,13 +43,31 @@ try:
 except ImportError:  # Windows: no advisory lock (docs/guide/faults-outputs.md)
     fcntl = None
 
-__all__ = ["OUTPUT_NAMES", "LOCK_NAME", "JOURNAL_NAME", "STAGE_PREFIX", "OutputFolder",
-           "check_output_folder", "check_input_file", "check_inputs_outside", "recover_output_folder",
-           "write_output_set"]
+__all__ = [
+    "OUTPUT_NAMES",
+    "LOCK_NAME",
+    "JOURNAL_NAME",
+    "STAGE_PREFIX",
+    "OutputFolder",
+    "check_output_folder",
+    "check_input_file",
+    "check_inputs_outside",
+    "recover_output_folder",
+    "write_output_set",
+]
 
 #: Every file ``jaxnav run`` may write into ``outputpath``.
-OUTPUT_NAMES = ("navresult.nav", "imuerror.txt", "std.txt", "summary.json", "trajectory.png",
-                "errors.png", "smoothed.nav", "smoothed_std.txt", "smoothed_imuerror.txt")
+OUTPUT_NAMES = (
+    "navresult.nav",
+    "imuerror.txt",
+    "std.txt",
+    "summary.json",
+    "trajectory.png",
+    "errors.png",
+    "smoothed.nav",
+    "smoothed_std.txt",
+    "smoothed_imuerror.txt",
+)
 #: The lock file, the journal and the staging folders' prefix, inside the output folder.
 LOCK_NAME = ".jaxnav.lock"
 JOURNAL_NAME = ".jaxnav-journal.json"
@@ -113,8 +131,7 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     while not base.exists():
         if os.path.lexists(base):  # a name that exists, but does not lead anywhere
             where = f"outputpath {folder}" + ("" if base == folder else f": {base}")
-            raise ValueError(f"{where}{_link_note(base) or ' cannot be reached'} (nothing was "
-                             "computed)")
+            raise ValueError(f"{where}{_link_note(base) or ' cannot be reached'} (nothing was computed)")
         if base.parent == base:
             break
         base = base.parent
@@ -125,21 +142,26 @@ def check_output_folder(folder: str | os.PathLike[str]) -> Path:
     for name in OUTPUT_NAMES:
         target = folder / name
         if target.is_dir():
-            raise ValueError(f"outputpath {folder}: {name} is a folder; it cannot be replaced by "
-                             "the output file")
+            raise ValueError(
+                f"outputpath {folder}: {name} is a folder; it cannot be replaced by the output file"
+            )
         if target.exists() and not (target.stat().st_mode & 0o222 and os.access(target, os.W_OK)):
             # Read-only: the user protected it (also honoured when running as root).
-            raise ValueError(f"outputpath {folder}: {name} is read-only; make it writable or "
-                             "remove it (nothing was written)")
+            raise ValueError(
+                f"outputpath {folder}: {name} is read-only; make it writable or "
+                "remove it (nothing was written)"
+            )
     for name in (LOCK_NAME, JOURNAL_NAME):
         if (folder / name).is_dir():
-            raise ValueError(f"outputpath {folder}: {name} is a folder; jaxnav needs that name "
-                             "for a file of its own")
+            raise ValueError(
+                f"outputpath {folder}: {name} is a folder; jaxnav needs that name for a file of its own"
+            )
     return folder
 
 
-def check_inputs_outside(folder: str | os.PathLike[str],
-                         inputs: Iterable[tuple[str, str | os.PathLike[str] | None]]) -> None:
+def check_inputs_outside(
+    folder: str | os.PathLike[str], inputs: Iterable[tuple[str, str | os.PathLike[str] | None]]
+) -> None:
     """No input file is one of the files the output set in ``folder`` replaces (symbolic links
     followed): comparing against ``OUTPUTPATH/navresult.nav`` would overwrite the reference.
 
@@ -160,7 +182,8 @@ def check_inputs_outside(folder: str | os.PathLike[str],
             raise ValueError(
                 f"{what} {path}" + ("" if same else f" (that is {target})") + " is a file of the "
                 "output set this run replaces: copy it out of the output folder first, or choose "
-                "another outputpath (nothing was computed)")
+                "another outputpath (nothing was computed)"
+            )
 
 
 def _size(path: Path) -> int:
@@ -184,16 +207,24 @@ def _read_journal(folder: Path) -> dict | None:
         return None
     try:
         journal = json.loads(text)
-        ok = (isinstance(journal, dict) and journal.get("state") in ("swap", "commit")
-              and isinstance(journal.get("stage"), str) and journal["stage"].startswith(STAGE_PREFIX)
-              and "/" not in journal["stage"]
-              and all(isinstance(journal.get(k), list) and set(journal[k]) <= set(OUTPUT_NAMES)
-                      for k in ("new", "old")))
+        ok = (
+            isinstance(journal, dict)
+            and journal.get("state") in ("swap", "commit")
+            and isinstance(journal.get("stage"), str)
+            and journal["stage"].startswith(STAGE_PREFIX)
+            and "/" not in journal["stage"]
+            and all(
+                isinstance(journal.get(k), list) and set(journal[k]) <= set(OUTPUT_NAMES)
+                for k in ("new", "old")
+            )
+        )
     except ValueError:
         ok = False
     if not ok:
-        raise ValueError(f"outputpath {folder}: {folder / JOURNAL_NAME} is not a journal jaxnav "
-                         "wrote; look at the folder's files and remove it (nothing was computed)")
+        raise ValueError(
+            f"outputpath {folder}: {folder / JOURNAL_NAME} is not a journal jaxnav "
+            "wrote; look at the folder's files and remove it (nothing was computed)"
+        )
     return journal
 
 
@@ -204,7 +235,8 @@ def _roll_back(folder: Path, journal: dict, steps: _Steps) -> None:
     for name in journal["new"]:
         # placed already: its staged copy is gone, and the earlier file (if any) was moved aside
         placed = not os.path.lexists(stage / name) and (
-            name not in journal["old"] or os.path.lexists(old / name))
+            name not in journal["old"] or os.path.lexists(old / name)
+        )
         if placed and os.path.lexists(folder / name):
             os.remove(folder / name)
             steps(f"removed new {name}")
@@ -255,12 +287,16 @@ def recover_output_folder(folder: str | os.PathLike[str], steps: _Steps | None =
     if journal is not None:
         if journal["state"] == "swap":
             _roll_back(folder, journal, steps)
-            notes.append(f"{folder}: undid the output swap of an interrupted run (journal "
-                         f"{JOURNAL_NAME}): the earlier outputs ({', '.join(journal['old']) or 'none'}) "
-                         "are back, its unfinished new set was removed")
+            notes.append(
+                f"{folder}: undid the output swap of an interrupted run (journal "
+                f"{JOURNAL_NAME}): the earlier outputs ({', '.join(journal['old']) or 'none'}) "
+                "are back, its unfinished new set was removed"
+            )
         else:
-            notes.append(f"{folder}: finished the cleanup of an interrupted run whose new outputs "
-                         f"({', '.join(journal['new'])}) were complete (journal {JOURNAL_NAME})")
+            notes.append(
+                f"{folder}: finished the cleanup of an interrupted run whose new outputs "
+                f"({', '.join(journal['new'])}) were complete (journal {JOURNAL_NAME})"
+            )
         _finish(folder, journal, steps)
     for entry in sorted(folder.iterdir()):
         name = entry.name
@@ -268,9 +304,15 @@ def recover_output_folder(folder: str | os.PathLike[str], steps: _Steps | None =
             size = _size(entry)
             restored = _roll_back_legacy(folder, entry)
             shutil.rmtree(entry, ignore_errors=True)
-            notes.append(f"removed the staging folder {entry} ({size / 1e6:.1f} MB) of an interrupted "
-                         "run" + (f"; put back the earlier {', '.join(restored)} it held"
-                                  if restored else "; the outputs were not affected"))
+            notes.append(
+                f"removed the staging folder {entry} ({size / 1e6:.1f} MB) of an interrupted "
+                "run"
+                + (
+                    f"; put back the earlier {', '.join(restored)} it held"
+                    if restored
+                    else "; the outputs were not affected"
+                )
+            )
         elif name.startswith(f".{JOURNAL_NAME}.") and name.endswith(".tmp"):
             _remove(entry)
     return notes
@@ -375,7 +417,8 @@ class OutputFolder:
                     raise ValueError(
                         f"outputpath {self.folder} is in use by another jaxnav run{who}: its lock "
                         f"{path} is held. Wait for that run to finish, or choose another "
-                        "outputpath (nothing was computed)") from None
+                        "outputpath (nothing was computed)"
+                    ) from None
                 raise _describe_lock(exc, path) from exc
             try:  # the file may have been removed by the run that held it: lock the new one
                 same = os.path.samestat(os.fstat(fd), os.stat(path))
@@ -434,8 +477,7 @@ class OutputFolder:
             with _HoldSignals() as held:
                 self._swap(stage, list(writers), held, steps)
             if not self.committed:  # a held signal whose handler did not raise: still not written
-                raise Interrupted(f"interrupted: the output set was not written; {folder} is "
-                                  "unchanged")
+                raise Interrupted(f"interrupted: the output set was not written; {folder} is unchanged")
         finally:
             if not os.path.lexists(folder / JOURNAL_NAME):  # else the next run recovers it
                 shutil.rmtree(stage, ignore_errors=True)
@@ -479,12 +521,16 @@ class OutputFolder:
 
 
 def _describe_lock(exc: OSError, path: Path) -> OSError:
-    return OSError(exc.errno, f"{exc.strerror or exc} (the lock file of the output folder; "
-                   "nothing was computed)", str(path))
+    return OSError(
+        exc.errno,
+        f"{exc.strerror or exc} (the lock file of the output folder; nothing was computed)",
+        str(path),
+    )
 
 
-def write_output_set(folder: str | os.PathLike[str],
-                     writers: dict[str, Callable[[Path], object]]) -> list[str]:
+def write_output_set(
+    folder: str | os.PathLike[str], writers: dict[str, Callable[[Path], object]]
+) -> list[str]:
     """Write the files ``writers`` (name -> ``write(path)``) into ``folder``, all or nothing,
     under its lock (:class:`OutputFolder`). Returns the names written.
 

@@ -73,9 +73,21 @@ def standstill_moves(t, north, east, standstill) -> list[tuple]:
     return out
 
 
-def plot_trajectory(path, north, east, fix_north=None, fix_east=None, title="trajectory",
-                    rejected=None, t=None, outages=(), standstill=(), smoothed=None,
-                    held_back=None, fix_t=None):
+def plot_trajectory(
+    path,
+    north,
+    east,
+    fix_north=None,
+    fix_east=None,
+    title="trajectory",
+    rejected=None,
+    t=None,
+    outages=(),
+    standstill=(),
+    smoothed=None,
+    held_back=None,
+    fix_t=None,
+):
     """Horizontal trajectory in metres about the chart origin, with the fixes the filter used
     (only those it got: at or after its start); ``rejected = (north, east)`` marks the fixes
     the gate refused. With the solution's times ``t``: the stretches inside ``outages``
@@ -86,24 +98,26 @@ def plot_trajectory(path, north, east, fix_north=None, fix_east=None, title="tra
     correction of the position during it drawn as an arrow (:func:`standstill_moves`);
     ``smoothed = (north, east)`` adds the smoothed solution."""
     plt = _plt()
-    fig = _trajectory_figure(north, east, fix_north, fix_east, title, rejected, t, outages,
-                             standstill, smoothed, held_back, fix_t)
+    fig = _trajectory_figure(
+        north, east, fix_north, fix_east, title, rejected, t, outages, standstill, smoothed, held_back, fix_t
+    )
     out = _save(fig, path)
     plt.close(fig)
     return out
 
 
-def _trajectory_figure(north, east, fix_north, fix_east, title, rejected, t, outages,
-                       standstill, smoothed, held_back, fix_t):
+def _trajectory_figure(
+    north, east, fix_north, fix_east, title, rejected, t, outages, standstill, smoothed, held_back, fix_t
+):
     """The figure of :func:`plot_trajectory`."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 8.5))
     north, east = np.asarray(north), np.asarray(east)
     n = len(north)
-    coast = (_spans(np.asarray(t), outages) if t is not None and len(outages)
-             else np.zeros(n, dtype=bool))
-    blind = (unaided_mask(t, fix_t) & ~coast if t is not None and fix_t is not None
-             else np.zeros(n, dtype=bool))
+    coast = _spans(np.asarray(t), outages) if t is not None and len(outages) else np.zeros(n, dtype=bool)
+    blind = (
+        unaided_mask(t, fix_t) & ~coast if t is not None and fix_t is not None else np.zeros(n, dtype=bool)
+    )
     aided = ~coast & ~blind
     if not coast.any() and not blind.any():
         ax.plot(east, north, lw=1.0, color="tab:blue", label="solution")
@@ -112,37 +126,71 @@ def _trajectory_figure(north, east, fix_north, fix_east, title, rejected, t, out
         def grow(m):
             return m | np.r_[m[1:], False] | np.r_[False, m[:-1]]
 
-        ax.plot(np.where(grow(aided), east, np.nan), np.where(grow(aided), north, np.nan),
-                lw=1.0, color="tab:blue", label="solution, aided")
+        ax.plot(
+            np.where(grow(aided), east, np.nan),
+            np.where(grow(aided), north, np.nan),
+            lw=1.0,
+            color="tab:blue",
+            label="solution, aided",
+        )
         if coast.any():
-            ax.plot(np.where(coast, east, np.nan), np.where(coast, north, np.nan), lw=1.6,
-                    color="tab:red", label=f"solution, coasting ({len(outages)} outages)")
+            ax.plot(
+                np.where(coast, east, np.nan),
+                np.where(coast, north, np.nan),
+                lw=1.6,
+                color="tab:red",
+                label=f"solution, coasting ({len(outages)} outages)",
+            )
         if blind.any():
-            ax.plot(np.where(blind, east, np.nan), np.where(blind, north, np.nan), lw=1.2,
-                    color="0.45", ls="--", label="solution, no fix (not aided)")
+            ax.plot(
+                np.where(blind, east, np.nan),
+                np.where(blind, north, np.nan),
+                lw=1.2,
+                color="0.45",
+                ls="--",
+                label="solution, no fix (not aided)",
+            )
     if held_back is not None and len(held_back[0]):
-        ax.plot(held_back[1], held_back[0], "o", ms=3, mfc="none", mew=0.6, color="tab:red",
-                label=f"held-back fixes in outages ({len(held_back[0])})")
+        ax.plot(
+            held_back[1],
+            held_back[0],
+            "o",
+            ms=3,
+            mfc="none",
+            mew=0.6,
+            color="tab:red",
+            label=f"held-back fixes in outages ({len(held_back[0])})",
+        )
     if smoothed is not None:
-        ax.plot(smoothed[1], smoothed[0], lw=0.8, color="tab:purple", ls="--",
-                label="smoothed (RTS)")
+        ax.plot(smoothed[1], smoothed[0], lw=0.8, color="tab:purple", ls="--", label="smoothed (RTS)")
     if fix_north is not None and len(fix_north):
-        ax.plot(fix_east, fix_north, ".", ms=2, color="tab:orange",
-                label=f"GNSS fixes used ({len(fix_north)})")
+        ax.plot(
+            fix_east, fix_north, ".", ms=2, color="tab:orange", label=f"GNSS fixes used ({len(fix_north)})"
+        )
     if rejected is not None and len(rejected[0]):
-        ax.plot(rejected[1], rejected[0], "x", ms=6, color="k",
-                label=f"rejected fixes ({len(rejected[0])})")
+        ax.plot(rejected[1], rejected[0], "x", ms=6, color="k", label=f"rejected fixes ({len(rejected[0])})")
     if t is not None and len(standstill):
         moves = standstill_moves(t, north, east, standstill)
         ends = np.array([m[1] for m in moves]).reshape(-1, 2)
         big = max((float(np.hypot(b[0] - a[0], b[1] - a[1])) for a, b in moves), default=0.0)
-        ax.plot(ends[:, 1], ends[:, 0], "s", ms=6, mfc="none", color="tab:green",
-                label=f"standstill ({len(standstill)}): zero-velocity updates"
-                + (f"; arrow: their position correction (up to {big:.1f} m)" if big >= 0.5 else ""))
-        for (a, b) in moves:
+        ax.plot(
+            ends[:, 1],
+            ends[:, 0],
+            "s",
+            ms=6,
+            mfc="none",
+            color="tab:green",
+            label=f"standstill ({len(standstill)}): zero-velocity updates"
+            + (f"; arrow: their position correction (up to {big:.1f} m)" if big >= 0.5 else ""),
+        )
+        for a, b in moves:
             if np.hypot(b[0] - a[0], b[1] - a[1]) >= 0.5:
-                ax.annotate("", xy=(b[1], b[0]), xytext=(a[1], a[0]),
-                            arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.0, ls=":"))
+                ax.annotate(
+                    "",
+                    xy=(b[1], b[0]),
+                    xytext=(a[1], a[0]),
+                    arrowprops=dict(arrowstyle="->", color="tab:green", lw=1.0, ls=":"),
+                )
     ax.set(xlabel="East [m]", ylabel="North [m]", title=title, aspect="equal")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, ncol=2)
@@ -150,8 +198,16 @@ def _trajectory_figure(north, east, fix_north, fix_east, title, rejected, t, out
     return fig
 
 
-def plot_fix_errors(path, t, err_ned, in_outage, sigma_t=None, sigma_ned=None, outages=(),
-                    title="errors against the held-back fixes"):
+def plot_fix_errors(
+    path,
+    t,
+    err_ned,
+    in_outage,
+    sigma_t=None,
+    sigma_ned=None,
+    outages=(),
+    title="errors against the held-back fixes",
+):
     """Error of the solution at the held-back fixes over time: horizontal and vertical [m],
     with the filter's own 3-sigma (from its std file, interpolated to the fix times) and the
     outage windows shaded."""
@@ -161,11 +217,11 @@ def plot_fix_errors(path, t, err_ned, in_outage, sigma_t=None, sigma_ned=None, o
     hor = np.hypot(err_ned[:, 0], err_ned[:, 1])
     ver = np.abs(err_ned[:, 2])
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for ax, y, label in ((axes[0], hor, "horizontal error [m]"),
-                         (axes[1], ver, "vertical error [m]")):
+    for ax, y, label in ((axes[0], hor, "horizontal error [m]"), (axes[1], ver, "vertical error [m]")):
         for k, (a, b) in enumerate(outages):
-            ax.axvspan(a - t0, b - t0, color="tab:red", alpha=0.12, lw=0,
-                       label="GNSS outage" if k == 0 else None)
+            ax.axvspan(
+                a - t0, b - t0, color="tab:red", alpha=0.12, lw=0, label="GNSS outage" if k == 0 else None
+            )
         ax.plot(t - t0, y, ".", ms=2, color="k", label="error at held-back fixes")
         if sigma_t is not None:
             st = np.asarray(sigma_t)
@@ -207,8 +263,7 @@ def _symlog(ax, linthresh: float, lim: float) -> None:
     ax.yaxis.set_minor_locator(_plt().NullLocator())
 
 
-def plot_errors(path, t, err, sigma, title="errors", outages=(), fix_errors=None, unaided=None,
-                t0=None):
+def plot_errors(path, t, err, sigma, title="errors", outages=(), fix_errors=None, unaided=None, t0=None):
     """Position, velocity and attitude errors per axis with the filter's 3-sigma envelope.
 
     ``err (S, 9)`` and ``sigma (S, 9)``: NED position [m], velocity [m/s], attitude [rad]
@@ -238,8 +293,11 @@ def _errors_figure(t, err, sigma, title, outages, fix_errors, unaided, t0):
         keep[:] = True
     coast = _spans(t, outages) if len(outages) else np.zeros(len(t), dtype=bool)
     fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True)
-    names = [("north", "east", "down"), ("v north", "v east", "v down"),
-             ("attitude about N", "attitude about E", "heading (about D)")]
+    names = [
+        ("north", "east", "down"),
+        ("v north", "v east", "v down"),
+        ("attitude about N", "attitude about E", "heading (about D)"),
+    ]
     units = ["m", "m/s", "deg"]
     if fix_errors is not None:
         ft, fe = np.asarray(fix_errors[0], dtype=float), np.asarray(fix_errors[1], dtype=float)
@@ -251,11 +309,19 @@ def _errors_figure(t, err, sigma, title, outages, fix_errors, unaided, t0):
             ax = axes[row, col]
             s = 3 * sigma[:, i] * scale
             for k, (a, b) in enumerate(outages):
-                ax.axvspan(a, b, color="tab:red", alpha=0.1, lw=0,
-                           label="GNSS outage" if k == 0 else None)
+                ax.axvspan(a, b, color="tab:red", alpha=0.1, lw=0, label="GNSS outage" if k == 0 else None)
             if unaided is not None and (~keep).any():
-                ax.fill_between(t, 0, 1, where=~keep, transform=ax.get_xaxis_transform(),
-                                color="0.5", alpha=0.15, lw=0, label="no fix (not aided)")
+                ax.fill_between(
+                    t,
+                    0,
+                    1,
+                    where=~keep,
+                    transform=ax.get_xaxis_transform(),
+                    color="0.5",
+                    alpha=0.15,
+                    lw=0,
+                    label="no fix (not aided)",
+                )
             ax.fill_between(t, -s, s, color="tab:blue", alpha=0.2, lw=0, label="3 sigma")
             shown = [s[keep]]
             if err is not None:
@@ -302,16 +368,18 @@ def plot_comparison(path, t, series: dict, ylabel: str, title: str):
     return out
 
 
-_MC_ROWS = {"position_m": "position error [m]", "velocity_mps": "velocity error [m/s]",
-            "attitude_deg": "attitude error [deg]"}
+_MC_ROWS = {
+    "position_m": "position error [m]",
+    "velocity_mps": "velocity error [m/s]",
+    "attitude_deg": "attitude error [deg]",
+}
 
 
 def _no_data(ax, y) -> bool:
     """Write "no healthy runs" into ``ax`` when ``y`` has no finite value (nothing to draw)."""
     if np.isfinite(np.asarray(y, dtype=float)).any():
         return False
-    ax.text(0.5, 0.5, "no healthy runs", transform=ax.transAxes, ha="center", va="center",
-            color="0.4")
+    ax.text(0.5, 0.5, "no healthy runs", transform=ax.transAxes, ha="center", va="center", color="0.4")
     return True
 
 
@@ -325,12 +393,20 @@ def _mc_errors_figure(t, pct: dict, title="Monte Carlo", baseline=None):
         raise ValueError(f"baseline {baseline!r} is not one of the plotted filters {list(pct)}.")
     plt = _plt()
     names = list(pct)
-    fig, axes = plt.subplots(3, len(names), figsize=(1.0 + 3.0 * len(names), 7.5), sharex=True,
-                             sharey="row", squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        3,
+        len(names),
+        figsize=(1.0 + 3.0 * len(names), 7.5),
+        sharex=True,
+        sharey="row",
+        squeeze=False,
+        layout="constrained",
+    )
     for col, name in enumerate(names):
         color, p = f"C{col}", pct[name]
-        axes[0, col].set_title(_label(name) + (" (baseline)" if name == baseline else ""),
-                               color=color, fontweight="bold")
+        axes[0, col].set_title(
+            _label(name) + (" (baseline)" if name == baseline else ""), color=color, fontweight="bold"
+        )
         for row, key in enumerate(_MC_ROWS):
             ax = axes[row, col]
             if baseline is not None and name != baseline:
@@ -346,12 +422,13 @@ def _mc_errors_figure(t, pct: dict, title="Monte Carlo", baseline=None):
                 ax.set_ylabel(_MC_ROWS[key])
             if row == len(_MC_ROWS) - 1:
                 ax.set_xlabel("time [s]")
-    handles = [Line2D([], [], color="k", lw=1.4, label="median over the runs"),
-               Patch(color="k", alpha=0.2, label="below the 95th percentile (95% of the runs)"),
-               Line2D([], [], color="k", lw=1.0, ls="--", label="3 x median filter sigma")]
+    handles = [
+        Line2D([], [], color="k", lw=1.4, label="median over the runs"),
+        Patch(color="k", alpha=0.2, label="below the 95th percentile (95% of the runs)"),
+        Line2D([], [], color="k", lw=1.0, ls="--", label="3 x median filter sigma"),
+    ]
     if baseline is not None:
-        handles.append(Line2D([], [], color="0.55", lw=0.8,
-                              label=f"{_label(baseline)} median (baseline)"))
+        handles.append(Line2D([], [], color="0.55", lw=0.8, label=f"{_label(baseline)} median (baseline)"))
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle(title)
     return fig
@@ -377,8 +454,15 @@ def _mc_nees_figure(t, nees: dict, bands: dict, title="NEES", dim=9):
 
     plt = _plt()
     names = list(nees)
-    fig, axes = plt.subplots(1, len(names), figsize=(1.0 + 3.0 * len(names), 3.6), sharex=True,
-                             sharey=True, squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        1,
+        len(names),
+        figsize=(1.0 + 3.0 * len(names), 3.6),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
     for col, name in enumerate(names):
         ax, color = axes[0, col], f"C{col}"
         lo, hi = bands[name]
@@ -390,9 +474,11 @@ def _mc_nees_figure(t, nees: dict, bands: dict, title="NEES", dim=9):
         ax.set(xlabel="time [s]", yscale="log")
         ax.grid(alpha=0.3, which="both")
     axes[0, 0].set_ylabel(f"average NEES ({dim} states)")
-    handles = [Line2D([], [], color="k", lw=1.0, label="average NEES over the runs"),
-               Patch(color="0.5", alpha=0.2, label="chi-square 95% band of the average"),
-               Line2D([], [], color="0.3", lw=0.8, ls=":", label=f"expected value ({dim})")]
+    handles = [
+        Line2D([], [], color="k", lw=1.0, label="average NEES over the runs"),
+        Patch(color="0.5", alpha=0.2, label="chi-square 95% band of the average"),
+        Line2D([], [], color="0.3", lw=0.8, ls=":", label=f"expected value ({dim})"),
+    ]
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle(title)
     return fig
@@ -428,8 +514,16 @@ def _sweep_figure(x, series: dict, xlabel, ylabel, title="", log_x=False, log_y=
     for xs, (name, (mean, lo, hi)) in zip(_offsets(x, len(series), log_x), series.items()):
         mean, lo, hi = (np.asarray(v, dtype=float) for v in (mean, lo, hi))
         yerr = np.vstack([mean - lo, hi - mean])
-        ax.errorbar(xs, mean, yerr=np.where(np.isfinite(yerr), yerr, 0.0), marker="o", ms=4,
-                    lw=1.2, capsize=3, label=_label(name))
+        ax.errorbar(
+            xs,
+            mean,
+            yerr=np.where(np.isfinite(yerr), yerr, 0.0),
+            marker="o",
+            ms=4,
+            lw=1.2,
+            capsize=3,
+            label=_label(name),
+        )
     ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
     if log_x:  # ticks at the sweep points, written plainly (1, 2, 4 rather than 10^0 ...)
         ax.set_xscale("log")

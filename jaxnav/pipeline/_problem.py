@@ -48,8 +48,15 @@ __all__ = ["InitialState", "NavProblem", "build_problem", "imu_error_spec", "ini
 
 def imu_error_spec(si: nio.NavConfigSI) -> ins.ImuErrorSpec:
     """The process noise of a config (``imunoise``, SI)."""
-    return ins.ImuErrorSpec(arw=si.arw, vrw=si.vrw, gb_std=si.gbstd, ab_std=si.abstd,
-                            gs_std=si.gsstd, as_std=si.asstd, corr_time=si.corrtime)
+    return ins.ImuErrorSpec(
+        arw=si.arw,
+        vrw=si.vrw,
+        gb_std=si.gbstd,
+        ab_std=si.abstd,
+        gs_std=si.gsstd,
+        as_std=si.asstd,
+        corr_time=si.corrtime,
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,9 +76,17 @@ class InitialState:
 def initial_state_vector(init: InitialState) -> Array:
     """The 22-state vector (:data:`jaxnav.ins.STATE`) of ``init``."""
     q = ins.quat_from_euler(jnp.asarray(init.att))
-    return jnp.concatenate([jnp.asarray(init.pos), jnp.asarray(init.vel), q,
-                            jnp.asarray(init.gyro_bias), jnp.asarray(init.accel_bias),
-                            jnp.asarray(init.gyro_scale), jnp.asarray(init.accel_scale)])
+    return jnp.concatenate(
+        [
+            jnp.asarray(init.pos),
+            jnp.asarray(init.vel),
+            q,
+            jnp.asarray(init.gyro_bias),
+            jnp.asarray(init.accel_bias),
+            jnp.asarray(init.gyro_scale),
+            jnp.asarray(init.accel_scale),
+        ]
+    )
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -127,13 +142,18 @@ def _gnss_velocities(gnss: nio.GnssData, where: str) -> np.ndarray:
     if len(gnss) < 3:
         raise ValueError(f"{where}: initalign needs GNSS velocities or at least 3 epochs")
     ref = jnp.array([gnss.lat_rad[0], gnss.lon_rad[0], gnss.h[0]])
-    ne = np.array([np.asarray(ins.ned_offset(jnp.array(p), ref)) for p in
-                   np.column_stack([gnss.lat_rad, gnss.lon_rad, gnss.h])])
+    ne = np.array(
+        [
+            np.asarray(ins.ned_offset(jnp.array(p), ref))
+            for p in np.column_stack([gnss.lat_rad, gnss.lon_rad, gnss.h])
+        ]
+    )
     return np.gradient(ne, gnss.t, axis=0)
 
 
-def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
-          ) -> tuple[Alignment, np.ndarray, np.ndarray, float]:
+def align(
+    si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
+) -> tuple[Alignment, np.ndarray, np.ndarray, float]:
     """Align for a config (``initalign``, the ``align*`` keys): attitude from the IMU and the
     selected fixes' velocity, and the IMU position and velocity at the start (interpolated
     between the selected fixes, the antenna moved to the IMU by the lever arm with the aligned
@@ -153,14 +173,23 @@ def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
     vel = _gnss_velocities(g, where)
     dt = np.diff(imu.t, prepend=imu.t[0] - 1.0 / si.imudatarate)
     al = align_static_heading(
-        imu.t, imu.dtheta, imu.dvel, dt, g.t, vel, float(g.lat_rad[0]),
+        imu.t,
+        imu.dtheta,
+        imu.dvel,
+        dt,
+        g.t,
+        vel,
+        float(g.lat_rad[0]),
         heading_from=-np.inf if si.starttime is None else si.starttime,
-        static_speed=si.alignstaticspeed, heading_speed=si.alignheadingspeed,
-        heading_window=si.alignheadingwindow, margin=si.alignmargin,
-        min_static=si.alignminstatic, yaw_offset=si.alignyawoffset,
-        rest_test=bool(si.alignresttest))
-    start = (al.heading_time + si.alignheadingwindow if si.starttime is None
-             else float(si.starttime))
+        static_speed=si.alignstaticspeed,
+        heading_speed=si.alignheadingspeed,
+        heading_window=si.alignheadingwindow,
+        margin=si.alignmargin,
+        min_static=si.alignminstatic,
+        yaw_offset=si.alignyawoffset,
+        rest_test=bool(si.alignresttest),
+    )
+    start = al.heading_time + si.alignheadingwindow if si.starttime is None else float(si.starttime)
     if bool(si.aligncarrytilt) and start > al.static_end:  # the tilt at the start (_align docstring)
         seg = (imu.t > al.static_end) & (imu.t <= start)
         still = (imu.t > al.static_start) & (imu.t <= al.static_end)
@@ -168,8 +197,10 @@ def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
         r, p = carry_tilt(al.level_roll, al.level_pitch, imu.dtheta[seg], dt[seg], rate)
         al = dataclasses.replace(al, roll=r, pitch=p, carried_to=start)
     if not g.t[0] <= start <= g.t[-1]:
-        raise ValueError(f"{where}: initalign needs selected GNSS fixes before and after the start "
-                         f"{start:.3f} s (fixes from {g.t[0]:.3f} to {g.t[-1]:.3f} s)")
+        raise ValueError(
+            f"{where}: initalign needs selected GNSS fixes before and after the start "
+            f"{start:.3f} s (fixes from {g.t[0]:.3f} to {g.t[-1]:.3f} s)"
+        )
     ant = np.array([np.interp(start, g.t, x) for x in (g.lat_rad, g.lon_rad, g.h)])
     v0 = np.array([np.interp(start, g.t, vel[:, i]) for i in range(3)])
     l_n = np.asarray(ins.dcm_from_euler(jnp.asarray(al.euler))) @ si.antlever
@@ -177,8 +208,7 @@ def align(si: nio.NavConfigSI, imu: nio.ImuData, ep: GnssEpochs
     return al, pos, v0, start
 
 
-def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool = True
-                  ) -> NavProblem:
+def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: bool = True) -> NavProblem:
     """The :class:`NavProblem` of ``cfg`` (module docstring); ``filter_name`` overrides the
     config's filter, ``gnss=False`` gives pure inertial navigation (the GNSS file is then read
     only if ``initalign`` needs it)."""
@@ -203,53 +233,101 @@ def build_problem(cfg: nio.NavConfig, *, filter_name: str | None = None, gnss: b
         config = config.replace(starttime=start)
     window = imu_window(imu, si)
     if si.initalign:
-        init = InitialState(pos=pos, vel=vel, att=alignment.euler, gyro_bias=alignment.gyro_bias,
-                            accel_bias=si.initaccbias, gyro_scale=si.initgyrscale,
-                            accel_scale=si.initaccscale)
+        init = InitialState(
+            pos=pos,
+            vel=vel,
+            att=alignment.euler,
+            gyro_bias=alignment.gyro_bias,
+            accel_bias=si.initaccbias,
+            gyro_scale=si.initgyrscale,
+            accel_scale=si.initaccscale,
+        )
         config = config.replace(
             initpos=(float(np.degrees(pos[0])), float(np.degrees(pos[1])), float(pos[2])),
             initvel=tuple(float(v) for v in vel),
             initatt=tuple(float(v) for v in np.degrees(alignment.euler)),
-            initgyrbias=tuple(float(v) for v in alignment.gyro_bias / DEG_PER_H))
+            initgyrbias=tuple(float(v) for v in alignment.gyro_bias / DEG_PER_H),
+        )
     else:
-        init = InitialState(pos=si.initpos, vel=si.initvel, att=si.initatt,
-                            gyro_bias=si.initgyrbias, accel_bias=si.initaccbias,
-                            gyro_scale=si.initgyrscale, accel_scale=si.initaccscale)
+        init = InitialState(
+            pos=si.initpos,
+            vel=si.initvel,
+            att=si.initatt,
+            gyro_bias=si.initgyrbias,
+            accel_bias=si.initaccbias,
+            gyro_scale=si.initgyrscale,
+            accel_scale=si.initaccscale,
+        )
     for key in ("initbgstd", "initbastd", "initsgstd", "initsastd"):
         if np.any(getattr(si, key) <= 0):
-            raise ValueError(f"{key} (default: the imunoise entry of the same sensor error) has a "
-                             "zero entry; initial standard deviations must be positive")
+            raise ValueError(
+                f"{key} (default: the imunoise entry of the same sensor error) has a "
+                "zero entry; initial standard deviations must be positive"
+            )
     x0 = initial_state_vector(init)
-    P0 = ins.initial_cov(si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd,
-                         si.initsgstd, si.initsastd)
+    P0 = ins.initial_cov(
+        si.initposstd, si.initvelstd, si.initattstd, si.initbgstd, si.initbastd, si.initsgstd, si.initsastd
+    )
     fixes = steps = model = aids = None
     att_scale = 1.0
     if gnss and ep is not None:
         fixes = fixes_used(ep, si)
-        steps = build_steps(window.t, window.dtheta, window.dvel, window.dt, fixes.t, fixes.pos,
-                            fixes.std, ref=init.pos, noise_scale=window.noise_scale)
+        steps = build_steps(
+            window.t,
+            window.dtheta,
+            window.dvel,
+            window.dt,
+            fixes.t,
+            fixes.pos,
+            fixes.std,
+            ref=init.pos,
+            noise_scale=window.noise_scale,
+        )
         g = float(ins.gravity(jnp.asarray(init.pos[0]), jnp.asarray(init.pos[2])))
         steps, aids = plan_aids(si, window, steps, fixes, si.antlever, g)
         if filt.draws_from_Q():
-            zero = [k for k in ("arw", "vrw", "gbstd", "abstd", "gsstd", "asstd")
-                    if np.any(getattr(si, k) <= 0)]
+            zero = [
+                k for k in ("arw", "vrw", "gbstd", "abstd", "gsstd", "asstd") if np.any(getattr(si, k) <= 0)
+            ]
             if zero:
-                raise ValueError(f"imunoise.{zero[0]} has a zero entry: the {name} filter draws "
-                                 "sigma points from the process noise, which must then be "
-                                 "positive on every axis (use the EKF, or a small positive value)")
+                raise ValueError(
+                    f"imunoise.{zero[0]} has a zero entry: the {name} filter draws "
+                    "sigma points from the process noise, which must then be "
+                    "positive on every axis (use the EKF, or a small positive value)"
+                )
         gate = si.gnssgate if si.gnssgate > 0 else None
-        model = ins.ins_model(imu_error_spec(si), si.antlever, init.pos, gate=gate,
-                              gate_reset=si.gnssgatereset if gate is not None else None,
-                              observations=aids.observations)
+        model = ins.ins_model(
+            imu_error_spec(si),
+            si.antlever,
+            init.pos,
+            gate=gate,
+            gate_reset=si.gnssgatereset if gate is not None else None,
+            observations=aids.observations,
+        )
         P0, att_scale = limit_attitude_spread(filt, P0)
         if si.initalign and si.alignheading == "search":
-            x0, P0, search = heading_search(filt, model, x0, P0, steps,
-                                            hypotheses=si.alignsearch,
-                                            window_s=si.alignsearchwindow)
+            x0, P0, search = heading_search(
+                filt, model, x0, P0, steps, hypotheses=si.alignsearch, window_s=si.alignsearchwindow
+            )
             alignment = dataclasses.replace(alignment, yaw=search.yaw, search=search)
             att = np.array([alignment.roll, alignment.pitch, search.yaw])
             init = dataclasses.replace(init, att=att)
             config = config.replace(initatt=tuple(float(v) for v in np.degrees(att)))
-    return NavProblem(config=config, si=si, imu=imu, window=window, gnss=ep, fixes=fixes,
-                      steps=steps, model=model, init=init, x0=x0, P0=P0, filter_name=name,
-                      filt=filt, att_scale=att_scale, alignment=alignment, aids=aids)
+    return NavProblem(
+        config=config,
+        si=si,
+        imu=imu,
+        window=window,
+        gnss=ep,
+        fixes=fixes,
+        steps=steps,
+        model=model,
+        init=init,
+        x0=x0,
+        P0=P0,
+        filter_name=name,
+        filt=filt,
+        att_scale=att_scale,
+        alignment=alignment,
+        aids=aids,
+    )

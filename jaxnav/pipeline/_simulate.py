@@ -21,11 +21,21 @@ DEFAULT_SOW = 432000.0  # Friday 00:00 GPST of the default week
 _FLOORS = dict(arw=1e-3, vrw=1e-3, gbstd=0.1, abstd=1.0, gsstd=1.0, asstd=1.0)
 
 
-def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: float = 50.0,
-                      gnss_rate: float = 1.0, preset: str = "adis16405-calibrated",
-                      duration: float | None = None, lever_arm=(0.2, -0.1, -0.5),
-                      start_sow: float = DEFAULT_SOW, week: int = DEFAULT_WEEK,
-                      motion_semantics: str = "jaxnav", mobility=ins.GIS_MOBILITY) -> dict:
+def simulate_to_files(
+    scenario: str,
+    out: Path,
+    *,
+    seed: int = 0,
+    imu_rate: float = 50.0,
+    gnss_rate: float = 1.0,
+    preset: str = "adis16405-calibrated",
+    duration: float | None = None,
+    lever_arm=(0.2, -0.1, -0.5),
+    start_sow: float = DEFAULT_SOW,
+    week: int = DEFAULT_WEEK,
+    motion_semantics: str = "jaxnav",
+    mobility=ins.GIS_MOBILITY,
+) -> dict:
     """Simulate a scenario and write ``imu.txt``, ``gnss.txt``, ``truth.nav``,
     ``truth_imuerror.txt`` and ``config.yaml`` (KF-GINS formats) into ``out``.
 
@@ -44,42 +54,60 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     ``imu_rate``, as gnss-ins-sim does.
     """
     if motion_semantics not in ins.MOTION_SEMANTICS:
-        raise ValueError(f"motion semantics {motion_semantics!r}: expected one of "
-                         f"{', '.join(ins.MOTION_SEMANTICS)}.")
+        raise ValueError(
+            f"motion semantics {motion_semantics!r}: expected one of {', '.join(ins.MOTION_SEMANTICS)}."
+        )
     if scenario in ins.SCENARIOS:
         if motion_semantics != "jaxnav":
-            raise ValueError(f"motion semantics {motion_semantics!r} apply to motion-definition "
-                             f"files; {scenario!r} is a built-in scenario.")
+            raise ValueError(
+                f"motion semantics {motion_semantics!r} apply to motion-definition "
+                f"files; {scenario!r} is a built-in scenario."
+            )
         traj = ins.scenario(scenario)
     else:
-        traj = ins.load_trajectory(scenario, semantics=motion_semantics, imu_rate=imu_rate,
-                                   mobility=mobility)
+        traj = ins.load_trajectory(scenario, semantics=motion_semantics, imu_rate=imu_rate, mobility=mobility)
     if scenario not in ins.SCENARIOS and duration is not None and duration > traj.duration + 1e-9:
         # a file's trajectory ends with the file (the built-ins continue their motion)
-        raise ValueError(f"duration = {duration:g} s is longer than the trajectory {scenario!r} "
-                         f"({traj.duration:g} s).")
+        raise ValueError(
+            f"duration = {duration:g} s is longer than the trajectory {scenario!r} ({traj.duration:g} s)."
+        )
     if isinstance(traj, ins.NavTrajectory) and start_sow == DEFAULT_SOW and week == DEFAULT_WEEK:
         start_sow, week = traj.t0_sow, traj.week  # keep the truth file's time tags
     spec = ins.imu_preset(preset)
-    ds = ins.simulate_dataset(jr.key(seed), traj, spec, imu_rate=imu_rate, gnss_rate=gnss_rate,
-                              lever_arm=lever_arm, duration=duration)
+    ds = ins.simulate_dataset(
+        jr.key(seed),
+        traj,
+        spec,
+        imu_rate=imu_rate,
+        gnss_rate=gnss_rate,
+        lever_arm=lever_arm,
+        duration=duration,
+    )
     truth = ds.truth
     t = np.asarray(truth.t) + start_sow
     imu = nio.ImuData(t=t[1:], dtheta=np.asarray(ds.imu.dtheta), dvel=np.asarray(ds.imu.dvel))
     seen = traj.gnss_visible(np.asarray(ds.rtk.t))  # a motion definition's GNSS-blind segments
     rtk_pos = np.asarray(ds.rtk.pos)[seen]
-    gnss = nio.GnssData(t=np.asarray(ds.rtk.t)[seen] + start_sow, lat_rad=rtk_pos[:, 0].copy(),
-                        lon_rad=rtk_pos[:, 1].copy(), h=rtk_pos[:, 2].copy(),
-                        std_ned=np.asarray(ds.rtk.std)[seen])
-    x_truth = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel),
-                              np.asarray(truth.quat)], axis=1)
+    gnss = nio.GnssData(
+        t=np.asarray(ds.rtk.t)[seen] + start_sow,
+        lat_rad=rtk_pos[:, 0].copy(),
+        lon_rad=rtk_pos[:, 1].copy(),
+        h=rtk_pos[:, 2].copy(),
+        std_ned=np.asarray(ds.rtk.std)[seen],
+    )
+    x_truth = np.concatenate([np.asarray(truth.pos), np.asarray(truth.vel), np.asarray(truth.quat)], axis=1)
     nav = nav_data(t, x_truth, week)
-    errors = nio.ImuErrorData(t=t[1:], gyr_bias=np.asarray(ds.imu.gyro_bias),
-                              acc_bias=np.asarray(ds.imu.accel_bias),
-                              gyr_scale=np.asarray(ds.imu.gyro_scale),
-                              acc_scale=np.asarray(ds.imu.accel_scale))
-    noise = {k: (tuple(max(float(x), _FLOORS[k]) for x in v) if k != "corrtime" else v)
-             for k, v in spec.to_kfgins().items()}
+    errors = nio.ImuErrorData(
+        t=t[1:],
+        gyr_bias=np.asarray(ds.imu.gyro_bias),
+        acc_bias=np.asarray(ds.imu.accel_bias),
+        gyr_scale=np.asarray(ds.imu.gyro_scale),
+        acc_scale=np.asarray(ds.imu.accel_scale),
+    )
+    noise = {
+        k: (tuple(max(float(x), _FLOORS[k]) for x in v) if k != "corrtime" else v)
+        for k, v in spec.to_kfgins().items()
+    }
 
     total = np.asarray(spec.total_std())  # (b_g, b_a, s_g, s_a) x 3, SI
 
@@ -90,30 +118,47 @@ def simulate_to_files(scenario: str, out: Path, *, seed: int = 0, imu_rate: floa
     # a GM state decays towards zero, so with the in-run sigma alone the estimate of the
     # turn-on constant decays wherever it is unobservable (the heading and z-gyro bias at a
     # standstill) while the filter's sigma stays small; docs/design.md.
-    for i, (key, unit) in enumerate((("gbstd", ins.DEG_PER_H), ("abstd", ins.MGAL),
-                                     ("gsstd", ins.PPM), ("asstd", ins.PPM))):
+    for i, (key, unit) in enumerate(
+        (("gbstd", ins.DEG_PER_H), ("abstd", ins.MGAL), ("gsstd", ins.PPM), ("asstd", ins.PPM))
+    ):
         noise[key] = spread(i, unit, key)
 
     cfg = nio.NavConfig(
-        imupath=out / "imu.txt", gnsspath=out / "gnss.txt", outputpath=out / "output",
-        imudatalen=7, imudatarate=float(imu_rate), starttime=float(t[0]), endtime=-1.0,
-        initpos=(float(np.degrees(x_truth[0, 0])), float(np.degrees(x_truth[0, 1])),
-                 float(x_truth[0, 2])),
+        imupath=out / "imu.txt",
+        gnsspath=out / "gnss.txt",
+        outputpath=out / "output",
+        imudatalen=7,
+        imudatarate=float(imu_rate),
+        starttime=float(t[0]),
+        endtime=-1.0,
+        initpos=(float(np.degrees(x_truth[0, 0])), float(np.degrees(x_truth[0, 1])), float(x_truth[0, 2])),
         initvel=tuple(float(v) for v in x_truth[0, STATE.vel]),
         initatt=tuple(float(v) for v in np.degrees(nav.euler_rad[0])),
-        initposstd=(1.0, 1.0, 1.0), initvelstd=(0.5, 0.5, 0.5), initattstd=(15.0, 15.0, 15.0),
+        initposstd=(1.0, 1.0, 1.0),
+        initvelstd=(0.5, 0.5, 0.5),
+        initattstd=(15.0, 15.0, 15.0),
         initbgstd=spread(0, ins.DEG_PER_H, "gbstd"),
         initbastd=spread(1, ins.MGAL, "abstd"),
         initsgstd=spread(2, ins.PPM, "gsstd"),
         initsastd=spread(3, ins.PPM, "asstd"),
-        imunoise=nio.ImuNoise(**noise), antlever=tuple(float(v) for v in lever_arm),
+        imunoise=nio.ImuNoise(**noise),
+        antlever=tuple(float(v) for v in lever_arm),
         filter="ackf",
-        motionsemantics=(motion_semantics if scenario not in ins.SCENARIOS
-                         and not isinstance(traj, ins.NavTrajectory) else None),
+        motionsemantics=(
+            motion_semantics
+            if scenario not in ins.SCENARIOS and not isinstance(traj, ins.NavTrajectory)
+            else None
+        ),
     )
     summary = ins.trajectory_summary(truth)
-    summary.update(imu_samples=len(imu), fixes=len(gnss), fixes_hidden=int((~seen).sum()), seed=seed,
-                   preset=preset, duration=float(t[-1] - t[0]))
+    summary.update(
+        imu_samples=len(imu),
+        fixes=len(gnss),
+        fixes_hidden=int((~seen).sum()),
+        seed=seed,
+        preset=preset,
+        duration=float(t[-1] - t[0]),
+    )
     if scenario not in ins.SCENARIOS and not isinstance(traj, ins.NavTrajectory):
         summary["motion_semantics"] = motion_semantics
     if isinstance(traj, ins.NavTrajectory):

@@ -27,14 +27,23 @@ def save_flight(out: str | Path, res: FlightResult) -> None:
     if ok:
         t = next(iter(ok.values())).t
         pos = {display_name(f): np.linalg.norm(r.err[:, TANGENT.pos], axis=1) for f, r in ok.items()}
-        plot_comparison(out / f"{name}_position.png", t, pos, "position error [m]",
-                        f"{name}: position error (simulated)")
-        att = {display_name(f): np.degrees(np.linalg.norm(r.err[:, TANGENT.att], axis=1))
-               for f, r in ok.items()}
-        plot_comparison(out / f"{name}_attitude.png", t, att, "attitude error [deg]",
-                        f"{name}: attitude error norm (simulated)")
-    results = {f: dict(healthy=r.healthy, rmse=r.rmse, nees9=r.nees9, nees9_95=r.nees9_95)
-               for f, r in res.results.items()}
+        plot_comparison(
+            out / f"{name}_position.png", t, pos, "position error [m]", f"{name}: position error (simulated)"
+        )
+        att = {
+            display_name(f): np.degrees(np.linalg.norm(r.err[:, TANGENT.att], axis=1)) for f, r in ok.items()
+        }
+        plot_comparison(
+            out / f"{name}_attitude.png",
+            t,
+            att,
+            "attitude error [deg]",
+            f"{name}: attitude error norm (simulated)",
+        )
+    results = {
+        f: dict(healthy=r.healthy, rmse=r.rmse, nees9=r.nees9, nees9_95=r.nees9_95)
+        for f, r in res.results.items()
+    }
     meta = dict(case=res.case, setup=dataclasses.asdict(res.setup))
     summary = dict(meta=meta, results=results)
     atomic_write(out / f"{name}.json", json.dumps(summary, indent=2, default=str) + "\n")

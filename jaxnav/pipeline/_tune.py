@@ -15,8 +15,17 @@ from ..nav import AID_OBSERVATION, INS_PARAMS, NavSteps, ins_values_to_kfgins, t
 from ..nav._learn import SIGNED_PARAMS, OutagePlan
 from ._problem import build_problem, imu_error_spec
 
-__all__ = ["parse_params", "tune_config", "write_tuned", "DEFAULT_STEPS", "DEFAULT_LR",
-           "DEFAULT_WINDOW", "DEFAULT_OBJECTIVE", "OBJECTIVES", "tuned_yaml_text"]
+__all__ = [
+    "parse_params",
+    "tune_config",
+    "write_tuned",
+    "DEFAULT_STEPS",
+    "DEFAULT_LR",
+    "DEFAULT_WINDOW",
+    "DEFAULT_OBJECTIVE",
+    "OBJECTIVES",
+    "tuned_yaml_text",
+]
 
 DEFAULT_STEPS = 30  # L-BFGS iterations at most (it stops on convergence), or Adam steps
 DEFAULT_LR = 0.2  # Adam only
@@ -47,8 +56,10 @@ def _aid_start(steps: NavSteps, params: tuple) -> dict:
         if k not in AID_OBSERVATION:
             continue
         if AID_OBSERVATION[k] not in names:
-            raise ValueError(f"--params {k}: the config's {_AID_SWITCH[k]} aid is off or was not "
-                             "planned; set it, or leave the name out.")
+            raise ValueError(
+                f"--params {k}: the config's {_AID_SWITCH[k]} aid is off or was not "
+                "planned; set it, or leave the name out."
+            )
         a = steps.aids[names.index(AID_OBSERVATION[k])]
         has = np.asarray(a.has_z)
         if not has.any():
@@ -65,16 +76,19 @@ def parse_params(text: str) -> tuple[str, ...]:
         raise ValueError(f"--params names no parameter; expected some of {', '.join(INS_PARAMS)}.")
     unknown = [n for n in names if n not in INS_PARAMS]
     if unknown:
-        raise ValueError(f"unknown --params name(s) {', '.join(map(repr, unknown))}; expected some of "
-                         f"{', '.join(INS_PARAMS)} (comma-separated).")
+        raise ValueError(
+            f"unknown --params name(s) {', '.join(map(repr, unknown))}; expected some of "
+            f"{', '.join(INS_PARAMS)} (comma-separated)."
+        )
     return names
 
 
 def _mean_nis(stats: dict | None, names: tuple) -> dict | None:
     if stats is None:
         return None
-    return {n: (float(s / c) if c > 0 else None) for n, s, c in
-            zip(names, stats["nis_sum"], stats["nis_count"])}
+    return {
+        n: (float(s / c) if c > 0 else None) for n, s, c in zip(names, stats["nis_sum"], stats["nis_count"])
+    }
 
 
 def _uncertainty(res, params, learned) -> dict:
@@ -96,13 +110,22 @@ def _uncertainty(res, params, learned) -> dict:
         lo, hi = v * np.exp(-1.96 * se), v * np.exp(1.96 * se)
         scalar = k in ("corrtime", "zuptstd")
         one = (lambda a: fl(a[0])) if scalar else (lambda a: [fl(x) for x in a])
-        out[k] = dict(se_log=one(se), rel_se=one(np.expm1(se)),
-                      ci95=[fl(lo[0]), fl(hi[0])] if scalar
-                      else [[fl(a), fl(b)] for a, b in zip(lo, hi)])
-    return dict(per_param=out, hessian_positive_definite=bool(unc["positive_definite"]),
-                identified=unc["identified"], hessian_eigenvalues=unc["eigenvalues"],
-                note=unc["note"], hessian_log=unc["hessian"], cov_log=unc["cov"],
-                hessian_step_log=HESSIAN_STEP, min_curvature=0.25)
+        out[k] = dict(
+            se_log=one(se),
+            rel_se=one(np.expm1(se)),
+            ci95=[fl(lo[0]), fl(hi[0])] if scalar else [[fl(a), fl(b)] for a, b in zip(lo, hi)],
+        )
+    return dict(
+        per_param=out,
+        hessian_positive_definite=bool(unc["positive_definite"]),
+        identified=unc["identified"],
+        hessian_eigenvalues=unc["eigenvalues"],
+        note=unc["note"],
+        hessian_log=unc["hessian"],
+        cov_log=unc["cov"],
+        hessian_step_log=HESSIAN_STEP,
+        min_curvature=0.25,
+    )
 
 
 def _axes(k, v) -> list:
@@ -119,8 +142,11 @@ def _configured(cfg: nio.NavConfig, k: str, start):
         return start
     if k == "zuptstd":
         return float(v)
-    return [float(x) for x in np.broadcast_to(np.asarray(v, dtype=float), np.shape(start))] \
-        if np.ndim(start) else float(v)
+    return (
+        [float(x) for x in np.broadcast_to(np.asarray(v, dtype=float), np.shape(start))]
+        if np.ndim(start)
+        else float(v)
+    )
 
 
 def _keep_unidentified(res, params, learned, initial) -> tuple[dict, list]:
@@ -147,7 +173,8 @@ def _keep_unidentified(res, params, learned, initial) -> tuple[dict, list]:
                     f"{k}{axis} not identified (curvature {H[i, i]:.3g} of the loss in "
                     f"{'s' if k in SIGNED_PARAMS else 'log'} space, below {MIN_CURVATURE:g}: the "
                     f"window does not determine it; the optimum wandered to {v[a]:.4g}): kept at "
-                    f"the configured {v0[a]:.4g} {INS_PARAMS[k][1]}")
+                    f"the configured {v0[a]:.4g} {INS_PARAMS[k][1]}"
+                )
                 v[a] = v0[a]
         out[k] = v[0] if k in ("corrtime", "zuptstd", "timeoffset") else v
     return out, lines
@@ -161,27 +188,40 @@ def _static_bounds(problem, params, learned) -> tuple[dict, list]:
     if al is None or al.arw is None or al.rest is None:
         return learned, []
     out, lines = dict(learned), []
-    for k, meas, unit in (("arw", al.arw / DEG_PER_SQRT_H, "deg/sqrt(h)"),
-                          ("vrw", al.vrw / MPS_PER_SQRT_H, "m/s/sqrt(h)")):
+    for k, meas, unit in (
+        ("arw", al.arw / DEG_PER_SQRT_H, "deg/sqrt(h)"),
+        ("vrw", al.vrw / MPS_PER_SQRT_H, "m/s/sqrt(h)"),
+    ):
         if k not in params:
             continue
         v = _axes(k, out[k])
         for a in range(3):
             if v[a] < meas[a]:
-                lines.append(f"{k}[{a}] learned {v[a]:.4g} is below the white noise measured at "
-                             f"rest ({meas[a]:.4g} {unit}, {al.static_start:.2f}-"
-                             f"{al.static_end:.2f} s): bounded below by it")
+                lines.append(
+                    f"{k}[{a}] learned {v[a]:.4g} is below the white noise measured at "
+                    f"rest ({meas[a]:.4g} {unit}, {al.static_start:.2f}-"
+                    f"{al.static_end:.2f} s): bounded below by it"
+                )
                 v[a] = float(meas[a])
         out[k] = v
     return out, lines
 
 
-def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEFAULT_STEPS,
-                learning_rate: float = DEFAULT_LR, window: float | None = DEFAULT_WINDOW,
-                filter_name: str | None = DEFAULT_FILTER, method: str = DEFAULT_METHOD,
-                progress: bool = True, objective: str = DEFAULT_OBJECTIVE,
-                outage_len: float | None = None, outage_recover: float = DEFAULT_RECOVER,
-                static_bound: bool = True) -> tuple[nio.NavConfig, dict]:
+def tune_config(
+    cfg: nio.NavConfig,
+    params: tuple[str, ...],
+    *,
+    steps: int = DEFAULT_STEPS,
+    learning_rate: float = DEFAULT_LR,
+    window: float | None = DEFAULT_WINDOW,
+    filter_name: str | None = DEFAULT_FILTER,
+    method: str = DEFAULT_METHOD,
+    progress: bool = True,
+    objective: str = DEFAULT_OBJECTIVE,
+    outage_len: float | None = None,
+    outage_recover: float = DEFAULT_RECOVER,
+    static_bound: bool = True,
+) -> tuple[nio.NavConfig, dict]:
     """Learn ``params`` from ``cfg``'s data; returns the tuned config and a report (KF-GINS units).
 
     The likelihood is that of the model ``jaxnav run`` uses (the position fixes and the
@@ -207,8 +247,10 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     if objective not in OBJECTIVES:
         raise ValueError(f"--objective must be one of {', '.join(OBJECTIVES)}; got {objective!r}.")
     if "timeoffset" in params and cfg.imuformat != "rtklib-csv":
-        raise ValueError("--params timeoffset learns a correction of imutimeoffset, which only "
-                         "`imuformat: rtklib-csv` applies; leave it out for KF-GINS text.")
+        raise ValueError(
+            "--params timeoffset learns a correction of imutimeoffset, which only "
+            "`imuformat: rtklib-csv` applies; leave it out for KF-GINS text."
+        )
     problem = build_problem(cfg, filter_name=filter_name)  # initalign: as `jaxnav run`
     si = problem.si
     if problem.fixes is None:
@@ -224,33 +266,49 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
     fx = problem.fixes
     t_steps = np.asarray(nav_steps.t)
     in_win = (fx.t > si.starttime - 1e-6) & (fx.t <= t_steps[-1] + 1e-6)
-    gnss_start = (np.asarray(si.gnssstd) if si.gnssstd is not None
-                  else np.median(fx.std[in_win], axis=0))
+    gnss_start = np.asarray(si.gnssstd) if si.gnssstd is not None else np.median(fx.std[in_win], axis=0)
     filter_name = problem.filter_name
     use_rs = "gnssstd" not in params and si.gnssstd is None
     observations = tuple(problem.model.observations[1:])  # the aids, as steps.aids
     aid_std = _aid_start(nav_steps, params)
     plan = None
     if objective == "outage":
-        length = outage_len if outage_len else (si.outagelen if si.outagelen > 0
-                                                else DEFAULT_OUTAGE_LEN)
+        length = outage_len if outage_len else (si.outagelen if si.outagelen > 0 else DEFAULT_OUTAGE_LEN)
         plan = OutagePlan(length=float(length), recover=float(outage_recover))
-    res = tune_ins(nav_steps, problem.x0, problem.P0, si.antlever, imu_error_spec(si), gnss_start,
-                   params, problem.filt, use_step_rs=use_rs, n_steps=steps,
-                   learning_rate=learning_rate, progress=progress, observations=observations,
-                   aid_std=aid_std, method=method, hessian_step=HESSIAN_STEP, outages=plan)
+    res = tune_ins(
+        nav_steps,
+        problem.x0,
+        problem.P0,
+        si.antlever,
+        imu_error_spec(si),
+        gnss_start,
+        params,
+        problem.filt,
+        use_step_rs=use_rs,
+        n_steps=steps,
+        learning_rate=learning_rate,
+        progress=progress,
+        observations=observations,
+        aid_std=aid_std,
+        method=method,
+        hessian_step=HESSIAN_STEP,
+        outages=plan,
+    )
     hist = np.asarray(res.loss_history)
     if not np.isfinite(hist[0]):
-        raise FloatingPointError(f"the {filter_name} filter failed at the config's starting values; "
-                                 "nothing written.")
+        raise FloatingPointError(
+            f"the {filter_name} filter failed at the config's starting values; nothing written."
+        )
     optimum, initial = ins_values_to_kfgins(res.values), ins_values_to_kfgins(res.initial)
     configured = {k: _configured(cfg, k, initial[k]) for k in params}
-    learned, kept = (_keep_unidentified(res, params, optimum, configured) if method == "lbfgs"
-                     else (optimum, []))
-    learned, bounded = (_static_bounds(problem, params, learned) if static_bound
-                        else (learned, []))
-    noise = {k: learned[k] if k in params else getattr(cfg.imunoise, k) for k in
-             ("arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")}
+    learned, kept = (
+        _keep_unidentified(res, params, optimum, configured) if method == "lbfgs" else (optimum, [])
+    )
+    learned, bounded = _static_bounds(problem, params, learned) if static_bound else (learned, [])
+    noise = {
+        k: learned[k] if k in params else getattr(cfg.imunoise, k)
+        for k in ("arw", "vrw", "gbstd", "abstd", "gsstd", "asstd", "corrtime")
+    }
     changes = dict(imunoise=nio.ImuNoise(**noise))
     changed_keys = [f"imunoise.{k}" for k in params if k in noise]
     if "gnssstd" in params:
@@ -264,45 +322,77 @@ def tune_config(cfg: nio.NavConfig, params: tuple[str, ...], *, steps: int = DEF
         changed_keys.append("imutimeoffset")
     tuned = cfg.replace(**changes)
     obs_names = ("position",) + tuple(a.name for a in nav_steps.aids)
-    updates = {n: int(np.sum(np.asarray(h))) for n, h in
-               zip(obs_names, (nav_steps.has_z, *(a.has_z for a in nav_steps.aids)))}
-    win = dict(start_sow=float(si.starttime), end_sow=float(t_steps[-1]),
-               length_s=float(t_steps[-1] - si.starttime), fixes=n_fix,
-               updates=updates, requested_s=None if window is None or window <= 0 else float(window))
+    updates = {
+        n: int(np.sum(np.asarray(h)))
+        for n, h in zip(obs_names, (nav_steps.has_z, *(a.has_z for a in nav_steps.aids)))
+    }
+    win = dict(
+        start_sow=float(si.starttime),
+        end_sow=float(t_steps[-1]),
+        length_s=float(t_steps[-1] - si.starttime),
+        fixes=n_fix,
+        updates=updates,
+        requested_s=None if window is None or window <= 0 else float(window),
+    )
     if plan is not None:
         t0, t1 = float(t_steps[0]), float(t_steps[-1])
         win["outages"] = [list(w) for ph in range(plan.phases) for w in plan.windows(t0, t1, ph)]
     report = dict(
-        params=list(params), filter=filter_name, method=method, objective=objective,
-        likelihood=(f"{filter_name} innovation likelihood of the position fixes and the aids "
-                    f"({', '.join(obs_names[1:]) or 'none'})" if plan is None else
-                    f"{filter_name} likelihood of the first position fix after each artificial "
-                    f"{plan.length:g} s GNSS outage ({plan.recover:g} s of fixes between, "
-                    f"{plan.phases} phases; aids other than GNSS velocity kept in the outages)"),
-        window=win, window_s=win["length_s"], filter_steps=int(len(t_steps)),
-        imu_samples=int(np.sum(np.asarray(nav_steps.is_imu))), fixes=n_fix, updates=updates,
+        params=list(params),
+        filter=filter_name,
+        method=method,
+        objective=objective,
+        likelihood=(
+            f"{filter_name} innovation likelihood of the position fixes and the aids "
+            f"({', '.join(obs_names[1:]) or 'none'})"
+            if plan is None
+            else f"{filter_name} likelihood of the first position fix after each artificial "
+            f"{plan.length:g} s GNSS outage ({plan.recover:g} s of fixes between, "
+            f"{plan.phases} phases; aids other than GNSS velocity kept in the outages)"
+        ),
+        window=win,
+        window_s=win["length_s"],
+        filter_steps=int(len(t_steps)),
+        imu_samples=int(np.sum(np.asarray(nav_steps.is_imu))),
+        fixes=n_fix,
+        updates=updates,
         units={k: INS_PARAMS[k][1] for k in params},
-        initial={k: initial[k] for k in params}, optimum={k: optimum[k] for k in params},
-        learned={k: learned[k] for k in params}, kept=kept, bounded=bounded,
+        initial={k: initial[k] for k in params},
+        optimum={k: optimum[k] for k in params},
+        learned={k: learned[k] for k in params},
+        kept=kept,
+        bounded=bounded,
         changed_keys=changed_keys,
-        loss_history=[float(x) for x in hist], loss_initial=float(hist[0]))
+        loss_history=[float(x) for x in hist],
+        loss_initial=float(hist[0]),
+    )
     if "timeoffset" in params:
-        report["imutimeoffset"] = dict(configured=float(cfg.imutimeoffset),
-                                       tuned=float(changes["imutimeoffset"]))
+        report["imutimeoffset"] = dict(
+            configured=float(cfg.imutimeoffset), tuned=float(changes["imutimeoffset"])
+        )
     if method == "lbfgs":
         report.update(
-            loss_final=float(res.stats_final["loss"]), iterations=int(res.iterations),
+            loss_final=float(res.stats_final["loss"]),
+            iterations=int(res.iterations),
             evaluations=int(res.evaluations),
             points_per_evaluation=int(sum(np.size(res.values[k]) for k in params) + 1),
-            converged=bool(res.converged), message=res.message, at_bound=list(res.at_bound),
+            converged=bool(res.converged),
+            message=res.message,
+            at_bound=list(res.at_bound),
             compiles=int(res.compiles),
             nis_mean_initial=_mean_nis(res.stats_initial, obs_names),
             nis_mean_final=_mean_nis(res.stats_final, obs_names),
-            uncertainty=_uncertainty(res, params, optimum))
+            uncertainty=_uncertainty(res, params, optimum),
+        )
     else:
-        report.update(steps=int(steps), learning_rate=float(learning_rate),
-                      loss_final=float(hist[res.best_step]), best_step=int(res.best_step),
-                      loss_last=float(hist[-1]), rejected_steps=int(res.rejected))
+        report.update(
+            steps=int(steps),
+            learning_rate=float(learning_rate),
+            loss_final=float(hist[res.best_step]),
+            best_step=int(res.best_step),
+            loss_last=float(hist[-1]),
+            rejected_steps=int(res.rejected),
+        )
     report["seconds"] = float(res.seconds)
     return tuned, report
 
@@ -332,8 +422,7 @@ def _set(node, key, value, comment: str | None = None) -> None:
         node.yaml_add_eol_comment(comment, key)
 
 
-def tuned_yaml_text(cfg_path: str | Path, tuned: nio.NavConfig, report: dict,
-                    out: str | Path) -> str:
+def tuned_yaml_text(cfg_path: str | Path, tuned: nio.NavConfig, report: dict, out: str | Path) -> str:
     """The user's config file with only the learned keys changed (comments, order and every
     other key kept: a ruamel.yaml round trip), and ``outputpath`` set to the source's plus
     ``_tuned`` so the tuned run does not overwrite the untuned outputs. Relative data paths are
@@ -365,15 +454,24 @@ def tuned_yaml_text(cfg_path: str | Path, tuned: nio.NavConfig, report: dict,
     base = str(doc.get("outputpath", "output"))
     if not same and not Path(base).is_absolute():
         base = str(tuned.outputpath)
-    _set(doc, "outputpath", base.rstrip("/") + "_tuned",
-         "jaxnav tune: the tuned run writes here, not over the untuned outputs")
+    _set(
+        doc,
+        "outputpath",
+        base.rstrip("/") + "_tuned",
+        "jaxnav tune: the tuned run writes here, not over the untuned outputs",
+    )
     buf = _io.StringIO()
     yaml.dump(doc, buf)
     return buf.getvalue()
 
 
-def write_tuned(cfg_path: str | Path, out: str | Path, tuned: nio.NavConfig, report: dict,
-                json_path: str | Path | None = None) -> dict:
+def write_tuned(
+    cfg_path: str | Path,
+    out: str | Path,
+    tuned: nio.NavConfig,
+    report: dict,
+    json_path: str | Path | None = None,
+) -> dict:
     """Write the tuned config ``out`` (:func:`tuned_yaml_text`: the user's file with the
     learned keys changed) and the JSON report (default ``out`` with ``.json``), each
     atomically; returns the report with the paths added."""

@@ -36,6 +36,7 @@ has_z: (T,) bool.  Each returns (means (T, n), covs (T, n, n), total_loglik floa
     run_sigma(rule, augmented, f, h, Q, R, G_fn, m0, P0, zs, us, has_z)   G_fn unused (may be
         None) when augmented is True
 """
+
 import math
 
 import numpy as np
@@ -220,8 +221,7 @@ def run_kf(A, Qx, H, R, m0, P0, zs, has_z, B=None, us=None):
 
 def run_ekf(f, h, Q, R, F_fn, G_fn, H_fn, m0, P0, zs, us, has_z):
     """EKF over a sequence; see module docstring."""
-    return _run(lambda m, P, z, u: ekf_step(m, P, z, u, f, h, Q, R, F_fn, G_fn, H_fn),
-                m0, P0, zs, us, has_z)
+    return _run(lambda m, P, z, u: ekf_step(m, P, z, u, f, h, Q, R, F_fn, G_fn, H_fn), m0, P0, zs, us, has_z)
 
 
 def run_sigma(rule, augmented, f, h, Q, R, G_fn, m0, P0, zs, us, has_z):

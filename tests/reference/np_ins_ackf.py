@@ -83,11 +83,14 @@ def _cross(a, b):
 def _dcm(q):
     """``C_b^n (..., 3, 3)`` from ``q_b^n (..., 4)``."""
     a, b, c, d = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([
-        np.stack([a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)], axis=-1),
-        np.stack([2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)], axis=-1),
-        np.stack([2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d], axis=-1),
-    ], axis=-2)
+    return np.stack(
+        [
+            np.stack([a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)], axis=-1),
+            np.stack([2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)], axis=-1),
+            np.stack([2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d], axis=-1),
+        ],
+        axis=-2,
+    )
 
 
 def _matvec(C, v):
@@ -97,8 +100,9 @@ def _matvec(C, v):
 def quat_mul(p, q):
     p0, pv = p[..., :1], p[..., 1:]
     q0, qv = q[..., :1], q[..., 1:]
-    return np.concatenate([p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True),
-                           p0 * qv + q0 * pv + _cross(pv, qv)], axis=-1)
+    return np.concatenate(
+        [p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True), p0 * qv + q0 * pv + _cross(pv, qv)], axis=-1
+    )
 
 
 def quat_conj(q):
@@ -149,8 +153,10 @@ def geodetic_to_ecef(pos):
     lat, lon, h = pos[..., 0], pos[..., 1], pos[..., 2]
     _, rn = radii(lat)
     cl = np.cos(lat)
-    return np.stack([(rn + h) * cl * np.cos(lon), (rn + h) * cl * np.sin(lon),
-                     (rn * (1.0 - E2) + h) * np.sin(lat)], axis=-1)
+    return np.stack(
+        [(rn + h) * cl * np.cos(lon), (rn + h) * cl * np.sin(lon), (rn * (1.0 - E2) + h) * np.sin(lat)],
+        axis=-1,
+    )
 
 
 def ecef_to_geodetic(r):
@@ -183,8 +189,14 @@ def _gravity_coriolis(pos, vel):
 
 def _pos_rate(pos, vel):
     rm, rn = radii(pos[..., 0])
-    return np.stack([vel[..., 0] / (rm + pos[..., 2]),
-                     vel[..., 1] / ((rn + pos[..., 2]) * np.cos(pos[..., 0])), -vel[..., 2]], axis=-1)
+    return np.stack(
+        [
+            vel[..., 0] / (rm + pos[..., 2]),
+            vel[..., 1] / ((rn + pos[..., 2]) * np.cos(pos[..., 0])),
+            -vel[..., 2],
+        ],
+        axis=-1,
+    )
 
 
 # ---- process ----------------------------------------------------------------------------------
@@ -227,8 +239,10 @@ def process(X, W, u: ImuStep, corr_time):
     phi = np.exp(-dt / np.asarray(corr_time, dtype=float))  # (4,)
     gain = np.sqrt(1.0 - phi**2)
     lead = X.shape[:-1]
-    errs = (X[..., 10:22].reshape(lead + (4, 3)) * phi[:, None]
-            + W[..., 6:18].reshape(lead + (4, 3)) * gain[:, None])
+    errs = (
+        X[..., 10:22].reshape(lead + (4, 3)) * phi[:, None]
+        + W[..., 6:18].reshape(lead + (4, 3)) * gain[:, None]
+    )
     return np.concatenate([pos, vel, q, errs.reshape(lead + (12,))], axis=-1)
 
 
@@ -237,26 +251,30 @@ def retract(x, dx):
     """``x [+] dx`` for ``x (..., 22)``, ``dx (..., 21)`` (broadcast)."""
     lat, h = x[..., 0], x[..., 2]
     rm, rn = radii(lat)
-    pos = x[..., 0:3] + np.stack([dx[..., 0] / (rm + h), dx[..., 1] / ((rn + h) * np.cos(lat)),
-                                  -dx[..., 2]], axis=-1)
+    pos = x[..., 0:3] + np.stack(
+        [dx[..., 0] / (rm + h), dx[..., 1] / ((rn + h) * np.cos(lat)), -dx[..., 2]], axis=-1
+    )
     q = quat_normalize(quat_mul(rotvec_to_quat(dx[..., 6:9]), x[..., 6:10]))
     shape = np.broadcast_shapes(x.shape[:-1], dx.shape[:-1])
-    b = (lambda a: np.broadcast_to(a, shape + a.shape[-1:]))
-    return np.concatenate([b(pos), b(x[..., 3:6] + dx[..., 3:6]), b(q), b(x[..., 10:22] + dx[..., 9:21])],
-                          axis=-1)
+    b = lambda a: np.broadcast_to(a, shape + a.shape[-1:])
+    return np.concatenate(
+        [b(pos), b(x[..., 3:6] + dx[..., 3:6]), b(q), b(x[..., 10:22] + dx[..., 9:21])], axis=-1
+    )
 
 
 def difference(y, x):
     """``y [-] x`` (the inverse of :func:`retract`), ``(..., 21)``."""
     lat, lon, h = x[..., 0], x[..., 1], x[..., 2]
     rm, rn = radii(lat)
-    dp = np.stack([(y[..., 0] - lat) * (rm + h), (y[..., 1] - lon) * (rn + h) * np.cos(lat),
-                   -(y[..., 2] - h)], axis=-1)
+    dp = np.stack(
+        [(y[..., 0] - lat) * (rm + h), (y[..., 1] - lon) * (rn + h) * np.cos(lat), -(y[..., 2] - h)], axis=-1
+    )
     phi = quat_to_rotvec(quat_mul(y[..., 6:10], quat_conj(x[..., 6:10])))
     shape = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
-    b = (lambda a: np.broadcast_to(a, shape + a.shape[-1:]))
-    return np.concatenate([b(dp), b(y[..., 3:6] - x[..., 3:6]), b(phi), b(y[..., 10:22] - x[..., 10:22])],
-                          axis=-1)
+    b = lambda a: np.broadcast_to(a, shape + a.shape[-1:])
+    return np.concatenate(
+        [b(dp), b(y[..., 3:6] - x[..., 3:6]), b(phi), b(y[..., 10:22] - x[..., 10:22])], axis=-1
+    )
 
 
 def quaternion_mean(Qs, w, iterations):
@@ -291,8 +309,7 @@ def cubature_points(n):
     return math.sqrt(n) * np.concatenate([eye, -eye]), np.full(2 * n, 0.5 / n)
 
 
-def ackf_predict(m, P, u: ImuStep, Q, corr_time, position_mean="ecef", quat_iterations=3,
-                 points=None):
+def ackf_predict(m, P, u: ImuStep, Q, corr_time, position_mean="ecef", quat_iterations=3, points=None):
     """``(m-, P-)``: one ACKF predict (Eqs. 25-28) from ``m (22,)``, ``P (21, 21)``, with
     ``Q (18, 18)`` and ``corr_time (4,)``. ``points``: precomputed :func:`cubature_points(39)`."""
     d, q = P.shape[0], Q.shape[0]
@@ -320,5 +337,13 @@ class NumpyAckf:
         self.points = cubature_points(N_TANGENT + self.Q.shape[0])
 
     def predict(self, m, P, u: ImuStep):
-        return ackf_predict(np.asarray(m, dtype=float), np.asarray(P, dtype=float), u, self.Q,
-                            self.corr_time, self.position_mean, self.quat_iterations, self.points)
+        return ackf_predict(
+            np.asarray(m, dtype=float),
+            np.asarray(P, dtype=float),
+            u,
+            self.Q,
+            self.corr_time,
+            self.position_mean,
+            self.quat_iterations,
+            self.points,
+        )
