@@ -86,9 +86,15 @@ def test_dead_or_stuck_z_gyro_fails(flight, capsys, edit):
 
 
 def test_accelerometer_in_g_fails_naming_the_units(flight, capsys):
+    """Aided, the filter may finish (exit 3, the check failed) or diverge first (exit 4, nothing
+    written: docs/guide/faults-checks.md); either way the message names the units."""
     status, err, summary = _run(flight, "acc_g", capsys, dvel=lambda d: d / 9.80665)
-    assert status == 3, err
-    assert "specific_force" in summary["failed_checks"] and "in g instead of m/s^2" in err
+    assert status in (3, 4), err
+    assert "in g instead of m/s^2" in err
+    if status == 3:
+        assert "specific_force" in summary["failed_checks"]
+    else:
+        assert "filter failed" in err and summary is None
 
 
 def test_lever_arm_sign_flipped_fails_against_the_truth(flight, capsys):
