@@ -164,6 +164,8 @@ def test_simulation_vmaps_over_keys_and_matches_single_runs():
     one = ins.simulate_dataset(keys[1], traj, spec, truth=truth)
     # the same draws: the batched and the single draw are separately compiled programs (one each
     # since the draw is jitted whole), whose fusions may round the last bit differently
-    np.testing.assert_allclose(np.asarray(batch.imu.dtheta[1]), np.asarray(one.imu.dtheta), rtol=1e-14, atol=0)
+    np.testing.assert_allclose(
+        np.asarray(batch.imu.dtheta[1]), np.asarray(one.imu.dtheta), rtol=1e-14, atol=0
+    )
     np.testing.assert_allclose(np.asarray(batch.rtk.pos[1]), np.asarray(one.rtk.pos), rtol=1e-14, atol=0)
     assert float(jnp.max(jnp.abs(batch.imu.gyro_bias[0] - batch.imu.gyro_bias[2]))) > 1e-3
