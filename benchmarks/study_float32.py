@@ -20,7 +20,13 @@ What is measured
     radians in the INS state: at the paper's 112.9 E one float32 step of longitude is 0.67 m on
     the ground, against 5 cm fixes); ``equator-tight`` has the fixes and R ten times more
     precise there; ``equator-prior`` adds a prior of 100 m and 5 m/s to those fixes, the case
-    where the covariance form's ``P - K S K^T`` cancels in float32.
+    where the covariance form's ``P - K S K^T`` cancels in float32. ``paper-origin`` is
+    ``paper`` with the INS state's position held as offsets from the start position
+    (``jaxnav.ins.ins_model(origin=...)``; docs/design.md, "Position origin (float32)"): the
+    float64 ACKF with absolute positions stays the reference, and both forms run in float64
+    and float32 with the origin, their estimates converted back to absolute positions in
+    float64 (``jaxnav.ins.from_origin``) before scoring; ``paper-origin-prior`` is that with
+    ``equator-prior``'s fixes and prior, at the paper's location.
 
     Speed: the jitted, vmapped filter over one chunk of runs (the simulation excluded), float32
     against float64, for both forms, interleaved call by call in this process (``--rounds``
@@ -31,6 +37,10 @@ How to run
         --variant equator --variant paper --variant equator-tight      # about 25 min, loaded
     python benchmarks/study_float32.py --runs 8 --duration 100 --rounds 0 \
         --variant equator-prior --merge                                # about 5 min
+    python benchmarks/study_float32.py --runs 16 --chunk 8 --rounds 3 \
+        --variant paper-origin --merge
+    python benchmarks/study_float32.py --runs 8 --duration 100 --rounds 0 \
+        --variant paper-origin-prior --merge
     The first variant is also timed. ``--merge`` adds variants to the result file (each
     records its own runs, date and load), e.g. to run them in separate processes.
     JSON (machine, date, load average, the figures) goes to
@@ -72,13 +82,24 @@ CASES = (
     ("ackf_float32", "ackf", "float32"),
     ("srackf_float32", "srackf", "float32"),
 )
+#: The cases of the variants with a position origin: the absolute float64 ACKF as the
+#: reference, then both forms with the origin (label suffix ``_origin``) in both precisions.
+ORIGIN_CASES = (
+    ("ackf_float64", "ackf", "float64"),
+    ("ackf_float64_origin", "ackf", "float64"),
+    ("srackf_float64_origin", "srackf", "float64"),
+    ("ackf_float32_origin", "ackf", "float32"),
+    ("srackf_float32_origin", "srackf", "float32"),
+)
 #: name -> (StudySetup fields, InclinedCircle fields). ``paper``: Sec. 4 as run_mc runs it (the
 #: circle at 28.2 N, 112.9 E). ``equator``: the same circle moved to 0.05 N, 0.05 E, where float32
 #: resolves latitude and longitude in radians to 0.7 mm on the ground (at 112.9 E: 0.67 m), so
 #: that what is left is the filter's own arithmetic; ``equator-tight``: there, with the fixes and
 #: R ten times more precise (5 mm horizontal); ``equator-prior``: there, 5 mm fixes against a
 #: prior of 100 m and 5 m/s (the first fix shrinks the position variance by 4e8, beyond float32's
-#: 1 / eps = 8e6: the covariance form's ``P - K S K^T`` cancels).
+#: 1 / eps = 8e6: the covariance form's ``P - K S K^T`` cancels). The ``-origin`` variants
+#: (names in :data:`WITH_ORIGIN`) run :data:`ORIGIN_CASES`, the model's position origin at the
+#: start position.
 VARIANTS = {
     "paper": ({}, {}),
     "equator": ({}, {"origin": (0.05 * DEG, 0.05 * DEG, 100.0)}),
@@ -87,7 +108,10 @@ VARIANTS = {
         {"rtk_scale": 0.1, "pos_std": 100.0, "vel_std": 5.0},
         {"origin": (0.05 * DEG, 0.05 * DEG, 100.0)},
     ),
+    "paper-origin": ({}, {}),
+    "paper-origin-prior": ({"rtk_scale": 0.1, "pos_std": 100.0, "vel_std": 5.0}, {}),
 }
+WITH_ORIGIN = ("paper-origin", "paper-origin-prior")
 
 
 def _fixes(setup: StudySetup, truth, k0: int):
@@ -252,16 +276,24 @@ def study(
     setup: StudySetup, traj_kw: dict, seeds: np.ndarray, chunk: int, rounds: int, timing: bool, cases=CASES
 ) -> dict:
     """One variant: every case of ``cases`` (the first is the reference, ``ackf_float64``) on
-    the same simulated runs, summarised (module docstring); ``timing`` adds :func:`speed`."""
+    the same simulated runs, summarised (module docstring); ``timing`` adds :func:`speed`.
+    A label ending in ``_origin`` runs the model with its position origin at the start
+    position (``x0`` converted in float64, the estimates converted back before scoring)."""
     block = int(round(setup.imu_rate))  # 1 s records, as run_mc's default
     t0 = time.perf_counter()
     inputs, truth, k0, n_steps = simulate(setup, seeds, traj_kw)
     t_sim = time.perf_counter() - t0
     params = M.params_array(setup)
-    a = point_arrays(setup_structure(setup), params, truth, k0)
+    origin = ins.position_origin(np.asarray(truth.pos[k0]))
+    built = {
+        False: point_arrays(setup_structure(setup), params, truth, k0),
+        True: point_arrays(setup_structure(setup), params, truth, k0, origin=origin),
+    }
     per_filter, extras, fns = {}, {}, {}
     for label, name, dtype in cases:
         x64 = dtype == "float64"
+        with_origin = label.endswith("_origin")
+        a = built[with_origin]
         with jax.enable_x64(x64):
             fn = filter_fn(name, setup, truth, k0, block)
             args = _cast((a.model, a.x0, a.P0), jnp.dtype(dtype))
@@ -276,6 +308,8 @@ def study(
             mean, nis, health, cov = (np.concatenate(p) for p in zip(*outs))
             assert mean.dtype == np.dtype(dtype), (label, mean.dtype)
             fns[label] = (fn, args, x64)
+        if with_origin:  # back to absolute latitude and longitude, in float64
+            mean = ins.from_origin(mean, origin)
         runs, extra = score(setup, truth, k0, n_steps, block, mean, nis, health, cov, inputs[2])
         per_filter[label] = runs
         extras[label] = extra | {"wall_s_incl_compile": wall}
@@ -300,6 +334,7 @@ def study(
         row |= extras[label]
     out = dict(
         start_lat_lon_deg=np.degrees(np.asarray(truth.pos[k0, :2])).tolist(),
+        position_origin_rad=None if "ackf_float64_origin" not in per_filter else list(origin),
         float32_spacing_m=_spacing_m(np.asarray(truth.pos[k0])),
         setup=dataclasses.asdict(setup),
         runs=len(seeds),
@@ -330,17 +365,20 @@ def speed(fns: dict, inputs, chunk: int, rounds: int) -> dict:
                 jax.block_until_ready(fn(*call_args))
                 times[label].append(time.perf_counter() - t)
     med = {k: statistics.median(v) * 1e3 for k, v in times.items()}
-    return dict(
+    sfx = "_origin" if "srackf_float32_origin" in med else ""
+    out = dict(
         chunk_runs=chunk,
         rounds=rounds,
         median_ms=med,
         all_ms={k: [x * 1e3 for x in v] for k, v in times.items()},
-        ratio_float64_over_float32=dict(
-            srackf=med["srackf_float64"] / med["srackf_float32"],
-            ackf=med["ackf_float64"] / med["ackf_float32"],
-        ),
-        ratio_srackf_float32_over_ackf_float64=med["srackf_float32"] / med["ackf_float64"],
+        ratio_float64_over_float32={
+            f: med[f"{f}_float64{sfx}"] / med[f"{f}_float32{sfx}"] for f in ("srackf", "ackf")
+        },
+        ratio_srackf_float32_over_ackf_float64=med[f"srackf_float32{sfx}"] / med["ackf_float64"],
     )
+    if sfx:  # the origin's own cost in float64 (> 1: the offsets' adds cost time)
+        out["ratio_ackf_float64_origin_over_absolute"] = med["ackf_float64_origin"] / med["ackf_float64"]
+    return out
 
 
 def main() -> None:
@@ -374,7 +412,10 @@ def main() -> None:
         setup_kw, traj_kw = VARIANTS[v]
         setup = StudySetup(duration=args.duration, **setup_kw)
         print(f"variant {v}: {setup} {traj_kw}", flush=True)
-        result["variants"][v] = study(setup, traj_kw, seeds, args.chunk, args.rounds, timing=i == 0)
+        cases = ORIGIN_CASES if v in WITH_ORIGIN else CASES
+        result["variants"][v] = study(
+            setup, traj_kw, seeds, args.chunk, args.rounds, timing=i == 0, cases=cases
+        )
         result["variants"][v]["trajectory"] = {k: list(map(float, x)) for k, x in traj_kw.items()}
         result["variants"][v]["measured"] = stamp() | {"chunk": args.chunk}
         result["load_average_after"] = load_average()

@@ -24,6 +24,7 @@ from ._earth import geodetic_to_ecef as geodetic_to_ecef
 from ._earth import gravity as gravity
 from ._earth import gravity_ned as gravity_ned
 from ._earth import local_earth as local_earth
+from ._earth import local_earth_offsets as local_earth_offsets
 from ._earth import ned_offset as ned_offset
 from ._earth import ned_to_geodetic_offset as ned_to_geodetic_offset
 from ._earth import omega_en_n as omega_en_n
@@ -89,7 +90,10 @@ from ._sensors import simulate_dataset as simulate_dataset
 from ._sensors import simulate_rtk as simulate_rtk
 from ._sensors import simulate_sensor_draws as simulate_sensor_draws
 from ._space import InsSpace as InsSpace
+from ._space import from_origin as from_origin
+from ._space import position_origin as position_origin
 from ._space import quaternion_mean as quaternion_mean
+from ._space import to_origin as to_origin
 from ._strapdown import NavState as NavState
 from ._strapdown import RowsOf as RowsOf
 from ._strapdown import mechanize as mechanize

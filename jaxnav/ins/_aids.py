@@ -36,6 +36,7 @@ from jaxtyping import ArrayLike, Float
 from ._earth import omega_ie_n
 from ._layout import STATE
 from ._rotation import _matvec, dcm_from_quat
+from ._space import _lat, position_origin
 
 __all__ = [
     "GnssVelocityObservation",
@@ -59,21 +60,30 @@ def body_rate(x: Float[ArrayLike, " n"], u) -> Float[ArrayLike, "3"]:
     return jnp.where(dt > 0, w, 0.0)
 
 
-def _omega_eb_b(x, u):
+def _omega_eb_b(x, u, origin=None):
     """``omega_eb^b = omega_ib^b - C_n^b omega_ie^n``: the body's rotation relative to the Earth,
-    which moves a lever arm relative to the Earth (``d/dt C_b^e l = C_b^e (omega_eb^b x l)``)."""
+    which moves a lever arm relative to the Earth (``d/dt C_b^e l = C_b^e (omega_eb^b x l)``);
+    ``origin``: the state's position origin (:class:`jaxnav.ins.InsSpace`)."""
     C_bn = dcm_from_quat(x[STATE.quat])
-    return body_rate(x, u) - _matvec(C_bn.T, omega_ie_n(x[STATE.pos][0]))
+    return body_rate(x, u) - _matvec(C_bn.T, omega_ie_n(_lat(x[STATE.pos][0], origin)))
+
+
+#: The ``origin`` field of the aids that read the latitude (through ``omega_ie^n``): the state's
+#: position origin (:class:`jaxnav.ins.InsSpace`), static; ``jaxnav.ins.ins_model(origin=...)``
+#: sets it on the aids it is given.
+_ORIGIN = dict(static=True, default=None, converter=position_origin)
 
 
 class GnssVelocityObservation(eqx.Module):
-    """``h(x, u)``: NED velocity of the antenna at ``lever_arm`` (body frame, m) [m/s]."""
+    """``h(x, u)``: NED velocity of the antenna at ``lever_arm`` (body frame, m) [m/s];
+    ``origin``: the state's position origin (``None``: absolute; :class:`InsSpace`)."""
 
     lever_arm: Float[ArrayLike, "3"]
+    origin: tuple[float, float] | None = eqx.field(**_ORIGIN)
 
     def __call__(self, x, u):
         C_bn = dcm_from_quat(x[STATE.quat])
-        return x[STATE.vel] + _matvec(C_bn, jnp.cross(_omega_eb_b(x, u), self.lever_arm))
+        return x[STATE.vel] + _matvec(C_bn, jnp.cross(_omega_eb_b(x, u, self.origin), self.lever_arm))
 
 
 class ZuptObservation(eqx.Module):
@@ -85,25 +95,30 @@ class ZuptObservation(eqx.Module):
 
 class ZaruObservation(eqx.Module):
     """``h(x) = (1 + s_g) C_n^b omega_ie^n + b_g`` [rad/s]: the angular rate the gyros measure
-    at rest (zero angular-rate update; the measurement is the mean measured rate)."""
+    at rest (zero angular-rate update; the measurement is the mean measured rate);
+    ``origin``: the state's position origin (``None``: absolute; :class:`InsSpace`)."""
+
+    origin: tuple[float, float] | None = eqx.field(**_ORIGIN)
 
     def __call__(self, x):
         C_bn = dcm_from_quat(x[STATE.quat])
-        w = _matvec(C_bn.T, omega_ie_n(x[STATE.pos][0]))
+        w = _matvec(C_bn.T, omega_ie_n(_lat(x[STATE.pos][0], self.origin)))
         return (1.0 + x[STATE.gyro_scale]) * w + x[STATE.gyro_bias]
 
 
 class NhcObservation(eqx.Module):
     """``h(x, u) = [v^v_y, v^v_z]`` [m/s]: lateral and vertical velocity of the vehicle point at
     ``lever_arm`` (body frame, m, from the IMU) in the vehicle frame, which is rotated from
-    the body frame by ``C_bv`` (``v^v = C_bv v^b``)."""
+    the body frame by ``C_bv`` (``v^v = C_bv v^b``); ``origin``: the state's position origin
+    (``None``: absolute; :class:`InsSpace`)."""
 
     C_bv: Float[ArrayLike, "3 3"]
     lever_arm: Float[ArrayLike, "3"]
+    origin: tuple[float, float] | None = eqx.field(**_ORIGIN)
 
     def __call__(self, x, u):
         C_bn = dcm_from_quat(x[STATE.quat])
-        v_b = _matvec(C_bn.T, x[STATE.vel]) + jnp.cross(_omega_eb_b(x, u), self.lever_arm)
+        v_b = _matvec(C_bn.T, x[STATE.vel]) + jnp.cross(_omega_eb_b(x, u, self.origin), self.lever_arm)
         return _matvec(self.C_bv, v_b)[1:]
 
 

@@ -36,6 +36,7 @@ __all__ = [
     "EarthTerms",
     "earth_terms",
     "local_earth",
+    "local_earth_offsets",
 ]
 
 WGS84_A = 6378137.0  # semi-major axis [m]
@@ -216,6 +217,19 @@ def local_earth(lat0: Scalar, h0: Scalar):
     (``tests/test_ins_strapdown.py`` checks 1e-15 at 1 km and 1e-12 at 30 km). The sigma-point
     filters evaluate the INS process this way at their points (:meth:`InsProcess.points`).
     """
+    terms_d = local_earth_offsets(lat0, h0)
+
+    def terms(lat: Float[ArrayLike, "*N"], h: Float[ArrayLike, "*N"]) -> EarthTerms:
+        return terms_d(lat - lat0, h)
+
+    return terms
+
+
+def local_earth_offsets(lat0: Scalar, h0: Scalar):
+    """:func:`local_earth` taking the latitude as its offset ``d = lat - lat0`` from the
+    expansion point: ``(d, h) -> EarthTerms``. For a state that holds latitude as an offset
+    from a fixed origin (:class:`jaxnav.ins.InsSpace` ``origin``), the offset from the points'
+    mean is then a difference of small numbers, exact in float32."""
     s0, c0 = jnp.sin(lat0), jnp.cos(lat0)
     w0 = 1.0 - WGS84_E2 * s0 * s0
     inv_sw0 = 1.0 / jnp.sqrt(w0)
@@ -226,8 +240,7 @@ def local_earth(lat0: Scalar, h0: Scalar):
     inv_c0 = 1.0 / c0
     t0 = s0 * inv_c0
 
-    def terms(lat: Float[ArrayLike, "*N"], h: Float[ArrayLike, "*N"]) -> EarthTerms:
-        d = lat - lat0
+    def terms(d: Float[ArrayLike, "*N"], h: Float[ArrayLike, "*N"]) -> EarthTerms:
         d2 = d * d
         cos_d = 1.0 - d2 * (0.5 - d2 / 24.0)
         sin_d = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0))

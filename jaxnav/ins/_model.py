@@ -1,12 +1,16 @@
 """The paper's 22-state RTK/MIMU model (Sec. 2, Eqs. 4-9) as a process and an observation.
 
 State ``x (22,) = [lat, lon, h, v_N, v_E, v_D, q0..q3, b_g (3), b_a (3), s_g (3), s_a (3)]``
-(rad, rad, m, m/s, unit quaternion q_b^n, rad/s, m/s^2, -, -). Noise ``w (18,) = [w_v, w_phi,
+(rad, rad, m, m/s, unit quaternion q_b^n, rad/s, m/s^2, -, -); with a position ``origin``
+(``ins_model(..., origin=(lat0, lon0))``) the first two are ``lat - lat0, lon - lon0``
+(docs/design.md, "Position origin (float32)"). Noise ``w (18,) = [w_v, w_phi,
 w_gb, w_ab, w_gs, w_as]`` with ``Q = diag(ImuErrorSpec.noise_std()**2)``: it enters through the
 raw IMU increments (non-additive, Eq. 1-2) and drives the Gauss-Markov states (Eq. 3).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import equinox as eqx
 import jax
@@ -14,11 +18,12 @@ import jax.numpy as jnp
 from jaxtyping import Array, ArrayLike, Float
 
 from .._model import Model, Observation
-from ._earth import earth_terms, local_earth, radii
+from ._aids import GnssVelocityObservation, NhcObservation, ZaruObservation
+from ._earth import earth_terms, local_earth, local_earth_offsets, radii
 from ._imu import ImuErrorSpec, gm_phi
 from ._layout import NOISE, NOISE_DIM, STATE, STATE_DIM, TANGENT_DIM
 from ._rotation import _matvec, dcm_from_quat, rows
-from ._space import InsSpace
+from ._space import InsSpace, _lat, position_origin
 from ._strapdown import RowsOf, strapdown_rows
 
 __all__ = [
@@ -73,12 +78,20 @@ class InsProcess(eqx.Module):
 
     Attributes:
         corr_time: correlation times ``(4,)`` of ``(b_g, b_a, s_g, s_a)`` [s] (differentiable).
+        origin: ``None`` (absolute position) or ``(lat0, lon0)`` [rad]: the state's latitude and
+            longitude are offsets from it (:class:`InsSpace`). The mechanization reads the
+            latitude only through the Earth terms and never reads the longitude, so the step is
+            the same with the Earth terms taken at ``lat0 + (lat - lat0)``. Static.
     """
 
     corr_time: Float[ArrayLike, "4"]
+    origin: tuple[float, float] | None = eqx.field(static=True, default=None, converter=position_origin)
 
     def __call__(self, x: Float[ArrayLike, "22"], w: Float[ArrayLike, "18"], u: ImuSample):
-        return self._step(x, w, u, earth_terms)
+        if self.origin is None:
+            return self._step(x, w, u, earth_terms)
+        lat0 = self.origin[0]
+        return self._step(x, w, u, lambda dlat, h: earth_terms(lat0 + dlat, h))
 
     def points(self, X: Float[ArrayLike, "N 22"], W: Float[ArrayLike, "N 18"], u: ImuSample):
         """``f`` at a batch of nearby points (the sigma points): the Earth terms come from one
@@ -93,8 +106,12 @@ class InsProcess(eqx.Module):
         """:meth:`points` with the points as columns (``X (22, N)``, ``W (18, N)`` -> ``(22, N)``;
         ``jaxnav.Model.propagate_columns``): the layout the step computes in, no transposes."""
         ref = jax.lax.stop_gradient(jnp.mean(X[:3], axis=1))
-        earth = local_earth(ref[0], ref[2])
-        return self._step(X, W, u, earth)
+        if self.origin is None:
+            return self._step(X, W, u, local_earth(ref[0], ref[2]))
+        # Offsets: expand about the mean's absolute latitude, and give the expansion each point's
+        # offset from the mean as a difference of offsets (exact in float32).
+        terms = local_earth_offsets(self.origin[0] + ref[0], ref[2])
+        return self._step(X, W, u, lambda dlat, h: terms(dlat - ref[0], h))
 
     def _step(self, x, w, u: ImuSample, earth):
         """Eq. (5) for a state ``x (22, *N)`` and noise ``w (18, *N)`` (components on the first
@@ -142,28 +159,36 @@ class RtkObservation(eqx.Module):
 
     Fixes given as geodetic coordinates are mapped through the same chart (``chart``), so the
     observation is exact; metres keep R well scaled.
+
+    ``origin`` (static; ``None``: absolute): the state's position and ``ref`` are offsets
+    ``[lat - lat0, lon - lon0, h]`` from ``(lat0, lon0)`` [rad] (:class:`InsSpace`), and
+    ``chart``/``antenna`` take and give positions in that form; the radii are taken at the
+    absolute latitudes. :func:`ins_observation` converts an absolute ``ref`` for it.
     """
 
     lever_arm: Float[ArrayLike, "3"]
     ref: Float[ArrayLike, "3"]
     time_offset: Float[ArrayLike, ""] | None = None
+    origin: tuple[float, float] | None = eqx.field(static=True, default=None, converter=position_origin)
 
     def chart(self, pos: Float[ArrayLike, "3"]) -> Float[ArrayLike, "3"]:
-        rm, rn = radii(self.ref[0])
+        lat = _lat(self.ref[0], self.origin)
+        rm, rn = radii(lat)
         return jnp.stack(
             [
                 (pos[0] - self.ref[0]) * (rm + self.ref[2]),
-                (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(self.ref[0]),
+                (pos[1] - self.ref[1]) * (rn + self.ref[2]) * jnp.cos(lat),
                 -(pos[2] - self.ref[2]),
             ]
         )
 
     def antenna(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
-        """Geodetic antenna position (Eq. 7)."""
+        """Geodetic antenna position (Eq. 7), in the state's form (offsets with an ``origin``)."""
         pos = x[STATE.pos]
         l_n = _matvec(dcm_from_quat(x[STATE.quat]), self.lever_arm)
-        rm, rn = radii(pos[0])
-        return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -l_n[2]])
+        lat = _lat(pos[0], self.origin)
+        rm, rn = radii(lat)
+        return pos + jnp.stack([l_n[0] / (rm + pos[2]), l_n[1] / ((rn + pos[2]) * jnp.cos(lat)), -l_n[2]])
 
     def __call__(self, x: Float[ArrayLike, " n"]) -> Float[ArrayLike, "3"]:
         y = self.chart(self.antenna(x))
@@ -205,18 +230,25 @@ def ins_observation(
     gate: float | None = None,
     gate_reset: int | None = None,
     time_offset: ArrayLike | None = None,
+    origin: ArrayLike | tuple | None = None,
 ) -> Observation:
     """The RTK position fix (Eqs. 7-8) as an :class:`jaxnav.Observation` named ``"position"``:
     :class:`RtkObservation` with the lever arm [m] in the chart of ``ref``; ``R`` a covariance
     ``(3, 3)`` or standard deviations ``(3,)`` [m]; ``gate``/``gate_reset`` as for
     :class:`jaxnav.Observation`; ``time_offset`` [s] a further offset of the IMU times
-    (:class:`RtkObservation`; ``None``: none)."""
+    (:class:`RtkObservation`; ``None``: none). ``ref`` is absolute ``[lat, lon, h]``; with an
+    ``origin`` (:class:`InsSpace`) it is stored as its offsets from it, subtracted here in the
+    precision ``ref`` is given in (build the model in float64, then cast it)."""
     R = jnp.asarray(R, dtype=float)
     R = jnp.diag(R**2) if R.ndim == 1 else R
     tau = None if time_offset is None else jnp.asarray(time_offset, dtype=float)
+    origin = position_origin(origin)
+    ref = jnp.asarray(ref, dtype=float)
+    if origin is not None:
+        ref = ref - jnp.asarray([origin[0], origin[1], 0.0], dtype=ref.dtype)
     return Observation(
         RtkObservation(
-            lever_arm=jnp.asarray(lever_arm, dtype=float), ref=jnp.asarray(ref, dtype=float), time_offset=tau
+            lever_arm=jnp.asarray(lever_arm, dtype=float), ref=ref, time_offset=tau, origin=origin
         ),
         R,
         name="position",
@@ -234,6 +266,7 @@ def ins_model(
     gate: float | None = None,
     gate_reset: int | None = None,
     time_offset: ArrayLike | None = None,
+    origin: ArrayLike | tuple | None = None,
 ) -> Model:
     """The paper's 22-state model as a :class:`jaxnav.Model` on :class:`InsSpace`: process
     :class:`InsProcess` with ``Q = diag(spec.noise_std()^2)`` (Eq. 5, non-additive noise) and
@@ -241,17 +274,48 @@ def ins_model(
     then ``observations`` (further :class:`jaxnav.Observation` s, applied after it). Declares
     :data:`INS_NOISE_SCOPE`: the Gauss-Markov drivers move only the sensor-error states. With a
     ``gate`` the position observation is gated (it is then ``model.observations[0]``; without,
-    it is also ``model.h``/``model.R``). ``time_offset`` [s]: see :class:`RtkObservation`."""
-    pos = ins_observation(lever_arm, ref, R, gate, gate_reset, time_offset)
+    it is also ``model.h``/``model.R``). ``time_offset`` [s]: see :class:`RtkObservation`.
+
+    ``origin`` (``None``: absolute positions, the default): ``(lat0, lon0)`` [rad] or a position
+    whose height is not used; the state's position is then ``[lat - lat0, lon - lon0, h]`` in
+    the process, the space, the RTK observation (``ref`` stays absolute here) and the aids of
+    ``observations`` that read the latitude (:class:`GnssVelocityObservation`,
+    :class:`ZaruObservation`, :class:`NhcObservation`, given the origin here). What lets float32
+    hold the position to the fixes' centimetres; ``x0`` and the estimates convert with
+    :func:`to_origin` / :func:`from_origin` (docs/design.md, "Position origin (float32)"). An
+    observation of your own that reads the absolute latitude must add ``origin[0]`` itself."""
+    origin = position_origin(origin)
+    pos = ins_observation(lever_arm, ref, R, gate, gate_reset, time_offset, origin)
+    if origin is not None:
+        observations = tuple(_with_origin(o, origin) for o in observations)
     process = dict(
-        f=InsProcess(corr_time=jnp.asarray(spec.corr_time)),
+        f=InsProcess(corr_time=jnp.asarray(spec.corr_time), origin=origin),
         Q=jnp.diag(spec.noise_std() ** 2),
-        space=InsSpace(),
+        space=InsSpace(origin=origin),
         noise_scope=INS_NOISE_SCOPE,
     )
     if gate is None:
         return Model(h=pos.h, R=pos.R, observations=observations, **process)
     return Model(observations=(pos, *observations), **process)
+
+
+_ORIGIN_AIDS = (GnssVelocityObservation, ZaruObservation, NhcObservation)
+
+
+def _with_origin(obs: Observation, origin: tuple[float, float]) -> Observation:
+    """``obs`` with ``origin`` given to its ``h`` where ``h`` is an aid that reads the latitude
+    (``_ORIGIN_AIDS``); an aid that already has another origin is an error."""
+    h = obs.h
+    if not isinstance(h, _ORIGIN_AIDS):
+        return obs
+    if h.origin is None:
+        return eqx.tree_at(lambda o: o.h, obs, dataclasses.replace(h, origin=origin))
+    if h.origin != origin:
+        raise ValueError(
+            f"ins_model(origin={origin}): observation {obs.name!r} ({type(h).__name__}) was built "
+            f"with another position origin {h.origin}; give it origin=None or the same origin."
+        )
+    return obs
 
 
 def initial_cov(pos_std, vel_std, att_std, bg_std, ba_std, sg_std, sa_std) -> Array:

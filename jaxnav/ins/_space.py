@@ -35,6 +35,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._fastmath import atan2
 from .._linalg import mv
@@ -59,7 +60,63 @@ from ._rotation import (
     rows,
 )
 
-__all__ = ["InsSpace", "quaternion_mean"]
+__all__ = ["InsSpace", "quaternion_mean", "position_origin", "to_origin", "from_origin"]
+
+
+def position_origin(origin) -> tuple[float, float] | None:
+    """The position origin of an INS model as ``(lat0, lon0)`` Python floats [rad], or ``None``
+    (absolute positions). Accepts ``None``, ``(lat0, lon0)`` or a position ``(lat0, lon0, h)``
+    (its height is not used: the state's height stays absolute). A concrete value on the host
+    (float64): it is a static field of the model, fixed when the model is built, not traced
+    and not differentiated (docs/design.md, "Position origin (float32)")."""
+    if origin is None:
+        return None
+    if isinstance(origin, tuple) and len(origin) == 2 and all(type(v) is float for v in origin):
+        return origin  # already normalised (the converter runs again on every copy)
+    try:
+        o = np.asarray(origin, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError, jax.errors.ConcretizationTypeError) as e:
+        raise ValueError(
+            "INS position origin must be concrete numbers (lat0, lon0[, h]) in radians, known when "
+            f"the model is built (not a traced value); got {origin!r}."
+        ) from e
+    if o.shape not in ((2,), (3,)) or not np.all(np.isfinite(o)):
+        raise ValueError(
+            f"INS position origin must be (lat0, lon0) or (lat0, lon0, h), finite, latitude and "
+            f"longitude in radians; got {origin!r}."
+        )
+    if abs(o[0]) >= 0.5 * np.pi:
+        raise ValueError(f"INS position origin: latitude {o[0]!r} rad is not inside (-pi/2, pi/2).")
+    return (float(o[0]), float(o[1]))
+
+
+def to_origin(x, origin) -> np.ndarray:
+    """States or positions with absolute ``[lat, lon, ...]`` leading their last axis (a 22-state
+    ``(..., 22)``, a position ``(..., 3)``) in the offset form of ``origin``
+    (:func:`position_origin`): ``lat - lat0``, ``lon - lon0``, the rest unchanged. NumPy,
+    float64, on the host (the subtraction of two large numbers must not run in float32)."""
+    x = np.array(x, dtype=np.float64)
+    o = position_origin(origin)
+    if o is not None:
+        x[..., 0] -= o[0]
+        x[..., 1] -= o[1]
+    return x
+
+
+def from_origin(x, origin) -> np.ndarray:
+    """The inverse of :func:`to_origin`: offset-form states or positions back to absolute
+    latitude and longitude (NumPy, float64; e.g. a float32 filter's estimates, for scoring)."""
+    x = np.array(x, dtype=np.float64)
+    o = position_origin(origin)
+    if o is not None:
+        x[..., 0] += o[0]
+        x[..., 1] += o[1]
+    return x
+
+
+def _lat(lat, origin):
+    """The absolute latitude of a state's latitude entry ``lat`` (an offset with an origin)."""
+    return lat if origin is None else origin[0] + lat
 
 
 def _wsum(w, X):
@@ -88,11 +145,17 @@ class InsSpace(AbstractStateSpace):
         position_mean: ``"chart"`` (default) or ``"ecef"`` (the paper's Eq. 29).
         quat_mean: ``"newton"`` (default) or ``"iterative"`` (the paper's steps 1-7).
         quat_iterations: iterations of the ``"iterative"`` quaternion mean.
+        origin: ``None`` (default): the state's position is absolute ``[lat, lon, h]``; or
+            ``(lat0, lon0)`` [rad] (:func:`position_origin`): it is ``[lat - lat0, lon - lon0,
+            h]``, offsets from a fixed origin, which float32 holds to micrometres where it holds
+            absolute radians only to decimetres (docs/design.md, "Position origin (float32)").
+            Static: a model per origin, not differentiated.
     """
 
     position_mean: str = eqx.field(static=True, default="chart")
     quat_mean: str = eqx.field(static=True, default="newton")
     quat_iterations: int = eqx.field(static=True, default=3)
+    origin: tuple[float, float] | None = eqx.field(static=True, default=None, converter=position_origin)
 
     def __check_init__(self):
         if self.position_mean not in ("chart", "ecef"):
@@ -112,8 +175,9 @@ class InsSpace(AbstractStateSpace):
     def retract(self, x, dx):
         S, D = STATE, TANGENT
         pos = x[S.pos]
-        rm, rn = radii(pos[0])
-        new_pos = pos + jnp.stack([dx[0] / (rm + pos[2]), dx[1] / ((rn + pos[2]) * jnp.cos(pos[0])), -dx[2]])
+        lat = _lat(pos[0], self.origin)
+        rm, rn = radii(lat)
+        new_pos = pos + jnp.stack([dx[0] / (rm + pos[2]), dx[1] / ((rn + pos[2]) * jnp.cos(lat)), -dx[2]])
         q = quat_normalize(quat_mul(rotvec_to_quat(dx[D.att]), x[S.quat]))
         return jnp.concatenate([new_pos, x[S.vel] + dx[D.vel], q, x[S.sensor] + dx[D.sensor]])
 
@@ -122,7 +186,7 @@ class InsSpace(AbstractStateSpace):
         phi = quat_to_rotvec(quat_mul(y[S.quat], quat_conj(x[S.quat])))
         return jnp.concatenate(
             [
-                _position_offsets(y[None, S.pos], x[S.pos])[0],
+                _position_offsets(y[None, S.pos], x[S.pos], self.origin)[0],
                 y[S.vel] - x[S.vel],
                 phi,
                 y[S.sensor] - x[S.sensor],
@@ -137,9 +201,10 @@ class InsSpace(AbstractStateSpace):
         # component over the points; jaxnav.ins._rotation): the same arithmetic as retract.
         S, D = STATE, TANGENT
         pos = x[S.pos]
-        rm, rn = radii(pos[0])
+        lat = _lat(pos[0], self.origin)
+        rm, rn = radii(lat)
         new_pos = jnp.stack(
-            [pos[0] + d[0] / (rm + pos[2]), pos[1] + d[1] / ((rn + pos[2]) * jnp.cos(pos[0])), pos[2] - d[2]]
+            [pos[0] + d[0] / (rm + pos[2]), pos[1] + d[1] / ((rn + pos[2]) * jnp.cos(lat)), pos[2] - d[2]]
         )
         xq = rows(x[S.quat])
         qa = stage(_rrotvec_to_quat, rows(d[D.att]))
@@ -153,7 +218,7 @@ class InsSpace(AbstractStateSpace):
 
     def difference_columns(self, y, x):
         # difference for every column of y (22, N), on rows (as retract_columns).
-        return _differences_with(y, x, _attitude_differences(y[STATE.quat], x[STATE.quat]))
+        return _differences_with(y, x, _attitude_differences(y[STATE.quat], x[STATE.quat]), self.origin)
 
     def mean(self, X, w):
         return self.mean_columns(X.T, w)
@@ -197,7 +262,7 @@ class InsSpace(AbstractStateSpace):
             X[S.quat],
             m[S.quat],
         )
-        return m, _differences_with(X, m, att)
+        return m, _differences_with(X, m, att, self.origin)
 
     def _mean_columns(self, X, w):
         """``(mean, parts)``: the mean of the columns ``X (22, N)`` and, for the Newton
@@ -212,7 +277,12 @@ class InsSpace(AbstractStateSpace):
         Xa = jnp.concatenate([X[:1], _wrap_pi(X[1:2] - lon0), X[2:6], X[S.quat] * sign[None, :], X[S.sensor]])
         s = mv(Xa, w)
         if self.position_mean == "ecef":  # Eq. (29)
-            pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(X[S.pos].T)))
+            P = X[S.pos].T
+            if self.origin is not None:  # absolute coordinates for the ECEF conversion
+                shift = jnp.asarray([self.origin[0], self.origin[1], 0.0], dtype=P.dtype)
+                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P + shift))) - shift
+            else:
+                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P)))
         else:
             pos = jnp.stack([s[0], _wrap_pi(s[1] + lon0), s[2]])
         parts = None
@@ -233,12 +303,13 @@ _DEVIATIONS_FROM_MEAN_LOGS = True
 _MEAN_LOG_STEP = 1e-7
 
 
-def _differences_with(y, x, att):
-    """``difference_columns(y, x)`` with its attitude rows ``att (3, N)`` given."""
+def _differences_with(y, x, att, origin=None):
+    """``difference_columns(y, x)`` with its attitude rows ``att (3, N)`` given (``origin``:
+    :class:`InsSpace`'s)."""
     S = STATE
     return jnp.concatenate(
         [
-            _position_offsets_columns(y[S.pos], x[S.pos]),
+            _position_offsets_columns(y[S.pos], x[S.pos], origin),
             y[S.vel] - x[S.vel][:, None],
             att,
             y[S.sensor] - x[S.sensor][:, None],
@@ -267,19 +338,22 @@ def _wrap_pi(a):
     return a - (2.0 * jnp.pi) * jnp.round(a / (2.0 * jnp.pi))
 
 
-def _position_offsets(P, ref):
+def _position_offsets(P, ref, origin=None):
     """NED offsets ``(N, 3)`` [m] of the geodetic positions ``P (N, 3)`` from ``ref`` in the
-    chart at ``ref`` (radii at ``ref``; longitude differences wrapped)."""
-    return _position_offsets_columns(P.T, ref).T
+    chart at ``ref`` (radii at ``ref``; longitude differences wrapped); with an ``origin``
+    (:class:`InsSpace`), ``P`` and ``ref`` are offsets from it and the radii are taken at
+    ``ref``'s absolute latitude."""
+    return _position_offsets_columns(P.T, ref, origin).T
 
 
-def _position_offsets_columns(P, ref):
+def _position_offsets_columns(P, ref, origin=None):
     """:func:`_position_offsets` of the positions as columns, ``P (3, N)`` -> ``(3, N)``."""
-    rm, rn = radii(ref[0])
+    lat = _lat(ref[0], origin)
+    rm, rn = radii(lat)
     return jnp.stack(
         [
             (P[0] - ref[0]) * (rm + ref[2]),
-            _wrap_pi(P[1] - ref[1]) * ((rn + ref[2]) * jnp.cos(ref[0])),
+            _wrap_pi(P[1] - ref[1]) * ((rn + ref[2]) * jnp.cos(lat)),
             -(P[2] - ref[2]),
         ]
     )

@@ -210,9 +210,13 @@ class PointArrays(eqx.Module):
     rtk_std: Array
 
 
-def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int) -> PointArrays:
+def point_arrays(
+    setup: StudySetup, params: dict, truth: ins.TruthData, k0: int, origin=None
+) -> PointArrays:
     """The sensor, filter model, ``x0`` and ``P0`` of ``setup``'s structure at the parameter
-    values ``params`` (:data:`SWEEP_KEYS`; numbers or traced scalars)."""
+    values ``params`` (:data:`SWEEP_KEYS`; numbers or traced scalars). ``origin``: the model's
+    position origin (``jaxnav.ins.ins_model``; ``None``: absolute), ``x0`` then in its offset
+    form."""
     base = ins.imu_preset(setup.preset)
     spec = scaled_spec(base, params["imu_noise_scale"], params["imu_bias_scale"])
     spread = spec.total_std()  # (b_g, b_a, s_g, s_a) x 3
@@ -221,7 +225,7 @@ def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int)
         q_spec = eqx.tree_at(lambda s: (s.gb_std, s.ab_std, s.gs_std, s.as_std), spec, tuple(spread))
     lever = jnp.stack([jnp.asarray(params[k], dtype=float) for k in ("lever_x", "lever_y", "lever_z")])
     rtk_std = jnp.asarray(setup.rtk_std, dtype=float) * params["rtk_scale"]
-    model = ins_model(q_spec, lever, truth.pos[k0], R=rtk_std)
+    model = ins_model(q_spec, lever, truth.pos[k0], R=rtk_std, origin=origin)
     err_att = (
         jnp.stack(
             [
@@ -232,7 +236,10 @@ def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int)
         * DEG
     )
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
-    x0 = jnp.concatenate([truth.pos[k0], truth.vel[k0], q0, jnp.zeros(12)])
+    pos0 = truth.pos[k0]
+    if model.space.origin is not None:
+        pos0 = jnp.asarray(pos0, dtype=float) - jnp.asarray([*model.space.origin, 0.0])
+    x0 = jnp.concatenate([pos0, truth.vel[k0], q0, jnp.zeros(12)])
     P0 = ins.initial_cov(params["pos_std"], params["vel_std"], params["att_std_deg"] * DEG, *spread)
     return PointArrays(spec=spec, model=model, x0=x0, P0=P0, lever_arm=lever, rtk_std=rtk_std)
 
