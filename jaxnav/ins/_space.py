@@ -71,14 +71,16 @@ def position_origin(origin) -> tuple[float, float] | None:
     and not differentiated (docs/design.md, "Position origin (float32)")."""
     if origin is None:
         return None
-    if isinstance(origin, tuple) and len(origin) == 2 and all(type(v) is float for v in origin):
-        return origin  # already normalised (the converter runs again on every copy)
     try:
         o = np.asarray(origin, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError, jax.errors.ConcretizationTypeError) as e:
+    except (jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError) as e:
         raise ValueError(
-            "INS position origin must be concrete numbers (lat0, lon0[, h]) in radians, known when "
-            f"the model is built (not a traced value); got {origin!r}."
+            "INS position origin must be known when the model is built (concrete numbers on the "
+            f"host), not a traced value; got {origin!r}."
+        ) from e
+    except (TypeError, ValueError) as e:
+        raise ValueError(
+            f"INS position origin must be numbers (lat0, lon0[, h]) in radians; got {origin!r}."
         ) from e
     if o.shape not in ((2,), (3,)) or not np.all(np.isfinite(o)):
         raise ValueError(
@@ -280,7 +282,7 @@ class InsSpace(AbstractStateSpace):
             P = X[S.pos].T
             if self.origin is not None:  # absolute coordinates for the ECEF conversion
                 shift = jnp.asarray([self.origin[0], self.origin[1], 0.0], dtype=P.dtype)
-                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P + shift))) - shift
+                pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P + shift[None, :]))) - shift
             else:
                 pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P)))
         else:
