@@ -245,10 +245,14 @@ def test_float32_with_origin_holds_the_position_where_absolute_float32_does_not(
     m32o, h32o = _run(circle, True, jnp.float32)
     m32a, _ = _run(circle, False, jnp.float32)
     err_origin = _horizontal_m(m32o, ref)
-    err_abs = _horizontal_m(np.nan_to_num(m32a), ref)
     assert not h32o.any()
-    assert err_origin.max() < 0.02, err_origin.max()
-    assert err_abs.max() > 0.1, err_abs.max()
+    assert err_origin.max() < 2e-3, err_origin.max()  # float32's own round-off: a fraction of a mm
+    # Absolute float32: decimetres off from the first seconds (then it fails altogether,
+    # non-finite from about 7 s): compared where it is still finite.
+    finite = np.all(np.isfinite(m32a), axis=1)
+    assert finite[:100].all()
+    err_abs = _horizontal_m(m32a[finite], ref[finite])
+    assert err_abs[:100].max() > 0.1, err_abs[:100].max()
 
 
 @pytest.mark.slow
