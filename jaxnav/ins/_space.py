@@ -28,6 +28,9 @@ State ``x (22,)`` and tangent ``dx (21,)`` as in :mod:`jaxnav.ins._layout`:
   Other components: weighted sums. Covariances are formed from ``difference(x_i, mean)`` in the
   tangent space: this is how docs/design.md resolves the paper's Eq. (30) "quaternion
   covariance".
+* ``origin`` (``InsSpace(origin=(lat0, lon0))``): the state's latitude and longitude are
+  offsets from a fixed origin, which float32 holds finely; the radii and ``cos lat`` are taken
+  at ``lat0 +`` the offset (docs/design.md, "Position origin (float32)").
 """
 
 from __future__ import annotations
