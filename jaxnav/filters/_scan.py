@@ -281,6 +281,12 @@ class ScanResult(eqx.Module):
     gate_count: Array
 
 
+# Whether filter_scan rematerialises each step in the reverse pass (jax.checkpoint around the
+# step; read when a function is traced; benchmarks/probes/bench_grad_remat.py switches it off
+# for its A/B).
+_REMAT_STEPS = True
+
+
 def _grouped(fn, carry, xs, T: int, g: int, wrap=lambda f: f):
     """Apply ``fn(carry, group)`` over consecutive groups of ``g`` items of ``xs`` (leading axis
     ``T``) with ``lax.scan``; a final shorter group is applied on its own. Returns the carry and
@@ -366,6 +372,14 @@ def filter_scan(
             (out.mean, P_next, ll + out.log_likelihood, health | out.health, out.gate_count, acc),
             (out, a),
         )
+
+    if _REMAT_STEPS:
+        # Reverse mode recomputes each step from its carry instead of storing the step's
+        # residuals (Griewank & Walther 2008, ch. 12, with one step per checkpoint): on CPU the
+        # per-step writes and reads of dozens of small residual arrays cost more than a second
+        # evaluation of a small model's step (docs/results/gradients.md). Without
+        # differentiation nothing changes (the forward program is the same).
+        step = jax.checkpoint(step, prevent_cse=False)
 
     g0 = jnp.zeros(J, jnp.int32) if gate_count0 is None else jnp.asarray(gate_count0, jnp.int32)
     carry0 = (m0, filt.carry_from_cov(P0), jnp.zeros((), m0.dtype), jnp.zeros((), jnp.int32), g0, acc0)
