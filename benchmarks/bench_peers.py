@@ -47,7 +47,9 @@ How to run
     python benchmarks/bench_peers.py --quick             # smoke test (T = 100, 2 rounds)
     python benchmarks/bench_peers.py --problems linear --T 1000 --merge
     python benchmarks/bench_peers.py --markdown docs/results/peers.md   # table from the JSON
-    JSON: benchmarks/results/bench_peers.json (``--merge`` keeps the rows not measured again).
+    python benchmarks/bench_peers.py --what grad value_and_grad --merge   # only the gradient rows
+    JSON: benchmarks/results/bench_peers.json (``--merge`` keeps the rows not measured again: a
+    row is a problem, filter, T, mode, quantity and library).
 """
 
 from __future__ import annotations
@@ -662,6 +664,28 @@ def markdown(data: dict) -> str:
             batch = max(r.get("batch", 1) for r in sel if _key4(r) == k)
             mode = k[3] if k[3] == "single" else f"vmap {batch}"
             lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {mode} | " + " | ".join(cells) + " |")
+    for what, title in (
+        ("grad", "Compile time of the `jax.grad` programs (s, `lower().compile()`)"),
+        ("value_and_grad", "Compile time of the `jax.value_and_grad` programs (s, `lower().compile()`)"),
+    ):
+        sel = [r for r in rows if r["what"] == what and r.get("compile_s") is not None]
+        if not sel:
+            continue
+        present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
+        lines += ["", f"## {title}", "", "| problem | filter | T | mode | " + " | ".join(present) + " |"]
+        lines.append("|---" * (4 + len(present)) + "|")
+        keys = []
+        for r in sel:
+            if _key4(r) not in keys:
+                keys.append(_key4(r))
+        for k in keys:
+            cells = []
+            for lib in present:
+                r = next((r for r in sel if _key4(r) == k and r["library"] == lib), None)
+                cells.append("" if r is None else f"{r['compile_s']:.2f}")
+            batch = max(r.get("batch", 1) for r in sel if _key4(r) == k)
+            mode = k[3] if k[3] == "single" else f"vmap {batch}"
+            lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {mode} | " + " | ".join(cells) + " |")
     sel = [c for c in checks if c.get("compile_s") is not None]
     if sel:
         present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
@@ -704,7 +728,11 @@ def main():
     ap.add_argument("--filterpy-T", type=int, default=1000)
     ap.add_argument("--no-learn", dest="learn", action="store_false", help="no jaxnav-learn rows")
     ap.add_argument("--quick", action="store_true", help="T = 100, batch 8, 2 rounds")
-    ap.add_argument("--merge", action="store_true", help="keep the JSON's rows not measured again")
+    ap.add_argument(
+        "--merge",
+        action="store_true",
+        help="keep the JSON's rows (problem, filter, T, mode, what, library) not measured again",
+    )
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--markdown", type=Path, default=None, help="write the table of --out and exit")
     args = ap.parse_args()
@@ -720,11 +748,16 @@ def main():
     rows, checks = [], []
     t0 = time.perf_counter()
     bench(args, have, rows, checks)
-    new_keys = {_key4(r)[:3] for r in rows} | {(c["problem"], c["filter"], c["T"]) for c in checks}
+    # a row is (problem, filter, T, mode, what, library): --merge replaces only what was measured
+    row_key = lambda r: (*_key4(r), r["what"], r["library"])  # noqa: E731
+    new_rows = {row_key(r) for r in rows}
+    new_checks = {(c["problem"], c["filter"], c["T"], c["library"]) for c in checks}
     if args.merge and args.out.exists():
         old = json.loads(args.out.read_text())
-        rows = [r for r in old["results"] if (r["problem"], r["filter"], r["T"]) not in new_keys] + rows
-        checks = [c for c in old["checks"] if (c["problem"], c["filter"], c["T"]) not in new_keys] + checks
+        rows = [r for r in old["results"] if row_key(r) not in new_rows] + rows
+        checks = [
+            c for c in old["checks"] if (c["problem"], c["filter"], c["T"], c["library"]) not in new_checks
+        ] + checks
     out = dict(
         benchmark="bench_peers",
         date=datetime.datetime.now().isoformat(timespec="seconds"),
