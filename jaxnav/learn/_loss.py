@@ -11,12 +11,13 @@ Gaussian-filter approximations; Harvey 1990, Sec. 3.4)::
 over the steps with a measurement, ``nu_k`` and ``S_k`` from the filter's update. It is a
 pure function of the parameters, differentiable end to end (jaxnav's filters are).
 
-Memory: reverse-mode differentiation of a ``lax.scan`` keeps every step's residuals (for the
-ACKF of the 22-state INS, tens of kB per step; 20,000 steps of a 400 s 50 Hz run: gigabytes).
-The scan here runs over chunks of ``chunk_size`` steps, each chunk under ``jax.checkpoint``:
-the backward pass stores the ``(m, P)`` at each chunk boundary and recomputes one chunk at a
-time, so memory grows like ``T / c + c`` steps instead of ``T`` for about one more forward pass
-of compute (Griewank & Walther 2008, ch. 12).
+Memory: reverse-mode differentiation of a ``lax.scan`` keeps something per step: its residuals
+(for the ACKF of the 22-state INS, tens of kB per step; 20,000 steps of a 400 s 50 Hz run:
+gigabytes), or, as :func:`jaxnav.filters.filter_scan` rematerialises each step, the step's
+carry ``(m, P)`` and inputs. The scan here runs over chunks of ``chunk_size`` steps, each chunk
+under ``jax.checkpoint``: the backward pass stores the ``(m, P)`` at each chunk boundary and
+recomputes one chunk at a time, so memory grows like ``T / c + c`` steps instead of ``T`` for
+about one more forward pass of compute (Griewank & Walther 2008, ch. 12).
 """
 
 from __future__ import annotations
@@ -275,7 +276,8 @@ def negative_log_likelihood(
         data: a :class:`Sequence` or a tuple of them (the losses add up; sequences may differ in
             length).
         chunk_size: steps per checkpointed chunk (static); gradient memory grows like
-            ``T / chunk_size + chunk_size`` steps. ``None``: one plain scan (stores every step).
+            ``T / chunk_size + chunk_size`` steps. ``None``: one plain scan (keeps every step's
+            carry and inputs).
 
     Returns:
         The scalar loss; NaN where the filter became unhealthy on any sequence (a lost
