@@ -112,6 +112,7 @@ nav:
       - Paper reproductions: results/reproductions.md
       - When does the augmented filter pay?: results/augmented.md
       - jaxnav against its peers: results/peers.md
+      - Gradients: results/gradients.md
   - Notebooks:
       - Cubature moments: notebooks/01_cubature_moments.ipynb
       - Paper reproduction: notebooks/02_paper_reproduction.ipynb
