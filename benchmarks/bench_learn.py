@@ -27,7 +27,8 @@ How to run
     .venv/bin/python benchmarks/bench_learn.py            # everything (~30 min on 2 busy CPUs)
     .venv/bin/python benchmarks/bench_learn.py --quick    # 60 s run, smoke test
     .venv/bin/python benchmarks/bench_learn.py --only gradient|identifiability|adam|tune
-JSON goes to benchmarks/results/bench_learn.json (merged per section).
+JSON goes to benchmarks/results/bench_learn.json (merged per section; ``measured`` gives each
+section's machine and date).
 """
 
 from __future__ import annotations
@@ -344,6 +345,12 @@ def main():
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     results["machine"] = machine()
     results["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    # Sections are merged into the file one run at a time: each keeps the machine and date of
+    # the run that measured it (the top-level pair is the latest run's).
+    measured = results.setdefault("measured", {})
+    for name in ("gradient", "identifiability", "adam", "tune"):
+        if args.only in (None, name) and not (name == "tune" and args.quick):
+            measured[name] = {"machine": results["machine"], "date": results["date"]}
     if args.only in (None, "gradient"):
         results["gradient"] = gradient(
             duration, 2 if args.quick else args.repeats, filters=tuple(args.filters.split(","))

@@ -24,7 +24,9 @@ ROUND = 1e-15
 def _states(key, n=8):
     """Absolute states ``(n, 22)`` within ~1 km of :data:`ORIGIN`."""
     k = jr.split(key, 5)
-    pos = jnp.array([[ORIGIN[0], ORIGIN[1], 100.0]]) + jnp.array([[1e-4, 1e-4, 10.0]]) * jr.normal(k[0], (n, 3))
+    pos = jnp.array([[ORIGIN[0], ORIGIN[1], 100.0]]) + jnp.array([[1e-4, 1e-4, 10.0]]) * jr.normal(
+        k[0], (n, 3)
+    )
     q = jax.vmap(ins.quat_from_euler)(jr.uniform(k[1], (n, 3), minval=-1.0, maxval=1.0))
     return jnp.concatenate([pos, 5.0 * jr.normal(k[2], (n, 3)), q, 1e-3 * jr.normal(k[3], (n, 12))], axis=1)
 
@@ -96,9 +98,10 @@ def test_space_with_origin_is_the_absolute_space():
     """retract, difference and both position means on offsets equal the absolute ones."""
     X = _states(jr.key(8))
     Xo = jnp.asarray(ins.to_origin(X, ORIGIN))
-    dX = jr.normal(jr.key(9), (X.shape[0], 21)) * jnp.concatenate(
-        [jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.3), jnp.full(12, 1e-3)]
-    )[None]
+    dX = (
+        jr.normal(jr.key(9), (X.shape[0], 21))
+        * jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.3), jnp.full(12, 1e-3)])[None]
+    )
     w = jnp.full(X.shape[0], 1.0 / X.shape[0])
     for mean in ("chart", "ecef"):
         s_abs, s_org = ins.InsSpace(position_mean=mean), ins.InsSpace(position_mean=mean, origin=ORIGIN)
@@ -106,7 +109,9 @@ def test_space_with_origin_is_the_absolute_space():
         r_org = jax.vmap(s_org.retract)(Xo, dX)
         np.testing.assert_allclose(ins.from_origin(r_org, ORIGIN), r_abs, rtol=1e-14, atol=ROUND)
         np.testing.assert_allclose(
-            ins.from_origin(s_org.retract_points(Xo[0], dX), ORIGIN), s_abs.retract_points(X[0], dX), atol=ROUND
+            ins.from_origin(s_org.retract_points(Xo[0], dX), ORIGIN),
+            s_abs.retract_points(X[0], dX),
+            atol=ROUND,
         )
         # Differences of states ~1 km apart: metres from radians near 0.5 and 2.0 (absolute) or
         # near 1e-4 (offsets); the absolute form's own round-off is 2e-16 rad * 6.4e6 m.
@@ -125,7 +130,9 @@ def test_rtk_observation_and_aids_with_origin():
     """The RTK fix (metres in the chart of the absolute ``ref``) and the aids that read the
     latitude give the same values on offsets; ``ins_model`` hands the origin to the aids."""
     aids = (
-        jaxnav.Observation(ins.GnssVelocityObservation(lever_arm=jnp.array([0.3, 0.1, -0.8])), jnp.eye(3), uses_input=True),
+        jaxnav.Observation(
+            ins.GnssVelocityObservation(lever_arm=jnp.array([0.3, 0.1, -0.8])), jnp.eye(3), uses_input=True
+        ),
         jaxnav.Observation(ins.ZaruObservation(), jnp.eye(3)),
         jaxnav.Observation(
             ins.NhcObservation(C_bv=ins.dcm_from_euler(jnp.array([0.0, 0.02, -0.01])), lever_arm=jnp.ones(3)),
@@ -142,7 +149,9 @@ def test_rtk_observation_and_aids_with_origin():
     np.testing.assert_allclose(jax.vmap(m_org.h)(Xo), jax.vmap(m_abs.h)(X), rtol=0, atol=1e-8)
     fix = X[:, :3] + jnp.array([[1e-7, -1e-7, 0.3]])
     np.testing.assert_allclose(
-        jax.vmap(m_org.h.chart)(jnp.asarray(ins.to_origin(fix, ORIGIN))), jax.vmap(m_abs.h.chart)(fix), atol=1e-8
+        jax.vmap(m_org.h.chart)(jnp.asarray(ins.to_origin(fix, ORIGIN))),
+        jax.vmap(m_abs.h.chart)(fix),
+        atol=1e-8,
     )
     for oa, oo in zip(m_abs.extra_observations, m_org.extra_observations):
         if oa.uses_input:
@@ -178,8 +187,14 @@ def _circle():
     origin = ins.position_origin(np.asarray(truth.pos[k0]))
     ao = point_arrays(struct, params, truth, k0, origin=origin)
     ds = ins.simulate_dataset(
-        jr.key(3), ins.scenario(setup.scenario), a.spec, imu_rate=50.0, gnss_rate=1.0,
-        lever_arm=a.lever_arm, rtk_std=a.rtk_std, truth=truth,
+        jr.key(3),
+        ins.scenario(setup.scenario),
+        a.spec,
+        imu_rate=50.0,
+        gnss_rate=1.0,
+        lever_arm=a.lever_arm,
+        rtk_std=a.rtk_std,
+        truth=truth,
     )
     n = int(truth.t.shape[0]) - 1 - k0
     us = ins.imu_samples(ds.imu.dtheta[k0:], ds.imu.dvel[k0:], jnp.diff(truth.t)[k0:])
@@ -201,7 +216,9 @@ def _run(case, origin: bool, dtype):
 
     def cast(t):
         return jax.tree_util.tree_map(
-            lambda v: jnp.asarray(np.asarray(v), dtype) if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating) else v,
+            lambda v: (
+                jnp.asarray(np.asarray(v), dtype) if jnp.issubdtype(jnp.asarray(v).dtype, jnp.floating) else v
+            ),
             t,
         )
 

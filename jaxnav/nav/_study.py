@@ -210,9 +210,7 @@ class PointArrays(eqx.Module):
     rtk_std: Array
 
 
-def point_arrays(
-    setup: StudySetup, params: dict, truth: ins.TruthData, k0: int, origin=None
-) -> PointArrays:
+def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int, origin=None) -> PointArrays:
     """The sensor, filter model, ``x0`` and ``P0`` of ``setup``'s structure at the parameter
     values ``params`` (:data:`SWEEP_KEYS`; numbers or traced scalars). ``origin``: the model's
     position origin (``jaxnav.ins.ins_model``; ``None``: absolute), ``x0`` then in its offset
