@@ -37,40 +37,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_vs_commit import _extract_base  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "bench_grad_vs_commit.json"
-LEVER = (0.2, -0.1, -0.5)
-RTK_STD = (0.05, 0.05, 0.10)
 
 
-def _problem(pkg: str, duration: float, imu_rate: float = 50.0):
-    """``(params, data)`` of the learning problem, built with package ``pkg``."""
-    import jax.numpy as jnp
-    import jax.random as jr
-    import numpy as np
+def _problem(pkg: str, duration: float):
+    """``(params, data, steps)`` of ``bench_learn.py``'s learning problem, built with package ``pkg``."""
+    import bench_learn
 
-    ins = importlib.import_module(pkg + ".ins")
     nav = importlib.import_module(pkg + ".nav")
-    learn = importlib.import_module(pkg + ".learn")
-    traj = ins.scenario("circle")
-    spec = ins.imu_preset("adis16405-calibrated")
-    truth = ins.simulate_truth(traj, imu_rate, duration=duration)
-    ds = ins.simulate_dataset(
-        jr.key(0), traj, spec, imu_rate=imu_rate, gnss_rate=1.0, lever_arm=LEVER, rtk_std=RTK_STD, truth=truth
-    )
-    t = np.asarray(truth.t)
-    steps = nav.build_steps(
-        t[1:],
-        np.asarray(ds.imu.dtheta),
-        np.asarray(ds.imu.dvel),
-        np.diff(t),
-        np.asarray(ds.rtk.t),
-        np.asarray(ds.rtk.pos),
-        np.asarray(ds.rtk.std),
-        ref=np.asarray(truth.pos[0]),
-    )
-    x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
-    P0 = nav.initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
-    seq = learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z)
-    return nav.ins_params(spec, RTK_STD), (nav.InsNoiseModel(LEVER, steps.ref), seq), int(t.shape[0]) - 1
+    spec, steps, data = bench_learn.problem(duration, pkg=pkg)
+    return nav.ins_params(spec, bench_learn.RTK_STD), data, int(steps.has_z.shape[0])
 
 
 def _programs(pkg: str, filter_name: str, duration: float):

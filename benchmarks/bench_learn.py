@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import importlib
 import json
 import os
 import platform
@@ -52,7 +53,7 @@ import jax.random as jr
 import numpy as np
 
 from jaxnav import ins, learn, nav
-from jaxnav.nav import build_steps, initial_cov, make_filter
+from jaxnav.nav import make_filter
 
 RESULTS = Path(__file__).parent / "results" / "bench_learn.json"
 LEVER = (0.2, -0.1, -0.5)
@@ -79,11 +80,17 @@ def machine() -> dict:
     )
 
 
-def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
-    traj = ins.scenario("circle")
-    spec = ins.imu_preset("adis16405-calibrated")
-    truth = ins.simulate_truth(traj, imu_rate, duration=duration)
-    ds = ins.simulate_dataset(
+def problem(duration: float, seed: int = 0, imu_rate: float = 50.0, pkg: str = "jaxnav"):
+    """``(spec, steps, (noise model, learn.Sequence))`` of the learning problem: the circle with
+    the true noise. ``pkg`` names the package that builds it (``bench_grad_vs_commit.py`` passes an
+    earlier commit's copy, imported under another name)."""
+    ins_ = importlib.import_module(pkg + ".ins")
+    nav_ = importlib.import_module(pkg + ".nav")
+    learn_ = importlib.import_module(pkg + ".learn")
+    traj = ins_.scenario("circle")
+    spec = ins_.imu_preset("adis16405-calibrated")
+    truth = ins_.simulate_truth(traj, imu_rate, duration=duration)
+    ds = ins_.simulate_dataset(
         jr.key(seed),
         traj,
         spec,
@@ -94,7 +101,7 @@ def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
         truth=truth,
     )
     t = np.asarray(truth.t)
-    steps = build_steps(
+    steps = nav_.build_steps(
         t[1:],
         np.asarray(ds.imu.dtheta),
         np.asarray(ds.imu.dvel),
@@ -105,8 +112,8 @@ def problem(duration: float, seed: int = 0, imu_rate: float = 50.0):
         ref=np.asarray(truth.pos[0]),
     )
     x0 = jnp.concatenate([truth.pos[0], truth.vel[0], truth.quat[0], jnp.zeros(12)])
-    P0 = initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
-    data = (nav.InsNoiseModel(LEVER, steps.ref), learn.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
+    P0 = nav_.initial_cov(1.0, 0.5, np.radians(15.0), *spec.total_std())
+    data = (nav_.InsNoiseModel(LEVER, steps.ref), learn_.Sequence(x0, P0, steps.zs, steps.us, steps.has_z))
     return spec, steps, data
 
 

@@ -632,60 +632,27 @@ def markdown(data: dict) -> str:
     for r in rows:
         if r["library"] not in libs:
             libs.append(r["library"])
+
+    def time_cell(r, sel, k):
+        if r["library"] == "jaxnav" or r.get("ratio_vs_jaxnav") is None:
+            return _fmt_ms(r["median_s"])
+        base = next(b for b in sel if _key4(b) == k and b["library"] == "jaxnav")
+        rmin = r["min_s"] / base["min_s"]
+        return f"{_fmt_ms(r['median_s'])} (x{r['ratio_vs_jaxnav']:.2f}; min x{rmin:.2f})"
+
     for what, title in (
         ("filter", "Filter, per call (ms)"),
         ("smooth", "RTS smoother, per call (ms)"),
         ("grad", "`jax.grad` of the negative log-likelihood w.r.t. the noise scale (ms)"),
         ("value_and_grad", "`jax.value_and_grad` of the negative log-likelihood (ms)"),
     ):
-        sel = [r for r in rows if r["what"] == what]
-        if not sel:
-            continue
-        present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
-        lines += ["", f"## {title}", "", "| problem | filter | T | mode | " + " | ".join(present) + " |"]
-        lines.append("|---" * (4 + len(present)) + "|")
-        keys = []
-        for r in sel:
-            k = (r["problem"], r["filter"], r["T"], r["mode"])
-            if k not in keys:
-                keys.append(k)
-        for k in keys:
-            cells = []
-            for lib in present:
-                r = next((r for r in sel if _key4(r) == k and r["library"] == lib), None)
-                if r is None:
-                    cells.append("")
-                elif lib == "jaxnav" or r.get("ratio_vs_jaxnav") is None:
-                    cells.append(_fmt_ms(r["median_s"]))
-                else:
-                    base = next(b for b in sel if _key4(b) == k and b["library"] == "jaxnav")
-                    rmin = r["min_s"] / base["min_s"]
-                    cells.append(f"{_fmt_ms(r['median_s'])} (x{r['ratio_vs_jaxnav']:.2f}; min x{rmin:.2f})")
-            batch = max(r.get("batch", 1) for r in sel if _key4(r) == k)
-            mode = k[3] if k[3] == "single" else f"vmap {batch}"
-            lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {mode} | " + " | ".join(cells) + " |")
+        _mode_table(lines, title, [r for r in rows if r["what"] == what], libs, time_cell)
     for what, title in (
         ("grad", "Compile time of the `jax.grad` programs (s, `lower().compile()`)"),
         ("value_and_grad", "Compile time of the `jax.value_and_grad` programs (s, `lower().compile()`)"),
     ):
         sel = [r for r in rows if r["what"] == what and r.get("compile_s") is not None]
-        if not sel:
-            continue
-        present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
-        lines += ["", f"## {title}", "", "| problem | filter | T | mode | " + " | ".join(present) + " |"]
-        lines.append("|---" * (4 + len(present)) + "|")
-        keys = []
-        for r in sel:
-            if _key4(r) not in keys:
-                keys.append(_key4(r))
-        for k in keys:
-            cells = []
-            for lib in present:
-                r = next((r for r in sel if _key4(r) == k and r["library"] == lib), None)
-                cells.append("" if r is None else f"{r['compile_s']:.2f}")
-            batch = max(r.get("batch", 1) for r in sel if _key4(r) == k)
-            mode = k[3] if k[3] == "single" else f"vmap {batch}"
-            lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {mode} | " + " | ".join(cells) + " |")
+        _mode_table(lines, title, sel, libs, lambda r, sel, k: f"{r['compile_s']:.2f}")
     sel = [c for c in checks if c.get("compile_s") is not None]
     if sel:
         present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
@@ -702,6 +669,28 @@ def markdown(data: dict) -> str:
                 cells.append("" if r is None else f"{r['compile_s']:.2f}")
             lines.append(f"| {k[0]} | {k[1]} | {k[2]} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _mode_table(lines: list, title: str, sel: list, libs: list, cell) -> None:
+    """Append a table of ``sel`` (rows of one quantity): a line per (problem, filter, T, mode), a
+    column per library present, ``cell(row, sel, key)`` in each."""
+    if not sel:
+        return
+    present = [lib for lib in libs if any(r["library"] == lib for r in sel)]
+    lines += ["", f"## {title}", "", "| problem | filter | T | mode | " + " | ".join(present) + " |"]
+    lines.append("|---" * (4 + len(present)) + "|")
+    keys = []
+    for r in sel:
+        if _key4(r) not in keys:
+            keys.append(_key4(r))
+    for k in keys:
+        cells = []
+        for lib in present:
+            r = next((r for r in sel if _key4(r) == k and r["library"] == lib), None)
+            cells.append("" if r is None else cell(r, sel, k))
+        batch = max(r.get("batch", 1) for r in sel if _key4(r) == k)
+        mode = k[3] if k[3] == "single" else f"vmap {batch}"
+        lines.append(f"| {k[0]} | {k[1]} | {k[2]} | {mode} | " + " | ".join(cells) + " |")
 
 
 def _versions(have):

@@ -146,3 +146,16 @@ def nonadditive_data(T=60, seed=3):
         zs[k] = range_bearing_np(x) + rng.multivariate_normal(np.zeros(2), NONADD_R)
     has_z = np.arange(T) % 3 != 1
     return zs, has_z
+
+
+def assert_healthy_within_interval(sr: dict, ref: dict) -> None:
+    """A float32 case of ``benchmarks/study_float32.py`` (``summary[case]``) is healthy in every run
+    (no divergence, no unhealthy or non-finite run, every recorded covariance positive definite)
+    and its mean position, velocity and attitude RMSE lie within the float64 reference case's
+    Monte-Carlo 95% interval."""
+    assert sr["diverged"] == 0 and sr["unhealthy_runs"] == 0 and sr["nonfinite_runs"] == 0
+    assert sr["records_not_pd"] == 0 and sr["min_eig_ratio_nav_cov"] > 0
+    for key in ("position_m", "velocity_mps", "attitude_deg"):
+        m, h = ref[key]["mean"], ref[key]["ci95"]
+        assert np.isfinite(h) and h > 0
+        assert abs(sr[key]["mean"] - m) <= h, (key, sr[key], ref[key])

@@ -13,6 +13,7 @@ from jaxnav import ins
 from jaxnav._units import DEG
 from jaxnav.filters import Save, filter_scan, make_filter
 from jaxnav.ins import TANGENT
+from tests.helpers import assert_healthy_within_interval
 
 #: The paper's location (28.2 N, 112.9 E), where float32 spaces latitude 3e-8 rad apart (0.19 m).
 ORIGIN = (28.2 * DEG, 112.9 * DEG)
@@ -291,9 +292,4 @@ def test_srackf_float32_with_origin_reduced_paper_study_within_float64_interval(
     assert out["float32_spacing_m"]["east"] > 0.5  # absolute float32 could not hold it here
     ref, sr = out["summary"]["ackf_float64"], out["summary"]["srackf_float32_origin"]
     assert ref["unhealthy_runs"] == 0
-    assert sr["diverged"] == 0 and sr["unhealthy_runs"] == 0 and sr["nonfinite_runs"] == 0
-    assert sr["records_not_pd"] == 0 and sr["min_eig_ratio_nav_cov"] > 0
-    for key in ("position_m", "velocity_mps", "attitude_deg"):
-        m, h = ref[key]["mean"], ref[key]["ci95"]
-        assert np.isfinite(h) and h > 0
-        assert abs(sr[key]["mean"] - m) <= h, (key, sr[key], ref[key])
+    assert_healthy_within_interval(sr, ref)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from jaxnav.nav import StudySetup
+from tests.helpers import assert_healthy_within_interval
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import study_float32 as S  # noqa: E402
@@ -27,12 +28,7 @@ def test_srackf_float32_reduced_circle_within_float64_interval(variant):
     assert out["float32_spacing_m"]["east"] < 1e-3  # where float32 holds the position
     ref, sr = out["summary"]["ackf_float64"], out["summary"]["srackf_float32"]
     assert ref["diverged"] == 0 and ref["unhealthy_runs"] == 0
-    assert sr["diverged"] == 0 and sr["unhealthy_runs"] == 0 and sr["nonfinite_runs"] == 0
-    assert sr["records_not_pd"] == 0 and sr["min_eig_ratio_nav_cov"] > 0
-    for key in ("position_m", "velocity_mps", "attitude_deg"):
-        m, h = ref[key]["mean"], ref[key]["ci95"]
-        assert np.isfinite(h) and h > 0
-        assert abs(sr[key]["mean"] - m) <= h, (key, sr[key], ref[key])
+    assert_healthy_within_interval(sr, ref)
     assert sr["within_float64_interval"] == dict.fromkeys(
         ("position_m", "velocity_mps", "attitude_deg"), True
     )
