@@ -48,24 +48,29 @@ def _problem(pkg: str, duration: float):
     return nav.ins_params(spec, bench_learn.RTK_STD), data, int(steps.has_z.shape[0])
 
 
-def _programs(pkg: str, filter_name: str, duration: float):
-    import equinox as eqx
-
+def learning_loss(pkg: str, filter_name: str, duration: float):
+    """``(loss, (params, seq), steps)``: the learning loss ``loss(params, seq)`` of filter
+    ``filter_name`` on :func:`_problem`'s data, built with package ``pkg``."""
     learn = importlib.import_module(pkg + ".learn")
     nav = importlib.import_module(pkg + ".nav")
-    params, data, n_steps = _problem(pkg, duration)
+    params, (model_fn, seq), n_steps = _problem(pkg, duration)
     filt = nav.make_filter(filter_name)
-
-    model_fn, seq = data
 
     def loss(p, s):
         return learn.negative_log_likelihood(p, model_fn, filt, s)
 
+    return loss, (params, seq), n_steps
+
+
+def _programs(pkg: str, filter_name: str, duration: float):
+    import equinox as eqx
+
+    loss, args, n_steps = learning_loss(pkg, filter_name, duration)
     t0 = time.perf_counter()
-    vg = eqx.filter_jit(eqx.filter_value_and_grad(loss)).lower(params, seq).compile()
+    vg = eqx.filter_jit(eqx.filter_value_and_grad(loss)).lower(*args).compile()
     compile_s = time.perf_counter() - t0
-    fwd = eqx.filter_jit(loss).lower(params, seq).compile()
-    return dict(fwd=fwd, vg=vg, args=(params, seq), compile_s=compile_s, steps=n_steps)
+    fwd = eqx.filter_jit(loss).lower(*args).compile()
+    return dict(fwd=fwd, vg=vg, args=args, compile_s=compile_s, steps=n_steps)
 
 
 def main() -> None:

@@ -352,22 +352,24 @@ def main():
     results = json.loads(args.out.read_text()) if args.out.exists() else {}
     results["machine"] = machine()
     results["date"] = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
-    # Sections are merged into the file one run at a time: each keeps the machine and date of
-    # the run that measured it (the top-level pair is the latest run's).
-    measured = results.setdefault("measured", {})
-    for name in ("gradient", "identifiability", "adam", "tune"):
-        if args.only in (None, name) and not (name == "tune" and args.quick):
-            measured[name] = {"machine": results["machine"], "date": results["date"]}
+
+    def put(name, value):
+        # Sections are merged into the file one run at a time: each keeps the machine and date
+        # of the run that measured it (the top-level pair is the latest run's).
+        results[name] = value
+        results.setdefault("measured", {})[name] = {"machine": results["machine"], "date": results["date"]}
+
     if args.only in (None, "gradient"):
-        results["gradient"] = gradient(
-            duration, 2 if args.quick else args.repeats, filters=tuple(args.filters.split(","))
+        put(
+            "gradient",
+            gradient(duration, 2 if args.quick else args.repeats, filters=tuple(args.filters.split(","))),
         )
     if args.only in (None, "identifiability"):
-        results["identifiability"] = identifiability(duration, seeds=tuple(range(args.seeds)))
+        put("identifiability", identifiability(duration, seeds=tuple(range(args.seeds))))
     if args.only in (None, "adam"):
-        results["adam"] = adam(min(duration, 200.0), steps=5 if args.quick else 30)
+        put("adam", adam(min(duration, 200.0), steps=5 if args.quick else 30))
     if args.only in (None, "tune") and not args.quick:
-        results["tune"] = tune_drive()
+        put("tune", tune_drive())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -11,7 +11,6 @@ RTK fixes, the 22-state model).
 """
 
 import argparse
-import importlib
 import statistics
 import sys
 import tempfile
@@ -21,7 +20,7 @@ from unittest import mock
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import bench_grad_vs_commit as gvc  # noqa: E402  (its problem and its base extraction)
+import bench_grad_vs_commit as gvc  # noqa: E402  (its loss and its base extraction)
 
 
 def main() -> None:
@@ -42,15 +41,8 @@ def main() -> None:
     from jaxnav.filters import _scan
 
     def program(pkg):
-        learn = importlib.import_module(pkg + ".learn")
-        nav = importlib.import_module(pkg + ".nav")
-        params, (model_fn, seq), _ = gvc._problem(pkg, args.duration)
-        filt = nav.make_filter(args.filter)
-
-        def loss(p, s):
-            return learn.negative_log_likelihood(p, model_fn, filt, s)
-
-        return eqx.filter_jit(loss).lower(params, seq).compile(), (params, seq)
+        loss, args_, _ = gvc.learning_loss(pkg, args.filter, args.duration)
+        return eqx.filter_jit(loss).lower(*args_).compile(), args_
 
     progs = {"this": program("jaxnav")}
     with mock.patch.object(_scan, "_REMAT_STEPS", False):

@@ -23,7 +23,7 @@ from ._earth import earth_terms, local_earth, local_earth_offsets, radii
 from ._imu import ImuErrorSpec, gm_phi
 from ._layout import NOISE, NOISE_DIM, STATE, STATE_DIM, TANGENT_DIM
 from ._rotation import _matvec, dcm_from_quat, rows
-from ._space import InsSpace, _lat, position_origin
+from ._space import InsSpace, _lat, _origin_shift, position_origin
 from ._strapdown import RowsOf, strapdown_rows
 
 __all__ = [
@@ -245,7 +245,7 @@ def ins_observation(
     origin = position_origin(origin)
     ref = jnp.asarray(ref, dtype=float)
     if origin is not None:
-        ref = ref - jnp.asarray([origin[0], origin[1], 0.0], dtype=ref.dtype)
+        ref = ref - _origin_shift(origin, ref.dtype)
     return Observation(
         RtkObservation(
             lever_arm=jnp.asarray(lever_arm, dtype=float), ref=ref, time_offset=tau, origin=origin

@@ -119,6 +119,13 @@ def from_origin(x, origin) -> np.ndarray:
     return x
 
 
+def _origin_shift(origin, dtype=float):
+    """``[lat0, lon0, 0]``: what a position ``[lat, lon, h]`` loses in the offset form of
+    ``origin`` (a :func:`position_origin` tuple), as an array of ``dtype``; for traced positions
+    (:func:`to_origin` is the host form)."""
+    return jnp.asarray([origin[0], origin[1], 0.0], dtype=dtype)
+
+
 def _lat(lat, origin):
     """The absolute latitude of a state's latitude entry ``lat`` (an offset with an origin)."""
     return lat if origin is None else origin[0] + lat
@@ -284,7 +291,7 @@ class InsSpace(AbstractStateSpace):
         if self.position_mean == "ecef":  # Eq. (29)
             P = X[S.pos].T
             if self.origin is not None:  # absolute coordinates for the ECEF conversion
-                shift = jnp.asarray([self.origin[0], self.origin[1], 0.0], dtype=P.dtype)
+                shift = _origin_shift(self.origin, P.dtype)
                 pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P + shift[None, :]))) - shift
             else:
                 pos = ecef_to_geodetic(_wsum(w, jax.vmap(geodetic_to_ecef)(P)))

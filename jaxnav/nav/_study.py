@@ -18,6 +18,7 @@ from jaxtyping import Array
 
 from .. import ins
 from ..filters import FILTER_NAMES
+from ..ins._space import _origin_shift
 from ._metrics import chi2_interval, nav_errors, rmse_after
 from ._metrics import nees as nees_of
 from ._problem import (
@@ -236,7 +237,7 @@ def point_arrays(setup: StudySetup, params: dict, truth: ins.TruthData, k0: int,
     q0 = ins.quat_from_euler(truth.euler[k0] + err_att)
     pos0 = truth.pos[k0]
     if model.space.origin is not None:
-        pos0 = jnp.asarray(pos0, dtype=float) - jnp.asarray([*model.space.origin, 0.0])
+        pos0 = jnp.asarray(pos0, dtype=float) - _origin_shift(model.space.origin)
     x0 = jnp.concatenate([pos0, truth.vel[k0], q0, jnp.zeros(12)])
     P0 = ins.initial_cov(params["pos_std"], params["vel_std"], params["att_std_deg"] * DEG, *spread)
     return PointArrays(spec=spec, model=model, x0=x0, P0=P0, lever_arm=lever, rtk_std=rtk_std)
