@@ -113,11 +113,19 @@ def test_imu_rolled_by_90_deg_fails_in_summary(flight, capsys):
     assert "tilt_at_rest" in summary["failed_checks"] and "imumount" in err
 
 
-def test_gyro_in_degrees_names_the_units_when_the_filter_fails(flight, capsys):
-    """On this flight the filter fails numerically (exit 4): the message says why."""
+def test_gyro_in_degrees_names_the_units(flight, capsys):
+    """The filter may fail numerically (exit 4, nothing written) or finish far off (exit 3, the
+    checks failed): which one depends on round-off in the diverging run (``initbastd`` written
+    as 1971.1122551973033 or ...035 mGal flips it). Either way the message names the units."""
     status, err, summary = _run(flight, "gyro_deg", capsys, dtheta=np.degrees)
-    assert status == 4 and summary is None, err
-    assert "The IMU data's own checks say why" in err and "deg/s" in err
+    assert status in (3, 4), err
+    assert "deg/s" in err
+    if status == 3:
+        assert "gyro_at_rest" in summary["failed_checks"]
+        assert "deg/s" in summary["checks"]["gyro_at_rest"]["message"]
+    else:
+        assert "filter failed" in err and "The IMU data's own checks say why" in err
+        assert summary is None
 
 
 def test_paper_circle_passes_every_check(tmp_path, capsys):
