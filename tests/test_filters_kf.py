@@ -1,6 +1,8 @@
 """The linear-Gaussian path (jaxnav.LinearModel, jaxnav.KF) against the exact Kalman filter in
 NumPy, and the selected (not branched) updates of dense runs against the branched ones."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -94,10 +96,14 @@ def test_selected_updates_equal_branched(name):
         out = filter_scan(filt, model, m0, P0, z_clean, jnp.asarray(us), hz, R_clean, select_updates=select)
         return out.log_likelihood, out.saved.mean
 
-    (l0, m_0), (l1, m_1) = ll(1.3, False), ll(1.3, True)
+    @functools.partial(jax.jit, static_argnums=1)  # one compiled program per form
+    def value_and_grad(s, select):
+        (lik, m), g = jax.value_and_grad(lambda s: ll(s, select), has_aux=True)(s)
+        return lik, m, g
+
+    l0, m_0, g0 = value_and_grad(1.3, False)
+    l1, m_1, g1 = value_and_grad(1.3, True)
     tree_allclose(l1, l0, rtol=1e-12, atol=1e-12)
     tree_allclose(m_1, m_0, rtol=1e-12, atol=1e-12)
-    g0 = jax.grad(lambda s: ll(s, False)[0])(1.3)
-    g1 = jax.grad(lambda s: ll(s, True)[0])(1.3)
     assert np.isfinite(float(g1))
     tree_allclose(g1, g0, rtol=1e-10, atol=1e-12)

@@ -71,10 +71,14 @@ def test_process_with_origin_is_the_absolute_process():
     W = 1e-3 * jr.normal(jr.key(2), (X.shape[0], 18))
     u = _sample(jr.key(3))
     Xo = jnp.asarray(ins.to_origin(X, ORIGIN))
-    one_abs = jax.vmap(m_abs.f, in_axes=(0, 0, None))(X, W, u)
-    one_org = jax.vmap(m_org.f, in_axes=(0, 0, None))(Xo, W, u)
+
+    @jax.jit  # one compiled program per form (as the filters run them), not one per primitive
+    def both(model, X):
+        return jax.vmap(model.f, in_axes=(0, 0, None))(X, W, u), model.f.points(X, W, u)
+
+    one_abs, pts_abs = both(m_abs, X)
+    one_org, pts_org = both(m_org, Xo)
     np.testing.assert_allclose(ins.from_origin(one_org, ORIGIN), one_abs, rtol=1e-13, atol=ROUND)
-    pts_abs, pts_org = m_abs.f.points(X, W, u), m_org.f.points(Xo, W, u)
     np.testing.assert_allclose(ins.from_origin(pts_org, ORIGIN), pts_abs, rtol=1e-13, atol=ROUND)
     # The position increments themselves (what float32 loses in absolute form) agree to ~1e-9
     # of their ~1e-7 rad size.
@@ -104,26 +108,29 @@ def test_space_with_origin_is_the_absolute_space():
         * jnp.concatenate([jnp.full(3, 5.0), jnp.ones(3), jnp.full(3, 0.3), jnp.full(12, 1e-3)])[None]
     )
     w = jnp.full(X.shape[0], 1.0 / X.shape[0])
+
+    @jax.jit  # one compiled program per space, not one per primitive
+    def forms(space, X):
+        return (
+            jax.vmap(space.retract)(X, dX),
+            space.retract_points(X[0], dX),
+            jax.vmap(space.difference, in_axes=(0, None))(X, X[0]),
+            space.difference_points(X, X[0]),
+            space.mean(X, w),
+            space.mean_difference_columns(X.T, w)[1],
+        )
+
     for mean in ("chart", "ecef"):
         s_abs, s_org = ins.InsSpace(position_mean=mean), ins.InsSpace(position_mean=mean, origin=ORIGIN)
-        r_abs = jax.vmap(s_abs.retract)(X, dX)
-        r_org = jax.vmap(s_org.retract)(Xo, dX)
+        r_abs, rp_abs, d_abs, _, m_abs, dev_a = forms(s_abs, X)
+        r_org, rp_org, d_org, dp_org, m_org, dev_o = forms(s_org, Xo)
         np.testing.assert_allclose(ins.from_origin(r_org, ORIGIN), r_abs, rtol=1e-14, atol=ROUND)
-        np.testing.assert_allclose(
-            ins.from_origin(s_org.retract_points(Xo[0], dX), ORIGIN),
-            s_abs.retract_points(X[0], dX),
-            atol=ROUND,
-        )
+        np.testing.assert_allclose(ins.from_origin(rp_org, ORIGIN), rp_abs, atol=ROUND)
         # Differences of states ~1 km apart: metres from radians near 0.5 and 2.0 (absolute) or
         # near 1e-4 (offsets); the absolute form's own round-off is 2e-16 rad * 6.4e6 m.
-        d_abs = jax.vmap(s_abs.difference, in_axes=(0, None))(X, X[0])
-        d_org = jax.vmap(s_org.difference, in_axes=(0, None))(Xo, Xo[0])
         np.testing.assert_allclose(d_org, d_abs, rtol=1e-12, atol=1e-8)
-        np.testing.assert_allclose(s_org.difference_points(Xo, Xo[0]), d_abs, rtol=1e-12, atol=1e-8)
-        m_abs, m_org = s_abs.mean(X, w), s_org.mean(Xo, w)
+        np.testing.assert_allclose(dp_org, d_abs, rtol=1e-12, atol=1e-8)
         np.testing.assert_allclose(ins.from_origin(m_org, ORIGIN), m_abs, rtol=1e-12, atol=ROUND)
-        mo, dev_o = s_org.mean_difference_columns(Xo.T, w)
-        ma, dev_a = s_abs.mean_difference_columns(X.T, w)
         np.testing.assert_allclose(dev_o, dev_a, rtol=1e-12, atol=1e-8)
 
 
